@@ -1,0 +1,1 @@
+# Benchmarks print machine-readable results (JSON lines); they are not tests.

@@ -1,0 +1,20 @@
+# Scene data, Sweet Home 3D catalog reader, house generator, navmesh and geodesics.
+add_library(cow_scenes)
+target_include_directories(cow_scenes PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(cow_scenes
+  PUBLIC cow_engine
+  PRIVATE PkgConfig::LIBZIP tinyobjloader::tinyobjloader opencv_core opencv_imgcodecs opencv_imgproc
+          recast::Recast recast::Detour)
+
+# Catalog reader and model cache.
+target_sources(cow_scenes PRIVATE
+  catalog.cpp
+)
+
+# Houses: spec, generator, scene building.
+target_sources(cow_scenes PRIVATE
+)
+
+# Navmesh and geodesics.
+target_sources(cow_scenes PRIVATE
+)

@@ -1,0 +1,7 @@
+cow_add_test_binary(cow_systems_tests)
+target_link_libraries(cow_systems_tests PRIVATE cow_systems)
+
+# Rendering.
+target_sources(cow_systems_tests PRIVATE
+  render_test.cpp
+)

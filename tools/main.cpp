@@ -1,0 +1,2 @@
+// The `cow` command.
+int main() { return 0; }
