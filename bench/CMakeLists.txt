@@ -1,1 +1,10 @@
 # Benchmarks print machine-readable results (JSON lines); they are not tests.
+
+# Synthetic scenes shared by the benchmarks.
+add_library(cow_bench_scenes STATIC bench_scene.cpp)
+target_include_directories(cow_bench_scenes PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(cow_bench_scenes PUBLIC cow_scenes)
+
+# Rendering.
+add_executable(bench_render render.cpp)
+target_link_libraries(bench_render PRIVATE cow_bench_scenes cow_systems TBB::tbb)

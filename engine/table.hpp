@@ -10,6 +10,7 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <typeindex>
 #include <vector>
 
@@ -115,5 +116,22 @@ class Table {
   int32_t capacity_;
   std::vector<std::unique_ptr<Column>> columns_;
 };
+
+// Gathers the slots whose flag is non-zero (an `int32_t` column such as `active`), ascending,
+// into `out` (capacity >= flags.size()); returns how many. Allocation-free, for per-tick use.
+inline int32_t activeSlots(std::span<const int32_t> flags, std::span<int32_t> out) {
+  COW_ASSERT(out.size() >= flags.size());
+  int32_t n = 0;
+  for (size_t s = 0; s < flags.size(); ++s)
+    if (flags[s] != 0) out[static_cast<size_t>(n++)] = static_cast<int32_t>(s);
+  return n;
+}
+
+// The same into a vector; it keeps its capacity, so a vector reserved once never reallocates.
+inline void collectActiveSlots(std::span<const int32_t> flags, std::vector<int32_t>& out) {
+  out.clear();
+  for (size_t s = 0; s < flags.size(); ++s)
+    if (flags[s] != 0) out.push_back(static_cast<int32_t>(s));
+}
 
 }  // namespace cow

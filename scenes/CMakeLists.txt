@@ -9,12 +9,22 @@ target_link_libraries(cow_scenes
 # Catalog reader and model cache.
 target_sources(cow_scenes PRIVATE
   catalog.cpp
+  java_properties.cpp
+  model_cache.cpp
+  obj_model.cpp
+  procedural_models.cpp
+  zip_archive.cpp
 )
 
 # Houses: spec, generator, scene building.
 target_sources(cow_scenes PRIVATE
+  categories.cpp
+  house.cpp
+  house_generator.cpp
+  scene_builder.cpp
 )
 
 # Navmesh and geodesics.
 target_sources(cow_scenes PRIVATE
+  navmesh.cpp
 )

@@ -7,3 +7,5 @@ target_link_libraries(cow_systems PUBLIC cow_scenes cow_engine PRIVATE embree TB
 target_sources(cow_systems PRIVATE
   render.cpp
 )
+# Lets sqrt in the 16-lane shading loop vectorise (it never sees a negative argument).
+set_source_files_properties(render.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)

@@ -1,1 +1,894 @@
-// (being written)
+#include "systems/render.hpp"
+
+#include <embree3/rtcore.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <string>
+#include <tuple>
+#include <vector>
+
+#include "components/episode.hpp"
+#include "components/observation.hpp"
+#include "engine/error.hpp"
+#include "engine/log.hpp"
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#define COW_RENDER_AVX512 1
+#define COW_AVX512_TARGET __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl,fma")))
+#else
+#define COW_RENDER_AVX512 0
+#endif
+
+namespace cow {
+namespace {
+
+// A packet is one 4x4 pixel tile; lane i is pixel (i % 4, i / 4) of the tile, so each 128-bit
+// quarter of a 16-lane vector is one image row of the tile.
+inline constexpr int kTile = 4;
+inline constexpr int kLanes = kTile * kTile;
+inline constexpr int kMaxTextureSide = 1024;
+inline constexpr int32_t kMaxInstance = (1 << 24) - 1;
+
+// Lighting, as factors on albedo: a sun from above (and a little behind-left of a view along
+// -Z), a weaker headlight so that faces edge-on to the sun still read, and ambient.
+inline constexpr float kAmbient = 0.25f;
+inline constexpr float kSun = 0.55f;
+inline constexpr float kHeadlight = 0.35f;
+inline constexpr float kSunX = 0.3292f, kSunY = 0.8778f, kSunZ = 0.3475f;  // unit length
+
+// Shading record of one BVH triangle, indexed by Embree's primID; 32 bytes, so a hit gathers
+// from one cache line. Texture coordinates are in texel units of the triangle's texture with y
+// flipped (row 0 = top = v 1) and the half-texel offset of bilinear filtering folded in, so the
+// sample point is (x0 + dx1 * u + dx2 * v, y0 + dy1 * u + dy2 * v) for barycentrics (u, v).
+struct alignas(32) TriangleShade {
+  float x0, y0;
+  float dx1, dy1;
+  float dx2, dy2;
+  uint32_t texel_offset;    // first texel of the texture in RenderScene::Impl::texels
+  uint32_t instance_shape;  // Instance::id | log2 width << 24 | log2 height << 28
+};
+static_assert(sizeof(TriangleShade) == 32);
+
+// A texture in the texel pool: RGBA8 (A unused), power-of-two sides so that wrapping is a mask.
+struct PooledTexture {
+  uint32_t offset = 0;
+  uint32_t width_shift = 0, height_shift = 0;
+};
+
+void onEmbreeError(void*, RTCError code, const char* message) {
+  if (code == RTC_ERROR_NONE) return;
+  logWarning(std::string("embree: error ") + std::to_string(static_cast<int>(code)) + ": " +
+             (message != nullptr ? message : ""));
+}
+
+// One Embree device for the process: every RenderScene's BVH lives on it, and its error
+// callback is registered once, when it is made.
+std::shared_ptr<RTCDeviceTy> sharedDevice() {
+  static std::mutex mutex;
+  static std::weak_ptr<RTCDeviceTy> weak;
+  std::lock_guard lock(mutex);
+  if (auto device = weak.lock()) return device;
+  RTCDevice raw = rtcNewDevice(nullptr);
+  if (raw == nullptr) {
+    throw Error("embree", "cannot create a device (error " +
+                              std::to_string(static_cast<int>(rtcGetDeviceError(nullptr))) + ")");
+  }
+  rtcSetDeviceErrorFunction(raw, onEmbreeError, nullptr);
+  std::shared_ptr<RTCDeviceTy> device(raw, rtcReleaseDevice);
+  weak = device;
+  return device;
+}
+
+uint32_t ceilLog2(int n) {
+  uint32_t s = 0;
+  while ((1 << s) < n && (1 << s) < kMaxTextureSide) ++s;
+  return s;
+}
+
+// A texture resampled to power-of-two sides (bilinear, wrapping, texel centres aligned), as
+// RGB floats 0..255; one that already has such sides is copied exactly.
+struct ResampledTexture {
+  uint32_t width_shift = 0, height_shift = 0;
+  std::vector<float> rgb;  // [Size: height * width * 3]
+};
+
+ResampledTexture resample(const Texture& tex) {
+  ResampledTexture out;
+  out.width_shift = ceilLog2(tex.width);
+  out.height_shift = ceilLog2(tex.height);
+  const int w = 1 << out.width_shift, h = 1 << out.height_shift;
+  out.rgb.resize(static_cast<size_t>(w) * h * 3);
+  auto at = [&](int x, int y, int c) {
+    x = ((x % tex.width) + tex.width) % tex.width;
+    y = ((y % tex.height) + tex.height) % tex.height;
+    return static_cast<float>(tex.rgb[(static_cast<size_t>(y) * tex.width + x) * 3 + c]);
+  };
+  const bool exact = w == tex.width && h == tex.height;
+  const float sx = static_cast<float>(tex.width) / w, sy = static_cast<float>(tex.height) / h;
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      float* o = &out.rgb[(static_cast<size_t>(y) * w + x) * 3];
+      if (exact) {
+        for (int c = 0; c < 3; ++c) o[c] = at(x, y, c);
+        continue;
+      }
+      const float fx = (x + 0.5f) * sx - 0.5f, fy = (y + 0.5f) * sy - 0.5f;
+      const int x0 = static_cast<int>(std::floor(fx)), y0 = static_cast<int>(std::floor(fy));
+      const float ax = fx - x0, ay = fy - y0;
+      for (int c = 0; c < 3; ++c) {
+        o[c] = (1 - ay) * ((1 - ax) * at(x0, y0, c) + ax * at(x0 + 1, y0, c)) +
+               ay * ((1 - ax) * at(x0, y0 + 1, c) + ax * at(x0 + 1, y0 + 1, c));
+      }
+    }
+  }
+  return out;
+}
+
+float finiteOr0(float x) { return std::isfinite(x) ? x : 0.0f; }
+
+// sqrt(Kd) in 1/255 steps: texels are treated as gamma-2 encoded, so multiplying an encoded
+// texel by sqrt(Kd) multiplies its linear value by Kd.
+uint32_t encodedKd(float kd) {
+  return static_cast<uint32_t>(std::sqrt(std::clamp(finiteOr0(kd), 0.0f, 1.0f)) * 255.0f + 0.5f);
+}
+
+}  // namespace
+
+struct RenderScene::Impl {
+  std::string name;
+  std::shared_ptr<RTCDeviceTy> device;
+  RTCScene bvh = nullptr;
+  int64_t triangles = 0;
+  // [Size: triangles + 1]; the last record is what a miss shades: instance 0, a black texel.
+  std::vector<TriangleShade> shades;
+  // Every (texture, Kd) pair's texels with Kd multiplied in, back to back; an untextured
+  // material is a 1x1 texture of its Kd. Texel 0 is black (misses).
+  std::vector<uint32_t> texels;
+
+  ~Impl() {
+    if (bvh != nullptr) rtcReleaseScene(bvh);
+  }
+};
+
+RenderScene::RenderScene(const Scene& scene) : impl_(std::make_unique<Impl>()) {
+  Impl& s = *impl_;
+  s.name = scene.name;
+  const std::string where = scene.name.empty() ? std::string("scene") : scene.name;
+  const SceneMesh& mesh = scene.mesh;
+  const size_t n_vertices = mesh.positions.size();
+  const size_t n_triangles = mesh.triangles.size();
+  if (mesh.triangle_material.size() != n_triangles || mesh.triangle_instance.size() != n_triangles)
+    throw Error(where, "per-triangle material and instance lists do not match the triangle count");
+  if (!mesh.uvs.empty() && mesh.uvs.size() != n_vertices)
+    throw Error(where, "has " + std::to_string(mesh.uvs.size()) + " texture coordinates for " +
+                           std::to_string(n_vertices) + " vertices");
+  if (n_vertices > std::numeric_limits<uint32_t>::max())
+    throw Error(where, "too many vertices for the renderer");
+
+  std::vector<ResampledTexture> textures;
+  textures.reserve(scene.textures.size());
+  for (const Texture& tex : scene.textures) {
+    const std::string tex_name = tex.name.empty() ? where : tex.name;
+    if (tex.width <= 0 || tex.height <= 0)
+      throw Error(tex_name, "texture has no pixels (" + std::to_string(tex.width) + "x" +
+                                std::to_string(tex.height) + ")");
+    if (tex.rgb.size() != static_cast<size_t>(tex.width) * tex.height * 3)
+      throw Error(tex_name, "texture pixel data does not match its size " +
+                                std::to_string(tex.width) + "x" + std::to_string(tex.height));
+    textures.push_back(resample(tex));
+  }
+
+  // Each material's texels, with Kd multiplied in; materials that share both share texels.
+  s.texels.push_back(0);
+  std::map<std::tuple<int32_t, uint32_t, uint32_t, uint32_t>, PooledTexture> pooled;
+  std::vector<PooledTexture> material_texels;
+  material_texels.reserve(scene.materials.size());
+  for (const Material& m : scene.materials) {
+    if (m.texture < -1 || m.texture >= static_cast<int32_t>(textures.size()))
+      throw Error(where, "material '" + m.name + "' refers to texture " +
+                             std::to_string(m.texture) + " of " + std::to_string(textures.size()));
+    const uint32_t kr = encodedKd(m.diffuse.x), kg = encodedKd(m.diffuse.y),
+                   kb = encodedKd(m.diffuse.z);
+    const auto key = std::make_tuple(m.texture, kr, kg, kb);
+    auto found = pooled.find(key);
+    if (found == pooled.end()) {
+      PooledTexture p;
+      p.offset = static_cast<uint32_t>(s.texels.size());
+      auto pack = [&](float r, float g, float b) {
+        auto q = [](float c, uint32_t k) {
+          return static_cast<uint32_t>(std::clamp(c, 0.0f, 255.0f) * k / 255.0f + 0.5f);
+        };
+        return q(r, kr) | (q(g, kg) << 8) | (q(b, kb) << 16);
+      };
+      if (m.texture < 0) {
+        s.texels.push_back(pack(255, 255, 255));
+      } else {
+        const ResampledTexture& t = textures[m.texture];
+        p.width_shift = t.width_shift;
+        p.height_shift = t.height_shift;
+        for (size_t i = 0; i < t.rgb.size(); i += 3)
+          s.texels.push_back(pack(t.rgb[i], t.rgb[i + 1], t.rgb[i + 2]));
+      }
+      if (s.texels.size() > std::numeric_limits<uint32_t>::max())
+        throw Error(where, "too many texture texels for the renderer");
+      found = pooled.emplace(key, p).first;
+    }
+    material_texels.push_back(found->second);
+  }
+  const int32_t n_materials = static_cast<int32_t>(scene.materials.size());
+
+  // Keep the opaque triangles; their order is Embree's primID order.
+  std::vector<uint32_t> kept;
+  kept.reserve(n_triangles);
+  for (size_t t = 0; t < n_triangles; ++t) {
+    const int32_t m = mesh.triangle_material[t];
+    if (m < 0 || m >= n_materials)
+      throw Error(where, "triangle " + std::to_string(t) + " refers to material " +
+                             std::to_string(m) + " of " + std::to_string(n_materials));
+    for (uint32_t v : mesh.triangles[t])
+      if (v >= n_vertices)
+        throw Error(where, "triangle " + std::to_string(t) + " refers to vertex " +
+                               std::to_string(v) + " of " + std::to_string(n_vertices));
+    const int32_t instance = mesh.triangle_instance[t];
+    if (instance < 0 || instance > kMaxInstance)
+      throw Error(where, "triangle " + std::to_string(t) + " has instance id " +
+                             std::to_string(instance) + ", outside 0.." +
+                             std::to_string(kMaxInstance));
+    if (!(scene.materials[m].opacity >= 0.5f)) continue;
+    kept.push_back(static_cast<uint32_t>(t));
+  }
+  s.triangles = static_cast<int64_t>(kept.size());
+
+  s.shades.resize(kept.size() + 1);
+  for (size_t k = 0; k < kept.size(); ++k) {
+    const size_t t = kept[k];
+    const PooledTexture& tex = material_texels[mesh.triangle_material[t]];
+    const float w = static_cast<float>(1u << tex.width_shift);
+    const float h = static_cast<float>(1u << tex.height_shift);
+    float x[3], y[3];
+    for (int c = 0; c < 3; ++c) {
+      const Vec2f uv = mesh.uvs.empty() ? Vec2f{} : mesh.uvs[mesh.triangles[t][c]];
+      x[c] = finiteOr0(uv.x) * w - 0.5f;
+      y[c] = (1.0f - finiteOr0(uv.y)) * h - 0.5f;
+    }
+    const uint32_t packed = static_cast<uint32_t>(mesh.triangle_instance[t]) |
+                            (tex.width_shift << 24) | (tex.height_shift << 28);
+    s.shades[k] = TriangleShade{x[0],        y[0],        x[1] - x[0], y[1] - y[0],
+                                x[2] - x[0], y[2] - y[0], tex.offset,  packed};
+  }
+  s.shades.back() = TriangleShade{0, 0, 0, 0, 0, 0, 0, 0};
+
+  // new device-side geometry -> fill its buffers -> commit -> attach to the scene -> release our
+  // handle (the scene keeps it alive).
+  s.device = sharedDevice();
+  RTCDevice device = s.device.get();
+  s.bvh = rtcNewScene(device);
+  rtcSetSceneFlags(s.bvh, RTC_SCENE_FLAG_NONE);  // static: built once, traced many times
+  rtcSetSceneBuildQuality(s.bvh, RTC_BUILD_QUALITY_HIGH);
+  if (!kept.empty()) {
+    RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
+    rtcSetGeometryBuildQuality(geom, RTC_BUILD_QUALITY_HIGH);
+    // Embree may read 16 bytes at the last vertex, so vertices are padded to 4 floats.
+    auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(
+        geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 4 * sizeof(float), n_vertices));
+    auto* indices = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(
+        geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t), kept.size()));
+    if (vertices == nullptr || indices == nullptr) {
+      rtcReleaseGeometry(geom);
+      throw Error(where, "embree could not allocate the geometry buffers");
+    }
+    for (size_t v = 0; v < n_vertices; ++v) {
+      vertices[4 * v + 0] = mesh.positions[v].x;
+      vertices[4 * v + 1] = mesh.positions[v].y;
+      vertices[4 * v + 2] = mesh.positions[v].z;
+      vertices[4 * v + 3] = 0.0f;
+    }
+    for (size_t k = 0; k < kept.size(); ++k)
+      std::memcpy(indices + 3 * k, mesh.triangles[kept[k]].data(), 3 * sizeof(uint32_t));
+    rtcCommitGeometry(geom);
+    rtcAttachGeometryByID(s.bvh, geom, 0);
+    rtcReleaseGeometry(geom);
+  }
+  rtcCommitScene(s.bvh);
+  const RTCError error = rtcGetDeviceError(device);
+  if (error != RTC_ERROR_NONE)
+    throw Error(where, "embree failed to build the BVH (error " +
+                           std::to_string(static_cast<int>(error)) + ")");
+}
+
+RenderScene::~RenderScene() = default;
+RenderScene::RenderScene(RenderScene&&) noexcept = default;
+RenderScene& RenderScene::operator=(RenderScene&&) noexcept = default;
+const std::string& RenderScene::name() const { return impl_->name; }
+int64_t RenderScene::triangleCount() const { return impl_->triangles; }
+
+namespace {
+
+// Per-call camera constants: the ray through pixel (px, py) is
+// forward + right * ((px + 0.5) * step_x - half_x) + up * (half_y - (py + 0.5) * step_y),
+// whose component along forward is 1, so Embree's hit distance is the z-depth.
+struct RayGrid {
+  int32_t width, height;
+  int32_t tiles_x, tiles_y;
+  float step_x, half_x, step_y, half_y;
+  float camera_height;
+};
+
+RayGrid rayGrid(const Camera& camera) {
+  RayGrid g{};
+  g.width = camera.width;
+  g.height = camera.height;
+  g.tiles_x = (camera.width + kTile - 1) / kTile;
+  g.tiles_y = (camera.height + kTile - 1) / kTile;
+  g.half_x = std::tan(0.5f * camera.hfov_rad);
+  g.half_y = g.half_x * static_cast<float>(camera.height) / static_cast<float>(camera.width);
+  g.step_x = 2.0f * g.half_x / static_cast<float>(camera.width);
+  g.step_y = 2.0f * g.half_y / static_cast<float>(camera.height);
+  g.camera_height = camera.camera_height;
+  return g;
+}
+
+// Where one slot's images go.
+struct SlotImages {
+  uint8_t* rgb;
+  float* depth;
+  int32_t* instance;
+};
+
+struct View {
+  float ex, ey, ez;  // eye
+  float fx, fz;      // forward (horizontal)
+  float rx, rz;      // right (horizontal)
+};
+
+View viewOf(const Pose& pose, float camera_height) {
+  const float s = std::sin(pose.yaw), c = std::cos(pose.yaw);
+  // forwardOf(yaw) = (-sin, 0, -cos); right = forward x up = (cos, 0, -sin).
+  return View{pose.position.x, pose.position.y + camera_height, pose.position.z, -s, -c, c, -s};
+}
+
+// The ray fields that stay the same across a row of tiles (Embree writes only tfar and hit).
+void initRowRays(const RayGrid& g, const View& v, int ty, RTCRayHit16& rh) {
+  for (int i = 0; i < kLanes; ++i) {
+    const int py = ty * kTile + i / kTile;
+    rh.ray.org_x[i] = v.ex;
+    rh.ray.org_y[i] = v.ey;
+    rh.ray.org_z[i] = v.ez;
+    rh.ray.dir_y[i] = g.half_y - (static_cast<float>(py) + 0.5f) * g.step_y;
+    rh.ray.tnear[i] = 0.0f;
+    rh.ray.time[i] = 0.0f;
+    rh.ray.mask[i] = 0xffffffffu;
+    rh.ray.id[i] = static_cast<unsigned>(i);
+    rh.ray.flags[i] = 0;
+  }
+}
+
+// The per-tile fields; `valid` marks lanes inside the image.
+[[gnu::always_inline]] inline void tileRays(const RayGrid& g, const View& v, int tx, int ty,
+                                            int* valid, RTCRayHit16& rh) {
+  for (int i = 0; i < kLanes; ++i) {
+    const int px = tx * kTile + (i & (kTile - 1));
+    const int py = ty * kTile + i / kTile;
+    const float cx = (static_cast<float>(px) + 0.5f) * g.step_x - g.half_x;
+    valid[i] = (px < g.width && py < g.height) ? -1 : 0;
+    rh.ray.dir_x[i] = v.fx + v.rx * cx;
+    rh.ray.dir_z[i] = v.fz + v.rz * cx;
+    rh.ray.tfar[i] = std::numeric_limits<float>::infinity();
+    rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.primID[i] = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.u[i] = 0.0f;
+    rh.hit.v[i] = 0.0f;
+    rh.hit.Ng_x[i] = 0.0f;
+    rh.hit.Ng_y[i] = 0.0f;
+    rh.hit.Ng_z[i] = 0.0f;
+  }
+}
+
+// Shaded lanes of one packet, ready to be stored.
+struct alignas(64) TileOut {
+  float depth[kLanes];
+  int32_t instance[kLanes];
+  uint32_t rgb[kLanes];  // r | g << 8 | b << 16
+};
+
+// The light factor at a hit with geometric normal n (any length) for a ray along d: the normal
+// is turned to face the camera; the headlight term is |cos| between normal and ray.
+inline float lightFactor(float nx, float ny, float nz, float dx, float dy, float dz) {
+  const float nn = nx * nx + ny * ny + nz * nz + 1e-30f;
+  const float dd = dx * dx + dy * dy + dz * dz;
+  const float nd = nx * dx + ny * dy + nz * dz;
+  const float inv_n = 1.0f / std::sqrt(nn);
+  float sun = (nx * kSunX + ny * kSunY + nz * kSunZ) * inv_n;
+  if (nd > 0) sun = -sun;
+  sun = std::max(sun, 0.0f);
+  const float head = std::fabs(nd) * inv_n / std::sqrt(dd);
+  return kAmbient + kSun * sun + kHeadlight * head;
+}
+
+// Portable shading, lane by lane; the AVX-512 path below computes the same.
+void shadeTileScalar(const RenderScene::Impl& s, const RTCRayHit16& rh, TileOut& out) {
+  const uint32_t miss = static_cast<uint32_t>(s.triangles);
+  for (int i = 0; i < kLanes; ++i) {
+    const bool hit = rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
+    const TriangleShade& t = s.shades[hit ? rh.hit.primID[i] : miss];
+    out.depth[i] = hit ? rh.ray.tfar[i] : 0.0f;
+    out.instance[i] = static_cast<int32_t>(t.instance_shape & 0xffffffu);
+    const uint32_t width_shift = (t.instance_shape >> 24) & 15u,
+                   height_shift = t.instance_shape >> 28;
+    const uint32_t width_mask = (1u << width_shift) - 1, height_mask = (1u << height_shift) - 1;
+    const float u = rh.hit.u[i], v = rh.hit.v[i];
+    const float x = std::clamp(t.x0 + t.dx1 * u + t.dx2 * v, -1.0e7f, 1.0e7f);
+    const float y = std::clamp(t.y0 + t.dy1 * u + t.dy2 * v, -1.0e7f, 1.0e7f);
+    const float xf = std::floor(x), yf = std::floor(y);
+    const float ax = x - xf, ay = y - yf;
+    const uint32_t ix = static_cast<uint32_t>(static_cast<int32_t>(xf));
+    const uint32_t iy = static_cast<uint32_t>(static_cast<int32_t>(yf));
+    const uint32_t* row0 = s.texels.data() + t.texel_offset + ((iy & height_mask) << width_shift);
+    const uint32_t* row1 =
+        s.texels.data() + t.texel_offset + (((iy + 1) & height_mask) << width_shift);
+    const uint32_t t00 = row0[ix & width_mask], t01 = row0[(ix + 1) & width_mask];
+    const uint32_t t10 = row1[ix & width_mask], t11 = row1[(ix + 1) & width_mask];
+    // Gamma-2 encoded albedo times sqrt(light) is the gamma-2 encoding of albedo * light.
+    const float scale = std::sqrt(lightFactor(rh.hit.Ng_x[i], rh.hit.Ng_y[i], rh.hit.Ng_z[i],
+                                              rh.ray.dir_x[i], rh.ray.dir_y[i], rh.ray.dir_z[i]));
+    uint32_t rgb = 0;
+    for (int shift = 0; shift < 24; shift += 8) {
+      auto c = [shift](uint32_t texel) { return static_cast<float>((texel >> shift) & 0xffu); };
+      const float top = c(t00) + ax * (c(t01) - c(t00));
+      const float bottom = c(t10) + ax * (c(t11) - c(t10));
+      const float value = std::min((top + ay * (bottom - top)) * scale + 0.5f, 255.0f);
+      rgb |= static_cast<uint32_t>(value) << shift;
+    }
+    out.rgb[i] = rgb;
+  }
+}
+
+void storeTileScalar(const RayGrid& g, int tx, int ty, const TileOut& out, const SlotImages& img) {
+  const int x_begin = tx * kTile;
+  const int n_x = std::min(kTile, g.width - x_begin);
+  for (int r = 0; r < kTile; ++r) {
+    const int py = ty * kTile + r;
+    if (py >= g.height) break;
+    const size_t row = static_cast<size_t>(py) * g.width + x_begin;
+    for (int c = 0; c < n_x; ++c) {
+      img.depth[row + c] = out.depth[r * kTile + c];
+      img.instance[row + c] = out.instance[r * kTile + c];
+      const uint32_t p = out.rgb[r * kTile + c];
+      img.rgb[(row + c) * 3 + 0] = static_cast<uint8_t>(p);
+      img.rgb[(row + c) * 3 + 1] = static_cast<uint8_t>(p >> 8);
+      img.rgb[(row + c) * 3 + 2] = static_cast<uint8_t>(p >> 16);
+    }
+  }
+}
+
+RTCIntersectContext coherentContext() {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  return context;
+}
+
+void renderTileRowScalar(const RenderScene::Impl& s, const RayGrid& g, const View& v, int ty,
+                         const SlotImages& img) {
+  RTCIntersectContext context = coherentContext();
+  alignas(64) RTCRayHit16 rh;
+  alignas(64) int valid[kLanes];
+  TileOut out;
+  initRowRays(g, v, ty, rh);
+  for (int tx = 0; tx < g.tiles_x; ++tx) {
+    tileRays(g, v, tx, ty, valid, rh);
+    rtcIntersect16(valid, s.bvh, &context, &rh);
+    shadeTileScalar(s, rh, out);
+    storeTileScalar(g, tx, ty, out, img);
+  }
+}
+
+int64_t intersectTileRowScalar(const RenderScene::Impl& s, const RayGrid& g, const View& v,
+                               int ty) {
+  RTCIntersectContext context = coherentContext();
+  alignas(64) RTCRayHit16 rh;
+  alignas(64) int valid[kLanes];
+  int64_t hits = 0;
+  initRowRays(g, v, ty, rh);
+  for (int tx = 0; tx < g.tiles_x; ++tx) {
+    tileRays(g, v, tx, ty, valid, rh);
+    rtcIntersect16(valid, s.bvh, &context, &rh);
+    for (int i = 0; i < kLanes; ++i) hits += rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
+  }
+  return hits;
+}
+
+#if COW_RENDER_AVX512
+// GCC 12 warns about the _mm512_undefined_* inside its own gather and shift intrinsics.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+
+// The AVX-512 path: one 16-lane vector per packet field, gathers for the per-triangle records
+// and texels, masked stores for the tile's rows. Same formulas as the scalar path.
+struct Avx512Rays {
+  __m512 lane_x;  // pixel-centre x offset of each lane inside its tile
+  __m512 step_x, half_x, fx, fz, rx, rz;
+  __mmask16 row_valid;  // lanes whose row is inside the image
+};
+
+COW_AVX512_TARGET inline Avx512Rays avx512Rays(const RayGrid& g, const View& v, int ty) {
+  Avx512Rays r;
+  r.lane_x = _mm512_setr_ps(0.5f, 1.5f, 2.5f, 3.5f, 0.5f, 1.5f, 2.5f, 3.5f, 0.5f, 1.5f, 2.5f, 3.5f,
+                            0.5f, 1.5f, 2.5f, 3.5f);
+  r.step_x = _mm512_set1_ps(g.step_x);
+  r.half_x = _mm512_set1_ps(g.half_x);
+  r.fx = _mm512_set1_ps(v.fx);
+  r.fz = _mm512_set1_ps(v.fz);
+  r.rx = _mm512_set1_ps(v.rx);
+  r.rz = _mm512_set1_ps(v.rz);
+  const int rows_inside = std::min(kTile, g.height - ty * kTile);
+  r.row_valid = static_cast<__mmask16>((1u << (rows_inside * kTile)) - 1u);
+  return r;
+}
+
+// Per-tile fields, as tileRays; returns the mask of valid lanes.
+COW_AVX512_TARGET [[gnu::always_inline]] inline __mmask16 avx512TileRays(const RayGrid& g,
+                                                                         const Avx512Rays& r,
+                                                                         int tx, int* valid,
+                                                                         RTCRayHit16& rh) {
+  const __m512 px = _mm512_add_ps(_mm512_set1_ps(static_cast<float>(tx * kTile)), r.lane_x);
+  // Rounded as in the scalar path: a product, then a difference (no fused multiply-add).
+  const __m512 cx = _mm512_sub_ps(_mm512_mul_ps(px, r.step_x), r.half_x);
+  const int cols_inside = std::min(kTile, g.width - tx * kTile);
+  const __mmask16 col_valid = static_cast<__mmask16>(0x1111u * ((1u << cols_inside) - 1u));
+  const __mmask16 lanes = r.row_valid & col_valid;
+  _mm512_store_si512(valid, _mm512_movm_epi32(lanes));
+  _mm512_store_ps(rh.ray.dir_x, _mm512_add_ps(r.fx, _mm512_mul_ps(r.rx, cx)));
+  _mm512_store_ps(rh.ray.dir_z, _mm512_add_ps(r.fz, _mm512_mul_ps(r.rz, cx)));
+  _mm512_store_ps(rh.ray.tfar, _mm512_set1_ps(std::numeric_limits<float>::infinity()));
+  const __m512i invalid = _mm512_set1_epi32(static_cast<int>(RTC_INVALID_GEOMETRY_ID));
+  _mm512_store_si512(rh.hit.geomID, invalid);
+  _mm512_store_si512(rh.hit.primID, invalid);
+  const __m512 zero = _mm512_setzero_ps();
+  _mm512_store_ps(rh.hit.u, zero);
+  _mm512_store_ps(rh.hit.v, zero);
+  _mm512_store_ps(rh.hit.Ng_x, zero);
+  _mm512_store_ps(rh.hit.Ng_y, zero);
+  _mm512_store_ps(rh.hit.Ng_z, zero);
+  return lanes;
+}
+
+// Byte `shift / 8` of each texel, bilinearly blended with weights (ax, ay).
+COW_AVX512_TARGET [[gnu::always_inline]] inline __m512 avx512Byte(__m512i texel, int shift) {
+  return _mm512_cvtepi32_ps(
+      _mm512_and_si512(_mm512_srl_epi32(texel, _mm_cvtsi32_si128(shift)), _mm512_set1_epi32(0xff)));
+}
+
+COW_AVX512_TARGET [[gnu::always_inline]] inline __m512 avx512Channel(__m512i t00, __m512i t01,
+                                                                     __m512i t10, __m512i t11,
+                                                                     int shift, __m512 ax,
+                                                                     __m512 ay) {
+  const __m512 c00 = avx512Byte(t00, shift), c01 = avx512Byte(t01, shift);
+  const __m512 c10 = avx512Byte(t10, shift), c11 = avx512Byte(t11, shift);
+  const __m512 top = _mm512_add_ps(c00, _mm512_mul_ps(ax, _mm512_sub_ps(c01, c00)));
+  const __m512 bottom = _mm512_add_ps(c10, _mm512_mul_ps(ax, _mm512_sub_ps(c11, c10)));
+  return _mm512_add_ps(top, _mm512_mul_ps(ay, _mm512_sub_ps(bottom, top)));
+}
+
+COW_AVX512_TARGET [[gnu::always_inline]] inline __m512 avx512Dot(__m512 ax, __m512 ay, __m512 az,
+                                                                 __m512 bx, __m512 by, __m512 bz) {
+  return _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(ax, bx), _mm512_mul_ps(ay, by)),
+                       _mm512_mul_ps(az, bz));
+}
+
+COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Shade(const RenderScene::Impl& s,
+                                                                 const RTCRayHit16& rh,
+                                                                 TileOut& out) {
+  const __m512i geom = _mm512_load_si512(rh.hit.geomID);
+  const __mmask16 hit =
+      _mm512_cmpneq_epi32_mask(geom, _mm512_set1_epi32(static_cast<int>(RTC_INVALID_GEOMETRY_ID)));
+  const __m512i prim = _mm512_mask_blend_epi32(
+      hit, _mm512_set1_epi32(static_cast<int>(s.triangles)), _mm512_load_si512(rh.hit.primID));
+  _mm512_store_ps(out.depth, _mm512_maskz_mov_ps(hit, _mm512_load_ps(rh.ray.tfar)));
+
+  // The triangle records: 8 words each.
+  const __m512i rec = _mm512_slli_epi32(prim, 3);
+  const float* base = reinterpret_cast<const float*>(s.shades.data());
+  const __m512 x0 = _mm512_i32gather_ps(rec, base + 0, 4);
+  const __m512 y0 = _mm512_i32gather_ps(rec, base + 1, 4);
+  const __m512 dx1 = _mm512_i32gather_ps(rec, base + 2, 4);
+  const __m512 dy1 = _mm512_i32gather_ps(rec, base + 3, 4);
+  const __m512 dx2 = _mm512_i32gather_ps(rec, base + 4, 4);
+  const __m512 dy2 = _mm512_i32gather_ps(rec, base + 5, 4);
+  const __m512i offset = _mm512_i32gather_epi32(rec, base + 6, 4);
+  const __m512i packed = _mm512_i32gather_epi32(rec, base + 7, 4);
+  _mm512_store_si512(out.instance, _mm512_and_si512(packed, _mm512_set1_epi32(0xffffff)));
+
+  // Bilinear, wrapping texture lookup (scalar path: t.x0 + t.dx1 * u + t.dx2 * v).
+  const __m512 u = _mm512_load_ps(rh.hit.u), v = _mm512_load_ps(rh.hit.v);
+  const __m512 lo = _mm512_set1_ps(-1.0e7f), hi = _mm512_set1_ps(1.0e7f);
+  const __m512 x = _mm512_min_ps(
+      _mm512_max_ps(_mm512_add_ps(_mm512_add_ps(x0, _mm512_mul_ps(dx1, u)), _mm512_mul_ps(dx2, v)),
+                    lo),
+      hi);
+  const __m512 y = _mm512_min_ps(
+      _mm512_max_ps(_mm512_add_ps(_mm512_add_ps(y0, _mm512_mul_ps(dy1, u)), _mm512_mul_ps(dy2, v)),
+                    lo),
+      hi);
+  const __m512 xf = _mm512_roundscale_ps(x, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
+  const __m512 yf = _mm512_roundscale_ps(y, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
+  const __m512 ax = _mm512_sub_ps(x, xf), ay = _mm512_sub_ps(y, yf);
+  const __m512i ix = _mm512_cvttps_epi32(xf), iy = _mm512_cvttps_epi32(yf);
+  const __m512i one = _mm512_set1_epi32(1);
+  const __m512i width_shift =
+      _mm512_and_si512(_mm512_srli_epi32(packed, 24), _mm512_set1_epi32(15));
+  const __m512i height_shift = _mm512_srli_epi32(packed, 28);
+  const __m512i width_mask = _mm512_sub_epi32(_mm512_sllv_epi32(one, width_shift), one);
+  const __m512i height_mask = _mm512_sub_epi32(_mm512_sllv_epi32(one, height_shift), one);
+  const __m512i x0i = _mm512_and_si512(ix, width_mask);
+  const __m512i x1i = _mm512_and_si512(_mm512_add_epi32(ix, one), width_mask);
+  const __m512i row0 =
+      _mm512_add_epi32(offset, _mm512_sllv_epi32(_mm512_and_si512(iy, height_mask), width_shift));
+  const __m512i row1 = _mm512_add_epi32(
+      offset,
+      _mm512_sllv_epi32(_mm512_and_si512(_mm512_add_epi32(iy, one), height_mask), width_shift));
+  const int* texels = reinterpret_cast<const int*>(s.texels.data());
+  const __m512i t00 = _mm512_i32gather_epi32(_mm512_add_epi32(row0, x0i), texels, 4);
+  const __m512i t01 = _mm512_i32gather_epi32(_mm512_add_epi32(row0, x1i), texels, 4);
+  const __m512i t10 = _mm512_i32gather_epi32(_mm512_add_epi32(row1, x0i), texels, 4);
+  const __m512i t11 = _mm512_i32gather_epi32(_mm512_add_epi32(row1, x1i), texels, 4);
+
+  // lightFactor, with the same operation order.
+  const __m512 nx = _mm512_load_ps(rh.hit.Ng_x), ny = _mm512_load_ps(rh.hit.Ng_y),
+               nz = _mm512_load_ps(rh.hit.Ng_z);
+  const __m512 dx = _mm512_load_ps(rh.ray.dir_x), dy = _mm512_load_ps(rh.ray.dir_y),
+               dz = _mm512_load_ps(rh.ray.dir_z);
+  const __m512 nn = _mm512_add_ps(avx512Dot(nx, ny, nz, nx, ny, nz), _mm512_set1_ps(1e-30f));
+  const __m512 dd = avx512Dot(dx, dy, dz, dx, dy, dz);
+  const __m512 nd = avx512Dot(nx, ny, nz, dx, dy, dz);
+  const __m512 inv_n = _mm512_div_ps(_mm512_set1_ps(1.0f), _mm512_sqrt_ps(nn));
+  __m512 sun = _mm512_mul_ps(
+      avx512Dot(nx, ny, nz, _mm512_set1_ps(kSunX), _mm512_set1_ps(kSunY), _mm512_set1_ps(kSunZ)),
+      inv_n);
+  const __mmask16 away = _mm512_cmp_ps_mask(nd, _mm512_setzero_ps(), _CMP_GT_OQ);
+  sun = _mm512_mask_sub_ps(sun, away, _mm512_setzero_ps(), sun);
+  sun = _mm512_max_ps(sun, _mm512_setzero_ps());
+  const __m512 head = _mm512_div_ps(_mm512_mul_ps(_mm512_abs_ps(nd), inv_n), _mm512_sqrt_ps(dd));
+  const __m512 light = _mm512_add_ps(
+      _mm512_add_ps(_mm512_set1_ps(kAmbient), _mm512_mul_ps(_mm512_set1_ps(kSun), sun)),
+      _mm512_mul_ps(_mm512_set1_ps(kHeadlight), head));
+  const __m512 scale = _mm512_sqrt_ps(light);
+
+  const __m512 half = _mm512_set1_ps(0.5f), top = _mm512_set1_ps(255.0f);
+  __m512i rgb = _mm512_setzero_si512();
+  for (int shift = 0; shift < 24; shift += 8) {
+    const __m512 c = avx512Channel(t00, t01, t10, t11, shift, ax, ay);
+    const __m512 value = _mm512_min_ps(_mm512_add_ps(_mm512_mul_ps(c, scale), half), top);
+    rgb = _mm512_or_si512(rgb,
+                          _mm512_sll_epi32(_mm512_cvttps_epi32(value), _mm_cvtsi32_si128(shift)));
+  }
+  _mm512_store_si512(out.rgb, rgb);
+}
+
+COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Store(const RayGrid& g, int tx, int ty,
+                                                                 TileOut& out,
+                                                                 const SlotImages& img) {
+  // Pack each row's four 0RGB words into 12 RGB bytes, in place.
+  const __m512i pack =
+      _mm512_broadcast_i32x4(_mm_setr_epi8(0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1));
+  _mm512_store_si512(out.rgb, _mm512_shuffle_epi8(_mm512_load_si512(out.rgb), pack));
+  const int x_begin = tx * kTile;
+  const int n_x = std::min(kTile, g.width - x_begin);
+  const __mmask8 word_mask = static_cast<__mmask8>((1u << n_x) - 1u);
+  const __mmask16 byte_mask = static_cast<__mmask16>((1u << (3 * n_x)) - 1u);
+  const int rows = std::min(kTile, g.height - ty * kTile);
+  for (int r = 0; r < rows; ++r) {
+    const size_t row = static_cast<size_t>(ty * kTile + r) * g.width + x_begin;
+    _mm_mask_storeu_ps(img.depth + row, word_mask, _mm_load_ps(out.depth + r * kTile));
+    _mm_mask_storeu_epi32(
+        img.instance + row, word_mask,
+        _mm_load_si128(reinterpret_cast<const __m128i*>(out.instance + r * kTile)));
+    _mm_mask_storeu_epi8(img.rgb + row * 3, byte_mask,
+                         _mm_load_si128(reinterpret_cast<const __m128i*>(out.rgb + r * kTile)));
+  }
+}
+
+// Starts loading the shading records of a traced packet, so that they arrive while the next
+// packet is traced: the records are a separate array from Embree's, and a random hit's record
+// is usually not in cache.
+COW_AVX512_TARGET [[gnu::always_inline]] inline void prefetchRecords(const RenderScene::Impl& s,
+                                                                     const RTCRayHit16& rh) {
+  const uint32_t miss = static_cast<uint32_t>(s.triangles);
+  for (int i = 0; i < kLanes; ++i) {
+    const uint32_t prim = rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID ? rh.hit.primID[i] : miss;
+    _mm_prefetch(reinterpret_cast<const char*>(s.shades.data() + prim), _MM_HINT_T0);
+  }
+}
+
+COW_AVX512_TARGET void renderTileRowAvx512(const RenderScene::Impl& s, const RayGrid& g,
+                                           const View& v, int ty, const SlotImages& img) {
+  RTCIntersectContext context = coherentContext();
+  // Software-pipelined by one packet: trace tile k, prefetch its records, shade tile k - 1.
+  alignas(64) RTCRayHit16 rh[2];
+  alignas(64) int valid[2][kLanes];
+  TileOut out;
+  initRowRays(g, v, ty, rh[0]);
+  initRowRays(g, v, ty, rh[1]);
+  const Avx512Rays rays = avx512Rays(g, v, ty);
+  for (int tx = 0; tx <= g.tiles_x; ++tx) {
+    if (tx < g.tiles_x) {
+      RTCRayHit16& cur = rh[tx & 1];
+      avx512TileRays(g, rays, tx, valid[tx & 1], cur);
+      rtcIntersect16(valid[tx & 1], s.bvh, &context, &cur);
+      prefetchRecords(s, cur);
+    }
+    if (tx > 0) {
+      avx512Shade(s, rh[(tx - 1) & 1], out);
+      avx512Store(g, tx - 1, ty, out, img);
+    }
+  }
+}
+
+COW_AVX512_TARGET int64_t intersectTileRowAvx512(const RenderScene::Impl& s, const RayGrid& g,
+                                                 const View& v, int ty) {
+  RTCIntersectContext context = coherentContext();
+  alignas(64) RTCRayHit16 rh;
+  alignas(64) int valid[kLanes];
+  int64_t hits = 0;
+  initRowRays(g, v, ty, rh);
+  const Avx512Rays rays = avx512Rays(g, v, ty);
+  const __m512i invalid = _mm512_set1_epi32(static_cast<int>(RTC_INVALID_GEOMETRY_ID));
+  for (int tx = 0; tx < g.tiles_x; ++tx) {
+    avx512TileRays(g, rays, tx, valid, rh);
+    rtcIntersect16(valid, s.bvh, &context, &rh);
+    hits += __builtin_popcount(_mm512_cmpneq_epi32_mask(_mm512_load_si512(rh.hit.geomID), invalid));
+  }
+  return hits;
+}
+
+#pragma GCC diagnostic pop
+#endif  // COW_RENDER_AVX512
+
+using RenderRowFn = void (*)(const RenderScene::Impl&, const RayGrid&, const View&, int,
+                             const SlotImages&);
+using IntersectRowFn = int64_t (*)(const RenderScene::Impl&, const RayGrid&, const View&, int);
+
+bool hasAvx512() {
+#if COW_RENDER_AVX512
+  static const bool has = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+                          __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vl");
+  return has;
+#else
+  return false;
+#endif
+}
+
+RenderRowFn renderRow() {
+#if COW_RENDER_AVX512
+  if (hasAvx512()) return renderTileRowAvx512;
+#endif
+  return renderTileRowScalar;
+}
+
+IntersectRowFn intersectRow() {
+#if COW_RENDER_AVX512
+  if (hasAvx512()) return intersectTileRowAvx512;
+#endif
+  return intersectTileRowScalar;
+}
+
+// The slots to render and where their inputs are; columns the table lacks take defaults.
+struct Batch {
+  const Pose* poses;
+  const int32_t* active;       // nullptr: all active
+  const int32_t* scene_index;  // nullptr: scene 0
+  int32_t capacity;
+};
+
+Batch batchOf(std::span<const RenderScene* const> scenes, const Table& table) {
+  Batch b{};
+  b.capacity = table.capacity();
+  b.poses = table.get(kTruePose).data();
+  b.active = table.has(kActive.name) ? table.get(kActive).data() : nullptr;
+  b.scene_index = table.has(kSceneIndex.name) ? table.get(kSceneIndex).data() : nullptr;
+  // Checked once here so that the parallel loop can trust every index.
+  for (int32_t slot = 0; slot < b.capacity; ++slot) {
+    if (b.active != nullptr && b.active[slot] == 0) continue;
+    const int32_t k = b.scene_index != nullptr ? b.scene_index[slot] : 0;
+    COW_ASSERT(k >= 0 && static_cast<size_t>(k) < scenes.size() && scenes[k] != nullptr);
+  }
+  return b;
+}
+
+// Grain of the parallel loop over (slot, tile row): a few rows of 224 / 4 packets each.
+inline constexpr int32_t kRowsPerTask = 2;
+
+}  // namespace
+
+void checkCamera(const Camera& camera) {
+  if (camera.width < 1 || camera.width > 8192 || camera.height < 1 || camera.height > 8192)
+    throw Error("camera", "size " + std::to_string(camera.width) + "x" +
+                              std::to_string(camera.height) + " is not 1..8192 pixels a side");
+  if (!(camera.hfov_rad > 0.0f && camera.hfov_rad < kPi))
+    throw Error("camera", "horizontal field of view " + std::to_string(radToDeg(camera.hfov_rad)) +
+                              " degrees is not in (0, 180)");
+  if (!std::isfinite(camera.camera_height))
+    throw Error("camera", "height above the floor is not a finite number");
+}
+
+void addRenderColumns(const Camera& camera, Table& table) {
+  checkCamera(camera);
+  table.add(kRgb, {camera.height, camera.width, 3});
+  table.add(kDepth, {camera.height, camera.width});
+  table.add(kInstance, {camera.height, camera.width});
+}
+
+void renderSystem(const Camera& camera, std::span<const RenderScene* const> scenes, Table& table) {
+  const RayGrid g = rayGrid(camera);
+  const Batch b = batchOf(scenes, table);
+  const int64_t pixels = static_cast<int64_t>(g.width) * g.height;
+  COW_ASSERT(table.info(kRgb.name).elements_per_slot == pixels * 3);
+  COW_ASSERT(table.info(kDepth.name).elements_per_slot == pixels);
+  COW_ASSERT(table.info(kInstance.name).elements_per_slot == pixels);
+  uint8_t* rgb = table.get(kRgb).data();
+  float* depth = table.get(kDepth).data();
+  int32_t* instance = table.get(kInstance).data();
+
+  const int32_t rows = g.tiles_y;
+  const RenderRowFn render_row = renderRow();
+  tbb::parallel_for(
+      tbb::blocked_range<int32_t>(0, b.capacity * rows, kRowsPerTask),
+      [&](const tbb::blocked_range<int32_t>& range) {
+        for (int32_t item = range.begin(); item < range.end(); ++item) {
+          const int32_t slot = item / rows, ty = item % rows;
+          if (b.active != nullptr && b.active[slot] == 0) continue;
+          const RenderScene* scene = scenes[b.scene_index != nullptr ? b.scene_index[slot] : 0];
+          const size_t base = static_cast<size_t>(slot) * static_cast<size_t>(pixels);
+          const SlotImages img{rgb + 3 * base, depth + base, instance + base};
+          render_row(scene->impl(), g, viewOf(b.poses[slot], g.camera_height), ty, img);
+        }
+      });
+}
+
+int64_t intersectSystem(const Camera& camera, std::span<const RenderScene* const> scenes,
+                        const Table& table) {
+  const RayGrid g = rayGrid(camera);
+  const Batch b = batchOf(scenes, table);
+  const int32_t rows = g.tiles_y;
+  const IntersectRowFn intersect_row = intersectRow();
+  std::atomic<int64_t> hits{0};
+  tbb::parallel_for(
+      tbb::blocked_range<int32_t>(0, b.capacity * rows, kRowsPerTask),
+      [&](const tbb::blocked_range<int32_t>& range) {
+        int64_t local = 0;
+        for (int32_t item = range.begin(); item < range.end(); ++item) {
+          const int32_t slot = item / rows, ty = item % rows;
+          if (b.active != nullptr && b.active[slot] == 0) continue;
+          const RenderScene* scene = scenes[b.scene_index != nullptr ? b.scene_index[slot] : 0];
+          local += intersect_row(scene->impl(), g, viewOf(b.poses[slot], g.camera_height), ty);
+        }
+        hits.fetch_add(local, std::memory_order_relaxed);
+      });
+  return hits.load();
+}
+
+void renderView(const Camera& camera, const RenderScene& scene, const Pose& pose,
+                std::span<uint8_t> rgb, std::span<float> depth, std::span<int32_t> instance) {
+  const RayGrid g = rayGrid(camera);
+  const size_t pixels = static_cast<size_t>(g.width) * static_cast<size_t>(g.height);
+  COW_ASSERT(rgb.size() == pixels * 3 && depth.size() == pixels && instance.size() == pixels);
+  const SlotImages img{rgb.data(), depth.data(), instance.data()};
+  const View v = viewOf(pose, g.camera_height);
+  const RenderRowFn render_row = renderRow();
+  tbb::parallel_for(tbb::blocked_range<int32_t>(0, g.tiles_y, kRowsPerTask),
+                    [&](const tbb::blocked_range<int32_t>& range) {
+                      for (int32_t ty = range.begin(); ty < range.end(); ++ty)
+                        render_row(scene.impl(), g, v, ty, img);
+                    });
+}
+
+}  // namespace cow

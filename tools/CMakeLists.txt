@@ -1,5 +1,10 @@
 # The `cow` command, one file per subcommand.
 add_executable(cow
   main.cpp
+  common.cpp
+  render_command.cpp
+  scenes_command.cpp
 )
-target_link_libraries(cow PRIVATE cow_systems cow_scenes cow_engine CLI11::CLI11)
+target_include_directories(cow PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(cow PRIVATE cow_systems cow_scenes cow_engine CLI11::CLI11
+                      opencv_core opencv_imgproc opencv_imgcodecs)

@@ -1,2 +1,30 @@
-// The `cow` command.
-int main() { return 0; }
+// The `cow` command: zero-shot object navigation engine. Bad input of any kind ends in one line
+// on stderr naming the file and the problem, with exit code 2.
+#include <cstdio>
+#include <exception>
+
+#include <CLI/CLI.hpp>
+
+#include "engine/error.hpp"
+#include "tools/commands.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"cow: CLIP on Wheels, a batched engine for zero-shot object navigation", "cow"};
+  app.require_subcommand(1);
+  app.set_help_all_flag("--help-all", "Print help for every subcommand");
+  cow::tools::registerScenesCommand(app);
+  cow::tools::registerRenderCommand(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : cow::kUserErrorExitCode;
+  } catch (const cow::Error& e) {
+    std::fprintf(stderr, "cow: %s\n", e.what());
+    return cow::kUserErrorExitCode;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "cow: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

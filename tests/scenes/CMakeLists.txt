@@ -4,12 +4,18 @@ target_link_libraries(cow_scenes_tests PRIVATE cow_scenes)
 # Catalog reader and model cache.
 target_sources(cow_scenes_tests PRIVATE
   catalog_test.cpp
+  java_properties_test.cpp
 )
 
 # Houses: spec, generator, scene building.
 target_sources(cow_scenes_tests PRIVATE
+  categories_test.cpp
+  house_test.cpp
+  house_generator_test.cpp
+  scene_builder_test.cpp
 )
 
 # Navmesh and geodesics.
 target_sources(cow_scenes_tests PRIVATE
+  navmesh_test.cpp
 )

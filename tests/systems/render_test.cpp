@@ -1,1 +1,412 @@
-// (being written)
+#include "systems/render.hpp"
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "components/episode.hpp"
+#include "components/observation.hpp"
+#include "engine/error.hpp"
+
+namespace cow {
+namespace {
+
+// A box room, x in [-2, 2], z in [-3, 3], y in [0, 2.5], every surface a quad of its own
+// instance. The far wall (z = -3) carries a checker texture of 8x8-texel squares on a 64x64
+// texture, u = (x + 2) / 4, v = y / 2.5.
+inline constexpr float kHalfX = 2.0f, kHalfZ = 3.0f, kTop = 2.5f;
+enum : int32_t { kFloor = 1, kCeiling, kFarWall, kNearWall, kLeftWall, kRightWall, kPane };
+inline constexpr int kCheckerSize = 64, kCheckerSquare = 8;
+inline constexpr uint8_t kBright = 240, kDark = 40;
+
+void addQuad(Scene& scene, Vec3f a, Vec3f b, Vec3f c, Vec3f d, Vec2f ua, Vec2f ub, Vec2f uc,
+             Vec2f ud, int32_t material, int32_t instance) {
+  const uint32_t first = static_cast<uint32_t>(scene.mesh.positions.size());
+  scene.mesh.positions.insert(scene.mesh.positions.end(), {a, b, c, d});
+  scene.mesh.uvs.insert(scene.mesh.uvs.end(), {ua, ub, uc, ud});
+  scene.mesh.triangles.push_back({first, first + 1, first + 2});
+  scene.mesh.triangles.push_back({first, first + 2, first + 3});
+  for (int k = 0; k < 2; ++k) {
+    scene.mesh.triangle_material.push_back(material);
+    scene.mesh.triangle_instance.push_back(instance);
+  }
+}
+
+Texture checker() {
+  Texture t;
+  t.name = "checker";
+  t.width = t.height = kCheckerSize;
+  t.rgb.resize(kCheckerSize * kCheckerSize * 3);
+  for (int y = 0; y < kCheckerSize; ++y)
+    for (int x = 0; x < kCheckerSize; ++x)
+      for (int c = 0; c < 3; ++c)
+        t.rgb[(y * kCheckerSize + x) * 3 + c] =
+            ((x / kCheckerSquare + y / kCheckerSquare) & 1) ? kBright : kDark;
+  return t;
+}
+
+// pane_opacity < 0: no pane; else a quad across the room at z = -1 with that opacity.
+Scene boxRoom(float pane_opacity = -1.0f) {
+  Scene scene;
+  scene.name = "box-room";
+  scene.textures.push_back(checker());
+  scene.materials.push_back(Material{"grey", {0.6f, 0.6f, 0.6f}, -1, 1.0f});
+  scene.materials.push_back(Material{"checker", {1.0f, 1.0f, 1.0f}, 0, 1.0f});
+  scene.materials.push_back(Material{"red", {0.8f, 0.1f, 0.1f}, -1, 1.0f});
+  scene.materials.push_back(Material{"glass", {0.5f, 0.5f, 0.5f}, -1, pane_opacity});
+  for (int32_t id = kFloor; id <= kPane; ++id) {
+    Instance inst;
+    inst.id = id;
+    scene.instances.push_back(inst);
+  }
+  const float x = kHalfX, z = kHalfZ, h = kTop;
+  const Vec2f o{0, 0};
+  addQuad(scene, {-x, 0, -z}, {x, 0, -z}, {x, 0, z}, {-x, 0, z}, o, o, o, o, 0, kFloor);
+  addQuad(scene, {-x, h, -z}, {x, h, -z}, {x, h, z}, {-x, h, z}, o, o, o, o, 0, kCeiling);
+  addQuad(scene, {-x, 0, -z}, {x, 0, -z}, {x, h, -z}, {-x, h, -z}, {0, 0}, {1, 0}, {1, 1}, {0, 1},
+          1, kFarWall);
+  addQuad(scene, {-x, 0, z}, {x, 0, z}, {x, h, z}, {-x, h, z}, o, o, o, o, 2, kNearWall);
+  addQuad(scene, {-x, 0, -z}, {-x, 0, z}, {-x, h, z}, {-x, h, -z}, o, o, o, o, 0, kLeftWall);
+  addQuad(scene, {x, 0, -z}, {x, 0, z}, {x, h, z}, {x, h, -z}, o, o, o, o, 0, kRightWall);
+  if (pane_opacity >= 0)
+    addQuad(scene, {-x, 0, -1}, {x, 0, -1}, {x, h, -1}, {-x, h, -1}, o, o, o, o, 3, kPane);
+  return scene;
+}
+
+struct Image {
+  Camera camera;
+  std::vector<uint8_t> rgb;
+  std::vector<float> depth;
+  std::vector<int32_t> instance;
+  float depthAt(int px, int py) const { return depth[py * camera.width + px]; }
+  int32_t instanceAt(int px, int py) const { return instance[py * camera.width + px]; }
+  const uint8_t* rgbAt(int px, int py) const { return &rgb[(py * camera.width + px) * 3]; }
+};
+
+Image render(const RenderScene& scene, const Pose& pose, Camera camera = {}) {
+  Image im{camera, {}, {}, {}};
+  const size_t n = static_cast<size_t>(camera.width) * camera.height;
+  im.rgb.assign(n * 3, 0);
+  im.depth.assign(n, -1.0f);
+  im.instance.assign(n, -1);
+  renderView(camera, scene, pose, im.rgb, im.depth, im.instance);
+  return im;
+}
+
+// Camera-space offsets of a pixel centre: the ray is forward + right * cx + up * cy.
+float cxOf(const Camera& c, int px) {
+  const float half = std::tan(0.5f * c.hfov_rad);
+  return ((px + 0.5f) / c.width * 2.0f - 1.0f) * half;
+}
+float cyOf(const Camera& c, int py) {
+  const float half = std::tan(0.5f * c.hfov_rad) * c.height / c.width;
+  return (1.0f - (py + 0.5f) / c.height * 2.0f) * half;
+}
+
+TEST(RenderTest, DepthToAWallFacingTheCameraIsItsDistanceAtEveryPixel) {
+  const RenderScene scene(boxRoom());
+  const Camera cam;
+  const Image im = render(scene, Pose{{0, 0, 0}, 0});
+  // Pixels whose ray reaches the far wall inside its extent: |cx| * 3 < 2, 0 < 0.88 + cy * 3 < 2.5.
+  int checked = 0;
+  for (int py = 0; py < cam.height; py += 3) {
+    for (int px = 0; px < cam.width; px += 3) {
+      const float cx = cxOf(cam, px), cy = cyOf(cam, py);
+      const float hit_x = cx * kHalfZ, hit_y = cam.camera_height + cy * kHalfZ;
+      if (std::abs(hit_x) > kHalfX - 0.05f || hit_y < 0.05f || hit_y > kTop - 0.05f) continue;
+      ASSERT_EQ(im.instanceAt(px, py), kFarWall) << px << "," << py;
+      ASSERT_NEAR(im.depthAt(px, py), kHalfZ, 1e-3f) << px << "," << py;
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 500);
+  EXPECT_NEAR(im.depthAt(111, 111), kHalfZ, 1e-3f);
+  EXPECT_NEAR(im.depthAt(112, 112), kHalfZ, 1e-3f);
+}
+
+TEST(RenderTest, DepthToASideWallIsAlongTheOpticalAxis) {
+  const RenderScene scene(boxRoom());
+  const Camera cam;
+  // Standing 1 m left of centre and 5.5 m from the far wall, the right wall (x = 2) is 3 m away
+  // sideways: a pixel with offset cx > 3 / 5.5 reaches it at z-depth 3 / cx.
+  const Image im = render(scene, Pose{{-1, 0, 2.5f}, 0});
+  for (int px : {200, 210, 223}) {
+    const int py = 112;
+    const float cx = cxOf(cam, px);
+    ASSERT_EQ(im.instanceAt(px, py), kRightWall) << px;
+    EXPECT_NEAR(im.depthAt(px, py), 3.0f / cx, 1e-3f) << px;
+  }
+}
+
+TEST(RenderTest, HorizontalFieldOfViewPlacesTheWallCornerAtTheRightColumn) {
+  const RenderScene scene(boxRoom());
+  // From the centre, the far-right corner is at cx = 2 / 3 (33.7 degrees right of the axis).
+  for (float hfov_deg : {90.0f, 79.0f}) {
+    Camera cam;
+    cam.hfov_rad = degToRad(hfov_deg);
+    const Image im = render(scene, Pose{{0, 0, 0}, 0}, cam);
+    const float half = std::tan(0.5f * cam.hfov_rad);
+    const float edge = (2.0f / 3.0f + half) / (2.0f * half) * cam.width;  // in pixel units
+    const int last_far = static_cast<int>(std::floor(edge - 0.5f));
+    const int py = 100;
+    EXPECT_EQ(im.instanceAt(last_far, py), kFarWall) << hfov_deg;
+    EXPECT_EQ(im.instanceAt(last_far + 1, py), kRightWall) << hfov_deg;
+    // Mirror image on the left.
+    EXPECT_EQ(im.instanceAt(cam.width - 1 - last_far, py), kFarWall) << hfov_deg;
+    EXPECT_EQ(im.instanceAt(cam.width - 2 - last_far, py), kLeftWall) << hfov_deg;
+  }
+}
+
+TEST(RenderTest, VerticalFieldOfViewFollowsTheAspectRatio) {
+  const RenderScene scene(boxRoom());
+  Camera cam;
+  cam.width = 160;
+  cam.height = 120;  // vertical half-extent tan(45 deg) * 120 / 160 = 0.75
+  const Image im = render(scene, Pose{{0, 0, 0}, 0}, cam);
+  // The floor meets the far wall 0.88 m below the eye at 3 m: cy = -0.88 / 3.
+  const float half_y = 0.75f, step_y = 2.0f * half_y / cam.height;
+  const float edge = (half_y + cam.camera_height / kHalfZ) / step_y;
+  const int last_wall = static_cast<int>(std::floor(edge - 0.5f));
+  const int px = 80;
+  EXPECT_EQ(im.instanceAt(px, last_wall), kFarWall);
+  EXPECT_EQ(im.instanceAt(px, last_wall + 1), kFloor);
+  // A floor pixel's z-depth is camera height / -cy.
+  const int py = cam.height - 1;
+  EXPECT_NEAR(im.depthAt(px, py), cam.camera_height / -cyOf(cam, py), 1e-3f);
+  // The top row: the ceiling, 2.5 - 0.88 m above the eye.
+  EXPECT_EQ(im.instanceAt(px, 0), kCeiling);
+  EXPECT_NEAR(im.depthAt(px, 0), (kTop - cam.camera_height) / cyOf(cam, 0), 1e-3f);
+}
+
+TEST(RenderTest, YawTurnsLeftAboutUp) {
+  const RenderScene scene(boxRoom());
+  const int c = 112;
+  const Image left = render(scene, Pose{{1.5f, 0, 0}, degToRad(90)});  // looks along -X
+  EXPECT_EQ(left.instanceAt(c, c), kLeftWall);
+  EXPECT_NEAR(left.depthAt(c, c), kHalfX + 1.5f, 1e-3f);
+  const Image right = render(scene, Pose{{0, 0, 0}, degToRad(-90)});  // along +X
+  EXPECT_EQ(right.instanceAt(c, c), kRightWall);
+  const Image back = render(scene, Pose{{0, 0, 0.5f}, degToRad(180)});  // along +Z
+  EXPECT_EQ(back.instanceAt(c, c), kNearWall);
+  EXPECT_NEAR(back.depthAt(c, c), kHalfZ - 0.5f, 1e-3f);
+  // Looking along -X from 3.5 m, the wall corners are at cx = +-3 / 3.5: the far wall (-Z) is
+  // on the right-hand side of the image, the near wall on the left.
+  EXPECT_EQ(left.instanceAt(223, c), kFarWall);
+  EXPECT_EQ(left.instanceAt(0, c), kNearWall);
+}
+
+TEST(RenderTest, NothingHitGivesZeroDepthInstanceAndColour) {
+  const RenderScene scene(boxRoom());
+  const Image im = render(scene, Pose{{0, 0, 10}, degToRad(180)});  // outside, facing away
+  for (size_t i = 0; i < im.depth.size(); ++i) {
+    ASSERT_EQ(im.depth[i], 0.0f);
+    ASSERT_EQ(im.instance[i], 0);
+  }
+  for (uint8_t v : im.rgb) ASSERT_EQ(v, 0);
+}
+
+TEST(RenderTest, CheckerSquaresAppearWhereTheTextureCoordinatesSay) {
+  const RenderScene scene(boxRoom());
+  const Camera cam;
+  const Image im = render(scene, Pose{{0, 0, 0}, 0});
+  int bright = 0, dark = 0;
+  for (int py = 0; py < cam.height; ++py) {
+    for (int px = 0; px < cam.width; ++px) {
+      if (im.instanceAt(px, py) != kFarWall) continue;
+      const float hit_x = cxOf(cam, px) * kHalfZ,
+                  hit_y = cam.camera_height + cyOf(cam, py) * kHalfZ;
+      const float u = (hit_x + kHalfX) / (2 * kHalfX), v = hit_y / kTop;
+      const float tx = u * kCheckerSize, ty = (1 - v) * kCheckerSize;  // row 0 = top
+      // Skip pixels within a texel of a square's edge, where bilinear filtering blends.
+      const float ex = std::fmod(tx, kCheckerSquare), ey = std::fmod(ty, kCheckerSquare);
+      if (ex < 1 || ex > kCheckerSquare - 1 || ey < 1 || ey > kCheckerSquare - 1) continue;
+      const bool expect_bright =
+          ((static_cast<int>(tx) / kCheckerSquare + static_cast<int>(ty) / kCheckerSquare) & 1);
+      const uint8_t* p = im.rgbAt(px, py);
+      // Bright texels are 6x the dark ones; any light level keeps them apart at this threshold.
+      const bool is_bright = p[1] > 90;
+      ASSERT_EQ(is_bright, expect_bright) << px << "," << py << " rgb " << int(p[0]);
+      ++(expect_bright ? bright : dark);
+    }
+  }
+  EXPECT_GT(bright, 1000);
+  EXPECT_GT(dark, 1000);
+}
+
+TEST(RenderTest, UntexturedColourFollowsTheMaterial) {
+  const RenderScene scene(boxRoom());
+  const Image im = render(scene, Pose{{0, 0, 0}, degToRad(180)});  // the red near wall
+  const uint8_t* p = im.rgbAt(112, 112);
+  EXPECT_GT(p[0], 100);
+  EXPECT_LT(p[1], p[0] / 2);
+  EXPECT_LT(p[2], p[0] / 2);
+  const uint8_t* floor = im.rgbAt(112, 220);  // grey floor: equal channels
+  EXPECT_GT(floor[0], 40);
+  EXPECT_EQ(floor[0], floor[1]);
+  EXPECT_EQ(floor[1], floor[2]);
+}
+
+TEST(RenderTest, TransparentTrianglesAreLeftOut) {
+  const RenderScene glass(boxRoom(0.2f));
+  const RenderScene solid(boxRoom(1.0f));
+  EXPECT_EQ(glass.triangleCount(), 12);
+  EXPECT_EQ(solid.triangleCount(), 14);
+  const Image seen_through = render(glass, Pose{{0, 0, 0}, 0});
+  const Image blocked = render(solid, Pose{{0, 0, 0}, 0});
+  EXPECT_EQ(seen_through.instanceAt(112, 112), kFarWall);
+  EXPECT_NEAR(seen_through.depthAt(112, 112), kHalfZ, 1e-3f);
+  EXPECT_EQ(blocked.instanceAt(112, 112), kPane);
+  EXPECT_NEAR(blocked.depthAt(112, 112), 1.0f, 1e-3f);
+}
+
+// A table of `capacity` slots with the render columns, in the default box room.
+struct World {
+  Camera camera;
+  Table table;
+  explicit World(int32_t capacity) : table(capacity) {
+    addRenderColumns(camera, table);
+    table.add(kTruePose);
+    table.add(kActive);
+    table.add(kSceneIndex);
+  }
+};
+
+Pose poseNumber(int k) {
+  // Fixed, varied poses inside the room.
+  return Pose{{-1.5f + 0.37f * k, 0.0f, -2.0f + 0.55f * k}, 0.9f * k - 2.0f};
+}
+
+TEST(RenderTest, SystemOutputDoesNotDependOnThreadsOrBatch) {
+  const RenderScene room(boxRoom(1.0f));
+  const RenderScene* scenes[] = {&room};
+  auto fill = [](World& w) {
+    for (int32_t s = 0; s < w.table.capacity(); ++s) {
+      w.table.get(kTruePose)[s] = poseNumber(s);
+      w.table.get(kActive)[s] = 1;
+    }
+  };
+  World one_thread(8), two_threads(8);
+  fill(one_thread);
+  fill(two_threads);
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 1);
+    renderSystem(one_thread.camera, scenes, one_thread.table);
+  }
+  {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, 2);
+    renderSystem(two_threads.camera, scenes, two_threads.table);
+  }
+  auto same = [](auto a, auto b) {
+    return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin());
+  };
+  EXPECT_TRUE(same(one_thread.table.get(kRgb), two_threads.table.get(kRgb)));
+  EXPECT_TRUE(same(one_thread.table.get(kDepth), two_threads.table.get(kDepth)));
+  EXPECT_TRUE(same(one_thread.table.get(kInstance), two_threads.table.get(kInstance)));
+
+  // Slot 5 of the batch against the same pose rendered alone, and through renderView.
+  World alone(1);
+  alone.table.get(kTruePose)[0] = poseNumber(5);
+  alone.table.get(kActive)[0] = 1;
+  renderSystem(alone.camera, scenes, alone.table);
+  EXPECT_TRUE(same(alone.table.slot(kRgb, 0), two_threads.table.slot(kRgb, 5)));
+  EXPECT_TRUE(same(alone.table.slot(kDepth, 0), two_threads.table.slot(kDepth, 5)));
+  EXPECT_TRUE(same(alone.table.slot(kInstance, 0), two_threads.table.slot(kInstance, 5)));
+  const Image view = render(room, poseNumber(5));
+  EXPECT_TRUE(same(std::span<const uint8_t>(view.rgb), alone.table.slot(kRgb, 0)));
+  EXPECT_TRUE(same(std::span<const float>(view.depth), alone.table.slot(kDepth, 0)));
+}
+
+TEST(RenderTest, SystemRendersEachSlotInItsSceneAndSkipsInactiveSlots) {
+  const RenderScene room(boxRoom());
+  const RenderScene pane(boxRoom(1.0f));
+  const RenderScene* scenes[] = {&room, &pane};
+  World w(3);
+  for (int32_t s = 0; s < 3; ++s) w.table.get(kTruePose)[s] = Pose{{0, 0, 0}, 0};
+  w.table.get(kActive)[0] = 1;
+  w.table.get(kActive)[1] = 1;
+  w.table.get(kActive)[2] = 0;
+  w.table.get(kSceneIndex)[1] = 1;
+  w.table.get(kSceneIndex)[2] = 7;  // inactive: never looked at
+  renderSystem(w.camera, scenes, w.table);
+  const int centre = 112 * 224 + 112;
+  EXPECT_EQ(w.table.slot(kInstance, 0)[centre], kFarWall);
+  EXPECT_EQ(w.table.slot(kInstance, 1)[centre], kPane);
+  for (int32_t v : w.table.slot(kInstance, 2)) ASSERT_EQ(v, 0);
+  for (float v : w.table.slot(kDepth, 2)) ASSERT_EQ(v, 0.0f);
+
+  // The intersect-only pass traces the same rays: its hit count is the rendered hit count.
+  int64_t rendered_hits = 0;
+  for (int32_t s = 0; s < 2; ++s)
+    for (int32_t v : w.table.slot(kInstance, s)) rendered_hits += v != 0;
+  EXPECT_EQ(intersectSystem(w.camera, scenes, w.table), rendered_hits);
+  EXPECT_EQ(rendered_hits, 2 * 224 * 224);  // inside a closed room every ray hits
+}
+
+TEST(RenderTest, OddImageSizesCoverEveryPixel) {
+  const RenderScene scene(boxRoom());
+  Camera cam;
+  cam.width = 37;
+  cam.height = 23;
+  const Image im = render(scene, Pose{{0, 0, 0}, 0}, cam);
+  for (size_t i = 0; i < im.depth.size(); ++i) {
+    ASSERT_GT(im.depth[i], 0.0f) << i;
+    ASSERT_GT(im.instance[i], 0) << i;
+  }
+}
+
+TEST(RenderTest, BadScenesAndCamerasRaiseOneError) {
+  Scene bad_vertex = boxRoom();
+  bad_vertex.mesh.triangles[3][1] = 999;
+  EXPECT_THROW(RenderScene{bad_vertex}, Error);
+  Scene bad_material = boxRoom();
+  bad_material.mesh.triangle_material[0] = 42;
+  EXPECT_THROW(RenderScene{bad_material}, Error);
+  Scene bad_texture = boxRoom();
+  bad_texture.textures[0].rgb.pop_back();
+  EXPECT_THROW(RenderScene{bad_texture}, Error);
+  Scene bad_reference = boxRoom();
+  bad_reference.materials[0].texture = 3;
+  EXPECT_THROW(RenderScene{bad_reference}, Error);
+  try {
+    RenderScene{bad_vertex};
+  } catch (const Error& e) {
+    EXPECT_EQ(e.where(), "box-room");
+  }
+
+  Camera wide;
+  wide.hfov_rad = degToRad(180);
+  EXPECT_THROW(checkCamera(wide), Error);
+  Camera empty;
+  empty.width = 0;
+  EXPECT_THROW(checkCamera(empty), Error);
+  EXPECT_NO_THROW(checkCamera(Camera{}));
+}
+
+TEST(RenderTest, NonPowerOfTwoTexturesKeepTheirPattern) {
+  // A 48-texel checker of 24-texel squares is resampled to 64: the two halves of the far wall
+  // must still be dark (left) and bright (right) along a row in the texture's bottom half.
+  Scene scene = boxRoom();
+  Texture& t = scene.textures[0];
+  t.width = t.height = 48;
+  t.rgb.assign(48 * 48 * 3, 0);
+  for (int y = 0; y < 48; ++y)
+    for (int x = 0; x < 48; ++x)
+      for (int c = 0; c < 3; ++c) t.rgb[(y * 48 + x) * 3 + c] = ((x / 24 + y / 24) & 1) ? 240 : 40;
+  const RenderScene rs(scene);
+  const Camera cam;
+  const Image im = render(rs, Pose{{0, 0, 0}, 0});
+  // Row through y = 0.6 m on the wall (v = 0.24, texture row 36: bottom half).
+  const int py =
+      static_cast<int>(std::round((1.0f - (0.6f - cam.camera_height) / kHalfZ) * 112 - 0.5f));
+  const uint8_t* left = im.rgbAt(80, py);    // x = -0.80 m, u = 0.30
+  const uint8_t* right = im.rgbAt(144, py);  // x = +0.86 m, u = 0.71
+  ASSERT_EQ(im.instanceAt(80, py), kFarWall);
+  EXPECT_GT(left[0], 90);  // bottom-left square: (0 + 1) & 1 = bright
+  EXPECT_LT(right[0], 90);
+}
+
+}  // namespace
+}  // namespace cow

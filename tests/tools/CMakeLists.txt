@@ -2,6 +2,6 @@
 cow_add_test_binary(cow_tools_tests
   cli_test.cpp
 )
-target_link_libraries(cow_tools_tests PRIVATE cow_scenes)
+target_link_libraries(cow_tools_tests PRIVATE opencv_core opencv_imgcodecs)
 target_compile_definitions(cow_tools_tests PRIVATE COW_BINARY="$<TARGET_FILE:cow>")
 add_dependencies(cow_tools_tests cow)

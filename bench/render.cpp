@@ -1,0 +1,95 @@
+// Render throughput: full RGB + depth + instance frames/s against batch size, and on the same
+// rays the intersect-only rate, so the cost of shading and writing is a ratio from one run.
+// Prints one JSON line per batch size.
+// Usage: bench_render [seconds per measurement, default 1] [batch sizes, default 1,16,64,256]
+#include <tbb/info.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <vector>
+
+#include "bench/bench_scene.hpp"
+#include "components/camera.hpp"
+#include "components/episode.hpp"
+#include "components/pose.hpp"
+#include "engine/table.hpp"
+#include "systems/render.hpp"
+
+namespace {
+
+double now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace cow;
+  const double seconds = argc > 1 ? std::atof(argv[1]) : 1.0;
+  std::vector<int32_t> batches = {1, 16, 64, 256};
+  if (argc > 2) {
+    batches.clear();
+    for (const char* p = argv[2]; *p != 0;) {
+      char* end = nullptr;
+      const long b = std::strtol(p, &end, 10);
+      if (end == p || b < 1 || b > 4096) {
+        std::fprintf(stderr, "bench_render: bad batch list '%s'\n", argv[2]);
+        return 2;
+      }
+      batches.push_back(static_cast<int32_t>(b));
+      p = *end == ',' ? end + 1 : end;
+    }
+  }
+  const double t_build = now();
+  const Scene scene = bench::benchScene();
+  const RenderScene render_scene(scene);
+  const double build_s = now() - t_build;
+  const RenderScene* scenes[] = {&render_scene};
+  const Camera camera;  // 224 x 224, HFOV 90
+  const int64_t rays_per_frame = static_cast<int64_t>(camera.width) * camera.height;
+  std::printf("{\"bench\":\"render_scene\",\"triangles\":%lld,\"build_s\":%.3f,\"threads\":%d}\n",
+              static_cast<long long>(render_scene.triangleCount()), build_s,
+              tbb::info::default_concurrency());
+
+  for (int32_t batch : batches) {
+    Table table(batch);
+    addRenderColumns(camera, table);
+    table.add(kTruePose);
+    auto active = table.add(kActive);
+    table.add(kSceneIndex);
+    const std::vector<Pose> poses = bench::benchPoses(batch);
+    auto pose_column = table.get(kTruePose);
+    for (int32_t s = 0; s < batch; ++s) {
+      pose_column[s] = poses[s];
+      active[s] = 1;
+    }
+    renderSystem(camera, scenes, table);  // warm caches and the thread pool
+    int64_t hits = intersectSystem(camera, scenes, table);
+
+    // Alternate the two so that load from other processes hits both alike.
+    double render_s = 0, intersect_s = 0;
+    int64_t frames = 0;
+    while (render_s + intersect_s < 2 * seconds || frames < 4 * batch) {
+      double t0 = now();
+      renderSystem(camera, scenes, table);
+      double t1 = now();
+      hits += intersectSystem(camera, scenes, table);
+      double t2 = now();
+      render_s += t1 - t0;
+      intersect_s += t2 - t1;
+      frames += batch;
+    }
+    const double render_fps = frames / render_s, intersect_fps = frames / intersect_s;
+    std::printf(
+        "{\"bench\":\"render\",\"batch\":%d,\"width\":%d,\"height\":%d,\"frames\":%lld,"
+        "\"render_fps\":%.1f,\"render_mrays_s\":%.2f,\"intersect_fps\":%.1f,"
+        "\"intersect_mrays_s\":%.2f,\"render_over_intersect\":%.3f,\"hit_fraction\":%.3f}\n",
+        batch, camera.width, camera.height, static_cast<long long>(frames), render_fps,
+        render_fps * rays_per_frame * 1e-6, intersect_fps, intersect_fps * rays_per_frame * 1e-6,
+        render_fps / intersect_fps,
+        static_cast<double>(hits) / (static_cast<double>(frames + batch) * rays_per_frame));
+    std::fflush(stdout);
+  }
+  return 0;
+}

@@ -1,0 +1,18 @@
+// What the camera sees, written by the render system for every active slot at its true pose.
+// Each is an image column with per-slot shape [H, W] (row 0 = top of the image, column 0 = left).
+#pragma once
+
+#include <cstdint>
+
+#include "engine/table.hpp"
+
+namespace cow {
+
+// [H, W, 3] uint8, RGB, sRGB-encoded.
+inline constexpr ColumnKey<uint8_t> kRgb{"rgb"};
+// [H, W] float32, metres along the optical axis (z-depth, not ray length); 0 where nothing is hit.
+inline constexpr ColumnKey<float> kDepth{"depth"};
+// [H, W] int32, Instance::id of the surface seen; 0 where nothing is hit.
+inline constexpr ColumnKey<int32_t> kInstance{"instance"};
+
+}  // namespace cow

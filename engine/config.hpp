@@ -1,0 +1,97 @@
+// Every value a run uses, starting from a named preset (habitat-like, robothor-like,
+// challenge-2021). A run directory's config.json is toJson() of this; `--set key=value`
+// overrides go through applyOverride(). Units: metres, degrees (converted to radians by users).
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <nlohmann/json_fwd.hpp>
+
+namespace cow {
+
+// What happens when a MOVE_FORWARD hits an obstacle: habitat slides along it, RoboTHOR stays put.
+enum class CollisionMode : int32_t { kSlide = 0, kFail = 1 };
+// Noise added to the executed action: none, or RoboTHOR's LoCoBot-like Gaussian noise.
+enum class ActuationNoise : int32_t { kNone = 0, kRobothor = 1 };
+
+struct CameraConfig {
+  int32_t width = 224;  // pixels
+  int32_t height = 224;
+  float hfov_deg = 90.0f;  // horizontal field of view
+
+  bool operator==(const CameraConfig&) const = default;
+};
+
+struct AgentConfig {
+  float radius_m = 0.18f;  // LoCoBot-like body, also the navmesh's agent radius
+  float height_m = 0.88f;
+  float camera_height_m = 0.88f;  // above the floor
+
+  bool operator==(const AgentConfig&) const = default;
+};
+
+struct ActionConfig {
+  float forward_m = 0.25f;  // MOVE_FORWARD
+  float turn_deg = 30.0f;   // TURN_LEFT / TURN_RIGHT
+
+  bool operator==(const ActionConfig&) const = default;
+};
+
+struct SensorNoiseConfig {
+  bool rgb = false;    // Gaussian noise on colour
+  bool depth = false;  // depth noise
+
+  bool operator==(const SensorNoiseConfig&) const = default;
+};
+
+// Start from presetConfig(): a default-constructed Config is habitat-like without categories.
+struct Config {
+  std::string preset = "habitat-like";
+  uint64_t seed = 0;  // run seed; every episode stream derives from (seed, episode id)
+  CameraConfig camera;
+  AgentConfig agent;
+  ActionConfig actions;
+  int32_t max_steps = 500;          // steps before an episode ends without STOP
+  float success_distance_m = 1.0f;  // STOP within this distance of the goal succeeds
+  CollisionMode collision = CollisionMode::kSlide;
+  ActuationNoise actuation_noise = ActuationNoise::kNone;
+  SensorNoiseConfig sensor_noise;
+  int32_t threads = 0;                     // worker threads; 0: every hardware thread
+  int32_t batch_size = 64;                 // slots in the agent table
+  float map_cell_m = 0.125f;               // top-down map cell size
+  float failure_threshold_m = 0.1f;        // mean and std of |D_t - D_{t-1}| below: action failed
+  std::string house_style = "multi-room";  // "multi-room" (large houses) or "apartment"
+  std::vector<std::string> categories;     // goal categories of the benchmark, in its order
+
+  bool operator==(const Config&) const = default;
+};
+
+// The named presets, in the order `cow --help` lists them.
+const std::vector<std::string>& presetNames();
+// Throws cow::Error listing the known presets when `name` is not one of them.
+Config presetConfig(std::string_view name);
+
+// Every field, nested as in the structs ({"camera": {"width": 224, ...}, ...}).
+nlohmann::json toJson(const Config& config);
+// Starts from the preset named by "preset" (habitat-like when absent) and sets every key given,
+// so a partial file is a preset plus changes. Unknown keys, wrong types and out-of-range values
+// raise cow::Error(source, "<key>: what is wrong").
+Config configFromJson(const nlohmann::json& json, std::string_view source = "config");
+
+// Reads / writes a config.json; errors name the file.
+Config loadConfig(const std::filesystem::path& path);
+void saveConfig(const Config& config, const std::filesystem::path& path);
+
+// Applies one "dotted.key=value" assignment ("camera.width=320", "categories=chair,bed",
+// "sensor_noise.rgb=true"). The value is parsed as the key's type; lists are comma-separated.
+// The preset is not an override (choose it with --preset). Errors name the assignment.
+void applyOverride(Config& config, std::string_view assignment);
+
+std::string_view toString(CollisionMode mode);
+std::string_view toString(ActuationNoise noise);
+
+}  // namespace cow

@@ -1,0 +1,405 @@
+#include "scenes/house.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "engine/error.hpp"
+
+namespace cow {
+namespace {
+
+using Json = nlohmann::ordered_json;
+
+// Metres are written to 0.1 mm, radians to 1e-6: the shortest round-trip form of the rounded
+// double is then short and the same on every machine.
+double metres(float v) {
+  return std::round(static_cast<double>(v) * 1e4) / 1e4;
+}
+double radians(float v) {
+  return std::round(static_cast<double>(v) * 1e6) / 1e6;
+}
+
+Json vec2(Vec2f v) {
+  return Json::array({metres(v.x), metres(v.y)});
+}
+Json vec3(Vec3f v) {
+  return Json::array({metres(v.x), metres(v.y), metres(v.z)});
+}
+
+// Reads fields of one JSON object, naming the field's full path in every error.
+class Reader {
+ public:
+  Reader(const Json& j, std::string path, const std::string& where)
+      : j_(j), path_(std::move(path)), where_(where) {
+    if (!j_.is_object()) fail("", "expected an object");
+  }
+
+  [[noreturn]] void fail(const std::string& key, const std::string& what) const {
+    std::string field = path_;
+    if (!key.empty()) field += (field.empty() ? "" : ".") + key;
+    throw Error(where_, "field " + (field.empty() ? std::string("(root)") : field) + ": " + what);
+  }
+
+  const Json& at(const std::string& key) const {
+    const auto it = j_.find(key);
+    if (it == j_.end()) fail(key, "missing");
+    return *it;
+  }
+  std::string child(const std::string& key) const {
+    return path_.empty() ? key : path_ + "." + key;
+  }
+
+  std::string str(const std::string& key) const {
+    const Json& v = at(key);
+    if (!v.is_string()) fail(key, "expected a string");
+    return v.get<std::string>();
+  }
+  double num(const std::string& key) const {
+    const Json& v = at(key);
+    if (!v.is_number()) fail(key, "expected a number");
+    const double d = v.get<double>();
+    if (!std::isfinite(d)) fail(key, "expected a finite number");
+    return d;
+  }
+  float flt(const std::string& key) const { return static_cast<float>(num(key)); }
+  int32_t i32(const std::string& key) const {
+    const Json& v = at(key);
+    if (!v.is_number_integer()) fail(key, "expected an integer");
+    const int64_t i = v.get<int64_t>();
+    if (i < INT32_MIN || i > INT32_MAX) fail(key, "integer out of range");
+    return static_cast<int32_t>(i);
+  }
+  uint64_t u64(const std::string& key) const {
+    const Json& v = at(key);
+    if (!v.is_number_unsigned() && !(v.is_number_integer() && v.get<int64_t>() >= 0))
+      fail(key, "expected a non-negative integer");
+    return v.get<uint64_t>();
+  }
+  const Json& array(const std::string& key) const {
+    const Json& v = at(key);
+    if (!v.is_array()) fail(key, "expected an array");
+    return v;
+  }
+  std::vector<float> floats(const std::string& key, size_t n) const {
+    const Json& v = array(key);
+    if (v.size() != n) fail(key, "expected " + std::to_string(n) + " numbers");
+    std::vector<float> out;
+    for (const Json& x : v) {
+      if (!x.is_number()) fail(key, "expected " + std::to_string(n) + " numbers");
+      out.push_back(x.get<float>());
+    }
+    return out;
+  }
+  Vec2f v2(const std::string& key) const {
+    const auto f = floats(key, 2);
+    return {f[0], f[1]};
+  }
+  Vec3f v3(const std::string& key) const {
+    const auto f = floats(key, 3);
+    return {f[0], f[1], f[2]};
+  }
+  std::vector<std::string> strings(const std::string& key) const {
+    std::vector<std::string> out;
+    for (const Json& x : array(key)) {
+      if (!x.is_string()) fail(key, "expected an array of strings");
+      out.push_back(x.get<std::string>());
+    }
+    return out;
+  }
+
+ private:
+  const Json& j_;
+  std::string path_;
+  const std::string& where_;
+};
+
+// Pretty-prints with one value per line, except that a value whose compact form is short (a
+// point, a door, a list of part names) stays on one line: readable and still deterministic.
+void emit(const Json& j, int depth, std::string& out) {
+  const std::string compact = j.dump();
+  if (!j.is_structured() || j.empty() || compact.size() <= 72) {
+    out += compact;
+    return;
+  }
+  out += j.is_object() ? '{' : '[';
+  out += '\n';
+  bool first = true;
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    if (!first) out += ",\n";
+    first = false;
+    out.append(static_cast<size_t>(depth + 1), ' ');
+    if (j.is_object()) out += Json(it.key()).dump() + ": ";
+    emit(*it, depth + 1, out);
+  }
+  out += '\n';
+  out.append(static_cast<size_t>(depth), ' ');
+  out += j.is_object() ? '}' : ']';
+}
+
+std::string indexed(const std::string& path, size_t i) {
+  return path + "[" + std::to_string(i) + "]";
+}
+
+}  // namespace
+
+std::string HouseSpec::name() const {
+  return preset + "/" + split + "/" + std::to_string(index);
+}
+
+int32_t HouseSpec::maxInstance() const {
+  int32_t m = 0;
+  for (const HouseRoom& r : rooms) m = std::max({m, r.floor_instance, r.ceiling_instance});
+  for (const HouseWall& w : walls) m = std::max(m, w.instance);
+  for (const PlacedItem& p : items) m = std::max(m, p.instance);
+  for (const SubmeshInstance& s : submeshes) m = std::max(m, s.instance);
+  return m;
+}
+
+namespace {
+bool eq(Vec2f a, Vec2f b) {
+  return a.x == b.x && a.y == b.y;
+}
+bool eq(Vec3f a, Vec3f b) {
+  return a.x == b.x && a.y == b.y && a.z == b.z;
+}
+}  // namespace
+
+bool operator==(const HouseDoor& a, const HouseDoor& b) {
+  return a.offset == b.offset && a.width == b.width && a.height == b.height;
+}
+bool operator==(const HouseRoom& a, const HouseRoom& b) {
+  return a.type == b.type &&
+         std::equal(a.polygon.begin(), a.polygon.end(), b.polygon.begin(), b.polygon.end(),
+                    [](Vec2f p, Vec2f q) { return eq(p, q); }) &&
+         a.floor_texture == b.floor_texture && a.wall_texture == b.wall_texture &&
+         a.floor_instance == b.floor_instance && a.ceiling_instance == b.ceiling_instance;
+}
+bool operator==(const HouseWall& a, const HouseWall& b) {
+  return eq(a.a, b.a) && eq(a.b, b.b) && a.thickness == b.thickness && a.height == b.height &&
+         a.rooms == b.rooms && a.doors == b.doors && a.instance == b.instance;
+}
+bool operator==(const PlacedItem& a, const PlacedItem& b) {
+  return a.instance == b.instance && a.item_id == b.item_id && a.category == b.category &&
+         a.role == b.role && a.room == b.room && eq(a.position, b.position) && a.yaw == b.yaw &&
+         eq(a.size, b.size) && a.support == b.support;
+}
+bool operator==(const SubmeshInstance& a, const SubmeshInstance& b) {
+  return a.instance == b.instance && a.item_instance == b.item_instance &&
+         a.category == b.category && a.selector == b.selector && a.parts == b.parts;
+}
+bool operator==(const HouseSpec& a, const HouseSpec& b) {
+  return a.version == b.version && a.preset == b.preset && a.split == b.split &&
+         a.index == b.index && a.seed == b.seed && a.ceiling_height == b.ceiling_height &&
+         a.rooms == b.rooms && a.walls == b.walls && a.items == b.items &&
+         a.submeshes == b.submeshes;
+}
+
+std::string houseToJson(const HouseSpec& spec) {
+  Json j;
+  j["version"] = spec.version;
+  j["preset"] = spec.preset;
+  j["split"] = spec.split;
+  j["index"] = spec.index;
+  j["seed"] = spec.seed;
+  j["ceiling_height"] = metres(spec.ceiling_height);
+  Json rooms = Json::array();
+  for (const HouseRoom& r : spec.rooms) {
+    Json o;
+    o["type"] = r.type;
+    Json poly = Json::array();
+    for (Vec2f p : r.polygon) poly.push_back(vec2(p));
+    o["polygon"] = std::move(poly);
+    o["floor_texture"] = r.floor_texture;
+    o["wall_texture"] = r.wall_texture;
+    o["floor_instance"] = r.floor_instance;
+    o["ceiling_instance"] = r.ceiling_instance;
+    rooms.push_back(std::move(o));
+  }
+  j["rooms"] = std::move(rooms);
+  Json walls = Json::array();
+  for (const HouseWall& w : spec.walls) {
+    Json o;
+    o["instance"] = w.instance;
+    o["a"] = vec2(w.a);
+    o["b"] = vec2(w.b);
+    o["thickness"] = metres(w.thickness);
+    o["height"] = metres(w.height);
+    o["rooms"] = Json::array({w.rooms[0], w.rooms[1]});
+    Json doors = Json::array();
+    for (const HouseDoor& d : w.doors)
+      doors.push_back(Json{
+          {"offset", metres(d.offset)}, {"width", metres(d.width)}, {"height", metres(d.height)}});
+    o["doors"] = std::move(doors);
+    walls.push_back(std::move(o));
+  }
+  j["walls"] = std::move(walls);
+  Json items = Json::array();
+  for (const PlacedItem& p : spec.items) {
+    Json o;
+    o["instance"] = p.instance;
+    o["item_id"] = p.item_id;
+    o["category"] = p.category;
+    o["role"] = p.role;
+    o["room"] = p.room;
+    o["position"] = vec3(p.position);
+    o["yaw"] = radians(p.yaw);
+    o["size"] = vec3(p.size);
+    o["support"] = p.support;
+    items.push_back(std::move(o));
+  }
+  j["items"] = std::move(items);
+  Json subs = Json::array();
+  for (const SubmeshInstance& s : spec.submeshes) {
+    Json o;
+    o["instance"] = s.instance;
+    o["item_instance"] = s.item_instance;
+    o["category"] = s.category;
+    o["selector"] = s.selector;
+    o["parts"] = s.parts;
+    subs.push_back(std::move(o));
+  }
+  j["submeshes"] = std::move(subs);
+  std::string out;
+  emit(j, 0, out);
+  return out + "\n";
+}
+
+HouseSpec houseFromJson(const std::string& text, const std::string& where) {
+  Json j;
+  try {
+    j = Json::parse(text);
+  } catch (const Json::parse_error& e) {
+    throw Error(where, std::string("malformed JSON: ") + e.what());
+  }
+  const Reader root(j, "", where);
+  HouseSpec spec;
+  spec.version = root.i32("version");
+  if (spec.version != kHouseFormatVersion)
+    root.fail("version", "unsupported format version " + std::to_string(spec.version) +
+                             " (this build reads " + std::to_string(kHouseFormatVersion) + ")");
+  spec.preset = root.str("preset");
+  spec.split = root.str("split");
+  spec.index = root.i32("index");
+  spec.seed = root.u64("seed");
+  spec.ceiling_height = root.flt("ceiling_height");
+  const Json& rooms = root.array("rooms");
+  for (size_t i = 0; i < rooms.size(); ++i) {
+    const Reader r(rooms[i], indexed("rooms", i), where);
+    HouseRoom room;
+    room.type = r.str("type");
+    const Json& poly = r.array("polygon");
+    for (size_t k = 0; k < poly.size(); ++k) {
+      if (!poly[k].is_array() || poly[k].size() != 2 || !poly[k][0].is_number() ||
+          !poly[k][1].is_number())
+        r.fail(indexed("polygon", k), "expected [x, z]");
+      room.polygon.push_back({poly[k][0].get<float>(), poly[k][1].get<float>()});
+    }
+    if (room.polygon.size() < 3) r.fail("polygon", "needs at least 3 points");
+    room.floor_texture = r.str("floor_texture");
+    room.wall_texture = r.str("wall_texture");
+    room.floor_instance = r.i32("floor_instance");
+    room.ceiling_instance = r.i32("ceiling_instance");
+    spec.rooms.push_back(std::move(room));
+  }
+  const int32_t room_count = static_cast<int32_t>(spec.rooms.size());
+  const Json& walls = root.array("walls");
+  for (size_t i = 0; i < walls.size(); ++i) {
+    const Reader r(walls[i], indexed("walls", i), where);
+    HouseWall w;
+    w.instance = r.i32("instance");
+    w.a = r.v2("a");
+    w.b = r.v2("b");
+    w.thickness = r.flt("thickness");
+    w.height = r.flt("height");
+    const Json& wr = r.array("rooms");
+    if (wr.size() != 2 || !wr[0].is_number_integer() || !wr[1].is_number_integer())
+      r.fail("rooms", "expected two room indices");
+    for (int s = 0; s < 2; ++s) {
+      w.rooms[s] = wr[s].get<int32_t>();
+      if (w.rooms[s] < -1 || w.rooms[s] >= room_count) r.fail("rooms", "room index out of range");
+    }
+    const Json& doors = r.array("doors");
+    for (size_t k = 0; k < doors.size(); ++k) {
+      const Reader d(doors[k], r.child(indexed("doors", k)), where);
+      w.doors.push_back({d.flt("offset"), d.flt("width"), d.flt("height")});
+    }
+    spec.walls.push_back(std::move(w));
+  }
+  const Json& items = root.array("items");
+  for (size_t i = 0; i < items.size(); ++i) {
+    const Reader r(items[i], indexed("items", i), where);
+    PlacedItem p;
+    p.instance = r.i32("instance");
+    p.item_id = r.str("item_id");
+    p.category = r.str("category");
+    p.role = r.str("role");
+    p.room = r.i32("room");
+    if (p.room < -1 || p.room >= room_count) r.fail("room", "room index out of range");
+    p.position = r.v3("position");
+    p.yaw = r.flt("yaw");
+    p.size = r.v3("size");
+    p.support = r.i32("support");
+    spec.items.push_back(std::move(p));
+  }
+  const Json& subs = root.array("submeshes");
+  for (size_t i = 0; i < subs.size(); ++i) {
+    const Reader r(subs[i], indexed("submeshes", i), where);
+    SubmeshInstance s;
+    s.instance = r.i32("instance");
+    s.item_instance = r.i32("item_instance");
+    s.category = r.str("category");
+    s.selector = r.str("selector");
+    if (s.selector != "og" && s.selector != "mtl") r.fail("selector", "expected \"og\" or \"mtl\"");
+    s.parts = r.strings("parts");
+    spec.submeshes.push_back(std::move(s));
+  }
+  // Instance ids must be exactly 1..N so that Scene::instances[id - 1].id == id.
+  const int32_t n = spec.maxInstance();
+  std::vector<int32_t> seen(static_cast<size_t>(n) + 1, 0);
+  auto claim = [&](int32_t id, const std::string& field) {
+    if (id < 1 || id > n) throw Error(where, "field " + field + ": instance id out of range");
+    if (seen[id]++)
+      throw Error(where, "field " + field + ": instance id " + std::to_string(id) + " used twice");
+  };
+  for (size_t i = 0; i < spec.rooms.size(); ++i) {
+    claim(spec.rooms[i].floor_instance, indexed("rooms", i) + ".floor_instance");
+    claim(spec.rooms[i].ceiling_instance, indexed("rooms", i) + ".ceiling_instance");
+  }
+  for (size_t i = 0; i < spec.walls.size(); ++i)
+    claim(spec.walls[i].instance, indexed("walls", i) + ".instance");
+  for (size_t i = 0; i < spec.items.size(); ++i)
+    claim(spec.items[i].instance, indexed("items", i) + ".instance");
+  for (size_t i = 0; i < spec.submeshes.size(); ++i)
+    claim(spec.submeshes[i].instance, indexed("submeshes", i) + ".instance");
+  for (int32_t id = 1; id <= n; ++id)
+    if (!seen[id]) throw Error(where, "instance id " + std::to_string(id) + " is not used");
+  for (size_t i = 0; i < spec.submeshes.size(); ++i) {
+    const int32_t host = spec.submeshes[i].item_instance;
+    if (std::none_of(spec.items.begin(), spec.items.end(),
+                     [&](const PlacedItem& p) { return p.instance == host; }))
+      throw Error(where, "field " + indexed("submeshes", i) + ".item_instance: no placed item " +
+                             std::to_string(host));
+  }
+  return spec;
+}
+
+void writeHouse(const std::filesystem::path& path, const HouseSpec& spec) {
+  const std::string text = houseToJson(spec);
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  if (!out) throw Error(path.string(), "cannot write the house file");
+  out.write(text.data(), static_cast<std::streamsize>(text.size()));
+  if (!out) throw Error(path.string(), "write failed");
+}
+
+HouseSpec readHouse(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(path.string(), "cannot open the house file");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return houseFromJson(ss.str(), path.string());
+}
+
+}  // namespace cow

@@ -1,0 +1,65 @@
+// The render system: ray-cast RGB, depth and instance images for every active slot at its true
+// pose with Embree 3. One RenderScene (BVH + shading tables) per loaded house, shared read-only.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+
+#include "components/camera.hpp"
+#include "components/pose.hpp"
+#include "engine/table.hpp"
+#include "scenes/scene.hpp"
+
+namespace cow {
+
+// A house made ready to ray-cast: its BVH (static, high build quality) on the process-wide
+// Embree device, and the flat per-triangle / per-material tables that shading reads.
+// Immutable once built; any number of threads may render from it at once.
+class RenderScene {
+ public:
+  // Triangles whose material opacity is below 0.5 are left out. Textures are converted once to
+  // power-of-two RGBA8 (at most 1024 texels a side) so that wrapping is a bit mask.
+  // Throws cow::Error(scene.name, ...) when the scene refers to a vertex, material or texture
+  // it does not have, or a texture's pixels do not match its size.
+  explicit RenderScene(const Scene& scene);
+  ~RenderScene();
+  RenderScene(RenderScene&&) noexcept;
+  RenderScene& operator=(RenderScene&&) noexcept;
+
+  const std::string& name() const;
+  int64_t triangleCount() const;  // triangles in the BVH (the opaque ones)
+
+  struct Impl;
+  const Impl& impl() const { return *impl_; }
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+// Throws cow::Error("camera", ...) unless the size is 1..8192 pixels a side, the field of view
+// is in (0, 180) degrees and the height is finite.
+void checkCamera(const Camera& camera);
+
+// Adds the kRgb [H,W,3], kDepth [H,W] and kInstance [H,W] columns for the camera (checked).
+void addRenderColumns(const Camera& camera, Table& table);
+
+// For every active slot: RGB, depth and instance at the slot's true pose, written into the
+// slot's kRgb / kDepth / kInstance images. Reads kTruePose, kActive (absent: every slot is
+// active) and kSceneIndex (absent: scene 0), which must index `scenes`. Inactive slots' images
+// are left as they are. Each pixel depends only on its own slot's pose, so the output does not
+// change with the thread count or with which other slots are in the batch.
+void renderSystem(const Camera& camera, std::span<const RenderScene* const> scenes, Table& table);
+
+// The same rays as renderSystem, intersection only: nothing is shaded or written. Returns how
+// many rays hit something. For measuring the shading overhead.
+int64_t intersectSystem(const Camera& camera, std::span<const RenderScene* const> scenes,
+                        const Table& table);
+
+// One view into caller-owned images: rgb [H*W*3], depth [H*W], instance [H*W]. For tools and
+// tests; renderSystem produces the same pixels.
+void renderView(const Camera& camera, const RenderScene& scene, const Pose& pose,
+                std::span<uint8_t> rgb, std::span<float> depth, std::span<int32_t> instance);
+
+}  // namespace cow

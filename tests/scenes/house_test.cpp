@@ -1,0 +1,170 @@
+// Tests of the house spec's JSON form (scenes/house.hpp): round trips, deterministic bytes and
+// one clear error per malformed document.
+#include "scenes/house.hpp"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "engine/error.hpp"
+
+namespace cow {
+namespace {
+
+namespace fs = std::filesystem;
+
+// One 4 m x 3 m room with a door in its low-z wall, a sofa and the sofa's cushions.
+HouseSpec smallHouse() {
+  HouseSpec s;
+  s.preset = "habitat-like";
+  s.split = "val";
+  s.index = 7;
+  s.seed = 1000007;
+  s.ceiling_height = 2.6f;
+  HouseRoom r;
+  r.type = "living";
+  r.polygon = {{0, 3}, {4, 3}, {4, 0}, {0, 0}};
+  r.floor_texture = "eTeks#woodenFloor";
+  r.wall_texture = "eTeks#roughcast";
+  r.floor_instance = 1;
+  r.ceiling_instance = 2;
+  s.rooms.push_back(r);
+  const Vec2f corners[5] = {{0, 0}, {4, 0}, {4, 3}, {0, 3}, {0, 0}};
+  for (int i = 0; i < 4; ++i) {
+    HouseWall w;
+    w.a = corners[i];
+    w.b = corners[i + 1];
+    w.height = 2.6f;
+    w.rooms = {0, -1};
+    w.instance = 3 + i;
+    if (i == 0) w.doors.push_back({1.25f, 0.9f, 2.0f});
+    s.walls.push_back(w);
+  }
+  PlacedItem sofa;
+  sofa.instance = 7;
+  sofa.item_id = "eTeks#sofa2";
+  sofa.category = "sofa";
+  sofa.role = "sofa";
+  sofa.room = 0;
+  sofa.position = {2.0f, 0.0f, 2.5123f};
+  sofa.yaw = 3.141593f;
+  sofa.size = {2.0f, 0.88f, 0.865f};
+  s.items.push_back(sofa);
+  SubmeshInstance cushions;
+  cushions.instance = 8;
+  cushions.item_instance = 7;
+  cushions.category = "cushion";
+  cushions.selector = "og";
+  cushions.parts = {"LeftPillow", "RightPillow"};
+  s.submeshes.push_back(cushions);
+  return s;
+}
+
+fs::path tempFile(const std::string& name) {
+  return fs::temp_directory_path() / ("cow-house-" + std::to_string(::getpid()) + "-" + name);
+}
+
+std::string errorOf(const std::string& text, const std::string& where = "house.json") {
+  try {
+    houseFromJson(text, where);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// The small house's JSON with one edit applied to the parsed document.
+template <class F>
+std::string edited(F&& edit) {
+  nlohmann::ordered_json j = nlohmann::ordered_json::parse(houseToJson(smallHouse()));
+  edit(j);
+  return j.dump();
+}
+
+TEST(House, WriteThenReadGivesTheSameSpec) {
+  const HouseSpec s = smallHouse();
+  const fs::path p = tempFile("roundtrip.json");
+  writeHouse(p, s);
+  const HouseSpec back = readHouse(p);
+  EXPECT_EQ(back, s);
+  EXPECT_EQ(back.walls[0].doors.size(), 1u);
+  EXPECT_FLOAT_EQ(back.items[0].position.z, 2.5123f);
+  EXPECT_EQ(back.submeshes[0].parts[1], "RightPillow");
+  EXPECT_EQ(back.maxInstance(), 8);
+  EXPECT_EQ(back.name(), "habitat-like/val/7");
+  fs::remove(p);
+}
+
+TEST(House, JsonIsDeterministicAndStable) {
+  const std::string a = houseToJson(smallHouse());
+  EXPECT_EQ(a, houseToJson(smallHouse()));
+  // Reading and writing again changes no byte.
+  EXPECT_EQ(houseToJson(houseFromJson(a, "a.json")), a);
+  // Fixed formatting: 0.1 mm for metres, 1e-6 for radians.
+  EXPECT_NE(a.find("[2.0,0.0,2.5123]"), std::string::npos);
+  EXPECT_NE(a.find("\"yaw\": 3.141593"), std::string::npos);
+  EXPECT_EQ(a.rfind("{\n \"version\": 1,", 0), 0u);
+}
+
+TEST(House, ChangedSpecsCompareUnequal) {
+  HouseSpec b = smallHouse();
+  b.items[0].yaw = 0;
+  EXPECT_FALSE(b == smallHouse());
+  HouseSpec c = smallHouse();
+  c.walls[0].doors[0].offset = 1.3f;
+  EXPECT_FALSE(c == smallHouse());
+}
+
+TEST(House, MalformedJsonNamesTheFile) {
+  const fs::path p = tempFile("broken.json");
+  { std::ofstream(p) << "{\"version\": 1, \"rooms\": [ }"; }
+  try {
+    readHouse(p);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.where(), p.string());
+    EXPECT_NE(std::string(e.what()).find("malformed JSON"), std::string::npos) << e.what();
+  }
+  fs::remove(p);
+  EXPECT_THROW(readHouse(tempFile("absent.json")), Error);
+}
+
+TEST(House, MissingFieldIsNamed) {
+  const std::string text = edited([](auto& j) { j["rooms"][0].erase("type"); });
+  EXPECT_EQ(errorOf(text), "house.json: field rooms[0].type: missing");
+  const std::string no_items = edited([](auto& j) { j.erase("items"); });
+  EXPECT_EQ(errorOf(no_items), "house.json: field items: missing");
+  const std::string door = edited([](auto& j) { j["walls"][0]["doors"][0].erase("width"); });
+  EXPECT_EQ(errorOf(door), "house.json: field walls[0].doors[0].width: missing");
+}
+
+TEST(House, MistypedFieldIsNamed) {
+  const std::string text = edited([](auto& j) { j["ceiling_height"] = "high"; });
+  EXPECT_EQ(errorOf(text), "house.json: field ceiling_height: expected a number");
+  const std::string pos = edited([](auto& j) { j["items"][0]["position"] = {1, 2}; });
+  EXPECT_EQ(errorOf(pos), "house.json: field items[0].position: expected 3 numbers");
+  const std::string inst = edited([](auto& j) { j["items"][0]["instance"] = 7.5; });
+  EXPECT_EQ(errorOf(inst), "house.json: field items[0].instance: expected an integer");
+  const std::string root = "[1, 2]";
+  EXPECT_EQ(errorOf(root), "house.json: field (root): expected an object");
+}
+
+TEST(House, InconsistentDocumentsAreRejected) {
+  const std::string version = edited([](auto& j) { j["version"] = 99; });
+  EXPECT_NE(errorOf(version).find("field version: unsupported format version 99"),
+            std::string::npos);
+  const std::string twice = edited([](auto& j) { j["submeshes"][0]["instance"] = 7; });
+  EXPECT_NE(errorOf(twice).find("instance id 7 used twice"), std::string::npos) << errorOf(twice);
+  const std::string host = edited([](auto& j) { j["submeshes"][0]["item_instance"] = 3; });
+  EXPECT_NE(errorOf(host).find("submeshes[0].item_instance: no placed item 3"), std::string::npos);
+  const std::string room = edited([](auto& j) { j["items"][0]["room"] = 4; });
+  EXPECT_EQ(errorOf(room), "house.json: field items[0].room: room index out of range");
+  const std::string sel = edited([](auto& j) { j["submeshes"][0]["selector"] = "name"; });
+  EXPECT_NE(errorOf(sel).find("submeshes[0].selector"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace cow

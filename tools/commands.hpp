@@ -1,0 +1,12 @@
+// The `cow` subcommands, one file each; every register function adds its subcommand (with its
+// options and a callback) to the app.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace cow::tools {
+
+void registerScenesCommand(CLI::App& app);  // cow scenes gen|stats  (scenes_command.cpp)
+void registerRenderCommand(CLI::App& app);  // cow render            (render_command.cpp)
+
+}  // namespace cow::tools

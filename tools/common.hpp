@@ -1,0 +1,25 @@
+// Pieces several `cow` subcommands share: where the furniture catalogs are, and loading a house
+// file into a scene.
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "scenes/catalog.hpp"
+#include "scenes/scene.hpp"
+
+namespace cow::tools {
+
+struct CatalogOptions {
+  std::string furniture_dir = CatalogPaths{}.furniture_dir.string();
+};
+// --furniture-dir (or $COW_FURNITURE_DIR).
+void addCatalogOptions(CLI::App& command, CatalogOptions& options);
+Catalog openCatalog(const CatalogOptions& options);
+
+// Reads a house spec and builds its scene; errors name the file.
+Scene loadHouseScene(const std::filesystem::path& house_file, const Catalog& catalog);
+
+}  // namespace cow::tools

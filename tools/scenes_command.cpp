@@ -1,0 +1,128 @@
+// cow scenes gen: write procedurally generated house specs; cow scenes stats: what a folder of
+// house specs holds (rooms, area, instances per category, triangles).
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "engine/error.hpp"
+#include "scenes/categories.hpp"
+#include "scenes/house.hpp"
+#include "scenes/house_generator.hpp"
+#include "scenes/scene_builder.hpp"
+#include "tools/commands.hpp"
+#include "tools/common.hpp"
+
+namespace cow::tools {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct GenOptions {
+  std::string preset = "habitat-like";
+  std::string split = "val";
+  int32_t count = 1;
+  int32_t start = 0;
+  std::string out;
+  CatalogOptions catalog;
+};
+
+std::string houseFileName(const std::string& preset, const std::string& split, int32_t index) {
+  char buffer[128];
+  std::snprintf(buffer, sizeof buffer, "%s_%s_%04d.json", preset.c_str(), split.c_str(), index);
+  return buffer;
+}
+
+void runGen(const GenOptions& options) {
+  if (options.count < 1) throw Error("--count", "must be at least 1");
+  const Catalog catalog = openCatalog(options.catalog);
+  const CategoryTable table = CategoryTable::load();
+  fs::create_directories(options.out);
+  for (int32_t i = options.start; i < options.start + options.count; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const HouseSpec spec = generateHouse(catalog, table, options.preset, options.split, i);
+    const fs::path path = fs::path(options.out) / houseFileName(options.preset, options.split, i);
+    writeHouse(path, spec);
+    const double ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("%s: %zu rooms, %zu items, %d instances (%.0f ms)\n", path.string().c_str(),
+                spec.rooms.size(), spec.items.size(), spec.maxInstance(), ms);
+  }
+}
+
+struct StatsOptions {
+  std::string dir;
+  CatalogOptions catalog;
+};
+
+void runStats(const StatsOptions& options) {
+  if (!fs::is_directory(options.dir)) throw Error(options.dir, "not a directory");
+  std::vector<fs::path> files;
+  for (const auto& entry : fs::directory_iterator(options.dir))
+    if (entry.path().extension() == ".json") files.push_back(entry.path());
+  std::sort(files.begin(), files.end());
+  if (files.empty()) throw Error(options.dir, "holds no house specs (*.json)");
+
+  const Catalog catalog = openCatalog(options.catalog);
+  std::map<std::string, int32_t> totals;  // instances per category over all houses
+  std::map<std::string, int32_t> houses_with;
+  int64_t triangles = 0;
+  double area = 0;
+  size_t rooms = 0;
+  std::printf("%-32s %5s %8s %9s %10s\n", "house", "rooms", "area m2", "instances", "triangles");
+  for (const fs::path& file : files) {
+    const HouseSpec spec = readHouse(file);
+    const Scene scene = buildScene(spec, catalog);
+    float house_area = 0;
+    for (const Room& room : scene.rooms) house_area += room.area;
+    std::map<std::string, int32_t> seen;
+    for (const Instance& inst : scene.instances)
+      if (!inst.category.empty()) ++seen[inst.category];
+    for (const auto& [category, n] : seen) {
+      totals[category] += n;
+      ++houses_with[category];
+    }
+    std::printf("%-32s %5zu %8.1f %9zu %10zu\n", file.filename().string().c_str(),
+                spec.rooms.size(), house_area, scene.instances.size(), scene.mesh.triangles.size());
+    triangles += static_cast<int64_t>(scene.mesh.triangles.size());
+    area += house_area;
+    rooms += spec.rooms.size();
+  }
+  std::printf("%-32s %5zu %8.1f %9s %10lld\n\n", "total", rooms, area, "",
+              static_cast<long long>(triangles));
+  std::printf("%-20s %9s %7s\n", "category", "instances", "houses");
+  for (const auto& [category, n] : totals)
+    std::printf("%-20s %9d %4d/%zu\n", category.c_str(), n, houses_with[category], files.size());
+}
+
+}  // namespace
+
+void registerScenesCommand(CLI::App& app) {
+  CLI::App* scenes = app.add_subcommand("scenes", "Generate houses and describe them");
+  scenes->require_subcommand(1);
+
+  auto gen = std::make_shared<GenOptions>();
+  CLI::App* gen_cmd = scenes->add_subcommand("gen", "Generate furnished house specs (JSON)");
+  gen_cmd->add_option("--preset", gen->preset, "habitat-like or robothor-like")
+      ->capture_default_str();
+  gen_cmd->add_option("--split", gen->split, "train, val or test (disjoint seed ranges)")
+      ->capture_default_str();
+  gen_cmd->add_option("--count", gen->count, "How many houses")->capture_default_str();
+  gen_cmd->add_option("--start", gen->start, "Index of the first house in the split")
+      ->capture_default_str();
+  gen_cmd->add_option("--out", gen->out, "Output folder")->required();
+  addCatalogOptions(*gen_cmd, gen->catalog);
+  gen_cmd->callback([gen] { runGen(*gen); });
+
+  auto stats = std::make_shared<StatsOptions>();
+  CLI::App* stats_cmd =
+      scenes->add_subcommand("stats", "Rooms, area, instances per category and triangles");
+  stats_cmd->add_option("dir", stats->dir, "Folder of house specs")->required();
+  addCatalogOptions(*stats_cmd, stats->catalog);
+  stats_cmd->callback([stats] { runStats(*stats); });
+}
+
+}  // namespace cow::tools
