@@ -4,6 +4,8 @@
 // Usage: bench_render [seconds per measurement, default 1] [batch sizes, default 1,16,64,256]
 #include <tbb/info.h>
 
+#include <time.h>
+
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -20,6 +22,14 @@ namespace {
 
 double now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+// CPU seconds of the whole process (all threads): on a machine shared with other work this
+// counts only the time the benchmark actually ran, so the ratio of two is steadier.
+double cpuNow() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
 }
 
 }  // namespace
@@ -48,9 +58,11 @@ int main(int argc, char** argv) {
   const RenderScene* scenes[] = {&render_scene};
   const Camera camera;  // 224 x 224, HFOV 90
   const int64_t rays_per_frame = static_cast<int64_t>(camera.width) * camera.height;
-  std::printf("{\"bench\":\"render_scene\",\"triangles\":%lld,\"build_s\":%.3f,\"threads\":%d}\n",
-              static_cast<long long>(render_scene.triangleCount()), build_s,
-              tbb::info::default_concurrency());
+  std::printf(
+      "{\"bench\":\"render_scene\",\"triangles\":%lld,\"build_s\":%.3f,\"threads\":%d,"
+      "\"kernel\":\"%s\"}\n",
+      static_cast<long long>(render_scene.triangleCount()), build_s,
+      tbb::info::default_concurrency(), renderKernelName());
 
   for (int32_t batch : batches) {
     Table table(batch);
@@ -68,26 +80,29 @@ int main(int argc, char** argv) {
     int64_t hits = intersectSystem(camera, scenes, table);
 
     // Alternate the two so that load from other processes hits both alike.
-    double render_s = 0, intersect_s = 0;
+    double render_s = 0, intersect_s = 0, render_cpu = 0, intersect_cpu = 0;
     int64_t frames = 0;
     while (render_s + intersect_s < 2 * seconds || frames < 4 * batch) {
-      double t0 = now();
+      const double t0 = now(), c0 = cpuNow();
       renderSystem(camera, scenes, table);
-      double t1 = now();
+      const double t1 = now(), c1 = cpuNow();
       hits += intersectSystem(camera, scenes, table);
-      double t2 = now();
+      const double t2 = now(), c2 = cpuNow();
       render_s += t1 - t0;
       intersect_s += t2 - t1;
+      render_cpu += c1 - c0;
+      intersect_cpu += c2 - c1;
       frames += batch;
     }
     const double render_fps = frames / render_s, intersect_fps = frames / intersect_s;
     std::printf(
         "{\"bench\":\"render\",\"batch\":%d,\"width\":%d,\"height\":%d,\"frames\":%lld,"
         "\"render_fps\":%.1f,\"render_mrays_s\":%.2f,\"intersect_fps\":%.1f,"
-        "\"intersect_mrays_s\":%.2f,\"render_over_intersect\":%.3f,\"hit_fraction\":%.3f}\n",
+        "\"intersect_mrays_s\":%.2f,\"render_over_intersect\":%.3f,"
+        "\"render_over_intersect_cpu_time\":%.3f,\"hit_fraction\":%.3f}\n",
         batch, camera.width, camera.height, static_cast<long long>(frames), render_fps,
         render_fps * rays_per_frame * 1e-6, intersect_fps, intersect_fps * rays_per_frame * 1e-6,
-        render_fps / intersect_fps,
+        render_fps / intersect_fps, intersect_cpu / render_cpu,
         static_cast<double>(hits) / (static_cast<double>(frames + batch) * rays_per_frame));
     std::fflush(stdout);
   }

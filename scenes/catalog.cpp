@@ -2,14 +2,12 @@
 
 #include <algorithm>
 #include <charconv>
+#include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <future>
 #include <mutex>
 #include <unordered_map>
-
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
 #include "engine/error.hpp"
 #include "engine/log.hpp"
@@ -339,18 +337,14 @@ Catalog Catalog::open(const CatalogPaths& paths) {
   return Catalog(std::move(impl));
 }
 
-const std::vector<CatalogItem>& Catalog::items() const {
-  return impl_->items;
-}
+const std::vector<CatalogItem>& Catalog::items() const { return impl_->items; }
 
 const CatalogItem* Catalog::find(std::string_view id) const {
   const auto it = impl_->by_id.find(std::string(id));
   return it == impl_->by_id.end() ? nullptr : &impl_->items[it->second];
 }
 
-const std::vector<Catalog::TileTexture>& Catalog::textures() const {
-  return impl_->textures;
-}
+const std::vector<Catalog::TileTexture>& Catalog::textures() const { return impl_->textures; }
 
 namespace {
 

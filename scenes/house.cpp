@@ -15,19 +15,11 @@ using Json = nlohmann::ordered_json;
 
 // Metres are written to 0.1 mm, radians to 1e-6: the shortest round-trip form of the rounded
 // double is then short and the same on every machine.
-double metres(float v) {
-  return std::round(static_cast<double>(v) * 1e4) / 1e4;
-}
-double radians(float v) {
-  return std::round(static_cast<double>(v) * 1e6) / 1e6;
-}
+double metres(float v) { return std::round(static_cast<double>(v) * 1e4) / 1e4; }
+double radians(float v) { return std::round(static_cast<double>(v) * 1e6) / 1e6; }
 
-Json vec2(Vec2f v) {
-  return Json::array({metres(v.x), metres(v.y)});
-}
-Json vec3(Vec3f v) {
-  return Json::array({metres(v.x), metres(v.y), metres(v.z)});
-}
+Json vec2(Vec2f v) { return Json::array({metres(v.x), metres(v.y)}); }
+Json vec3(Vec3f v) { return Json::array({metres(v.x), metres(v.y), metres(v.z)}); }
 
 // Reads fields of one JSON object, naming the field's full path in every error.
 class Reader {
@@ -145,9 +137,7 @@ std::string indexed(const std::string& path, size_t i) {
 
 }  // namespace
 
-std::string HouseSpec::name() const {
-  return preset + "/" + split + "/" + std::to_string(index);
-}
+std::string HouseSpec::name() const { return preset + "/" + split + "/" + std::to_string(index); }
 
 int32_t HouseSpec::maxInstance() const {
   int32_t m = 0;
@@ -159,12 +149,8 @@ int32_t HouseSpec::maxInstance() const {
 }
 
 namespace {
-bool eq(Vec2f a, Vec2f b) {
-  return a.x == b.x && a.y == b.y;
-}
-bool eq(Vec3f a, Vec3f b) {
-  return a.x == b.x && a.y == b.y && a.z == b.z;
-}
+bool eq(Vec2f a, Vec2f b) { return a.x == b.x && a.y == b.y; }
+bool eq(Vec3f a, Vec3f b) { return a.x == b.x && a.y == b.y && a.z == b.z; }
 }  // namespace
 
 bool operator==(const HouseDoor& a, const HouseDoor& b) {

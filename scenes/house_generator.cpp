@@ -60,15 +60,9 @@ uint64_t hashString(std::string_view s) {
 }
 
 // Spec values are stored rounded to what the JSON keeps, so a written spec reads back equal.
-float q(float v) {
-  return static_cast<float>(std::round(static_cast<double>(v) * 1e4) / 1e4);
-}
-float qYaw(float v) {
-  return static_cast<float>(std::round(static_cast<double>(v) * 1e6) / 1e6);
-}
-float snap(float v, float step) {
-  return std::round(v / step) * step;
-}
+float q(float v) { return static_cast<float>(std::round(static_cast<double>(v) * 1e4) / 1e4); }
+float qYaw(float v) { return static_cast<float>(std::round(static_cast<double>(v) * 1e6) / 1e6); }
+float snap(float v, float step) { return std::round(v / step) * step; }
 
 // Axis-aligned rectangle in (x, z), x0 < x1 and z0 < z1.
 struct Rect {
@@ -766,7 +760,7 @@ bool Generator::fits(RoomState& rs, const Placed& p, bool check_walk) {
   if (p.collides) {
     for (const Placed& o : rs.placed) {
       if (!o.collides) continue;
-      if (!o.fp.overlaps(p.fp, -0.005f)) continue;
+      if (!o.fp.overlaps(p.fp, 0.002f)) continue;  // keep 2 mm apart, past rounding
       if (p.y0 < o.y1 - 0.005f && o.y0 < p.y1 - 0.005f) return false;
     }
   }

@@ -23,8 +23,8 @@ uint64_t houseSeed(std::string_view split, int32_t index);
 // Presets: "habitat-like" (houses of ~80-150 m^2, 5-9 rooms, the 21 Habitat categories) and
 // "robothor-like" (apartments of ~40-70 m^2, 3-5 rooms, several of the 12 RoboTHOR objects).
 // Throws cow::Error for an unknown preset or split or an index out of range.
-HouseSpec generateHouse(const Catalog& catalog, const CategoryTable& table,
-                        std::string_view preset, std::string_view split, int32_t index);
+HouseSpec generateHouse(const Catalog& catalog, const CategoryTable& table, std::string_view preset,
+                        std::string_view split, int32_t index);
 
 // The same from the metadata alone; items the table names but `items` lacks are never placed.
 HouseSpec generateHouse(std::span<const CatalogItem> items,

@@ -5,9 +5,7 @@
 namespace cow {
 namespace {
 
-bool isBlank(char c) {
-  return c == ' ' || c == '\t' || c == '\f';
-}
+bool isBlank(char c) { return c == ' ' || c == '\t' || c == '\f'; }
 
 int hexValue(char c) {
   if (c >= '0' && c <= '9') return c - '0';

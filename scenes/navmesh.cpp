@@ -72,21 +72,13 @@ constexpr float kOverPolyExtent = 0.01f;
 constexpr float kCollisionTolerance = 1e-3f;  // metres, X/Z
 constexpr int kMaxVisited = 16;               // a 0.25 m step crosses a handful of polygons
 
-const float* data(const Vec3f& v) {
-  return &v.x;
-}
-float* data(Vec3f& v) {
-  return &v.x;
-}
+const float* data(const Vec3f& v) { return &v.x; }
+float* data(Vec3f& v) { return &v.x; }
 
-float triangleArea(Vec3f a, Vec3f b, Vec3f c) {
-  return 0.5f * length(cross(b - a, c - a));
-}
+float triangleArea(Vec3f a, Vec3f b, Vec3f c) { return 0.5f * length(cross(b - a, c - a)); }
 
 // Whole cells, with a little slack so that 0.18 / 0.045 stays 4 despite rounding.
-int cellsUp(float metres, float cell) {
-  return static_cast<int>(std::ceil(metres / cell - 1e-3f));
-}
+int cellsUp(float metres, float cell) { return static_cast<int>(std::ceil(metres / cell - 1e-3f)); }
 int cellsDown(float metres, float cell) {
   return static_cast<int>(std::floor(metres / cell + 1e-3f));
 }
@@ -422,21 +414,11 @@ NavMesh NavMesh::build(const Scene& scene, const NavMeshParams& params) {
   return NavMesh(std::move(impl));
 }
 
-const NavMeshParams& NavMesh::params() const {
-  return impl_->params;
-}
-float NavMesh::erosionRadius() const {
-  return impl_->erosion;
-}
-double NavMesh::buildSeconds() const {
-  return impl_->seconds;
-}
-int32_t NavMesh::polygonCount() const {
-  return impl_->polygon_count;
-}
-int32_t NavMesh::islandCount() const {
-  return static_cast<int32_t>(impl_->island_area.size());
-}
+const NavMeshParams& NavMesh::params() const { return impl_->params; }
+float NavMesh::erosionRadius() const { return impl_->erosion; }
+double NavMesh::buildSeconds() const { return impl_->seconds; }
+int32_t NavMesh::polygonCount() const { return impl_->polygon_count; }
+int32_t NavMesh::islandCount() const { return static_cast<int32_t>(impl_->island_area.size()); }
 int32_t NavMesh::islandOfPolygon(int32_t polygon) const {
   COW_ASSERT(polygon >= 0 && polygon < impl_->polygon_count);
   return impl_->poly_island[polygon];
@@ -445,19 +427,11 @@ float NavMesh::islandArea(int32_t island) const {
   COW_ASSERT(island >= 0 && island < islandCount());
   return impl_->island_area[island];
 }
-int32_t NavMesh::largestIsland() const {
-  return islandCount() > 0 ? 0 : -1;
-}
-float NavMesh::navigableArea() const {
-  return impl_->total_area;
-}
-const dtNavMesh* NavMesh::detour() const {
-  return impl_->nav.get();
-}
+int32_t NavMesh::largestIsland() const { return islandCount() > 0 ? 0 : -1; }
+float NavMesh::navigableArea() const { return impl_->total_area; }
+const dtNavMesh* NavMesh::detour() const { return impl_->nav.get(); }
 
-void NavQuery::QueryDeleter::operator()(dtNavMeshQuery* query) const {
-  dtFreeNavMeshQuery(query);
-}
+void NavQuery::QueryDeleter::operator()(dtNavMeshQuery* query) const { dtFreeNavMeshQuery(query); }
 
 NavQuery::NavQuery(const NavMesh& mesh)
     : mesh_(mesh.impl_.get()), query_(dtAllocNavMeshQuery()), filter_(new dtQueryFilter) {

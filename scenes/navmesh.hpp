@@ -98,8 +98,8 @@ class NavQuery {
 
   // Nearest point of the navmesh within the box `point +- half_extents`.
   std::optional<Vec3f> snap(Vec3f point, Vec3f half_extents = kSnapExtents);
-  // True when the navmesh lies right under (or over) `point`: same X/Z within 1 mm, height
-  // within max_y_delta.
+  // True when the navmesh lies right under (or over) `point`: X/Z inside one of its polygons,
+  // height within max_y_delta.
   bool isNavigable(Vec3f point, float max_y_delta = 0.5f) {
     return polygonAt(point, max_y_delta) >= 0;
   }

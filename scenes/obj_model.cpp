@@ -5,9 +5,11 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <unordered_map>
 
 #include "engine/error.hpp"
@@ -69,9 +71,7 @@ Vec3f builtinColour(std::string_view name) {
   return fallbackColour(name);
 }
 
-bool isSpace(char c) {
-  return c == ' ' || c == '\t' || c == '\r';
-}
+bool isSpace(char c) { return c == ' ' || c == '\t' || c == '\r'; }
 
 std::string_view trim(std::string_view s) {
   while (!s.empty() && isSpace(s.front())) s.remove_prefix(1);
@@ -131,25 +131,24 @@ struct MtlEntry {
   std::string texture_path;  // as written after map_Kd, options removed
 };
 
-// map_Kd may carry options (-bm 0.03 -o 0.2 0.2 0.2) before a file name that may hold spaces.
+// map_Kd may carry options (-bm 0.03 -o 0.2 0.2 0.2 -clamp on) before a file name that may
+// hold spaces. Numeric options take up to their count of numbers.
 std::string textureFileName(std::string_view rest) {
   while (!rest.empty() && rest.front() == '-') {
-    std::string_view opt;
-    keyword(rest, opt);
-    const std::string_view name = rest.substr(0, rest.find_first_of(" \t"));
-    rest = opt;
-    int args = 1;
-    if (name == "-o" || name == "-s" || name == "-t") args = 3;
-    if (name == "-mm") args = 2;
-    for (int a = 0; a < args && !rest.empty(); ++a) {
+    std::string_view after;
+    const std::string_view name = keyword(rest, after);
+    rest = after;
+    if (name == "-blendu" || name == "-blendv" || name == "-cc" || name == "-clamp" ||
+        name == "-imfchan" || name == "-type") {
+      keyword(rest, after);  // one word: on/off, a channel, a type
+      rest = after;
+      continue;
+    }
+    const int count = (name == "-o" || name == "-s" || name == "-t") ? 3 : name == "-mm" ? 2 : 1;
+    for (int k = 0; k < count && !rest.empty(); ++k) {
       const char* p = rest.data();
-      float v;
-      if (!readFloat(p, rest.data() + rest.size(), v)) {
-        // Not a number (e.g. -blendu on): one word.
-        keyword(rest, opt);
-        rest = opt;
-        break;
-      }
+      float value;
+      if (!readFloat(p, rest.data() + rest.size(), value)) break;
       rest = trim(rest.substr(static_cast<size_t>(p - rest.data())));
     }
   }
@@ -193,8 +192,16 @@ std::unordered_map<std::string, MtlEntry> parseMtl(std::string_view text) {
 }  // namespace
 
 Texture decodeTexture(const std::string& name, const std::string& bytes) {
+  if (bytes.empty() || bytes.size() > static_cast<size_t>(std::numeric_limits<int>::max())) {
+    return {};
+  }
   const cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
-  cv::Mat bgr = cv::imdecode(raw, cv::IMREAD_COLOR);
+  cv::Mat bgr;
+  try {
+    bgr = cv::imdecode(raw, cv::IMREAD_COLOR);
+  } catch (const cv::Exception&) {
+    return {};  // a damaged image is reported by the caller like a missing one
+  }
   if (bgr.empty()) return {};
   if (bgr.cols > kMaxTextureSize || bgr.rows > kMaxTextureSize) {
     const double s = static_cast<double>(kMaxTextureSize) / std::max(bgr.cols, bgr.rows);
@@ -387,9 +394,16 @@ class ObjBuilder {
       path = joinPath(folder_, baseName(written));
       bytes = zip_.read(path, true);
     }
-    if (bytes) {
+    std::string folded = path;
+    std::transform(folded.begin(), folded.end(), folded.begin(),
+                   [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+    if (const auto same = decoded_index_.find(folded); bytes && same != decoded_index_.end()) {
+      index = same->second;  // another spelling of a texture already decoded
+    } else if (bytes) {
       Texture texture = decodeTexture(path, *bytes);
+      decoded_index_.emplace(folded, -1);
       if (texture.width > 0) {
+        decoded_index_[folded] = static_cast<int32_t>(model_.textures.size());
         index = static_cast<int32_t>(model_.textures.size());
         model_.textures.push_back(std::move(texture));
       } else {
@@ -447,7 +461,8 @@ class ObjBuilder {
   std::vector<uint32_t> corners_;
   std::unordered_map<std::string, MtlEntry> library_;
   std::unordered_map<std::string, size_t> group_index_, material_index_;
-  std::unordered_map<std::string, int32_t> texture_index_;
+  std::unordered_map<std::string, int32_t> texture_index_;  // by the name as written
+  std::unordered_map<std::string, int32_t> decoded_index_;  // by lower-case zip path
   std::string group_name_ = "default", material_name_;
   int32_t group_ = -1, material_ = -1;
   size_t bad_faces_ = 0;

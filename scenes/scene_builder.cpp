@@ -262,6 +262,7 @@ void Builder::item(const PlacedItem& p) {
   const float c = std::cos(p.yaw), s = std::sin(p.yaw);
   SceneMesh& m = scene_.mesh;
   const uint32_t base = static_cast<uint32_t>(m.positions.size());
+  int32_t fallback = -1;  // plain material for triangles the OBJ gave none
   for (size_t i = 0; i < model->positions.size(); ++i) {
     const Vec3f v = (model->positions[i] - origin) * scale;
     m.positions.push_back(
@@ -282,8 +283,8 @@ void Builder::item(const PlacedItem& p) {
       id = material_instance[mat];
     const auto& tri = model->triangles[t];
     m.triangles.push_back({base + tri[0], base + tri[1], base + tri[2]});
-    m.triangle_material.push_back(mat >= 0 ? material_base + mat
-                                           : tile("", {0.7f, 0.7f, 0.7f}).material);
+    if (mat < 0 && fallback < 0) fallback = tile("", {0.7f, 0.7f, 0.7f}).material;
+    m.triangle_material.push_back(mat >= 0 ? material_base + mat : fallback);
     m.triangle_instance.push_back(id);
   }
 }

@@ -7,5 +7,6 @@ target_link_libraries(cow_systems PUBLIC cow_scenes cow_engine PRIVATE embree TB
 target_sources(cow_systems PRIVATE
   render.cpp
 )
-# Lets sqrt in the 16-lane shading loop vectorise (it never sees a negative argument).
-set_source_files_properties(render.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)
+# No fused multiply-adds, so that the AVX-512 and the portable pixel kernels round alike and
+# give the same images on every x86-64 CPU; sqrt needs no errno (its argument is never < 0).
+set_source_files_properties(render.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno")

@@ -697,39 +697,19 @@ COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Store(const RayGrid& 
   }
 }
 
-// Starts loading the shading records of a traced packet, so that they arrive while the next
-// packet is traced: the records are a separate array from Embree's, and a random hit's record
-// is usually not in cache.
-COW_AVX512_TARGET [[gnu::always_inline]] inline void prefetchRecords(const RenderScene::Impl& s,
-                                                                     const RTCRayHit16& rh) {
-  const uint32_t miss = static_cast<uint32_t>(s.triangles);
-  for (int i = 0; i < kLanes; ++i) {
-    const uint32_t prim = rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID ? rh.hit.primID[i] : miss;
-    _mm_prefetch(reinterpret_cast<const char*>(s.shades.data() + prim), _MM_HINT_T0);
-  }
-}
-
 COW_AVX512_TARGET void renderTileRowAvx512(const RenderScene::Impl& s, const RayGrid& g,
                                            const View& v, int ty, const SlotImages& img) {
   RTCIntersectContext context = coherentContext();
-  // Software-pipelined by one packet: trace tile k, prefetch its records, shade tile k - 1.
-  alignas(64) RTCRayHit16 rh[2];
-  alignas(64) int valid[2][kLanes];
+  alignas(64) RTCRayHit16 rh;
+  alignas(64) int valid[kLanes];
   TileOut out;
-  initRowRays(g, v, ty, rh[0]);
-  initRowRays(g, v, ty, rh[1]);
+  initRowRays(g, v, ty, rh);
   const Avx512Rays rays = avx512Rays(g, v, ty);
-  for (int tx = 0; tx <= g.tiles_x; ++tx) {
-    if (tx < g.tiles_x) {
-      RTCRayHit16& cur = rh[tx & 1];
-      avx512TileRays(g, rays, tx, valid[tx & 1], cur);
-      rtcIntersect16(valid[tx & 1], s.bvh, &context, &cur);
-      prefetchRecords(s, cur);
-    }
-    if (tx > 0) {
-      avx512Shade(s, rh[(tx - 1) & 1], out);
-      avx512Store(g, tx - 1, ty, out, img);
-    }
+  for (int tx = 0; tx < g.tiles_x; ++tx) {
+    avx512TileRays(g, rays, tx, valid, rh);
+    rtcIntersect16(valid, s.bvh, &context, &rh);
+    avx512Shade(s, rh, out);
+    avx512Store(g, tx, ty, out, img);
   }
 }
 
@@ -767,16 +747,20 @@ bool hasAvx512() {
 #endif
 }
 
+std::atomic<bool> force_portable{false};
+
+bool useAvx512() { return hasAvx512() && !force_portable.load(std::memory_order_relaxed); }
+
 RenderRowFn renderRow() {
 #if COW_RENDER_AVX512
-  if (hasAvx512()) return renderTileRowAvx512;
+  if (useAvx512()) return renderTileRowAvx512;
 #endif
   return renderTileRowScalar;
 }
 
 IntersectRowFn intersectRow() {
 #if COW_RENDER_AVX512
-  if (hasAvx512()) return intersectTileRowAvx512;
+  if (useAvx512()) return intersectTileRowAvx512;
 #endif
   return intersectTileRowScalar;
 }
@@ -808,6 +792,9 @@ Batch batchOf(std::span<const RenderScene* const> scenes, const Table& table) {
 inline constexpr int32_t kRowsPerTask = 2;
 
 }  // namespace
+
+void setPortableRenderKernels(bool portable) { force_portable.store(portable); }
+const char* renderKernelName() { return useAvx512() ? "avx512" : "portable"; }
 
 void checkCamera(const Camera& camera) {
   if (camera.width < 1 || camera.width > 8192 || camera.height < 1 || camera.height > 8192)

@@ -31,7 +31,7 @@ class RenderScene {
   const std::string& name() const;
   int64_t triangleCount() const;  // triangles in the BVH (the opaque ones)
 
-  struct Impl;
+  struct Impl;  // defined in render.cpp
   const Impl& impl() const { return *impl_; }
 
  private:
@@ -61,5 +61,10 @@ int64_t intersectSystem(const Camera& camera, std::span<const RenderScene* const
 // tests; renderSystem produces the same pixels.
 void renderView(const Camera& camera, const RenderScene& scene, const Pose& pose,
                 std::span<uint8_t> rgb, std::span<float> depth, std::span<int32_t> instance);
+
+// The pixel kernels: AVX-512 where the CPU has it, else portable C++. Forcing the portable ones
+// is for tests and benchmarks that compare the two; the choice is read at each call.
+void setPortableRenderKernels(bool portable);
+const char* renderKernelName();  // "avx512" or "portable"
 
 }  // namespace cow

@@ -2,7 +2,10 @@
 function(cow_add_test_binary name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE GTest::gtest_main GTest::gmock)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "COW_TEST_DATA=${CMAKE_CURRENT_SOURCE_DIR}/data")
+  # A model cache in the build tree shared by the tests that load real models (never the user's).
+  target_compile_definitions(${name} PRIVATE
+                             COW_TEST_MODEL_CACHE="${CMAKE_BINARY_DIR}/test-model-cache")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
 add_subdirectory(engine)

@@ -5,6 +5,9 @@ target_link_libraries(cow_scenes_tests PRIVATE cow_scenes)
 target_sources(cow_scenes_tests PRIVATE
   catalog_test.cpp
   java_properties_test.cpp
+  model_cache_test.cpp
+  obj_model_test.cpp
+  zip_archive_test.cpp
 )
 
 # Houses: spec, generator, scene building.
@@ -18,4 +21,9 @@ target_sources(cow_scenes_tests PRIVATE
 # Navmesh and geodesics.
 target_sources(cow_scenes_tests PRIVATE
   navmesh_test.cpp
+)
+
+# Generated houses end to end (generator + models + navmesh).
+target_sources(cow_scenes_tests PRIVATE
+  generated_house_test.cpp
 )

@@ -92,7 +92,8 @@ TEST(Categories, EveryListedItemExistsInTheCatalog) {
 }
 
 TEST(Categories, FurnishingCoversTheNonGoalFurniture) {
-  for (std::string_view role : {"floor_lamp", "table_lamp", "bookcase", "fridge", "appliance", "rug"})
+  for (std::string_view role :
+       {"floor_lamp", "table_lamp", "bookcase", "fridge", "appliance", "rug"})
     EXPECT_FALSE(table().byRole("furnish", role).empty()) << role;
 }
 
@@ -108,7 +109,8 @@ TEST(Categories, LooksUpItemsAndParts) {
   EXPECT_EQ(parts[0]->parts, (std::vector<std::string>{"LeftPillow", "RightPillow"}));
   // A bowl of apples is two RoboTHOR objects: the apples and the bowl.
   std::set<std::string> cats;
-  for (const CategoryEntry* e : table().parts("robothor-like", "Scopia#apples")) cats.insert(e->category);
+  for (const CategoryEntry* e : table().parts("robothor-like", "Scopia#apples"))
+    cats.insert(e->category);
   EXPECT_EQ(cats, (std::set<std::string>{"Apple", "Bowl"}));
   EXPECT_THROW(table().items("habitat-like", "Mug"), Error);
 }
@@ -118,7 +120,10 @@ TEST(Categories, DataDirFollowsTheEnvironment) {
   const std::string saved = old ? old : "";
   ::setenv("COW_DATA_DIR", "/some/where", 1);
   EXPECT_EQ(dataDir(), fs::path("/some/where"));
-  if (old) ::setenv("COW_DATA_DIR", saved.c_str(), 1); else ::unsetenv("COW_DATA_DIR");
+  if (old)
+    ::setenv("COW_DATA_DIR", saved.c_str(), 1);
+  else
+    ::unsetenv("COW_DATA_DIR");
   EXPECT_TRUE(fs::exists(dataDir() / "categories.tsv"));
 }
 
@@ -135,15 +140,19 @@ TEST(Categories, BadTablesNameFileAndLine) {
   expectLoadError("cat", ok + "habitat\tspoon\tsofa\tx#y\t-\t-\n", ":36: 'spoon' is not a Habitat");
   expectLoadError("role", ok + "habitat\tchair\tthrone\tx#y\t-\t-\n", ":36: unknown role");
   expectLoadError("cols", ok + "habitat\tchair\tsofa\n", ":36: expected 6 tab-separated columns");
-  expectLoadError("twice", ok + "habitat\tchair\tsofa\tx#chair\t-\t-\n", ":36: item 'x#chair' is listed twice");
+  expectLoadError("twice", ok + "habitat\tchair\tsofa\tx#chair\t-\t-\n",
+                  ":36: item 'x#chair' is listed twice");
   expectLoadError("sel", ok + "habitat\tcushion\t-\tx#sofa\tgroup\ta\n", ":36: selector must be");
-  expectLoadError("parts", ok + "habitat\tcushion\t-\tx#sofa\tog\t-\n", ":36: a sub-mesh row needs");
+  expectLoadError("parts", ok + "habitat\tcushion\t-\tx#sofa\tog\t-\n",
+                  ":36: a sub-mesh row needs");
   expectLoadError("set", ok + "ai2thor\tMug\tsofa\tx#y\t-\t-\n", ":36: unknown set");
   std::string missing;  // no Vase
   for (std::string_view c : presetCategories("habitat-like"))
     missing += "habitat\t" + std::string(c) + "\tsofa\tx#" + std::string(c) + "\t-\t-\n";
   for (std::string_view c : presetCategories("robothor-like"))
-    if (c != "Vase") missing += "robothor\t" + std::string(c) + "\tsurface_object\tx#" + std::string(c) + "\t-\t-\n";
+    if (c != "Vase")
+      missing +=
+          "robothor\t" + std::string(c) + "\tsurface_object\tx#" + std::string(c) + "\t-\t-\n";
   expectLoadError("missing", missing, "category 'Vase' of robothor-like has no item");
   const fs::path no_header = writeTable("nohead", "habitat\tchair\tsofa\tx#y\t-\t-\n", false);
   EXPECT_THROW(CategoryTable::load(no_header), Error);

@@ -107,9 +107,7 @@ Scene twoRoomsNoDoor() {
   return b.build();
 }
 
-float planar(Vec3f a, Vec3f b) {
-  return std::hypot(a.x - b.x, a.z - b.z);
-}
+float planar(Vec3f a, Vec3f b) { return std::hypot(a.x - b.x, a.z - b.z); }
 
 // Shortest path from p around a disc (centre c, radius r) to the disc's tangent point in
 // direction `exit_angle` (radians in the x/z plane): tangent segment plus arc.

@@ -5,3 +5,8 @@ target_link_libraries(cow_systems_tests PRIVATE cow_systems)
 target_sources(cow_systems_tests PRIVATE
   render_test.cpp
 )
+
+# The renderer on generated houses.
+target_sources(cow_systems_tests PRIVATE
+  render_house_test.cpp
+)

@@ -408,5 +408,23 @@ TEST(RenderTest, NonPowerOfTwoTexturesKeepTheirPattern) {
   EXPECT_LT(right[0], 90);
 }
 
+TEST(RenderTest, PortableKernelsMatchTheSimdOnes) {
+  const RenderScene scene(boxRoom(1.0f));
+  for (int k = 0; k < 6; ++k) {
+    const Image simd = render(scene, poseNumber(k));
+    setPortableRenderKernels(true);
+    EXPECT_STREQ(renderKernelName(), "portable");
+    const Image portable = render(scene, poseNumber(k));
+    setPortableRenderKernels(false);
+    // Same rays through the same BVH: identical depth and instance; colour to rounding.
+    EXPECT_EQ(simd.depth, portable.depth);
+    EXPECT_EQ(simd.instance, portable.instance);
+    int max_diff = 0;
+    for (size_t i = 0; i < simd.rgb.size(); ++i)
+      max_diff = std::max(max_diff, std::abs(int(simd.rgb[i]) - int(portable.rgb[i])));
+    EXPECT_LE(max_diff, 1) << k;
+  }
+}
+
 }  // namespace
 }  // namespace cow
