@@ -1,6 +1,6 @@
 # Benchmarks print machine-readable results (JSON lines); they are not tests.
 
-# Synthetic scenes shared by the benchmarks.
+# The generated house the benchmarks run on.
 add_library(cow_bench_scenes STATIC bench_scene.cpp)
 target_include_directories(cow_bench_scenes PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(cow_bench_scenes PUBLIC cow_scenes)
@@ -8,3 +8,7 @@ target_link_libraries(cow_bench_scenes PUBLIC cow_scenes)
 # Rendering.
 add_executable(bench_render render.cpp)
 target_link_libraries(bench_render PRIVATE cow_bench_scenes cow_systems TBB::tbb)
+
+# Catalog model loading, cold against warm cache.
+add_executable(bench_catalog catalog.cpp)
+target_link_libraries(bench_catalog PRIVATE cow_scenes)

@@ -1,19 +1,25 @@
-// A synthetic furnished house for the benchmarks: a grid of box rooms joined by doorways, each
-// with random boxes and spheres (about 300k triangles), built from a fixed seed.
+// The scene the benchmarks run on: a generated house (habitat-like, val split, house 0 unless
+// told otherwise) with its real catalog models, and deterministic navigable poses in it.
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "components/pose.hpp"
+#include "scenes/navmesh.hpp"
 #include "scenes/scene.hpp"
 
 namespace cow::bench {
 
-Scene benchScene();
+struct BenchHouse {
+  Scene scene;
+  NavMesh navmesh;
+};
 
-// `count` deterministic poses near the room centres of benchScene() (clear of its furniture),
-// with uniformly random yaw.
-std::vector<Pose> benchPoses(int32_t count, uint64_t seed = 7);
+BenchHouse benchHouse(const std::string& preset = "habitat-like", int32_t index = 0);
+
+// `count` navigable poses on the house's largest island with uniform yaw, from a fixed seed.
+std::vector<Pose> benchPoses(const NavMesh& navmesh, int32_t count, uint64_t seed = 7);
 
 }  // namespace cow::bench

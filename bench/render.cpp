@@ -1,7 +1,8 @@
 // Render throughput: full RGB + depth + instance frames/s against batch size, and on the same
 // rays the intersect-only rate, so the cost of shading and writing is a ratio from one run.
-// Prints one JSON line per batch size.
+// Runs on a generated house (bench/bench_scene.hpp). Prints one JSON line per batch size.
 // Usage: bench_render [seconds per measurement, default 1] [batch sizes, default 1,16,64,256]
+// With COW_BENCH_PORTABLE=1 in the environment it measures the portable pixel kernels.
 #include <tbb/info.h>
 
 #include <time.h>
@@ -9,6 +10,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <vector>
 
 #include "bench/bench_scene.hpp"
@@ -51,17 +53,20 @@ int main(int argc, char** argv) {
       p = *end == ',' ? end + 1 : end;
     }
   }
+  const char* portable = std::getenv("COW_BENCH_PORTABLE");
+  if (portable != nullptr && std::strcmp(portable, "1") == 0) setPortableRenderKernels(true);
+  const bench::BenchHouse house = bench::benchHouse();
   const double t_build = now();
-  const Scene scene = bench::benchScene();
-  const RenderScene render_scene(scene);
+  const RenderScene render_scene(house.scene);
   const double build_s = now() - t_build;
   const RenderScene* scenes[] = {&render_scene};
   const Camera camera;  // 224 x 224, HFOV 90
   const int64_t rays_per_frame = static_cast<int64_t>(camera.width) * camera.height;
   std::printf(
-      "{\"bench\":\"render_scene\",\"triangles\":%lld,\"build_s\":%.3f,\"threads\":%d,"
+      "{\"bench\":\"render_scene\",\"house\":\"%s\",\"triangles\":%lld,\"build_s\":%.3f,"
+      "\"threads\":%d,"
       "\"kernel\":\"%s\"}\n",
-      static_cast<long long>(render_scene.triangleCount()), build_s,
+      house.scene.name.c_str(), static_cast<long long>(render_scene.triangleCount()), build_s,
       tbb::info::default_concurrency(), renderKernelName());
 
   for (int32_t batch : batches) {
@@ -70,7 +75,7 @@ int main(int argc, char** argv) {
     table.add(kTruePose);
     auto active = table.add(kActive);
     table.add(kSceneIndex);
-    const std::vector<Pose> poses = bench::benchPoses(batch);
+    const std::vector<Pose> poses = bench::benchPoses(house.navmesh, batch);
     auto pose_column = table.get(kTruePose);
     for (int32_t s = 0; s < batch; ++s) {
       pose_column[s] = poses[s];

@@ -320,9 +320,7 @@ json parseValue(const Field& f, std::string_view text) {
 
 }  // namespace
 
-const std::vector<std::string>& presetNames() {
-  return kPresetNames;
-}
+const std::vector<std::string>& presetNames() { return kPresetNames; }
 
 Config presetConfig(std::string_view name) {
   Config c;
@@ -419,11 +417,7 @@ void applyOverride(Config& config, std::string_view assignment) {
   config = std::move(updated);
 }
 
-std::string_view toString(CollisionMode mode) {
-  return kCollisionNames[static_cast<int>(mode)];
-}
-std::string_view toString(ActuationNoise noise) {
-  return kActuationNames[static_cast<int>(noise)];
-}
+std::string_view toString(CollisionMode mode) { return kCollisionNames[static_cast<int>(mode)]; }
+std::string_view toString(ActuationNoise noise) { return kActuationNames[static_cast<int>(noise)]; }
 
 }  // namespace cow

@@ -26,10 +26,10 @@ inline constexpr int kUserErrorExitCode = 2;
 }  // namespace cow
 
 // Checks an invariant of the program itself; a failure is a bug in cow, not in the input.
-#define COW_ASSERT(cond)                                                                   \
-  do {                                                                                     \
-    if (!(cond)) {                                                                         \
+#define COW_ASSERT(cond)                                                                    \
+  do {                                                                                      \
+    if (!(cond)) {                                                                          \
       std::fprintf(stderr, "cow: internal error: %s (%s:%d)\n", #cond, __FILE__, __LINE__); \
-      std::abort();                                                                        \
-    }                                                                                      \
+      std::abort();                                                                         \
+    }                                                                                       \
   } while (0)

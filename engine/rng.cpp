@@ -17,9 +17,7 @@ Rng::Rng(uint64_t run_seed, int64_t episode_id, uint64_t purpose) {
   seed(splitMix64(h));
 }
 
-Rng::Rng(uint64_t seed_value) {
-  seed(seed_value);
-}
+Rng::Rng(uint64_t seed_value) { seed(seed_value); }
 
 Rng Rng::fromState(const std::array<uint64_t, 4>& state) {
   COW_ASSERT((state[0] | state[1] | state[2] | state[3]) != 0);

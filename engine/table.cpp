@@ -10,8 +10,8 @@ namespace cow {
 Table::Table(int32_t capacity) : capacity_(capacity) { COW_ASSERT(capacity > 0); }
 Table::~Table() = default;
 
-Table::Column& Table::addRaw(std::string_view name, std::type_index type, size_t size,
-                             size_t align, std::string dtype, std::vector<int64_t> slot_shape) {
+Table::Column& Table::addRaw(std::string_view name, std::type_index type, size_t size, size_t align,
+                             std::string dtype, std::vector<int64_t> slot_shape) {
   COW_ASSERT(find(name) == nullptr);
   auto c = std::make_unique<Column>();
   c->info.name = std::string(name);

@@ -47,8 +47,8 @@ class Table {
   template <class T>
   std::span<T> add(ColumnKey<T> key, std::vector<int64_t> slot_shape = {}) {
     static_assert(std::is_trivially_copyable_v<T>, "components are plain structs");
-    Column& c = addRaw(key.name, typeid(T), sizeof(T), alignof(T), dtypeName<T>(),
-                       std::move(slot_shape));
+    Column& c =
+        addRaw(key.name, typeid(T), sizeof(T), alignof(T), dtypeName<T>(), std::move(slot_shape));
     return {reinterpret_cast<T*>(c.data.get()), c.size()};
   }
 
@@ -95,17 +95,28 @@ class Table {
 
   template <class T>
   static std::string dtypeName() {
-    if constexpr (std::is_same_v<T, uint8_t>) return "uint8";
-    else if constexpr (std::is_same_v<T, int8_t>) return "int8";
-    else if constexpr (std::is_same_v<T, uint16_t>) return "uint16";
-    else if constexpr (std::is_same_v<T, int16_t>) return "int16";
-    else if constexpr (std::is_same_v<T, int32_t>) return "int32";
-    else if constexpr (std::is_same_v<T, uint32_t>) return "uint32";
-    else if constexpr (std::is_same_v<T, int64_t>) return "int64";
-    else if constexpr (std::is_same_v<T, uint64_t>) return "uint64";
-    else if constexpr (std::is_same_v<T, float>) return "float32";
-    else if constexpr (std::is_same_v<T, double>) return "float64";
-    else return "struct";
+    if constexpr (std::is_same_v<T, uint8_t>)
+      return "uint8";
+    else if constexpr (std::is_same_v<T, int8_t>)
+      return "int8";
+    else if constexpr (std::is_same_v<T, uint16_t>)
+      return "uint16";
+    else if constexpr (std::is_same_v<T, int16_t>)
+      return "int16";
+    else if constexpr (std::is_same_v<T, int32_t>)
+      return "int32";
+    else if constexpr (std::is_same_v<T, uint32_t>)
+      return "uint32";
+    else if constexpr (std::is_same_v<T, int64_t>)
+      return "int64";
+    else if constexpr (std::is_same_v<T, uint64_t>)
+      return "uint64";
+    else if constexpr (std::is_same_v<T, float>)
+      return "float32";
+    else if constexpr (std::is_same_v<T, double>)
+      return "float64";
+    else
+      return "struct";
   }
 
   Column& addRaw(std::string_view name, std::type_index type, size_t size, size_t align,

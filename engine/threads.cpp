@@ -15,9 +15,7 @@ struct ThreadLimit::Control {
   tbb::global_control control;
 };
 
-int32_t hardwareThreads() {
-  return static_cast<int32_t>(tbb::info::default_concurrency());
-}
+int32_t hardwareThreads() { return static_cast<int32_t>(tbb::info::default_concurrency()); }
 
 int32_t currentThreadLimit() {
   return static_cast<int32_t>(

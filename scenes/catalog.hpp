@@ -22,8 +22,8 @@ struct CatalogItem {
   std::string catalog;   // file it came from: "Scopia.sh3f", "sweethome3d.jar"
   std::string model;     // path of the OBJ inside the zip, no leading '/'
   std::string creator;
-  float width_cm = 0, depth_cm = 0, height_cm = 0;  // X, Z, Y after modelRotation
-  float elevation_cm = 0;                           // bottom above the floor
+  float width_cm = 0, depth_cm = 0, height_cm = 0;                 // X, Z, Y after modelRotation
+  float elevation_cm = 0;                                          // bottom above the floor
   std::array<float, 9> model_rotation{1, 0, 0, 0, 1, 0, 0, 0, 1};  // row-major, v' = M v
   int32_t door_or_window = 0;
   int32_t movable = 1;

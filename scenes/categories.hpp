@@ -3,6 +3,7 @@
 // Loaded from data/categories.tsv; see that file's header for the columns.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <span>
 #include <string>

@@ -24,8 +24,8 @@ struct Texture {
 struct Material {
   std::string name;
   Vec3f diffuse{0.8f, 0.8f, 0.8f};  // MTL Kd, linear 0..1; modulates the texture when present
-  int32_t texture = -1;              // index into Scene::textures (or Model::textures), -1: none
-  float opacity = 1.0f;              // MTL d
+  int32_t texture = -1;             // index into Scene::textures (or Model::textures), -1: none
+  float opacity = 1.0f;             // MTL d
 };
 
 // Instance ids are what the instance image holds: 0 means the ray hit nothing; every object,
@@ -47,11 +47,11 @@ struct Room {
 };
 
 struct SceneMesh {
-  std::vector<Vec3f> positions;                  // [Size: vertices]
-  std::vector<Vec2f> uvs;                        // [Size: vertices]
+  std::vector<Vec3f> positions;                    // [Size: vertices]
+  std::vector<Vec2f> uvs;                          // [Size: vertices]
   std::vector<std::array<uint32_t, 3>> triangles;  // [Size: triangles], indices into positions
-  std::vector<int32_t> triangle_material;        // [Size: triangles], index into Scene::materials
-  std::vector<int32_t> triangle_instance;        // [Size: triangles], Instance::id (>= 1)
+  std::vector<int32_t> triangle_material;          // [Size: triangles], index into Scene::materials
+  std::vector<int32_t> triangle_instance;          // [Size: triangles], Instance::id (>= 1)
 };
 
 struct Scene {

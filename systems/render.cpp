@@ -38,8 +38,9 @@ inline constexpr int kLanes = kTile * kTile;
 inline constexpr int kMaxTextureSide = 1024;
 inline constexpr int32_t kMaxInstance = (1 << 24) - 1;
 
-// Lighting, as factors on albedo: a sun from above (and a little behind-left of a view along
-// -Z), a weaker headlight so that faces edge-on to the sun still read, and ambient.
+// Lighting, as factors on albedo: a sun from above (and a little behind-right of a view along
+// -Z; kSun* points towards it), a weaker headlight so that faces edge-on to the sun still read,
+// and ambient. Their sum stays near 1 for a face lit by both.
 inline constexpr float kAmbient = 0.25f;
 inline constexpr float kSun = 0.55f;
 inline constexpr float kHeadlight = 0.35f;
@@ -58,7 +59,9 @@ struct alignas(32) TriangleShade {
 };
 static_assert(sizeof(TriangleShade) == 32);
 
-// A texture in the texel pool: RGBA8 (A unused), power-of-two sides so that wrapping is a mask.
+// A texture in the texel pool: RGBA8 (A unused), power-of-two sides so that wrapping is a mask,
+// each row followed by a copy of its first texel (row stride width + 1), so that the two
+// texels side by side of a bilinear lookup are one unaligned 64-bit load.
 struct PooledTexture {
   uint32_t offset = 0;
   uint32_t width_shift = 0, height_shift = 0;
@@ -150,8 +153,8 @@ struct RenderScene::Impl {
   int64_t triangles = 0;
   // [Size: triangles + 1]; the last record is what a miss shades: instance 0, a black texel.
   std::vector<TriangleShade> shades;
-  // Every (texture, Kd) pair's texels with Kd multiplied in, back to back; an untextured
-  // material is a 1x1 texture of its Kd. Texel 0 is black (misses).
+  // Every (texture, Kd) pair's texels with Kd multiplied in, back to back, as PooledTexture
+  // describes; an untextured material is a 1x1 texture of its Kd. Texture 0 is black (misses).
   std::vector<uint32_t> texels;
 
   ~Impl() {
@@ -188,6 +191,7 @@ RenderScene::RenderScene(const Scene& scene) : impl_(std::make_unique<Impl>()) {
   }
 
   // Each material's texels, with Kd multiplied in; materials that share both share texels.
+  s.texels.push_back(0);  // the miss texture: 1x1 black, and its wrap copy
   s.texels.push_back(0);
   std::map<std::tuple<int32_t, uint32_t, uint32_t, uint32_t>, PooledTexture> pooled;
   std::vector<PooledTexture> material_texels;
@@ -211,14 +215,20 @@ RenderScene::RenderScene(const Scene& scene) : impl_(std::make_unique<Impl>()) {
       };
       if (m.texture < 0) {
         s.texels.push_back(pack(255, 255, 255));
+        s.texels.push_back(pack(255, 255, 255));
       } else {
         const ResampledTexture& t = textures[m.texture];
         p.width_shift = t.width_shift;
         p.height_shift = t.height_shift;
-        for (size_t i = 0; i < t.rgb.size(); i += 3)
-          s.texels.push_back(pack(t.rgb[i], t.rgb[i + 1], t.rgb[i + 2]));
+        const size_t w = size_t{1} << t.width_shift;
+        for (size_t row = 0; row < t.rgb.size(); row += 3 * w) {
+          for (size_t i = row; i < row + 3 * w; i += 3)
+            s.texels.push_back(pack(t.rgb[i], t.rgb[i + 1], t.rgb[i + 2]));
+          s.texels.push_back(pack(t.rgb[row], t.rgb[row + 1], t.rgb[row + 2]));
+        }
       }
-      if (s.texels.size() > std::numeric_limits<uint32_t>::max())
+      // The kernels index texels with signed 32-bit gathers.
+      if (s.texels.size() > static_cast<size_t>(std::numeric_limits<int32_t>::max()))
         throw Error(where, "too many texture texels for the renderer");
       found = pooled.emplace(key, p).first;
     }
@@ -246,6 +256,8 @@ RenderScene::RenderScene(const Scene& scene) : impl_(std::make_unique<Impl>()) {
     if (!(scene.materials[m].opacity >= 0.5f)) continue;
     kept.push_back(static_cast<uint32_t>(t));
   }
+  // The kernels gather records at primID * 8 words with signed 32-bit indices.
+  if (kept.size() >= (size_t{1} << 28)) throw Error(where, "too many triangles for the renderer");
   s.triangles = static_cast<int64_t>(kept.size());
 
   s.shades.resize(kept.size() + 1);
@@ -432,11 +444,12 @@ void shadeTileScalar(const RenderScene::Impl& s, const RTCRayHit16& rh, TileOut&
     const float ax = x - xf, ay = y - yf;
     const uint32_t ix = static_cast<uint32_t>(static_cast<int32_t>(xf));
     const uint32_t iy = static_cast<uint32_t>(static_cast<int32_t>(yf));
-    const uint32_t* row0 = s.texels.data() + t.texel_offset + ((iy & height_mask) << width_shift);
-    const uint32_t* row1 =
-        s.texels.data() + t.texel_offset + (((iy + 1) & height_mask) << width_shift);
-    const uint32_t t00 = row0[ix & width_mask], t01 = row0[(ix + 1) & width_mask];
-    const uint32_t t10 = row1[ix & width_mask], t11 = row1[(ix + 1) & width_mask];
+    const uint32_t y0 = iy & height_mask, y1 = (iy + 1) & height_mask;
+    const uint32_t* row0 = s.texels.data() + t.texel_offset + (y0 << width_shift) + y0;
+    const uint32_t* row1 = s.texels.data() + t.texel_offset + (y1 << width_shift) + y1;
+    const uint32_t x0 = ix & width_mask;
+    const uint32_t t00 = row0[x0], t01 = row0[x0 + 1];
+    const uint32_t t10 = row1[x0], t11 = row1[x0 + 1];
     // Gamma-2 encoded albedo times sqrt(light) is the gamma-2 encoding of albedo * light.
     const float scale = std::sqrt(lightFactor(rh.hit.Ng_x[i], rh.hit.Ng_y[i], rh.hit.Ng_z[i],
                                               rh.ray.dir_x[i], rh.ray.dir_y[i], rh.ray.dir_z[i]));
@@ -562,12 +575,13 @@ COW_AVX512_TARGET [[gnu::always_inline]] inline __mmask16 avx512TileRays(const R
   return lanes;
 }
 
-// Byte `shift / 8` of each texel, bilinearly blended with weights (ax, ay).
+// Byte `shift / 8` of each texel, as a float.
 COW_AVX512_TARGET [[gnu::always_inline]] inline __m512 avx512Byte(__m512i texel, int shift) {
   return _mm512_cvtepi32_ps(
       _mm512_and_si512(_mm512_srl_epi32(texel, _mm_cvtsi32_si128(shift)), _mm512_set1_epi32(0xff)));
 }
 
+// One colour channel of the four texels, bilinearly blended with weights (ax, ay).
 COW_AVX512_TARGET [[gnu::always_inline]] inline __m512 avx512Channel(__m512i t00, __m512i t01,
                                                                      __m512i t10, __m512i t11,
                                                                      int shift, __m512 ax,
@@ -585,6 +599,20 @@ COW_AVX512_TARGET [[gnu::always_inline]] inline __m512 avx512Dot(__m512 ax, __m5
                        _mm512_mul_ps(az, bz));
 }
 
+// The 32-bit words at `index` and index + 1 of each lane, as two 64-bit gathers of 8 lanes each
+// (half the loads of two 32-bit gathers), split into the first and second word of every lane.
+COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512GatherPairs(const void* words,
+                                                                       __m512i index,
+                                                                       __m512i& first,
+                                                                       __m512i& second) {
+  const __m512i low = _mm512_i32gather_epi64(_mm512_castsi512_si256(index), words, 4);
+  const __m512i high = _mm512_i32gather_epi64(_mm512_extracti64x4_epi64(index, 1), words, 4);
+  const __m512i even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+  const __m512i odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+  first = _mm512_permutex2var_epi32(low, even, high);
+  second = _mm512_permutex2var_epi32(low, odd, high);
+}
+
 COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Shade(const RenderScene::Impl& s,
                                                                  const RTCRayHit16& rh,
                                                                  TileOut& out) {
@@ -595,17 +623,15 @@ COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Shade(const RenderSce
       hit, _mm512_set1_epi32(static_cast<int>(s.triangles)), _mm512_load_si512(rh.hit.primID));
   _mm512_store_ps(out.depth, _mm512_maskz_mov_ps(hit, _mm512_load_ps(rh.ray.tfar)));
 
-  // The triangle records: 8 words each.
+  // The triangle records: 8 words each, gathered two words at a time.
   const __m512i rec = _mm512_slli_epi32(prim, 3);
   const float* base = reinterpret_cast<const float*>(s.shades.data());
-  const __m512 x0 = _mm512_i32gather_ps(rec, base + 0, 4);
-  const __m512 y0 = _mm512_i32gather_ps(rec, base + 1, 4);
-  const __m512 dx1 = _mm512_i32gather_ps(rec, base + 2, 4);
-  const __m512 dy1 = _mm512_i32gather_ps(rec, base + 3, 4);
-  const __m512 dx2 = _mm512_i32gather_ps(rec, base + 4, 4);
-  const __m512 dy2 = _mm512_i32gather_ps(rec, base + 5, 4);
-  const __m512i offset = _mm512_i32gather_epi32(rec, base + 6, 4);
-  const __m512i packed = _mm512_i32gather_epi32(rec, base + 7, 4);
+  __m512i w[8];
+  for (int k = 0; k < 8; k += 2) avx512GatherPairs(base + k, rec, w[k], w[k + 1]);
+  const __m512 x0 = _mm512_castsi512_ps(w[0]), y0 = _mm512_castsi512_ps(w[1]);
+  const __m512 dx1 = _mm512_castsi512_ps(w[2]), dy1 = _mm512_castsi512_ps(w[3]);
+  const __m512 dx2 = _mm512_castsi512_ps(w[4]), dy2 = _mm512_castsi512_ps(w[5]);
+  const __m512i offset = w[6], packed = w[7];
   _mm512_store_si512(out.instance, _mm512_and_si512(packed, _mm512_set1_epi32(0xffffff)));
 
   // Bilinear, wrapping texture lookup (scalar path: t.x0 + t.dx1 * u + t.dx2 * v).
@@ -630,17 +656,16 @@ COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Shade(const RenderSce
   const __m512i width_mask = _mm512_sub_epi32(_mm512_sllv_epi32(one, width_shift), one);
   const __m512i height_mask = _mm512_sub_epi32(_mm512_sllv_epi32(one, height_shift), one);
   const __m512i x0i = _mm512_and_si512(ix, width_mask);
-  const __m512i x1i = _mm512_and_si512(_mm512_add_epi32(ix, one), width_mask);
-  const __m512i row0 =
-      _mm512_add_epi32(offset, _mm512_sllv_epi32(_mm512_and_si512(iy, height_mask), width_shift));
-  const __m512i row1 = _mm512_add_epi32(
-      offset,
-      _mm512_sllv_epi32(_mm512_and_si512(_mm512_add_epi32(iy, one), height_mask), width_shift));
-  const int* texels = reinterpret_cast<const int*>(s.texels.data());
-  const __m512i t00 = _mm512_i32gather_epi32(_mm512_add_epi32(row0, x0i), texels, 4);
-  const __m512i t01 = _mm512_i32gather_epi32(_mm512_add_epi32(row0, x1i), texels, 4);
-  const __m512i t10 = _mm512_i32gather_epi32(_mm512_add_epi32(row1, x0i), texels, 4);
-  const __m512i t11 = _mm512_i32gather_epi32(_mm512_add_epi32(row1, x1i), texels, 4);
+  const __m512i y0i = _mm512_and_si512(iy, height_mask);
+  const __m512i y1i = _mm512_and_si512(_mm512_add_epi32(iy, one), height_mask);
+  // Rows have width + 1 texels: index = offset + y * (width + 1) + x.
+  const __m512i i0 = _mm512_add_epi32(_mm512_add_epi32(offset, x0i),
+                                      _mm512_add_epi32(_mm512_sllv_epi32(y0i, width_shift), y0i));
+  const __m512i i1 = _mm512_add_epi32(_mm512_add_epi32(offset, x0i),
+                                      _mm512_add_epi32(_mm512_sllv_epi32(y1i, width_shift), y1i));
+  __m512i t00, t01, t10, t11;
+  avx512GatherPairs(s.texels.data(), i0, t00, t01);
+  avx512GatherPairs(s.texels.data(), i1, t10, t11);
 
   // lightFactor, with the same operation order.
   const __m512 nx = _mm512_load_ps(rh.hit.Ng_x), ny = _mm512_load_ps(rh.hit.Ng_y),

@@ -15,14 +15,16 @@
 namespace cow {
 
 // A house made ready to ray-cast: its BVH (static, high build quality) on the process-wide
-// Embree device, and the flat per-triangle / per-material tables that shading reads.
+// Embree device, a flat 32-byte shading record per triangle (texture coordinates in texels,
+// texture, instance id) and one pool of texels with each material's Kd multiplied in.
 // Immutable once built; any number of threads may render from it at once.
 class RenderScene {
  public:
   // Triangles whose material opacity is below 0.5 are left out. Textures are converted once to
   // power-of-two RGBA8 (at most 1024 texels a side) so that wrapping is a bit mask.
   // Throws cow::Error(scene.name, ...) when the scene refers to a vertex, material or texture
-  // it does not have, or a texture's pixels do not match its size.
+  // it does not have, a texture's pixels do not match its size, or an instance id is outside
+  // 0..2^24-1.
   explicit RenderScene(const Scene& scene);
   ~RenderScene();
   RenderScene(RenderScene&&) noexcept;
@@ -46,10 +48,13 @@ void checkCamera(const Camera& camera);
 void addRenderColumns(const Camera& camera, Table& table);
 
 // For every active slot: RGB, depth and instance at the slot's true pose, written into the
-// slot's kRgb / kDepth / kInstance images. Reads kTruePose, kActive (absent: every slot is
-// active) and kSceneIndex (absent: scene 0), which must index `scenes`. Inactive slots' images
-// are left as they are. Each pixel depends only on its own slot's pose, so the output does not
-// change with the thread count or with which other slots are in the batch.
+// slot's kRgb / kDepth / kInstance images. Colour is the bilinear texture times Kd, lit by a
+// fixed sun, a headlight and ambient on the geometric normal turned to the camera, gamma-2
+// encoded; a miss is black. Rays go out in 4x4-pixel packets (rtcIntersect16, coherent). Reads
+// kTruePose, kActive (absent: every slot is active) and kSceneIndex (absent: scene 0), which must
+// index `scenes`. Inactive slots' images are left as they are. Each pixel depends only on its own
+// slot's pose, so the output does not change with the thread count or with which other slots are in
+// the batch.
 void renderSystem(const Camera& camera, std::span<const RenderScene* const> scenes, Table& table);
 
 // The same rays as renderSystem, intersection only: nothing is shaded or written. Returns how

@@ -130,7 +130,8 @@ void writeImages(const Camera& camera, const Scene& scene, const Images& images,
   for (float d : images.depth) far = std::max(far, d);
   cv::Mat depth8(h, w, CV_8UC1);
   for (int i = 0; i < w * h; ++i)
-    depth8.data[i] = far > 0 ? static_cast<uint8_t>(std::lround(255.0f * images.depth[i] / far)) : 0;
+    depth8.data[i] =
+        far > 0 ? static_cast<uint8_t>(std::lround(255.0f * images.depth[i] / far)) : 0;
   cv::Mat depth_colour;
   cv::applyColorMap(depth8, depth_colour, cv::COLORMAP_TURBO);
   for (int i = 0; i < w * h; ++i)

@@ -20,9 +20,7 @@ using nlohmann::json;
 }  // namespace
 
 // Failures print the config as its JSON.
-void PrintTo(const Config& c, std::ostream* os) {
-  *os << toJson(c).dump();
-}
+void PrintTo(const Config& c, std::ostream* os) { *os << toJson(c).dump(); }
 
 namespace {
 

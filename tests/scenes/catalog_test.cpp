@@ -48,7 +48,7 @@ class TempDir {
 const Catalog& installedCatalog() {
   static const Catalog catalog = [] {
     CatalogPaths paths;
-    paths.cache_dir = "/nonexistent-cow-cache-never-written";
+    paths.cache_dir = "/dev/null/no-model-cache";
     return Catalog::open(paths);
   }();
   return catalog;
@@ -534,47 +534,11 @@ namespace {
 
 // Cold (parse + write cache) against warm (read cache) loads of 50 models spread over the
 // catalogs. A measurement, not a check: run with --gtest_also_run_disabled_tests.
-TEST(Catalog, DISABLED_ColdVsWarmTiming) {
-  TempDir cache;
-  std::vector<std::string> ids;
-  {
-    const Catalog catalog = openWithCache(cache.path());
-    const auto& items = catalog.items();
-    for (size_t i = 0; i < items.size() && ids.size() < 50; i += items.size() / 50) {
-      ids.push_back(items[i].id);
-    }
-  }
-  const auto timeLoads = [&](const char* label) {
-    const auto t0 = std::chrono::steady_clock::now();
-    const Catalog catalog = openWithCache(cache.path());
-    const auto t1 = std::chrono::steady_clock::now();
-    size_t triangles = 0, loaded = 0;
-    for (const std::string& id : ids) {
-      if (const auto m = catalog.model(id)) {
-        triangles += m->triangles.size();
-        ++loaded;
-      }
-    }
-    const auto t2 = std::chrono::steady_clock::now();
-    std::printf("%s: open %.3f s, %zu/%zu models (%zu triangles) %.3f s\n", label,
-                std::chrono::duration<double>(t1 - t0).count(), loaded, ids.size(), triangles,
-                std::chrono::duration<double>(t2 - t1).count());
-  };
-  timeLoads("cold");
-  timeLoads("warm");
-}
 
-}  // namespace
-}  // namespace cow
-
-namespace cow {
-namespace {
-
-// Every model of every catalog parses and fits its item's box (flat axes excepted). Slow
-// (about 10 M triangles): run with --gtest_also_run_disabled_tests.
-TEST(Catalog, DISABLED_AllModelsLoadAndFit) {
-  TempDir cache;
-  const Catalog catalog = openWithCache(cache.path());
+// Every model of every catalog parses and fits its item's box (flat axes excepted): about
+// 10 M triangles, parsed without writing a cache (a cache folder under /dev/null cannot be created).
+TEST(Catalog, AllModelsLoadAndFit) {
+  const Catalog catalog = openWithCache("/dev/null/no-model-cache");
   size_t triangles = 0;
   for (const CatalogItem& item : catalog.items()) {
     const auto model = catalog.model(item.id);

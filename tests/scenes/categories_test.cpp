@@ -25,7 +25,7 @@ const CategoryTable& table() {
 const Catalog& catalog() {
   static const Catalog c = [] {
     CatalogPaths paths;
-    paths.cache_dir = "/nonexistent-cow-cache-never-written";
+    paths.cache_dir = "/dev/null/no-model-cache";
     return Catalog::open(paths);
   }();
   return c;

@@ -42,8 +42,7 @@ TEST_P(GeneratedHouseTest, EveryRoomReachableOnOneIsland) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Presets, GeneratedHouseTest,
-                         ::testing::Values("habitat-like", "robothor-like"),
-                         [](const auto& info) {
+                         ::testing::Values("habitat-like", "robothor-like"), [](const auto& info) {
                            std::string name = info.param;
                            for (char& c : name)
                              if (c == '-') c = '_';

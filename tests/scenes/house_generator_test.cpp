@@ -20,7 +20,7 @@ namespace fs = std::filesystem;
 const Catalog& catalog() {
   static const Catalog c = [] {
     CatalogPaths paths;
-    paths.cache_dir = "/nonexistent-cow-cache-never-written";  // metadata only: no model loads
+    paths.cache_dir = "/dev/null/no-model-cache";  // metadata only: no model loads
     return Catalog::open(paths);
   }();
   return c;

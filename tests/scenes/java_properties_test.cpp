@@ -3,6 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <iterator>
+#include <random>
+
 namespace cow {
 namespace {
 
@@ -67,6 +70,44 @@ TEST(JavaProperties, CrLfAndLastKeyWins) {
 TEST(JavaProperties, EmptyInput) {
   EXPECT_TRUE(parseJavaProperties("").empty());
   EXPECT_TRUE(parseJavaProperties("\\").size() <= 1u);  // must not crash on a lone backslash
+}
+
+}  // namespace
+}  // namespace cow
+
+namespace cow {
+namespace {
+
+// Random bytes (fixed seed) never crash the parser and always give valid UTF-8.
+TEST(JavaProperties, RandomBytesGiveValidUtf8) {
+  std::mt19937 rng(99);
+  const auto validUtf8 = [](const std::string& s) {
+    for (size_t i = 0; i < s.size();) {
+      const auto c = static_cast<unsigned char>(s[i]);
+      const size_t n = c < 0x80         ? 1
+                       : (c >> 5) == 6  ? 2
+                       : (c >> 4) == 14 ? 3
+                       : (c >> 3) == 30 ? 4
+                                        : 0;
+      if (n == 0 || i + n > s.size()) return false;
+      for (size_t k = 1; k < n; ++k) {
+        if ((static_cast<unsigned char>(s[i + k]) >> 6) != 2) return false;
+      }
+      i += n;
+    }
+    return true;
+  };
+  const std::string pieces[] = {"\\", "\\u", "\\uD800", "\\uDC00", "=",    ":",    " ",    "\n",
+                                "\r", "#",   "!",       "a",       "\xe9", "\\\n", "00e9", "\xff"};
+  for (int round = 0; round < 300; ++round) {
+    std::string text;
+    const int n = static_cast<int>(rng() % 40);
+    for (int k = 0; k < n; ++k) text += pieces[rng() % std::size(pieces)];
+    for (const auto& [key, value] : parseJavaProperties(text)) {
+      ASSERT_TRUE(validUtf8(key)) << round;
+      ASSERT_TRUE(validUtf8(value)) << round;
+    }
+  }
 }
 
 }  // namespace

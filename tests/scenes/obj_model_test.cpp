@@ -5,8 +5,10 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <random>
 
 #include "engine/error.hpp"
+#include "engine/log.hpp"
 #include "tests/scenes/zip_fixture.hpp"
 
 namespace cow {
@@ -244,6 +246,64 @@ TEST_F(ObjModelTest, NoFacesOrNoFileIsAnError) {
 TEST(ObjModel, DecodeTextureRejectsJunk) {
   EXPECT_EQ(decodeTexture("junk", "not an image").width, 0);
   EXPECT_EQ(decodeTexture("empty", "").width, 0);
+}
+
+}  // namespace
+}  // namespace cow
+
+namespace cow {
+namespace {
+
+// Damaged OBJ and MTL text (bytes replaced, lines cut) loads or raises cow::Error, never
+// crashes or returns indices out of range. Fixed seed.
+TEST(ObjModel, DamagedTextNeverCrashes) {
+  const fs::path path =
+      fs::temp_directory_path() / ("cow-obj-fuzz-" + std::to_string(::getpid()) + ".zip");
+  const LogLevel saved = logLevel();
+  setLogLevel(LogLevel::kQuiet);  // damaged files warn a lot; the assertions are what count
+  std::mt19937 rng(1234);
+  const std::string alphabet = "0123456789 -+./\n\tvfgo#eE";
+  int loaded = 0;
+  for (int round = 0; round < 120; ++round) {
+    std::string obj = kCubeObj, mtl = kMtl;
+    std::string& target = round % 3 == 0 ? mtl : obj;
+    const int edits = 1 + static_cast<int>(rng() % 6);
+    for (int e = 0; e < edits; ++e) {
+      const size_t at = rng() % target.size();
+      if (rng() % 4 == 0) {
+        target.resize(at);  // a cut file
+        if (target.empty()) target = "v";
+      } else {
+        target[at] = alphabet[rng() % alphabet.size()];
+      }
+    }
+    testing::writeStoredZip(path, {{"m/cube.obj", obj}, {"m/x.mtl", mtl}});
+    const ZipArchive zip(path);
+    CatalogItem it;
+    it.id = "fuzz#" + std::to_string(round);
+    it.model = "m/cube.obj";
+    it.width_cm = it.height_cm = it.depth_cm = 10;
+    try {
+      const Model m = loadObjModel(zip, it);
+      ++loaded;
+      ASSERT_EQ(m.uvs.size(), m.positions.size());
+      ASSERT_EQ(m.triangle_material.size(), m.triangles.size());
+      ASSERT_EQ(m.triangle_group.size(), m.triangles.size());
+      for (size_t i = 0; i < m.triangles.size(); ++i) {
+        for (const uint32_t v : m.triangles[i]) ASSERT_LT(v, m.positions.size());
+        ASSERT_LT(static_cast<size_t>(m.triangle_material[i]), m.materials.size());
+        ASSERT_LT(static_cast<size_t>(m.triangle_group[i]), m.group_names.size());
+      }
+      for (const Material& mat : m.materials) {
+        ASSERT_LT(mat.texture, static_cast<int32_t>(m.textures.size()));
+      }
+    } catch (const Error& e) {
+      EXPECT_EQ(e.where(), it.id);
+    }
+  }
+  setLogLevel(saved);
+  EXPECT_GT(loaded, 20);  // most damage leaves some faces
+  fs::remove(path);
 }
 
 }  // namespace

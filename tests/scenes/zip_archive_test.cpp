@@ -14,12 +14,25 @@ namespace {
 
 namespace fs = std::filesystem;
 
-fs::path tempPath(const std::string& name) {
-  return fs::temp_directory_path() / ("cow-zip-test-" + std::to_string(::getpid()) + "-" + name);
-}
+// A file name under the temp dir, removed when the test ends, even after a failure.
+class TempFile {
+ public:
+  explicit TempFile(const std::string& name)
+      : path_(fs::temp_directory_path() /
+              ("cow-zip-test-" + std::to_string(::getpid()) + "-" + name)) {}
+  ~TempFile() {
+    std::error_code ec;
+    fs::remove(path_, ec);
+  }
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+};
 
 TEST(ZipArchive, ReadsMembersByName) {
-  const fs::path path = tempPath("ok.zip");
+  const TempFile file("ok.zip");
+  const fs::path& path = file.path();
   testing::writeStoredZip(path, {{"a.txt", "hello"}, {"dir/B.obj", "v 1 2 3\n"}, {"empty", ""}});
   {
     const ZipArchive zip(path);
@@ -32,7 +45,6 @@ TEST(ZipArchive, ReadsMembersByName) {
     EXPECT_FALSE(zip.read("dir/b.obj").has_value());
     EXPECT_EQ(zip.read("dir/b.obj", true).value(), "v 1 2 3\n");
   }
-  fs::remove(path);
 }
 
 TEST(ZipArchive, MissingFileIsAnError) {
@@ -45,14 +57,15 @@ TEST(ZipArchive, MissingFileIsAnError) {
 }
 
 TEST(ZipArchive, NotAZipIsAnError) {
-  const fs::path path = tempPath("text.zip");
+  const TempFile file("text.zip");
+  const fs::path& path = file.path();
   std::ofstream(path) << "this is not a zip archive, just some text that is long enough";
   EXPECT_THROW(ZipArchive zip(path), Error);
-  fs::remove(path);
 }
 
 TEST(ZipArchive, TruncatedIsAnErrorNamingTheFile) {
-  const fs::path path = tempPath("cut.zip");
+  const TempFile file("cut.zip");
+  const fs::path& path = file.path();
   testing::writeStoredZip(path, {{"a.txt", std::string(1000, 'a')}, {"b.txt", "bbb"}});
   fs::resize_file(path, fs::file_size(path) - 30);
   try {
@@ -61,11 +74,11 @@ TEST(ZipArchive, TruncatedIsAnErrorNamingTheFile) {
   } catch (const Error& e) {
     EXPECT_EQ(e.where(), path.string());
   }
-  fs::remove(path);
 }
 
 TEST(ZipArchive, DamagedMemberIsAnErrorNamingFileAndMember) {
-  const fs::path path = tempPath("crc.zip");
+  const TempFile file("crc.zip");
+  const fs::path& path = file.path();
   const auto offsets = testing::writeStoredZip(path, {{"good.txt", "fine"}, {"bad.txt", "xxxx"}});
   {
     std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
@@ -81,7 +94,6 @@ TEST(ZipArchive, DamagedMemberIsAnErrorNamingFileAndMember) {
     EXPECT_EQ(e.where(), path.string());
     EXPECT_NE(std::string(e.what()).find("bad.txt"), std::string::npos);
   }
-  fs::remove(path);
 }
 
 }  // namespace

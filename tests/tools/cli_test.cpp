@@ -31,9 +31,10 @@ std::string readFile(const fs::path& path) {
 class CliTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("cow_cli_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) +
-            "_" + std::to_string(::getpid()));
+    dir_ =
+        fs::temp_directory_path() /
+        ("cow_cli_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) +
+         "_" + std::to_string(::getpid()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -42,8 +43,8 @@ class CliTest : public ::testing::Test {
   // Runs `cow ARGS` with optional environment assignments in front.
   Result cow(const std::string& args, const std::string& env = "") {
     const fs::path out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
-    const std::string command = env + " " + COW_BINARY + " " + args + " >" + out.string() +
-                                " 2>" + err.string() + " </dev/null";
+    const std::string command = env + " " + COW_BINARY + " " + args + " >" + out.string() + " 2>" +
+                                err.string() + " </dev/null";
     const int status = std::system(command.c_str());
     Result r;
     r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -65,8 +66,8 @@ TEST_F(CliTest, HelpListsEveryCommand) {
   const Result r = cow("--help");
   EXPECT_EQ(r.exit_code, 0);
   for (const char* name : {"scenes", "render"}) EXPECT_NE(r.out.find(name), std::string::npos);
-  for (const char* sub : {"scenes --help", "scenes gen --help", "scenes stats --help",
-                          "render --help"}) {
+  for (const char* sub :
+       {"scenes --help", "scenes gen --help", "scenes stats --help", "render --help"}) {
     const Result h = cow(sub);
     EXPECT_EQ(h.exit_code, 0) << sub;
     EXPECT_NE(h.out.find("--"), std::string::npos) << sub;
@@ -80,8 +81,8 @@ TEST_F(CliTest, UnknownOptionIsUsageErrorWithExitCode2) {
 
 TEST_F(CliTest, MissingHouseFileNamesIt) {
   const fs::path missing = dir_ / "no_such_house.json";
-  const Result r = cow("render " + missing.string() + " --pose 1,1,0 --out " +
-                       (dir_ / "x").string());
+  const Result r =
+      cow("render " + missing.string() + " --pose 1,1,0 --out " + (dir_ / "x").string());
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find(missing.string()), std::string::npos) << r.err;
   EXPECT_EQ(lineCount(r.err), 1) << r.err;
@@ -135,7 +136,8 @@ TEST_F(CliTest, BadPoseIsClearError) {
                          (dir_ / "houses").string());
   ASSERT_EQ(gen.exit_code, 0) << gen.err;
   const fs::path house = dir_ / "houses" / "robothor-like_val_0000.json";
-  const Result r = cow("render " + house.string() + " --pose 1,two,0 --out " + (dir_ / "x").string());
+  const Result r =
+      cow("render " + house.string() + " --pose 1,two,0 --out " + (dir_ / "x").string());
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("--pose"), std::string::npos) << r.err;
 }
@@ -162,8 +164,8 @@ TEST_F(CliTest, GenerateStatsAndRender) {
   EXPECT_NE(stats.out.find("triangles"), std::string::npos);
 
   const fs::path prefix = dir_ / "view" / "house0";
-  const Result render = cow("render " + house.string() + " --width 160 --height 120 --out " +
-                            prefix.string());
+  const Result render =
+      cow("render " + house.string() + " --width 160 --height 120 --out " + prefix.string());
   ASSERT_EQ(render.exit_code, 0) << render.err;
   for (const char* suffix : {"_rgb.png", "_depth.png", "_instance.png"}) {
     const cv::Mat image = cv::imread(prefix.string() + suffix, cv::IMREAD_COLOR);
