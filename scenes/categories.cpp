@@ -6,21 +6,29 @@
 #include <fstream>
 #include <set>
 
+#include "engine/config.hpp"
 #include "engine/error.hpp"
 
 namespace cow {
 namespace {
 
-constexpr std::array<std::string_view, 21> kHabitatCategories = {
-    "chair",   "table",      "picture",       "cabinet",
-    "cushion", "sofa",       "bed",           "chest_of_drawers",
-    "plant",   "sink",       "toilet",        "stool",
-    "towel",   "tv_monitor", "shower",        "bathtub",
-    "counter", "fireplace",  "gym_equipment", "seating",
-    "clothes"};
-constexpr std::array<std::string_view, 12> kRobothorCategories = {
-    "AlarmClock", "Apple",  "BaseballBat", "BasketBall",  "Bowl",       "GarbageCan",
-    "HousePlant", "Laptop", "Mug",         "SprayBottle", "Television", "Vase"};
+// The benchmark vocabularies are the engine presets' (engine/config.cpp), kept alive here as
+// views for the table's lookups.
+struct Vocabulary {
+  std::vector<std::string> names;
+  std::vector<std::string_view> views;
+  explicit Vocabulary(std::string_view preset) : names(presetConfig(preset).categories) {
+    views.assign(names.begin(), names.end());
+  }
+};
+const Vocabulary& habitatVocabulary() {
+  static const Vocabulary vocabulary("habitat-like");
+  return vocabulary;
+}
+const Vocabulary& robothorVocabulary() {
+  static const Vocabulary vocabulary("robothor-like");
+  return vocabulary;
+}
 
 // Every placement the generator knows (scenes/house_generator.cpp); "-" is a part placed only
 // with its host item.
@@ -110,6 +118,9 @@ template <size_t N>
 bool contains(const std::array<std::string_view, N>& list, std::string_view s) {
   return std::find(list.begin(), list.end(), s) != list.end();
 }
+bool contains(std::span<const std::string_view> list, std::string_view s) {
+  return std::find(list.begin(), list.end(), s) != list.end();
+}
 
 }  // namespace
 
@@ -125,8 +136,8 @@ std::string_view presetSet(std::string_view preset) {
 }
 
 std::span<const std::string_view> presetCategories(std::string_view preset) {
-  if (presetSet(preset) == "habitat") return kHabitatCategories;
-  return kRobothorCategories;
+  if (presetSet(preset) == "habitat") return habitatVocabulary().views;
+  return robothorVocabulary().views;
 }
 
 CategoryTable CategoryTable::load(const std::filesystem::path& file) {
@@ -162,10 +173,10 @@ CategoryTable CategoryTable::load(const std::filesystem::path& file) {
     e.selector = cols[4] == "-" ? "" : cols[4];
     e.line = number;
     if (e.set == "habitat") {
-      if (!contains(kHabitatCategories, e.category))
+      if (!contains(habitatVocabulary().views, e.category))
         throw Error(where, "'" + cols[1] + "' is not a Habitat category");
     } else if (e.set == "robothor") {
-      if (!contains(kRobothorCategories, e.category))
+      if (!contains(robothorVocabulary().views, e.category))
         throw Error(where, "'" + cols[1] + "' is not a RoboTHOR category");
     } else if (e.set == "furnish") {
       if (!e.category.empty()) throw Error(where, "furnish rows have no category (use -)");

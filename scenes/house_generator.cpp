@@ -10,37 +10,19 @@
 #include <vector>
 
 #include "engine/error.hpp"
+#include "engine/rng.hpp"
 
 namespace cow {
 namespace {
 
-// A private xoshiro256** seeded through SplitMix64: the house must not depend on any shared
-// generator, and only integer arithmetic feeds the draws so every platform gives the same house.
-class Rng {
+// The generator's draws on the engine's xoshiro256** stream: integer arithmetic only feeds them,
+// so every platform gives the same house.
+class HouseRng {
  public:
-  explicit Rng(uint64_t seed) {
-    for (uint64_t& s : s_) {
-      seed += 0x9E3779B97F4A7C15ull;
-      uint64_t z = seed;
-      z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-      z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-      s = z ^ (z >> 31);
-    }
-  }
-  uint64_t next() {
-    const uint64_t result = rotl(s_[1] * 5, 7) * 9;
-    const uint64_t t = s_[1] << 17;
-    s_[2] ^= s_[0];
-    s_[3] ^= s_[1];
-    s_[1] ^= s_[2];
-    s_[0] ^= s_[3];
-    s_[2] ^= t;
-    s_[3] = rotl(s_[3], 45);
-    return result;
-  }
-  float uniform() { return static_cast<float>(next() >> 40) * 0x1.0p-24f; }  // [0, 1)
+  explicit HouseRng(uint64_t seed) : rng_(seed) {}
+  float uniform() { return rng_.uniformFloat(); }  // [0, 1)
   float uniform(float lo, float hi) { return lo + (hi - lo) * uniform(); }
-  int32_t below(int32_t n) { return n <= 1 ? 0 : static_cast<int32_t>((next() >> 33) % n); }
+  int32_t below(int32_t n) { return n <= 1 ? 0 : static_cast<int32_t>((rng_.next() >> 33) % n); }
   int32_t range(int32_t lo, int32_t hi) { return lo + below(hi - lo + 1); }  // inclusive
   bool chance(float p) { return uniform() < p; }
   template <class T>
@@ -49,15 +31,8 @@ class Rng {
   }
 
  private:
-  static uint64_t rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
-  uint64_t s_[4];
+  Rng rng_;
 };
-
-uint64_t hashString(std::string_view s) {
-  uint64_t h = 0xCBF29CE484222325ull;  // FNV-1a
-  for (char c : s) h = (h ^ static_cast<uint8_t>(c)) * 0x100000001B3ull;
-  return h;
-}
 
 // Spec values are stored rounded to what the JSON keeps, so a written spec reads back equal.
 float q(float v) { return static_cast<float>(std::round(static_cast<double>(v) * 1e4) / 1e4); }
@@ -282,7 +257,7 @@ class Generator {
     spec_.split = std::string(split);
     spec_.index = index;
     spec_.seed = houseSeed(split, index);
-    rng_ = Rng(spec_.seed ^ hashString(preset));
+    rng_ = HouseRng(spec_.seed ^ rngPurpose(preset));
     habitat_ = set_ == "habitat";
   }
 
@@ -322,7 +297,7 @@ class Generator {
   const CategoryTable& table_;
   std::string_view preset_;
   std::string_view set_;
-  Rng rng_;
+  HouseRng rng_;
   bool habitat_ = true;
   HouseSpec spec_;
   Rect footprint_;

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <map>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -56,21 +57,25 @@ Pose parsePose(const std::string& text, NavQuery& query) {
   return Pose{{x, y, z}, degToRad(yaw_deg)};
 }
 
-// Furniture instances covering at least 0.2% of a view, a cheap "how furnished is this side".
-int32_t furnitureSeen(const Scene& scene, const std::vector<int32_t>& instance) {
+// How furnished a view looks: distinct benchmark categories in it, then furniture instances,
+// each counted when it covers at least 0.2% of the image.
+int32_t furnishedScore(const Scene& scene, const std::vector<int32_t>& instance) {
   std::map<int32_t, int32_t> pixels;
   for (int32_t id : instance)
     if (id > 0) ++pixels[id];
-  int32_t count = 0;
+  std::set<std::string> categories;
+  int32_t furniture = 0;
   for (const auto& [id, n] : pixels) {
     const std::string& category = scene.instances[static_cast<size_t>(id - 1)].category;
     const bool structure = category == "wall" || category == "floor" || category == "ceiling";
-    if (!structure && n * 500 >= static_cast<int32_t>(instance.size())) ++count;
+    if (structure || n * 500 < static_cast<int32_t>(instance.size())) continue;
+    ++furniture;
+    if (!category.empty()) categories.insert(category);
   }
-  return count;
+  return 1000 * static_cast<int32_t>(categories.size()) + furniture;
 }
 
-// A navigable pose on the largest island that faces the most furniture: 64 random points
+// A navigable pose on the largest island that faces the most furnished side: 64 random points
 // (fixed seed, so the same house always gives the same picture), 12 headings each, judged on
 // small renders.
 Pose chooseFurnishedPose(const Scene& scene, const NavMesh& navmesh, const RenderScene& render) {
@@ -86,7 +91,7 @@ Pose chooseFurnishedPose(const Scene& scene, const NavMesh& navmesh, const Rende
     if (!point) break;
     for (int32_t k = 0; k < 12; ++k) {
       const Pose pose{*point, degToRad(30.0f * static_cast<float>(k))};
-      const int32_t seen = furnitureSeen(scene, renderAt(probe, render, pose).instance);
+      const int32_t seen = furnishedScore(scene, renderAt(probe, render, pose).instance);
       if (seen > best_seen) {
         best_seen = seen;
         best = pose;
