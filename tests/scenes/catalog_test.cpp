@@ -1,6 +1,7 @@
 // Tests of the Sweet Home 3D catalog reader and model cache on the installed Debian package
 // (sweethome3d-furniture and the jar extracted by tools/setup.sh).
 #include "scenes/catalog.hpp"
+#include "tests/support/test_support.hpp"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -24,25 +25,7 @@ namespace fs = std::filesystem;
 
 const fs::path kFurnitureDir = "/usr/share/sweethome3d/furniture";
 
-// A fresh folder under the system temp dir, removed with its contents at the end of a test.
-class TempDir {
- public:
-  TempDir() {
-    static std::atomic<int> counter{0};
-    path_ = fs::temp_directory_path() /
-            ("cow-catalog-test-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
+using testing::TempDir;
 
 // Item metadata only: shared by the tests that load no model.
 const Catalog& installedCatalog() {
@@ -536,7 +519,8 @@ namespace {
 // catalogs. A measurement, not a check: run with --gtest_also_run_disabled_tests.
 
 // Every model of every catalog parses and fits its item's box (flat axes excepted): about
-// 10 M triangles, parsed without writing a cache (a cache folder under /dev/null cannot be created).
+// 10 M triangles, parsed without writing a cache (a cache folder under /dev/null cannot be
+// created).
 TEST(Catalog, AllModelsLoadAndFit) {
   const Catalog catalog = openWithCache("/dev/null/no-model-cache");
   size_t triangles = 0;

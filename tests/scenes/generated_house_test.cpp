@@ -9,15 +9,12 @@
 #include "scenes/house_generator.hpp"
 #include "scenes/navmesh.hpp"
 #include "scenes/scene_builder.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace cow {
 namespace {
 
-Catalog testCatalog() {
-  CatalogPaths paths;
-  paths.cache_dir = COW_TEST_MODEL_CACHE;
-  return Catalog::open(paths);
-}
+using testing::testCatalog;
 
 class GeneratedHouseTest : public ::testing::TestWithParam<std::string> {};
 

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "engine/error.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace cow {
 namespace {
@@ -18,31 +19,9 @@ namespace fs = std::filesystem;
 
 // One 4 m x 3 m room with a door in its low-z wall, a sofa and the sofa's cushions.
 HouseSpec smallHouse() {
-  HouseSpec s;
-  s.preset = "habitat-like";
-  s.split = "val";
+  HouseSpec s = testing::oneRoomShell();
   s.index = 7;
   s.seed = 1000007;
-  s.ceiling_height = 2.6f;
-  HouseRoom r;
-  r.type = "living";
-  r.polygon = {{0, 3}, {4, 3}, {4, 0}, {0, 0}};
-  r.floor_texture = "eTeks#woodenFloor";
-  r.wall_texture = "eTeks#roughcast";
-  r.floor_instance = 1;
-  r.ceiling_instance = 2;
-  s.rooms.push_back(r);
-  const Vec2f corners[5] = {{0, 0}, {4, 0}, {4, 3}, {0, 3}, {0, 0}};
-  for (int i = 0; i < 4; ++i) {
-    HouseWall w;
-    w.a = corners[i];
-    w.b = corners[i + 1];
-    w.height = 2.6f;
-    w.rooms = {0, -1};
-    w.instance = 3 + i;
-    if (i == 0) w.doors.push_back({1.25f, 0.9f, 2.0f});
-    s.walls.push_back(w);
-  }
   PlacedItem sofa;
   sofa.instance = 7;
   sofa.item_id = "eTeks#sofa2";

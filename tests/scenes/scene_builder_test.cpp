@@ -10,38 +10,16 @@
 
 #include "scenes/categories.hpp"
 #include "scenes/house_generator.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace cow {
 namespace {
 
 namespace fs = std::filesystem;
 
-// A fresh model cache under the temp dir: tests never write into the user's cache.
-class TempDir {
- public:
-  TempDir() {
-    static std::atomic<int> counter{0};
-    path_ = fs::temp_directory_path() /
-            ("cow-scene-builder-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
-
 struct Fixture {
-  TempDir cache;
-  Catalog catalog = [this] {
-    CatalogPaths paths;
-    paths.cache_dir = cache.path();
-    return Catalog::open(paths);
-  }();
+  testing::TempDir dir{"cow-scene-builder"};
+  Catalog catalog = testing::testCatalog();
 };
 
 Fixture& fixture() {
@@ -52,30 +30,7 @@ Fixture& fixture() {
 // One 4 m x 3 m room, walls on its outline, a door centred 1.25 m along the low-z wall, and one
 // item whose model does not exist.
 HouseSpec oneRoom() {
-  HouseSpec s;
-  s.preset = "habitat-like";
-  s.split = "val";
-  s.ceiling_height = 2.6f;
-  HouseRoom r;
-  r.type = "living";
-  r.polygon = {{0, 3}, {4, 3}, {4, 0}, {0, 0}};
-  r.floor_texture = "eTeks#woodenFloor";
-  r.wall_texture = "eTeks#roughcast";
-  r.floor_instance = 1;
-  r.ceiling_instance = 2;
-  s.rooms.push_back(r);
-  const Vec2f corners[5] = {{0, 0}, {4, 0}, {4, 3}, {0, 3}, {0, 0}};
-  for (int i = 0; i < 4; ++i) {
-    HouseWall w;
-    w.a = corners[i];
-    w.b = corners[i + 1];
-    w.height = 2.6f;
-    // Going counter-clockwise in (x, z) the room lies on the side of (-dz, dx).
-    w.rooms = {0, -1};
-    w.instance = 3 + i;
-    if (i == 0) w.doors.push_back({1.25f, 0.9f, 2.0f});
-    s.walls.push_back(w);
-  }
+  HouseSpec s = testing::oneRoomShell();
   PlacedItem ghost;
   ghost.instance = 7;
   ghost.item_id = "nowhere#ghost";
@@ -198,7 +153,7 @@ TEST(SceneBuilder, GeneratedHouseRebuildsIdenticallyFromItsFile) {
   const Catalog& catalog = fixture().catalog;
   const CategoryTable table = CategoryTable::load();
   const HouseSpec spec = generateHouse(catalog, table, "robothor-like", "val", 0);
-  const fs::path file = fixture().cache.path() / "house.json";
+  const fs::path file = fixture().dir.path() / "house.json";
   writeHouse(file, spec);
   const Scene a = buildScene(spec, catalog);
   const Scene b = buildScene(readHouse(file), catalog);

@@ -17,15 +17,12 @@
 #include "scenes/navmesh.hpp"
 #include "scenes/scene_builder.hpp"
 #include "systems/render.hpp"
+#include "tests/support/test_support.hpp"
 
 namespace cow {
 namespace {
 
-Catalog testCatalog() {
-  CatalogPaths paths;
-  paths.cache_dir = COW_TEST_MODEL_CACHE;
-  return Catalog::open(paths);
-}
+using testing::testCatalog;
 
 struct Views {
   std::vector<uint8_t> rgb;
