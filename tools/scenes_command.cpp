@@ -12,6 +12,7 @@
 #include "scenes/categories.hpp"
 #include "scenes/house.hpp"
 #include "scenes/house_generator.hpp"
+#include "scenes/navmesh.hpp"
 #include "scenes/scene_builder.hpp"
 #include "tools/commands.hpp"
 #include "tools/common.hpp"
@@ -72,7 +73,9 @@ void runStats(const StatsOptions& options) {
   int64_t triangles = 0;
   double area = 0;
   size_t rooms = 0;
-  std::printf("%-32s %5s %8s %9s %10s\n", "house", "rooms", "area m2", "instances", "triangles");
+  std::printf("%-32s %5s %8s %9s %10s %7s %7s %9s\n", "house", "rooms", "area m2", "instances",
+              "triangles", "nav m2", "islands", "reachable");
+  size_t unreachable_houses = 0;
   for (const fs::path& file : files) {
     const HouseSpec spec = readHouse(file);
     const Scene scene = buildScene(spec, catalog);
@@ -85,14 +88,23 @@ void runStats(const StatsOptions& options) {
       totals[category] += n;
       ++houses_with[category];
     }
-    std::printf("%-32s %5zu %8.1f %9zu %10zu\n", file.filename().string().c_str(),
-                spec.rooms.size(), house_area, scene.instances.size(), scene.mesh.triangles.size());
+    // Every room should be reachable from every other on foot (one navmesh island).
+    const NavMesh navmesh = NavMesh::build(scene);
+    const RoomsReachability reach = roomsReachable(scene, navmesh);
+    size_t reachable = 0;
+    for (const RoomReachability& room : reach.rooms) reachable += room.reachable ? 1 : 0;
+    unreachable_houses += reachable == reach.rooms.size() ? 0 : 1;
+    std::printf("%-32s %5zu %8.1f %9zu %10zu %7.1f %7d %6zu/%zu\n",
+                file.filename().string().c_str(), spec.rooms.size(), house_area,
+                scene.instances.size(), scene.mesh.triangles.size(), navmesh.navigableArea(),
+                navmesh.islandCount(), reachable, reach.rooms.size());
     triangles += static_cast<int64_t>(scene.mesh.triangles.size());
     area += house_area;
     rooms += spec.rooms.size();
   }
-  std::printf("%-32s %5zu %8.1f %9s %10lld\n\n", "total", rooms, area, "",
+  std::printf("%-32s %5zu %8.1f %9s %10lld\n", "total", rooms, area, "",
               static_cast<long long>(triangles));
+  std::printf("houses with a room not reachable on the navmesh: %zu\n\n", unreachable_houses);
   std::printf("%-20s %9s %7s\n", "category", "instances", "houses");
   for (const auto& [category, n] : totals)
     std::printf("%-20s %9d %4d/%zu\n", category.c_str(), n, houses_with[category], files.size());

@@ -162,6 +162,8 @@ TEST_F(CliTest, GenerateStatsAndRender) {
   ASSERT_EQ(stats.exit_code, 0) << stats.err;
   EXPECT_NE(stats.out.find("robothor-like_val_0001.json"), std::string::npos) << stats.out;
   EXPECT_NE(stats.out.find("triangles"), std::string::npos);
+  EXPECT_NE(stats.out.find("houses with a room not reachable on the navmesh: 0"), std::string::npos)
+      << stats.out;
 
   const fs::path prefix = dir_ / "view" / "house0";
   const Result render =
