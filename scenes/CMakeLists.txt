@@ -28,3 +28,7 @@ target_sources(cow_scenes PRIVATE
 target_sources(cow_scenes PRIVATE
   navmesh.cpp
 )
+
+# Episodes: sampler and datasets.
+target_sources(cow_scenes PRIVATE
+)

@@ -10,3 +10,19 @@ target_sources(cow_systems PRIVATE
 # No fused multiply-adds, so that the AVX-512 and the portable pixel kernels round alike and
 # give the same images on every x86-64 CPU; sqrt needs no errno (its argument is never < 0).
 set_source_files_properties(render.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno")
+
+# Actions: act, failure_check, odometry.
+target_sources(cow_systems PRIVATE
+)
+
+# Mapping.
+target_sources(cow_systems PRIVATE
+)
+
+# Exploration.
+target_sources(cow_systems PRIVATE
+)
+
+# Metrics.
+target_sources(cow_systems PRIVATE
+)

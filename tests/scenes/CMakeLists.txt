@@ -27,3 +27,7 @@ target_sources(cow_scenes_tests PRIVATE
 target_sources(cow_scenes_tests PRIVATE
   generated_house_test.cpp
 )
+
+# Episodes: sampler and datasets.
+target_sources(cow_scenes_tests PRIVATE
+)

@@ -10,3 +10,19 @@ target_sources(cow_systems_tests PRIVATE
 target_sources(cow_systems_tests PRIVATE
   render_house_test.cpp
 )
+
+# Actions: act, failure_check, odometry.
+target_sources(cow_systems_tests PRIVATE
+)
+
+# Mapping.
+target_sources(cow_systems_tests PRIVATE
+)
+
+# Exploration.
+target_sources(cow_systems_tests PRIVATE
+)
+
+# Metrics.
+target_sources(cow_systems_tests PRIVATE
+)
