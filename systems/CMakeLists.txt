@@ -26,3 +26,8 @@ target_sources(cow_systems PRIVATE
 # Metrics.
 target_sources(cow_systems PRIVATE
 )
+
+# Localization.
+target_sources(cow_systems PRIVATE
+  localize/oracle.cpp
+)

@@ -26,3 +26,8 @@ target_sources(cow_systems_tests PRIVATE
 # Metrics.
 target_sources(cow_systems_tests PRIVATE
 )
+
+# Localization.
+target_sources(cow_systems_tests PRIVATE
+  localize/oracle_test.cpp
+)
