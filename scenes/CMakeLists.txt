@@ -31,4 +31,7 @@ target_sources(cow_scenes PRIVATE
 
 # Episodes: sampler and datasets.
 target_sources(cow_scenes PRIVATE
+  episode_dataset.cpp
+  episodes.cpp
 )
+target_link_libraries(cow_scenes PRIVATE ZLIB::ZLIB)

@@ -13,21 +13,35 @@ set_source_files_properties(render.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract
 
 # Actions: act, failure_check, odometry.
 target_sources(cow_systems PRIVATE
+  act.cpp
+  failure_check.cpp
+  odometry.cpp
 )
 
 # Mapping.
 target_sources(cow_systems PRIVATE
+  mapping.cpp
 )
 
 # Exploration.
 target_sources(cow_systems PRIVATE
+  explore/astar.cpp
+  explore/fbe.cpp
 )
 
 # Metrics.
 target_sources(cow_systems PRIVATE
+  metrics.cpp
+  summary.cpp
 )
 
 # Localization.
 target_sources(cow_systems PRIVATE
   localize/oracle.cpp
+)
+
+# The navigation world and its tick.
+target_sources(cow_systems PRIVATE
+  navigation.cpp
+  pipeline.cpp
 )

@@ -903,4 +903,25 @@ void renderView(const Camera& camera, const RenderScene& scene, const Pose& pose
                     });
 }
 
+int32_t firstHitInstance(const RenderScene& scene, Vec3f origin, Vec3f direction, float t_max) {
+  const RenderScene::Impl& s = scene.impl();
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  RTCRayHit rh{};
+  rh.ray.org_x = origin.x;
+  rh.ray.org_y = origin.y;
+  rh.ray.org_z = origin.z;
+  rh.ray.dir_x = direction.x;
+  rh.ray.dir_y = direction.y;
+  rh.ray.dir_z = direction.z;
+  rh.ray.tnear = 0.0f;
+  rh.ray.tfar = t_max;
+  rh.ray.mask = 0xFFFFFFFFu;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(s.bvh, &context, &rh);
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return 0;
+  return static_cast<int32_t>(s.shades[rh.hit.primID].instance_shape & kMaxInstance);
+}
+
 }  // namespace cow

@@ -72,4 +72,9 @@ void renderView(const Camera& camera, const RenderScene& scene, const Pose& pose
 void setPortableRenderKernels(bool portable);
 const char* renderKernelName();  // "avx512" or "portable"
 
+// The instance id of the first opaque triangle a ray from `origin` along `direction` (unit
+// length) meets within t_max metres, 0 when it meets none. One scalar ray: for queries such as
+// line of sight, not for images. Safe to call from any number of threads.
+int32_t firstHitInstance(const RenderScene& scene, Vec3f origin, Vec3f direction, float t_max);
+
 }  // namespace cow

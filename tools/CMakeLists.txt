@@ -2,6 +2,9 @@
 add_executable(cow
   main.cpp
   common.cpp
+  episode_generation.cpp
+  eval_command.cpp
+  episodes_command.cpp
   render_command.cpp
   scenes_command.cpp
 )

@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -18,6 +19,9 @@ struct CatalogOptions {
 // --furniture-dir (or $COW_FURNITURE_DIR).
 void addCatalogOptions(CLI::App& command, CatalogOptions& options);
 Catalog openCatalog(const CatalogOptions& options);
+
+// The house specs (*.json) of a folder, sorted; cow::Error when it is not a folder or holds none.
+std::vector<std::filesystem::path> houseFiles(const std::string& dir);
 
 // Reads a house spec and builds its scene; errors name the file.
 Scene loadHouseScene(const std::filesystem::path& house_file, const Catalog& catalog);

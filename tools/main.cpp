@@ -14,6 +14,8 @@ int main(int argc, char** argv) {
   app.set_help_all_flag("--help-all", "Print help for every subcommand");
   cow::tools::registerScenesCommand(app);
   cow::tools::registerRenderCommand(app);
+  cow::tools::registerEpisodesCommand(app);
+  cow::tools::registerEvalCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -60,12 +60,7 @@ struct StatsOptions {
 };
 
 void runStats(const StatsOptions& options) {
-  if (!fs::is_directory(options.dir)) throw Error(options.dir, "not a directory");
-  std::vector<fs::path> files;
-  for (const auto& entry : fs::directory_iterator(options.dir))
-    if (entry.path().extension() == ".json") files.push_back(entry.path());
-  std::sort(files.begin(), files.end());
-  if (files.empty()) throw Error(options.dir, "holds no house specs (*.json)");
+  const std::vector<fs::path> files = houseFiles(options.dir);
 
   const Catalog catalog = openCatalog(options.catalog);
   std::map<std::string, int32_t> totals;  // instances per category over all houses

@@ -30,4 +30,8 @@ target_sources(cow_scenes_tests PRIVATE
 
 # Episodes: sampler and datasets.
 target_sources(cow_scenes_tests PRIVATE
+  episode_sampler_test.cpp
+  episodes_test.cpp
 )
+target_link_libraries(cow_scenes_tests PRIVATE ZLIB::ZLIB)
+target_compile_definitions(cow_scenes_tests PRIVATE COW_TEST_DATA_DIR="${CMAKE_SOURCE_DIR}/tests/data")

@@ -13,21 +13,34 @@ target_sources(cow_systems_tests PRIVATE
 
 # Actions: act, failure_check, odometry.
 target_sources(cow_systems_tests PRIVATE
+  act_test.cpp
+  failure_check_test.cpp
+  odometry_test.cpp
 )
 
 # Mapping.
 target_sources(cow_systems_tests PRIVATE
+  mapping_test.cpp
 )
 
 # Exploration.
 target_sources(cow_systems_tests PRIVATE
+  explore/astar_test.cpp
+  explore/fbe_test.cpp
 )
 
 # Metrics.
 target_sources(cow_systems_tests PRIVATE
+  metrics_test.cpp
+  summary_test.cpp
 )
 
 # Localization.
 target_sources(cow_systems_tests PRIVATE
   localize/oracle_test.cpp
+)
+
+# Episode sampling.
+target_sources(cow_systems_tests PRIVATE
+  episode_sampling_test.cpp
 )

@@ -1,0 +1,29 @@
+// Per-slot accumulators of the running episode's metrics, kept by metricsSystem (after act) and
+// read when the episode ends (systems/metrics.hpp). Reset when a slot starts an episode.
+#pragma once
+
+#include <cstdint>
+
+#include "engine/math.hpp"
+#include "engine/table.hpp"
+
+namespace cow {
+
+// How the slot's episode stands; set by metricsSystem on the tick the episode ends.
+enum class EpisodeEnd : int32_t { kRunning = 0, kStopped = 1, kStepLimit = 2 };
+
+// Metres walked: the sum of true-pose displacements (3-D, tick to tick), habitat's path length p.
+inline constexpr ColumnKey<float> kMetricPathLength{"metric_path_length"};
+// True position at the end of the previous tick, for the next displacement.
+inline constexpr ColumnKey<Vec3f> kMetricPreviousPosition{"metric_previous_position"};
+// Actions executed, STOP included (habitat's num_steps).
+inline constexpr ColumnKey<int32_t> kMetricSteps{"metric_steps"};
+// Movement actions executed (every action but STOP) and how many of them kActionSuccess marked.
+inline constexpr ColumnKey<int32_t> kMetricMoves{"metric_moves"};
+inline constexpr ColumnKey<int32_t> kMetricMovesSucceeded{"metric_moves_succeeded"};
+// Geodesic distance from the start to the nearest goal view point, metres; +inf: unreachable.
+inline constexpr ColumnKey<float> kMetricStartGeodesic{"metric_start_geodesic"};
+// int32_t EpisodeEnd.
+inline constexpr ColumnKey<int32_t> kMetricEpisodeEnd{"metric_episode_end"};
+
+}  // namespace cow

@@ -1,0 +1,96 @@
+// A* on a slot's top-down map (components/map.hpp): 8-connected moves over free, not-blocked
+// cells, from the agent's cell to the nearest of a set of goal cells. The search runs in a
+// workspace allocated once per thread; a call allocates nothing.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <span>
+
+#include "components/map.hpp"
+#include "engine/math.hpp"
+
+namespace cow {
+
+inline constexpr int32_t kMapCells = kMapSize * kMapSize;
+
+// Move costs in thousandths of a cell side (1 and sqrt(2) to 3e-4): integers, so that paths of
+// equal length tie exactly and the tie-breaking, not rounding, decides between them.
+inline constexpr int32_t kStraightCost = 1000;
+inline constexpr int32_t kDiagonalCost = 1414;
+
+// A diagonal move from a blocked start may also cross free-but-blocked cells this close
+// (Chebyshev, in cells) to the start, so that an agent whose own cell the c-space inflation
+// covers can still step out of it.
+inline constexpr int32_t kStartEscapeCells = 2;
+
+// Cell index = row * kMapSize + column (row = +Z, column = +X).
+inline int32_t cellIndex(int32_t col, int32_t row) { return row * kMapSize + col; }
+inline int32_t cellCol(int32_t cell) { return cell % kMapSize; }
+inline int32_t cellRow(int32_t cell) { return cell / kMapSize; }
+
+// The cell holding world point (x, z), -1 when it is off the grid; origin = kMapOrigin.
+int32_t worldToCell(Vec2f origin, float x, float z);
+// World (x, z) of a cell's centre.
+Vec2f cellCentre(Vec2f origin, int32_t cell);
+
+// Cost of the shortest 8-connected path between two cells on an empty grid (the octile
+// distance), in kStraightCost units.
+int32_t octileCost(int32_t a, int32_t b);
+
+// Read-only view of one slot's map: occupancy (MapCell) and blocked, kMapCells each.
+struct PlanGrid {
+  const uint8_t* occupancy = nullptr;
+  const uint8_t* blocked = nullptr;
+
+  bool passable(int32_t cell) const {
+    return occupancy[cell] == static_cast<uint8_t>(MapCell::kFree) && blocked[cell] == 0;
+  }
+};
+
+struct PathResult {
+  int32_t goal = -1;   // the goal cell reached; -1 when no goal is reachable
+  int32_t length = 0;  // cells on the path, start and goal included; 0 when none
+  int32_t cost = 0;    // kStraightCost units
+  bool found() const { return goal >= 0; }
+  float metres() const { return static_cast<float>(cost) * (kMapCell / kStraightCost); }
+};
+
+// Search state for one thread (about 2 MiB): costs, parents, the binary heap (a fixed array of
+// kMapCells entries with each cell's heap position for decrease-key) and generation stamps, so
+// that a new search clears nothing.
+class AStarWorkspace {
+ public:
+  AStarWorkspace();
+  ~AStarWorkspace();
+  AStarWorkspace(const AStarWorkspace&) = delete;
+  AStarWorkspace& operator=(const AStarWorkspace&) = delete;
+
+  // After the last search: the cell's exact path cost from the start when it was settled
+  // (every reachable cell after costField), else -1.
+  int32_t settledCost(int32_t cell) const;
+
+  struct State;  // defined in astar.cpp
+  State& state() { return *state_; }
+  const State& state() const { return *state_; }
+
+ private:
+  std::unique_ptr<State> state_;
+};
+
+// The shortest path from `start` to the nearest cell of `goals` (any order, repeats allowed)
+// over passable cells; `start` itself may be impassable. Diagonal moves do not cut corners
+// (both side cells must be passable). Ties in f = g + h go to the larger g, then to the lower
+// cell index, so the result depends only on the grid and the goals. The heuristic is the
+// octile distance to the goals' bounding box: admissible and consistent for any goal set, and
+// exact for a single goal on an open grid. Writes the first min(length, path.size()) cells of
+// the path, start first, into `path`. No goal reachable (or none given): result.found() false.
+// `avoid`: cells treated as impassable for this search besides the grid's (the start excepted).
+PathResult planPath(const PlanGrid& grid, int32_t start, std::span<const int32_t> goals,
+                    AStarWorkspace& workspace, std::span<int32_t> path,
+                    std::span<const int32_t> avoid = {});
+
+// Dijkstra from `start` over every reachable cell; read the costs with settledCost().
+void costField(const PlanGrid& grid, int32_t start, AStarWorkspace& workspace);
+
+}  // namespace cow

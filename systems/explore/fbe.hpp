@@ -1,0 +1,120 @@
+// Frontier-based exploration with an exploit planner, CLIP on Wheels' policy: spin 360 degrees,
+// walk to the nearest reachable frontier (A* on the slot's map, re-planned every step), reset
+// the map when no frontier is reachable, and once the map holds a salient region go to it,
+// face it and STOP.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "components/action.hpp"
+#include "components/explore.hpp"
+#include "components/pose.hpp"
+#include "engine/table.hpp"
+#include "systems/explore/astar.hpp"
+
+namespace cow {
+
+struct FbeConfig {
+  int32_t spin_turns = 12;           // TURN_LEFTs of a spin: 360 degrees at 30 per turn
+  float turn_threshold_deg = 15.0f;  // turn while the waypoint is further off the heading
+  float lookahead_m = 0.25f;       // the waypoint: first path cell farther than this from the agent
+  int32_t min_frontier_cells = 3;  // smaller frontier clusters are ignored
+  float min_frontier_distance_m = 0.5f;  // frontier cells this close to the agent are ignored
+  // Exploit once a map cell's saliency exceeds this, or the localizer fired on this frame and
+  // the map holds any saliency at all.
+  float saliency_threshold = 0.5f;
+  float stop_distance_m = 1.0f;  // STOP within this distance of the saliency peak, facing it
+  float forward_m = 0.25f;       // MOVE_FORWARD's step; moving under half of it is a bump
+};
+
+// A frontier cluster: an 8-connected set of frontier cells (free cells with an unknown
+// 4-neighbour; the grid's border is not unknown). Its target is its cell nearest the agent by
+// path length, so a cluster is as far away as its nearest reachable cell.
+struct FrontierCluster {
+  int32_t first = 0;  // its cells are FrontierWorkspace::cells[first, first + count), ascending
+  int32_t count = 0;
+  Vec2f centroid;       // mean (column, row) of its cells
+  int32_t target = -1;  // after rankFrontiers: the reachable cell nearest the agent, -1: none
+  int32_t cost = -1;    // path cost to target in kStraightCost units, -1 when unreachable
+};
+
+// Frontier buffers for one thread, allocated once (kMapCells entries each).
+struct FrontierWorkspace {
+  FrontierWorkspace();
+  std::vector<int32_t> cells;             // frontier cells grouped by cluster
+  std::vector<FrontierCluster> clusters;  // clusters[0, cluster_count)
+  std::vector<uint8_t> mark;              // per cell: frontier flags (work array)
+  std::vector<int32_t> queue;             // flood-fill queue
+  int32_t cluster_count = 0;
+};
+
+// Finds the frontier clusters with at least min_cells cells, in the order of their lowest cell
+// index; returns how many. Allocation-free.
+int32_t findFrontiers(const PlanGrid& grid, int32_t min_cells, FrontierWorkspace& frontiers);
+
+// Sets each cluster's target and cost from the agent's cell `start` (one Dijkstra over the
+// grid) and sorts the clusters by cost, the unreachable last, ties by lowest cell index.
+void rankFrontiers(const PlanGrid& grid, int32_t start, FrontierWorkspace& frontiers,
+                   AStarWorkspace& search);
+
+// The heading error to turn through to face world point (x, z) = target from `pose`, in
+// (-pi, pi]; positive means the target is to the left.
+float headingError(const Pose& pose, Vec2f target);
+// TURN_LEFT / TURN_RIGHT (the shorter way) while |heading error| > threshold, else
+// MOVE_FORWARD.
+Action steerToward(const Pose& pose, Vec2f target, float turn_threshold_rad);
+// The index in `path` of the waypoint: its first cell whose centre is farther than lookahead_m
+// from `position` (world x, z); the last cell when none is. `path` must not be empty.
+int32_t waypointIndex(Vec2f origin, std::span<const int32_t> path, Vec2f position,
+                      float lookahead_m);
+
+// Per-thread workspaces for the policy (one per TBB worker of the current arena) and the
+// active-slot list: allocated once, reused every tick.
+class FbeScratch {
+ public:
+  explicit FbeScratch(int32_t capacity);
+  ~FbeScratch();
+  FbeScratch(const FbeScratch&) = delete;
+  FbeScratch& operator=(const FbeScratch&) = delete;
+
+  struct Impl;  // defined in fbe.cpp
+  Impl& impl() { return *impl_; }
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+// Adds the components/explore.hpp columns (mode, spin, goal, path, bumps) to the table.
+void addFbeColumns(Table& table);
+
+// Episode start: a full spin (config.spin_turns) comes first; no path, bumps or resets.
+void resetFbe(Table& table, int32_t slot, const FbeConfig& config = {});
+
+// Forgets the slot's map: occupancy unknown, nothing blocked, and saliency 0 too, because a map
+// that leaves no frontier reachable no longer matches the world (drift, a phantom obstacle), and
+// saliency placed in it is as stale as its occupancy. kMapOrigin is kept.
+void resetSlotMap(Table& table, int32_t slot);
+
+// Per active slot (kActive; absent: every slot), writes kAction and the explore columns from
+// kEstimatedPose, the slot's map (kMapOccupancy, kMapBlocked, kMapSaliency, kMapOrigin) and
+// kLocalizerFired (absent: 0):
+// - spin: TURN_LEFT while kFbeSpinLeft > 0, before anything else;
+// - exploit when the map's saliency peak qualifies (FbeConfig::saliency_threshold; once in
+//   exploit, any saliency keeps it there): within stop_distance_m of the peak cell's centre,
+//   turn to face it, then STOP; else A* to the free cells within stop_distance_m - one cell
+//   of the peak and follow the path; STOP at once when none of them is reachable;
+// - explore: A* to the nearest frontier cell of the clusters of at least min_frontier_cells,
+//   farther than min_frontier_distance_m, and follow the path; none reachable: resetSlotMap
+//   and spin again (counted in kFbeMapResets);
+// - the pose off the map: STOP (nothing can be planned).
+// Following a path: steer toward its waypoint (waypointIndex); right after a bump (a
+// MOVE_FORWARD that moved under forward_m / 2, or kActionFailed) toward the next path cell,
+// with the cells 1 and 2 cells ahead of the bumped pose added to the cells A* avoids.
+// Reads kActionFailed when present. Re-plans every tick; the result depends only on the slot's
+// own columns, whatever the thread count or the batch. Returns the number of slots processed.
+int64_t fbePolicySystem(const FbeConfig& config, FbeScratch& scratch, Table& table);
+
+}  // namespace cow

@@ -1,0 +1,278 @@
+#include "systems/mapping.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <string>
+
+#include "components/episode.hpp"
+#include "components/observation.hpp"
+#include "components/odometry.hpp"
+#include "components/saliency.hpp"
+#include "engine/error.hpp"
+
+namespace cow {
+namespace {
+
+inline constexpr float kCellsPerMetre = 1.0f / kMapCell;  // 8: exact, a power of two
+
+// floor() as an integer, without the libm call that baseline x86-64 (no SSE4.1 round) makes of
+// std::floor. Clamped first, NaN included, so that the conversion is always defined; anything
+// that far out is off the grid either way.
+inline int32_t floorToInt(float v) {
+  v = v > -1e8f ? (v < 1e8f ? v : 1e8f) : -1e8f;
+  const int32_t i = static_cast<int32_t>(v);
+  return i - (v < static_cast<float>(i) ? 1 : 0);
+}
+
+inline MapIndex cellAt(float u, float v) { return {floorToInt(v), floorToInt(u)}; }
+
+// The disc kMapBlocked stamps around an occupied cell: offsets with dr^2 + dc^2 <= r2 (cells).
+struct Disc {
+  int32_t reach = 0;  // largest |dr| or |dc|
+  float r2 = 0;       // radius squared, in cells^2
+};
+
+Disc discOf(float agent_radius) {
+  const float r = std::max(agent_radius, 0.0f) * kCellsPerMetre;
+  return Disc{static_cast<int32_t>(std::floor(r)), r * r};
+}
+
+void stampDisc(const Disc& disc, MapIndex centre, uint8_t* blocked) {
+  for (int32_t dr = -disc.reach; dr <= disc.reach; ++dr) {
+    const int32_t row = centre.row + dr;
+    if (row < 0 || row >= kMapSize) continue;
+    for (int32_t dc = -disc.reach; dc <= disc.reach; ++dc) {
+      const int32_t col = centre.col + dc;
+      if (col < 0 || col >= kMapSize) continue;
+      if (static_cast<float>(dr * dr + dc * dc) > disc.r2) continue;
+      blocked[row * kMapSize + col] = 1;
+    }
+  }
+}
+
+// Per-call camera constants, the same ray grid as systems/render: the ray through pixel
+// (px, py) is forward + right * cx(px) + up * cy(py), its component along forward 1, so a point
+// at z-depth d is eye + ray * d.
+struct Lens {
+  int32_t width, height;
+  float half_x, step_x, half_y, step_y;
+  float camera_height;
+  float cx(int32_t px) const { return (static_cast<float>(px) + 0.5f) * step_x - half_x; }
+  float cy(int32_t py) const { return half_y - (static_cast<float>(py) + 0.5f) * step_y; }
+};
+
+Lens lensOf(const Camera& camera) {
+  Lens l{};
+  l.width = camera.width;
+  l.height = camera.height;
+  l.half_x = std::tan(0.5f * camera.hfov_rad);
+  l.half_y = l.half_x * static_cast<float>(camera.height) / static_cast<float>(camera.width);
+  l.step_x = 2.0f * l.half_x / static_cast<float>(camera.width);
+  l.step_y = 2.0f * l.half_y / static_cast<float>(camera.height);
+  l.camera_height = camera.camera_height;
+  return l;
+}
+
+// One slot's map layers, [kMapSize * kMapSize] each.
+struct SlotMap {
+  uint8_t* occupancy;
+  uint8_t* blocked;
+  float* saliency;
+};
+
+inline void markFree(const SlotMap& m, int32_t i) {
+  if (m.occupancy[i] == static_cast<uint8_t>(MapCell::kUnknown))
+    m.occupancy[i] = static_cast<uint8_t>(MapCell::kFree);
+}
+
+inline void markOccupied(const SlotMap& m, const Disc& disc, MapIndex c) {
+  uint8_t& cell = m.occupancy[cellOffset(c)];
+  if (cell == static_cast<uint8_t>(MapCell::kOccupied)) return;
+  cell = static_cast<uint8_t>(MapCell::kOccupied);
+  stampDisc(disc, c, m.blocked);
+}
+
+// Frees every cell the segment (u0, v0) -> (u1, v1) crosses, both ends included; coordinates in
+// cells (u = column, v = row). Amanatides-Woo traversal; when float rounding disagrees with the
+// end cell, the walk is steered so that it always stops exactly there.
+void walkFree(const SlotMap& m, float u0, float v0, float u1, float v1) {
+  int32_t col = floorToInt(u0), row = floorToInt(v0);
+  const int32_t col1 = floorToInt(u1), row1 = floorToInt(v1);
+  const float du = u1 - u0, dv = v1 - v0;
+  const float inf = std::numeric_limits<float>::infinity();
+  const int32_t step_col = du > 0 ? 1 : -1, step_row = dv > 0 ? 1 : -1;
+  const float delta_col = du != 0 ? std::abs(1.0f / du) : inf;
+  const float delta_row = dv != 0 ? std::abs(1.0f / dv) : inf;
+  float next_col = du > 0   ? (static_cast<float>(col + 1) - u0) / du
+                   : du < 0 ? (u0 - static_cast<float>(col)) / -du
+                            : inf;
+  float next_row = dv > 0   ? (static_cast<float>(row + 1) - v0) / dv
+                   : dv < 0 ? (v0 - static_cast<float>(row)) / -dv
+                            : inf;
+  const int32_t steps = std::abs(col1 - col) + std::abs(row1 - row);
+  for (int32_t k = 0;; ++k) {
+    if (inMap({row, col})) markFree(m, row * kMapSize + col);
+    if (k == steps) break;
+    const bool along_col = row == row1 || (col != col1 && next_col < next_row);
+    if (along_col) {
+      col += step_col;
+      next_col += delta_col;
+    } else {
+      row += step_row;
+      next_row += delta_row;
+    }
+  }
+}
+
+void mapSlot(const Lens& lens, const MappingConfig& config, const Disc& disc, const Pose& pose,
+             Vec2f origin, const float* depth, const float* saliency, const SlotMap& m) {
+  const float s = std::sin(pose.yaw), c = std::cos(pose.yaw);
+  // forwardOf(yaw) = (-sin, 0, -cos); right = forward x up = (cos, 0, -sin).
+  const float fx = -s, fz = -c, rx = c, rz = -s;
+  // The agent in cell units; the camera is straight above it.
+  const float au = (pose.position.x - origin.x) * kCellsPerMetre;
+  const float av = (pose.position.z - origin.y) * kCellsPerMetre;
+  const MapIndex agent = cellAt(au, av);
+  if (inMap(agent)) markFree(m, cellOffset(agent));
+
+  const int32_t ps = config.pixel_stride, rs = config.ray_stride;
+  for (int32_t px = 0; px < lens.width; ++px) {
+    const bool points = px % ps == 0, walk = px % rs == 0;
+    if (!points && !walk) continue;
+    const float cx = lens.cx(px);
+    // Top-down direction of the column's plane, per metre of z-depth, in cells.
+    const float du = (fx + rx * cx) * kCellsPerMetre, dv = (fz + rz * cx) * kCellsPerMetre;
+    float farthest_floor = 0;
+    // Consecutive pixels of a column mostly land in one cell (a wall's pixels all do), so the
+    // map is written once per run of them: occupied if any was, the run's largest saliency.
+    MapIndex run{-1, -1};
+    bool run_occupied = false;
+    float run_saliency = 0;
+    const auto flush = [&] {
+      if (!inMap(run)) return;
+      const int32_t i = cellOffset(run);
+      if (run_occupied)
+        markOccupied(m, disc, run);
+      else
+        markFree(m, i);
+      if (saliency != nullptr) m.saliency[i] = std::max(m.saliency[i], run_saliency);
+    };
+    for (int32_t py = 0; py < lens.height; py += ps) {
+      const int32_t pixel = py * lens.width + px;
+      const float d = depth[pixel];
+      if (!(d > 0.0f && d <= config.max_depth)) continue;  // no hit (0), too far, or NaN
+      const float h = lens.camera_height + lens.cy(py) * d;
+      const bool floor = std::abs(h) < config.floor_band;
+      if (!floor && !(h >= config.floor_band && h <= config.ceiling)) continue;
+      if (floor) farthest_floor = std::max(farthest_floor, d);
+      if (!points) continue;
+      const MapIndex cell = cellAt(au + du * d, av + dv * d);
+      const float sal = saliency != nullptr ? saliency[pixel] : 0.0f;
+      if (cell.row != run.row || cell.col != run.col) {
+        flush();
+        run = cell;
+        run_occupied = !floor;
+        run_saliency = sal;
+      } else {
+        run_occupied = run_occupied || !floor;
+        run_saliency = std::max(run_saliency, sal);
+      }
+    }
+    if (points) flush();
+    if (walk && farthest_floor > 0.0f)
+      walkFree(m, au, av, au + du * farthest_floor, av + dv * farthest_floor);
+  }
+}
+
+}  // namespace
+
+void checkMappingConfig(const MappingConfig& config) {
+  const auto fail = [](const std::string& what) { throw Error("mapping", what); };
+  if (!(config.floor_band > 0.0f && std::isfinite(config.floor_band)))
+    fail("floor band " + std::to_string(config.floor_band) + " m is not a positive number");
+  if (!(config.ceiling > config.floor_band && std::isfinite(config.ceiling)))
+    fail("ceiling " + std::to_string(config.ceiling) + " m is not above the floor band");
+  if (!(config.agent_radius >= 0.0f && config.agent_radius <= 2.0f))
+    fail("agent radius " + std::to_string(config.agent_radius) + " m is not in 0..2");
+  if (!(config.max_depth > 0.0f && config.max_depth <= 100.0f))
+    fail("maximum depth " + std::to_string(config.max_depth) + " m is not in (0, 100]");
+  if (config.pixel_stride < 1 || config.pixel_stride > 64)
+    fail("pixel stride " + std::to_string(config.pixel_stride) + " is not in 1..64");
+  if (config.ray_stride < 1 || config.ray_stride > 64)
+    fail("ray stride " + std::to_string(config.ray_stride) + " is not in 1..64");
+}
+
+void addMapColumns(Table& table) {
+  table.add(kMapOccupancy, {kMapSize, kMapSize});
+  table.add(kMapBlocked, {kMapSize, kMapSize});
+  table.add(kMapSaliency, {kMapSize, kMapSize});
+  table.add(kMapOrigin);
+}
+
+void resetMap(Table& table, int32_t slot, const Pose& start) {
+  std::span<uint8_t> occupancy = table.slot(kMapOccupancy, slot);
+  std::fill(occupancy.begin(), occupancy.end(), static_cast<uint8_t>(MapCell::kUnknown));
+  std::span<uint8_t> blocked = table.slot(kMapBlocked, slot);
+  std::fill(blocked.begin(), blocked.end(), uint8_t{0});
+  std::span<float> saliency = table.slot(kMapSaliency, slot);
+  std::fill(saliency.begin(), saliency.end(), 0.0f);
+  const float to_centre = (static_cast<float>(kMapSize / 2) + 0.5f) * kMapCell;
+  table.get(kMapOrigin)[static_cast<size_t>(slot)] =
+      Vec2f{start.position.x - to_centre, start.position.z - to_centre};
+}
+
+void mappingSystem(const Camera& camera, const MappingConfig& config, Table& table) {
+  const Lens lens = lensOf(camera);
+  const Disc disc = discOf(config.agent_radius);
+  const int64_t pixels = static_cast<int64_t>(camera.width) * camera.height;
+  constexpr int64_t kCells = static_cast<int64_t>(kMapSize) * kMapSize;
+  COW_ASSERT(config.pixel_stride >= 1 && config.ray_stride >= 1);
+  COW_ASSERT(table.info(kDepth.name).elements_per_slot == pixels);
+  COW_ASSERT(table.info(kMapOccupancy.name).elements_per_slot == kCells);
+  COW_ASSERT(table.info(kMapBlocked.name).elements_per_slot == kCells);
+  COW_ASSERT(table.info(kMapSaliency.name).elements_per_slot == kCells);
+  const bool has_saliency = table.has(kSaliency.name);
+  if (has_saliency) COW_ASSERT(table.info(kSaliency.name).elements_per_slot == pixels);
+
+  const int32_t* active = table.has(kActive.name) ? table.get(kActive).data() : nullptr;
+  const Pose* poses = table.get(kEstimatedPose).data();
+  const Vec2f* origins = table.get(kMapOrigin).data();
+  const float* depth = table.get(kDepth).data();
+  const float* saliency = has_saliency ? table.get(kSaliency).data() : nullptr;
+  uint8_t* occupancy = table.get(kMapOccupancy).data();
+  uint8_t* blocked = table.get(kMapBlocked).data();
+  float* map_saliency = table.get(kMapSaliency).data();
+
+  // One slot per task: a slot is ~50k pixels, plenty to amortise the scheduling.
+  tbb::parallel_for(tbb::blocked_range<int32_t>(0, table.capacity(), 1),
+                    [&](const tbb::blocked_range<int32_t>& range) {
+                      for (int32_t slot = range.begin(); slot < range.end(); ++slot) {
+                        if (active != nullptr && active[slot] == 0) continue;
+                        const size_t image = static_cast<size_t>(slot) * pixels;
+                        const size_t cells = static_cast<size_t>(slot) * kCells;
+                        const SlotMap m{occupancy + cells, blocked + cells, map_saliency + cells};
+                        mapSlot(lens, config, disc, poses[slot], origins[slot], depth + image,
+                                saliency != nullptr ? saliency + image : nullptr, m);
+                      }
+                    });
+}
+
+void inflateOccupancy(std::span<const uint8_t> occupancy, float agent_radius,
+                      std::span<uint8_t> blocked) {
+  constexpr size_t kCells = static_cast<size_t>(kMapSize) * kMapSize;
+  COW_ASSERT(occupancy.size() == kCells && blocked.size() == kCells);
+  std::fill(blocked.begin(), blocked.end(), uint8_t{0});
+  const Disc disc = discOf(agent_radius);
+  for (int32_t row = 0; row < kMapSize; ++row)
+    for (int32_t col = 0; col < kMapSize; ++col)
+      if (occupancy[static_cast<size_t>(row * kMapSize + col)] ==
+          static_cast<uint8_t>(MapCell::kOccupied))
+        stampDisc(disc, {row, col}, blocked.data());
+}
+
+}  // namespace cow

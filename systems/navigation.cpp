@@ -1,0 +1,202 @@
+#include "systems/navigation.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "components/actuation.hpp"
+#include "components/episode.hpp"
+#include "components/goal.hpp"
+#include "components/metrics.hpp"
+#include "components/observation.hpp"
+#include "components/saliency.hpp"
+#include "engine/error.hpp"
+#include "systems/failure_check.hpp"
+#include "systems/odometry.hpp"
+
+namespace cow {
+
+struct NavigationWorld::HouseSlot {
+  std::unique_ptr<LoadedHouse> house;
+  int32_t users = 0;       // slots running an episode in it
+  int64_t last_used = 0;   // house_clock_ when a slot last started in it
+};
+
+NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loader,
+                                 Localizer& localizer, std::vector<std::string> goals)
+    : setup_(setup),
+      loader_(std::move(loader)),
+      localizer_(localizer),
+      goals_(std::move(goals)),
+      table_(setup.config.batch_size),
+      slot_episodes_(static_cast<size_t>(setup.config.batch_size)) {
+  checkCamera(setup_.camera);
+  checkMappingConfig(setup_.mapping);
+  table_.add(kActive);
+  table_.add(kSceneIndex);
+  table_.add(kGoalIndex);
+  addActColumns(table_);
+  addRenderColumns(setup_.camera, table_);
+  addFailureCheckColumns(table_);
+  addOdometryColumns(table_);
+  addLocalizerColumns(setup_.camera.width, setup_.camera.height, table_);
+  addMapColumns(table_);
+  addFbeColumns(table_);
+  addMetricsColumns(table_);
+  fbe_scratch_ = std::make_unique<FbeScratch>(table_.capacity());
+  rebuildSceneLists();
+  pipeline_ = makeNavigationPipeline(*this);
+}
+
+NavigationWorld::~NavigationWorld() = default;
+
+void NavigationWorld::rebuildSceneLists() {
+  render_scenes_.clear();
+  navmeshes_.clear();
+  scenes_.clear();
+  for (const HouseSlot& h : houses_) {
+    render_scenes_.push_back(h.house ? h.house->render.get() : nullptr);
+    navmeshes_.push_back(h.house ? h.house->navmesh.get() : nullptr);
+    scenes_.push_back(h.house ? &h.house->scene : nullptr);
+  }
+  // The act system keeps navmesh queries per (thread, house index): a changed list needs new ones.
+  act_scratch_ = std::make_unique<ActScratch>(navmeshes_);
+}
+
+int32_t NavigationWorld::acquireHouse(const std::string& scene_id) {
+  ++house_clock_;
+  for (size_t i = 0; i < houses_.size(); ++i) {
+    HouseSlot& h = houses_[i];
+    if (h.house && h.house->scene_id == scene_id) {
+      ++h.users;
+      h.last_used = house_clock_;
+      return static_cast<int32_t>(i);
+    }
+  }
+  std::unique_ptr<LoadedHouse> loaded = loader_(scene_id);
+  COW_ASSERT(loaded != nullptr);
+  int32_t loaded_count = 0;
+  for (const HouseSlot& h : houses_) loaded_count += h.house != nullptr;
+  int32_t target = -1;
+  for (size_t i = 0; i < houses_.size() && target < 0; ++i)
+    if (!houses_[i].house) target = static_cast<int32_t>(i);
+  if (target < 0 && loaded_count >= setup_.max_loaded_houses) {
+    // Evict the least recently used house no slot is in.
+    for (size_t i = 0; i < houses_.size(); ++i) {
+      const HouseSlot& h = houses_[i];
+      if (h.users == 0 && (target < 0 || h.last_used < houses_[static_cast<size_t>(target)].last_used))
+        target = static_cast<int32_t>(i);
+    }
+  }
+  if (target < 0) {
+    houses_.emplace_back();
+    target = static_cast<int32_t>(houses_.size()) - 1;
+  }
+  HouseSlot& h = houses_[static_cast<size_t>(target)];
+  h.house = std::move(loaded);
+  h.users = 1;
+  h.last_used = house_clock_;
+  rebuildSceneLists();
+  return target;
+}
+
+void NavigationWorld::start(int32_t slot, int64_t episode_id, const ObjectNavEpisode& episode,
+                            const std::vector<ObjectGoal>& goals) {
+  COW_ASSERT(table_.get(kActive)[slot] == 0);
+  const auto goal = std::find(goals_.begin(), goals_.end(), episode.object_category);
+  if (goal == goals_.end())
+    throw Error("episode " + episode.episode_id,
+                "unknown goal category '" + episode.object_category + "'");
+  const int32_t house = acquireHouse(episode.scene_id);
+  table_.get(kSceneIndex)[slot] = house;
+  table_.get(kGoalIndex)[slot] = static_cast<int32_t>(goal - goals_.begin());
+  const Pose start{episode.start_position, episode.start_yaw};
+  table_.get(kTruePose)[slot] = start;
+  table_.get(kLocalizerFired)[slot] = 0;
+  resetActuationStream(table_, slot, setup_.config.seed, episode_id);
+  resetFailureCheck(table_, slot);
+  resetOdometry(table_, slot, start);
+  resetMap(table_, slot, start);
+  resetFbe(table_, slot, setup_.fbe);
+  resetEpisodeMetrics(table_, slot, episode.geodesic_distance);
+  SlotEpisode& e = slot_episodes_[static_cast<size_t>(slot)];
+  e.episode_id = episode_id;
+  e.scene_id = episode.scene_id;
+  e.category = episode.object_category;
+  e.goals = goals;
+  table_.get(kActive)[slot] = 1;
+}
+
+void NavigationWorld::tick() { pipeline_.run({table_, resources_, setup_.config, ticks_++}); }
+
+bool NavigationWorld::ended(int32_t slot) const {
+  return table_.get(kActive)[slot] != 0 &&
+         table_.get(kMetricEpisodeEnd)[slot] != static_cast<int32_t>(EpisodeEnd::kRunning);
+}
+
+namespace {
+
+// Horizontal distance from (x, z) to a box's footprint; 0 inside it.
+float footprintDistance(const Aabb& box, float x, float z) {
+  const float dx = std::max({box.lo.x - x, 0.0f, x - box.hi.x});
+  const float dz = std::max({box.lo.z - z, 0.0f, z - box.hi.z});
+  return std::sqrt(dx * dx + dz * dz);
+}
+
+}  // namespace
+
+EpisodeResult NavigationWorld::finish(int32_t slot, SuccessDefinition headline) {
+  COW_ASSERT(table_.get(kActive)[slot] != 0);
+  const SlotEpisode& e = slot_episodes_[static_cast<size_t>(slot)];
+  HouseSlot& house = houses_[static_cast<size_t>(table_.get(kSceneIndex)[slot])];
+  EpisodeMeasurements m = measurementsFromSlot(table_, slot);
+  m.episode_id = e.episode_id;
+  m.scene = e.scene_id;
+  m.category = e.category;
+  const Vec3f position = table_.get(kTruePose)[slot].position;
+  std::vector<Vec3f> view_points;
+  m.goal_distance_m = kInfiniteDistance;
+  for (const ObjectGoal& goal : e.goals) {
+    view_points.insert(view_points.end(), goal.view_points.begin(), goal.view_points.end());
+    if (goal.object_id >= 1 &&
+        goal.object_id <= static_cast<int32_t>(house.house->scene.instances.size())) {
+      const Aabb& box = house.house->scene.instances[static_cast<size_t>(goal.object_id - 1)].bounds;
+      m.goal_distance_m = std::min(m.goal_distance_m, footprintDistance(box, position.x, position.z));
+    }
+  }
+  NavQuery query(*house.house->navmesh);
+  m.geodesic_end_m = view_points.empty() ? kInfiniteDistance
+                                         : query.geodesicDistanceToAny(position, view_points);
+  // Visible: a goal instance in the last frame, which STOP (it does not move) was called at.
+  const std::span<const int32_t> seen = table_.slot(kInstance, slot);
+  for (const ObjectGoal& goal : e.goals) {
+    if (std::find(seen.begin(), seen.end(), goal.object_id) != seen.end()) {
+      m.goal_visible = true;
+      break;
+    }
+  }
+  table_.get(kActive)[slot] = 0;
+  --house.users;
+  return evaluateEpisode(m, headline);
+}
+
+int32_t NavigationWorld::loadedHouses() const {
+  int32_t n = 0;
+  for (const HouseSlot& h : houses_) n += h.house != nullptr;
+  return n;
+}
+
+int64_t NavigationWorld::loadedHouseBytes() const {
+  int64_t bytes = 0;
+  for (const HouseSlot& h : houses_) {
+    if (!h.house) continue;
+    const SceneMesh& mesh = h.house->scene.mesh;
+    bytes += static_cast<int64_t>(mesh.positions.size() * sizeof(Vec3f) +
+                                  mesh.uvs.size() * sizeof(Vec2f) +
+                                  mesh.triangles.size() * (sizeof(mesh.triangles[0]) + 8));
+    for (const Texture& t : h.house->scene.textures) bytes += static_cast<int64_t>(t.rgb.size());
+  }
+  return bytes;
+}
+
+}  // namespace cow

@@ -1,0 +1,112 @@
+// The batched ObjectNav world: the agent table with every column of the tick, the houses its
+// episodes run in (loaded on demand, least recently used evicted), and the tick itself (see
+// makeNavigationPipeline in systems/pipeline.cpp). Episodes start in free slots and end by STOP
+// or the step limit; the caller (cow eval) streams them in and writes their results.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "components/camera.hpp"
+#include "engine/config.hpp"
+#include "engine/pipeline.hpp"
+#include "engine/resources.hpp"
+#include "engine/table.hpp"
+#include "scenes/episodes.hpp"
+#include "scenes/navmesh.hpp"
+#include "scenes/scene.hpp"
+#include "systems/act.hpp"
+#include "systems/explore/fbe.hpp"
+#include "systems/localize/localizer.hpp"
+#include "systems/mapping.hpp"
+#include "systems/metrics.hpp"
+#include "systems/render.hpp"
+
+namespace cow {
+
+// A house ready for episodes: its scene, render BVH and navmesh.
+struct LoadedHouse {
+  std::string scene_id;
+  Scene scene;
+  std::unique_ptr<RenderScene> render;
+  std::unique_ptr<NavMesh> navmesh;
+};
+// Loads the house an episode names; throws cow::Error for a missing or malformed house.
+using HouseLoader = std::function<std::unique_ptr<LoadedHouse>(const std::string& scene_id)>;
+
+struct NavigationSetup {
+  Config config;
+  Camera camera;
+  FbeConfig fbe;
+  MappingConfig mapping;
+  int32_t max_loaded_houses = 4;  // houses kept in memory (more while more are in use)
+};
+
+class NavigationWorld {
+ public:
+  // `goals` are the goal texts episodes may name (kGoalIndex indexes them).
+  NavigationWorld(const NavigationSetup& setup, HouseLoader loader, Localizer& localizer,
+                  std::vector<std::string> goals);
+  ~NavigationWorld();
+  NavigationWorld(const NavigationWorld&) = delete;
+  NavigationWorld& operator=(const NavigationWorld&) = delete;
+
+  int32_t capacity() const { return table_.capacity(); }
+  Table& table() { return table_; }
+  const Table& table() const { return table_; }
+  Pipeline& pipeline() { return pipeline_; }
+
+  // Starts `episode` in the free `slot`: loads its house if needed, places the agent, resets
+  // every system's per-slot state. `goals` are the episode's goal instances (view points
+  // included). An unknown goal category raises cow::Error.
+  void start(int32_t slot, int64_t episode_id, const ObjectNavEpisode& episode,
+             const std::vector<ObjectGoal>& goals);
+  // One tick for every active slot.
+  void tick();
+  // Whether the slot's episode ended on the last tick (STOP or the step limit).
+  bool ended(int32_t slot) const;
+  // The ended episode's metrics; frees the slot.
+  EpisodeResult finish(int32_t slot, SuccessDefinition headline);
+
+  // Houses in memory and the bytes their geometry takes (for the run log).
+  int32_t loadedHouses() const;
+  int64_t loadedHouseBytes() const;
+
+ private:
+  struct HouseSlot;
+  int32_t acquireHouse(const std::string& scene_id);
+  void rebuildSceneLists();
+
+  NavigationSetup setup_;
+  HouseLoader loader_;
+  Localizer& localizer_;
+  std::vector<std::string> goals_;
+  Table table_;
+  Resources resources_;
+  Pipeline pipeline_;
+  int64_t ticks_ = 0;
+  int64_t house_clock_ = 0;
+  std::vector<HouseSlot> houses_;
+  std::vector<const RenderScene*> render_scenes_;
+  std::vector<const NavMesh*> navmeshes_;
+  std::vector<const Scene*> scenes_;
+  std::unique_ptr<ActScratch> act_scratch_;
+  std::unique_ptr<FbeScratch> fbe_scratch_;
+  // Per slot, set at start: the episode's identity and its goal instances.
+  struct SlotEpisode {
+    int64_t episode_id = -1;
+    std::string scene_id, category;
+    std::vector<ObjectGoal> goals;
+  };
+  std::vector<SlotEpisode> slot_episodes_;
+
+  friend Pipeline makeNavigationPipeline(NavigationWorld& world);
+};
+
+// The tick, in order, each step saying what it reads and writes (systems/pipeline.cpp).
+Pipeline makeNavigationPipeline(NavigationWorld& world);
+
+}  // namespace cow

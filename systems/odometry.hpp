@@ -1,0 +1,27 @@
+// The odometry system: dead reckoning of kEstimatedPose from the actions the agent *meant* to
+// take (it never reads kTruePose), so noise and slides make it drift from the truth.
+#pragma once
+
+#include <cstdint>
+
+#include "components/pose.hpp"
+#include "engine/config.hpp"
+#include "engine/table.hpp"
+
+namespace cow {
+
+// Adds kEstimatedPose and, when missing, kExecutedAction and kActionFailed.
+void addOdometryColumns(Table& table);
+
+// Starts a slot's episode at `start` (the start pose the agent is told), with no executed
+// action yet (kExecutedAction = kNoAction), so the previous episode's last action is not
+// integrated.
+void resetOdometry(Table& table, int32_t slot, const Pose& start);
+
+// For every active slot (kActive; absent: all), composes kEstimatedPose with the intended delta
+// of kExecutedAction: MOVE_FORWARD config.actions.forward_m along the estimated heading,
+// TURN_LEFT / TURN_RIGHT +/- config.actions.turn_deg (yaw kept in (-pi, pi]); nothing for STOP,
+// kNoAction, or when failure_check set kActionFailed. Run after failure_check, once per tick.
+void odometrySystem(const Config& config, Table& table);
+
+}  // namespace cow

@@ -1,0 +1,58 @@
+// The tick of the batched ObjectNav world, in order. Each step names what it reads and writes;
+// every system processes all active slots in one call. Failure check and odometry judge the
+// action the act step executed at the end of the previous tick, from this tick's frame.
+#include "components/episode.hpp"
+#include "systems/failure_check.hpp"
+#include "systems/navigation.hpp"
+#include "systems/odometry.hpp"
+
+namespace cow {
+
+namespace {
+int64_t activeSlots(const Table& table) {
+  int64_t n = 0;
+  for (int32_t a : table.get(kActive)) n += a != 0;
+  return n;
+}
+}  // namespace
+
+Pipeline makeNavigationPipeline(NavigationWorld& w) {
+  Pipeline p;
+  p.add("render", "reads true pose, scene index; writes rgb, depth, instance",
+        [&w](const StepContext& c) {
+          renderSystem(w.setup_.camera, w.render_scenes_, c.table);
+          return activeSlots(c.table) * w.setup_.camera.width * w.setup_.camera.height;
+        });
+  p.add("failure_check", "reads depth, previous depth, executed action; writes action failed",
+        [](const StepContext& c) {
+          failureCheckSystem(c.config, c.table);
+          return activeSlots(c.table);
+        });
+  p.add("odometry", "reads executed action, action failed; writes estimated pose",
+        [](const StepContext& c) {
+          odometrySystem(c.config, c.table);
+          return activeSlots(c.table);
+        });
+  p.add("localize", "reads rgb, instance, goal index; writes saliency, localizer fired",
+        [&w](const StepContext& c) {
+          w.localizer_.localize({w.scenes_, w.goals_}, c.table);
+          return activeSlots(c.table);
+        });
+  p.add("mapping", "reads depth, saliency, estimated pose; writes the slot's map",
+        [&w](const StepContext& c) {
+          mappingSystem(w.setup_.camera, w.setup_.mapping, c.table);
+          return activeSlots(c.table);
+        });
+  p.add("policy", "reads map, estimated pose, localizer fired; writes action, explore state",
+        [&w](const StepContext& c) { return fbePolicySystem(w.setup_.fbe, *w.fbe_scratch_, c.table); });
+  p.add("act", "reads action, true pose; writes true pose, action success, collided",
+        [&w](const StepContext& c) {
+          actSystem(c.config, w.navmeshes_, *w.act_scratch_, c.table);
+          return activeSlots(c.table);
+        });
+  p.add("metrics", "reads action, action success, true pose; writes path length, steps, end",
+        [](const StepContext& c) { return metricsSystem(c.config.max_steps, c.table); });
+  return p;
+}
+
+}  // namespace cow

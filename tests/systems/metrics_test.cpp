@@ -1,0 +1,501 @@
+#include "systems/metrics.hpp"
+
+#include <gtest/gtest.h>
+
+#include <bit>
+#include <cmath>
+#include <cstdint>
+#include <fstream>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "components/action.hpp"
+#include "components/episode.hpp"
+#include "components/metrics.hpp"
+#include "components/pose.hpp"
+#include "engine/error.hpp"
+#include "tests/support/test_support.hpp"
+
+namespace cow {
+namespace {
+
+constexpr float kInf = kInfiniteDistance;
+
+// ---- Success -------------------------------------------------------------------------------
+
+TEST(MetricsSuccess, CowNeedsStopDistanceAndVisibility) {
+  EXPECT_TRUE(cowSuccess(true, 0.99f, true));
+  EXPECT_FALSE(cowSuccess(true, 1.01f, true));
+  EXPECT_FALSE(cowSuccess(true, 0.99f, false));  // close enough, but not in view
+  EXPECT_FALSE(cowSuccess(false, 0.5f, true));   // never called STOP
+  EXPECT_TRUE(cowSuccess(true, 1.0f, true));     // "within 1.0 m" includes 1.0
+  EXPECT_FALSE(cowSuccess(true, kInf, true));
+  EXPECT_FALSE(cowSuccess(true, std::nanf(""), true));
+  EXPECT_TRUE(cowSuccess(true, 1.4f, true, 1.5f));  // the threshold is a parameter
+}
+
+TEST(MetricsSuccess, HabitatNeedsStopNearAViewPoint) {
+  EXPECT_TRUE(habitatSuccess(true, 0.09f));
+  EXPECT_FALSE(habitatSuccess(true, 0.11f));
+  EXPECT_FALSE(habitatSuccess(false, 0.0f));
+  EXPECT_FALSE(habitatSuccess(true, 0.1f));  // habitat-lab: distance < success_distance
+  EXPECT_FALSE(habitatSuccess(true, kInf));
+  EXPECT_TRUE(habitatSuccess(true, 0.15f, 0.2f));
+}
+
+TEST(MetricsSuccess, HeadlineFollowsThePreset) {
+  EXPECT_EQ(headlineSuccessFor("robothor-like"), SuccessDefinition::kCow);
+  EXPECT_EQ(headlineSuccessFor("challenge-2021"), SuccessDefinition::kCow);
+  EXPECT_EQ(headlineSuccessFor("habitat-like"), SuccessDefinition::kHabitat);
+  EXPECT_THROW(headlineSuccessFor("gibson"), Error);
+  EXPECT_EQ(toString(SuccessDefinition::kCow), "cow");
+  EXPECT_EQ(toString(SuccessDefinition::kHabitat), "habitat");
+}
+
+// ---- SPL and SoftSPL -----------------------------------------------------------------------
+
+TEST(MetricsSpl, HandComputedCases) {
+  EXPECT_FLOAT_EQ(spl(true, 4.0f, 4.0f), 1.0f);  // p = l
+  EXPECT_FLOAT_EQ(spl(true, 4.0f, 8.0f), 0.5f);  // p = 2l
+  EXPECT_FLOAT_EQ(spl(true, 3.0f, 12.0f), 0.25f);
+  EXPECT_EQ(spl(false, 4.0f, 4.0f), 0.0f);  // failure
+  // p a hair below l (float rounding of the walked steps): capped at exactly 1.
+  const float l = 5.0f;
+  const float p = std::nextafter(l, 0.0f);
+  ASSERT_LT(p, l);
+  EXPECT_EQ(spl(true, l, p), 1.0f);
+  EXPECT_EQ(spl(true, 2.0f, 0.5f), 1.0f);
+}
+
+TEST(MetricsSpl, DegenerateStartDistances) {
+  EXPECT_EQ(spl(true, 0.0f, 0.0f), 1.0f);  // started on a view point and stayed
+  EXPECT_EQ(spl(true, 0.0f, 1.0f), 0.0f);  // l / max(l, p) = 0 / 1
+  EXPECT_EQ(spl(true, kInf, 3.0f), 0.0f);  // unreachable
+  EXPECT_EQ(pathEfficiency(kInf, 0.0f), 0.0f);
+  EXPECT_EQ(pathEfficiency(2.0f, std::nanf("")), 1.0f);
+}
+
+TEST(MetricsSoftSpl, HandComputedCases) {
+  // d_0 = l = 4, d_T = 1: progress 0.75.
+  EXPECT_FLOAT_EQ(softSpl(1.0f, 4.0f, 4.0f), 0.75f);
+  EXPECT_FLOAT_EQ(softSpl(1.0f, 4.0f, 8.0f), 0.375f);  // and half efficiency
+  // Reached the goal but walked 5 m for a 4 m path.
+  EXPECT_FLOAT_EQ(softSpl(0.0f, 4.0f, 5.0f), 0.8f);
+  // Ended further than it started: progress clipped to 0, not negative.
+  EXPECT_EQ(softSpl(6.0f, 4.0f, 3.0f), 0.0f);
+  // p < l by rounding: efficiency capped at 1.
+  EXPECT_FLOAT_EQ(softSpl(2.0f, 4.0f, 3.9999998f), 0.5f);
+  // d_0 = 0: 1 if still on the goal, else 0 (no division by zero).
+  EXPECT_EQ(softSpl(0.0f, 0.0f, 0.0f), 1.0f);
+  EXPECT_EQ(softSpl(0.5f, 0.0f, 1.0f), 0.0f);
+  EXPECT_EQ(softSpl(1.0f, kInf, 1.0f), 0.0f);
+  EXPECT_EQ(softSpl(kInf, 4.0f, 1.0f), 0.0f);
+}
+
+// ---- evaluateEpisode -----------------------------------------------------------------------
+
+EpisodeMeasurements stoppedAtGoal() {
+  EpisodeMeasurements m;
+  m.episode_id = 7;
+  m.scene = "house-3";
+  m.category = "chair";
+  m.stopped = true;
+  m.steps = 20;
+  m.moves = 19;
+  m.moves_succeeded = 19;
+  m.path_length_m = 6.0f;
+  m.geodesic_start_m = 3.0f;
+  m.geodesic_end_m = 0.05f;
+  m.goal_distance_m = 0.8f;
+  m.goal_visible = true;
+  return m;
+}
+
+TEST(MetricsEvaluateEpisode, SuccessUnderBothDefinitions) {
+  const EpisodeResult r = evaluateEpisode(stoppedAtGoal(), SuccessDefinition::kHabitat);
+  EXPECT_EQ(r.episode_id, 7);
+  EXPECT_EQ(r.scene, "house-3");
+  EXPECT_EQ(r.category, "chair");
+  EXPECT_TRUE(r.success_cow);
+  EXPECT_TRUE(r.success_habitat);
+  EXPECT_FLOAT_EQ(r.spl, 0.5f);  // 3 / max(3, 6)
+  // (1 - 0.05 / 3) * 0.5
+  EXPECT_NEAR(r.soft_spl, (1.0 - 0.05 / 3.0) * 0.5, 1e-6);
+  EXPECT_FLOAT_EQ(r.distance_to_goal, 0.05f);
+  EXPECT_EQ(r.steps, 20);
+  EXPECT_FLOAT_EQ(r.path_length, 6.0f);
+  EXPECT_FLOAT_EQ(r.geodesic_start, 3.0f);
+  EXPECT_FLOAT_EQ(r.action_success_rate, 1.0f);
+  EXPECT_TRUE(r.stopped);
+  EXPECT_EQ(r.failure_reason, FailureReason::kNone);
+}
+
+TEST(MetricsEvaluateEpisode, SplUsesTheHeadlineSuccess) {
+  EpisodeMeasurements m = stoppedAtGoal();
+  m.geodesic_end_m = 0.3f;  // within 1 m of the object, not on a view point
+  const EpisodeResult cow = evaluateEpisode(m, SuccessDefinition::kCow);
+  const EpisodeResult habitat = evaluateEpisode(m, SuccessDefinition::kHabitat);
+  EXPECT_TRUE(cow.success_cow);
+  EXPECT_FALSE(cow.success_habitat);
+  EXPECT_FLOAT_EQ(cow.spl, 0.5f);
+  EXPECT_EQ(cow.failure_reason, FailureReason::kNone);
+  EXPECT_EQ(habitat.spl, 0.0f);
+  EXPECT_EQ(habitat.failure_reason, FailureReason::kStoppedFar);
+  // SoftSPL needs no success: the same under either headline.
+  EXPECT_EQ(cow.soft_spl, habitat.soft_spl);
+  EXPECT_NEAR(cow.soft_spl, 0.9 * 0.5, 1e-6);
+}
+
+TEST(MetricsEvaluateEpisode, FailureReasons) {
+  EpisodeMeasurements far = stoppedAtGoal();
+  far.goal_distance_m = 1.01f;
+  EXPECT_EQ(evaluateEpisode(far, SuccessDefinition::kCow).failure_reason,
+            FailureReason::kStoppedFar);
+
+  EpisodeMeasurements hidden = stoppedAtGoal();
+  hidden.goal_visible = false;
+  const EpisodeResult h = evaluateEpisode(hidden, SuccessDefinition::kCow);
+  EXPECT_FALSE(h.success_cow);
+  EXPECT_TRUE(h.success_habitat);  // habitat does not ask for visibility
+  EXPECT_EQ(h.spl, 0.0f);
+  EXPECT_EQ(h.failure_reason, FailureReason::kStoppedNotVisible);
+
+  EpisodeMeasurements timeout = stoppedAtGoal();
+  timeout.stopped = false;  // at the goal, but ran out of steps
+  for (SuccessDefinition d : {SuccessDefinition::kCow, SuccessDefinition::kHabitat}) {
+    const EpisodeResult t = evaluateEpisode(timeout, d);
+    EXPECT_FALSE(t.success_cow);
+    EXPECT_FALSE(t.success_habitat);
+    EXPECT_EQ(t.spl, 0.0f);
+    EXPECT_GT(t.soft_spl, 0.0f);
+    EXPECT_FALSE(t.stopped);
+    EXPECT_EQ(t.failure_reason, FailureReason::kStepLimit);
+  }
+}
+
+TEST(MetricsEvaluateEpisode, UnreachableIsRecordedAsFailed) {
+  EpisodeMeasurements m = stoppedAtGoal();
+  m.geodesic_start_m = kInf;
+  m.geodesic_end_m = kInf;
+  const EpisodeResult r = evaluateEpisode(m, SuccessDefinition::kCow);
+  EXPECT_FALSE(r.success_cow);
+  EXPECT_FALSE(r.success_habitat);
+  EXPECT_EQ(r.spl, 0.0f);
+  EXPECT_EQ(r.soft_spl, 0.0f);
+  EXPECT_TRUE(r.unreachable());
+  EXPECT_EQ(toString(r.failure_reason), "unreachable");
+  EXPECT_TRUE(std::isinf(r.geodesic_start));
+
+  m.geodesic_start_m = std::nanf("");  // a failed query counts as no path
+  EXPECT_TRUE(evaluateEpisode(m, SuccessDefinition::kHabitat).unreachable());
+}
+
+TEST(MetricsEvaluateEpisode, ActionSuccessRate) {
+  EpisodeMeasurements m = stoppedAtGoal();
+  m.moves = 8;
+  m.moves_succeeded = 6;
+  EXPECT_FLOAT_EQ(evaluateEpisode(m, SuccessDefinition::kCow).action_success_rate, 0.75f);
+  m.moves = 0;  // STOP at once: no action failed
+  m.moves_succeeded = 0;
+  EXPECT_EQ(evaluateEpisode(m, SuccessDefinition::kCow).action_success_rate, 1.0f);
+}
+
+// ---- JSON lines ----------------------------------------------------------------------------
+
+EpisodeResult sampleResult() {
+  EpisodeResult r;
+  r.episode_id = 42;
+  r.scene = "robothor-like/val/0003";
+  r.category = "AlarmClock";
+  r.success_cow = true;
+  r.success_habitat = false;
+  r.spl = 0.5f;
+  r.soft_spl = 0.1f;
+  r.distance_to_goal = 1.25f;
+  r.steps = 37;
+  r.path_length = 6.0f;
+  r.geodesic_start = 3.0f;
+  r.action_success_rate = 0.75f;
+  r.stopped = true;
+  r.failure_reason = FailureReason::kNone;
+  return r;
+}
+
+TEST(MetricsJsonLine, FixedKeyOrderAndShortestFloats) {
+  // The documented format, written out by hand.
+  EXPECT_EQ(toJsonLine(sampleResult()),
+            "{\"episode_id\":42,\"scene\":\"robothor-like/val/0003\",\"category\":\"AlarmClock\","
+            "\"success_cow\":true,\"success_habitat\":false,\"spl\":0.5,\"soft_spl\":0.1,"
+            "\"distance_to_goal\":1.25,\"steps\":37,\"path_length\":6,\"geodesic_start\":3,"
+            "\"action_success_rate\":0.75,\"stopped\":true,\"failure_reason\":\"\"}");
+}
+
+TEST(MetricsJsonLine, RoundTrip) {
+  EpisodeResult r = sampleResult();
+  EXPECT_EQ(parseJsonLine(toJsonLine(r), "x:1"), r);
+
+  r.scene = "odd \"name\" with \\ and\ttab";
+  r.distance_to_goal = kInf;  // written as null
+  r.geodesic_start = kInf;
+  r.failure_reason = FailureReason::kUnreachable;
+  r.spl = 0;
+  const std::string line = toJsonLine(r);
+  EXPECT_NE(line.find("\"distance_to_goal\":null"), std::string::npos);
+  EXPECT_EQ(line.find('\n'), std::string::npos);
+  EXPECT_EQ(parseJsonLine(line, "x:1"), r);
+
+  for (FailureReason f :
+       {FailureReason::kStepLimit, FailureReason::kStoppedFar, FailureReason::kStoppedNotVisible}) {
+    r.failure_reason = f;
+    EXPECT_EQ(parseJsonLine(toJsonLine(r), "x:1").failure_reason, f);
+  }
+}
+
+TEST(MetricsJsonLine, FloatsReadBackBitExact) {
+  std::mt19937 rng(1234);
+  std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+  std::uniform_real_distribution<float> metres(0.0f, 80.0f);
+  EpisodeResult r = sampleResult();
+  for (int i = 0; i < 2000; ++i) {
+    r.spl = unit(rng);
+    r.soft_spl = unit(rng);
+    r.action_success_rate = unit(rng);
+    r.distance_to_goal = metres(rng);
+    r.path_length = metres(rng) * 1e3f;
+    r.geodesic_start = metres(rng) * 1e-6f;
+    const EpisodeResult back = parseJsonLine(toJsonLine(r), "x:1");
+    ASSERT_EQ(std::bit_cast<uint32_t>(back.spl), std::bit_cast<uint32_t>(r.spl));
+    ASSERT_EQ(std::bit_cast<uint32_t>(back.soft_spl), std::bit_cast<uint32_t>(r.soft_spl));
+    ASSERT_EQ(std::bit_cast<uint32_t>(back.action_success_rate),
+              std::bit_cast<uint32_t>(r.action_success_rate));
+    ASSERT_EQ(std::bit_cast<uint32_t>(back.distance_to_goal),
+              std::bit_cast<uint32_t>(r.distance_to_goal));
+    ASSERT_EQ(std::bit_cast<uint32_t>(back.path_length), std::bit_cast<uint32_t>(r.path_length));
+    ASSERT_EQ(std::bit_cast<uint32_t>(back.geodesic_start),
+              std::bit_cast<uint32_t>(r.geodesic_start));
+  }
+}
+
+TEST(MetricsJsonLine, AcceptsAnyKeyOrderAndIntegersForFloats) {
+  const EpisodeResult r = parseJsonLine(
+      "{\"failure_reason\":\"step_limit\",\"stopped\":false,\"action_success_rate\":1,"
+      "\"geodesic_start\":2.5,\"path_length\":10,\"steps\":500,\"distance_to_goal\":2e0,"
+      "\"soft_spl\":0.2,\"spl\":0,\"success_habitat\":false,\"success_cow\":false,"
+      "\"category\":\"bed\",\"scene\":\"h\",\"episode_id\":3}",
+      "x:1");
+  EXPECT_EQ(r.episode_id, 3);
+  EXPECT_EQ(r.steps, 500);
+  EXPECT_EQ(r.path_length, 10.0f);
+  EXPECT_EQ(r.distance_to_goal, 2.0f);
+  EXPECT_EQ(r.soft_spl, 0.2f);
+  EXPECT_EQ(r.failure_reason, FailureReason::kStepLimit);
+}
+
+// The message must name the place and say what is wrong.
+void expectLineError(const std::string& line, const std::string& fragment) {
+  try {
+    parseJsonLine(line, "run/episodes.jsonl:9");
+    ADD_FAILURE() << "no error for " << line;
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    EXPECT_EQ(e.where(), "run/episodes.jsonl:9");
+    EXPECT_EQ(what.rfind("run/episodes.jsonl:9: ", 0), 0u) << what;
+    EXPECT_NE(what.find(fragment), std::string::npos) << what;
+  }
+}
+
+TEST(MetricsJsonLine, MalformedLinesAreErrors) {
+  std::string good = toJsonLine(sampleResult());
+  expectLineError(good.substr(0, good.size() - 5), "parse error");  // torn write
+  expectLineError("", "parse error");
+  expectLineError("[1,2]", "array");
+  expectLineError("17", "expected an object");
+  expectLineError("{\"episode_id\":42}", "scene: missing");
+  std::string s = good;
+  s.replace(s.find("\"steps\":37"), 10, "\"steps\":\"37\"");
+  expectLineError(s, "steps: expected an integer");
+  s = good;
+  s.replace(s.find("\"spl\":0.5"), 9, "\"spl\":{}");
+  expectLineError(s, "nested object");
+  s = good;
+  s.replace(s.find("\"failure_reason\":\"\""), 19, "\"failure_reason\":\"lost\"");
+  expectLineError(s, "unknown reason 'lost'");
+  s = good;
+  s.insert(1, "\"colour\":1,");
+  expectLineError(s, "unknown key 'colour'");
+  s = good;
+  s.insert(1, "\"steps\":1,");
+  expectLineError(s, "'steps' appears twice");
+  s = good;
+  s.replace(s.find("\"spl\":0.5"), 9, "\"spl\":-0.5");
+  expectLineError(s, "spl: must be finite and non-negative");
+  s = good;
+  s.replace(s.find("\"spl\":0.5"), 9, "\"spl\":1.5");
+  expectLineError(s, "at most 1");
+  s = good;
+  s.replace(s.find("\"spl\":0.5"), 9, "\"spl\":null");
+  expectLineError(s, "spl: expected a number");
+  s = good;
+  s.replace(s.find("\"episode_id\":42"), 15, "\"episode_id\":-4");
+  expectLineError(s, "episode_id: out of range");
+  s = good;
+  s.replace(s.find("\"stopped\":true"), 14, "\"stopped\":1");
+  expectLineError(s, "stopped: expected true or false");
+  expectLineError(good + " x", "parse error");
+}
+
+TEST(MetricsEpisodesFile, WriteReadAndNameTheBadLine) {
+  testing::TempDir dir("cow-metrics");
+  const auto path = dir.path() / "episodes.jsonl";
+  std::vector<EpisodeResult> results;
+  for (int i = 0; i < 3; ++i) {
+    EpisodeResult r = sampleResult();
+    r.episode_id = 10 + i;
+    r.steps = 5 * i;
+    results.push_back(r);
+  }
+  writeEpisodes(path, results);
+  EXPECT_EQ(readEpisodes(path), results);
+
+  {
+    EpisodeLog log(path);  // appends
+    EpisodeResult r = sampleResult();
+    r.episode_id = 99;
+    log.write(r);
+  }
+  const auto four = readEpisodes(path);
+  ASSERT_EQ(four.size(), 4u);
+  EXPECT_EQ(four[3].episode_id, 99);
+
+  {
+    std::ofstream out(path, std::ios::app);
+    out << "\n";                                     // line 5: blank, skipped
+    out << "{\"episode_id\":100,\"scene\":\"h\"\n";  // line 6: torn
+  }
+  try {
+    readEpisodes(path);
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.where(), path.string() + ":6");
+  }
+
+  writeEpisodes(path, {results[0], results[1], results[0]});
+  try {
+    readEpisodes(path);
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.where(), path.string() + ":3");
+    EXPECT_NE(std::string(e.what()).find("episode 10 appears twice"), std::string::npos);
+  }
+  EXPECT_THROW(readEpisodes(dir.path() / "missing.jsonl"), Error);
+}
+
+// ---- The accumulation system ---------------------------------------------------------------
+
+class MetricsSystemTest : public ::testing::Test {
+ protected:
+  static constexpr int32_t kSlots = 3;
+  MetricsSystemTest() : table(kSlots) {
+    table.add(kActive);
+    table.add(kTruePose);
+    table.add(kAction);
+    table.add(kActionSuccess);
+    addMetricsColumns(table);
+  }
+  void act(int32_t slot, Action a, bool success, Vec3f move = {}) {
+    table.get(kAction)[slot] = static_cast<int32_t>(a);
+    table.get(kActionSuccess)[slot] = success ? 1 : 0;
+    table.get(kTruePose)[slot].position = table.get(kTruePose)[slot].position + move;
+  }
+  Table table;
+};
+
+TEST_F(MetricsSystemTest, AccumulatesAnEpisodeUntilStop) {
+  table.get(kActive)[0] = 1;
+  table.get(kTruePose)[0].position = {1, 0, 2};
+  resetEpisodeMetrics(table, 0, 1.0f);
+  // Four 0.25 m steps along -Z, one turn, one blocked step, then STOP.
+  for (int i = 0; i < 4; ++i) {
+    act(0, Action::kMoveForward, true, {0, 0, -0.25f});
+    EXPECT_EQ(metricsSystem(500, table), 1);
+  }
+  act(0, Action::kTurnLeft, true);
+  metricsSystem(500, table);
+  act(0, Action::kMoveForward, false);
+  metricsSystem(500, table);
+  EXPECT_EQ(table.get(kMetricEpisodeEnd)[0], static_cast<int32_t>(EpisodeEnd::kRunning));
+  act(0, Action::kStop, false);
+  metricsSystem(500, table);
+  EXPECT_EQ(table.get(kMetricEpisodeEnd)[0], static_cast<int32_t>(EpisodeEnd::kStopped));
+
+  EpisodeMeasurements m = measurementsFromSlot(table, 0);
+  EXPECT_TRUE(m.stopped);
+  EXPECT_EQ(m.steps, 7);  // STOP is a step
+  EXPECT_EQ(m.moves, 6);  // STOP is not an action that can fail
+  EXPECT_EQ(m.moves_succeeded, 5);
+  EXPECT_FLOAT_EQ(m.path_length_m, 1.0f);
+  EXPECT_EQ(m.geodesic_start_m, 1.0f);
+
+  // A finished slot waiting for its refill is left alone.
+  act(0, Action::kMoveForward, true, {0, 0, -0.25f});
+  EXPECT_EQ(metricsSystem(500, table), 0);
+  EXPECT_EQ(table.get(kMetricSteps)[0], 7);
+
+  // The caller's end-of-episode queries: 0.05 m from a view point, the chair 0.7 m away, seen.
+  m.episode_id = 1;
+  m.geodesic_end_m = 0.05f;
+  m.goal_distance_m = 0.7f;
+  m.goal_visible = true;
+  const EpisodeResult r = evaluateEpisode(m, SuccessDefinition::kHabitat);
+  EXPECT_TRUE(r.success_habitat);
+  EXPECT_FLOAT_EQ(r.spl, 1.0f);  // walked exactly the 1 m geodesic
+  EXPECT_NEAR(r.action_success_rate, 5.0 / 6.0, 1e-6);
+
+  // The next episode in the slot starts from zero, at the slot's new start pose.
+  table.get(kTruePose)[0].position = {5, 0, 5};
+  resetEpisodeMetrics(table, 0, 2.0f);
+  act(0, Action::kMoveForward, true, {0.25f, 0, 0});
+  metricsSystem(500, table);
+  m = measurementsFromSlot(table, 0);
+  EXPECT_FALSE(m.stopped);
+  EXPECT_EQ(m.steps, 1);
+  EXPECT_FLOAT_EQ(m.path_length_m, 0.25f);
+  EXPECT_EQ(m.geodesic_start_m, 2.0f);
+}
+
+TEST_F(MetricsSystemTest, StepLimitAndInactiveSlots) {
+  table.get(kActive)[1] = 0;  // free slot
+  table.get(kActive)[2] = 1;
+  resetEpisodeMetrics(table, 2, 3.0f);
+  for (int i = 0; i < 3; ++i) {
+    act(1, Action::kMoveForward, true, {1, 0, 0});
+    act(2, Action::kTurnRight, true);
+    EXPECT_EQ(metricsSystem(3, table), 1);
+  }
+  EXPECT_EQ(table.get(kMetricEpisodeEnd)[2], static_cast<int32_t>(EpisodeEnd::kStepLimit));
+  EXPECT_EQ(table.get(kMetricSteps)[1], 0);
+  EXPECT_EQ(table.get(kMetricPathLength)[1], 0.0f);
+  const EpisodeMeasurements m = measurementsFromSlot(table, 2);
+  EXPECT_FALSE(m.stopped);
+  EXPECT_EQ(m.steps, 3);
+  EXPECT_EQ(m.path_length_m, 0.0f);  // turning in place walks nowhere
+
+  // STOP on the last allowed step is a STOP, not a timeout.
+  resetEpisodeMetrics(table, 2, 3.0f);
+  act(2, Action::kMoveForward, true, {0, 0, 0.25f});
+  metricsSystem(2, table);
+  act(2, Action::kStop, false);
+  metricsSystem(2, table);
+  EXPECT_EQ(table.get(kMetricEpisodeEnd)[2], static_cast<int32_t>(EpisodeEnd::kStopped));
+}
+
+TEST_F(MetricsSystemTest, NewColumnsStartUnreachableAndRunning) {
+  for (int32_t s = 0; s < kSlots; ++s) {
+    EXPECT_TRUE(std::isinf(table.get(kMetricStartGeodesic)[s]));
+    EXPECT_EQ(table.get(kMetricEpisodeEnd)[s], static_cast<int32_t>(EpisodeEnd::kRunning));
+  }
+}
+
+}  // namespace
+}  // namespace cow

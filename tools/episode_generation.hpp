@@ -1,0 +1,34 @@
+// Sampling ObjectNav datasets for folders of house specs (cow episodes gen), and the built-in
+// benchmark cow eval runs when given no dataset: generated once into the cache directory.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "scenes/catalog.hpp"
+#include "scenes/episodes.hpp"
+
+namespace cow::tools {
+
+// `per_house` episodes for each house spec in `house_files` (all of `preset` and `split`),
+// numbered 0.. in file order; prints one line per house with its rejections. A house's episodes
+// depend only on it and `run_seed`, not on the other houses.
+ObjectNavDataset generateEpisodes(const Catalog& catalog,
+                                  const std::vector<std::filesystem::path>& house_files,
+                                  const std::string& preset, const std::string& split,
+                                  int32_t per_house, uint64_t run_seed);
+
+// The built-in benchmark of a preset: kDefaultBenchmarkHouses val houses, kDefaultBenchmarkEpisodes
+// episodes each, in <cache>/benchmark/<version>-<preset>/ (houses/*.json, episodes.json.gz),
+// generated on first use.
+inline constexpr int32_t kDefaultBenchmarkHouses = 5;
+inline constexpr int32_t kDefaultBenchmarkEpisodes = 30;
+struct DefaultBenchmark {
+  std::filesystem::path episodes;
+  std::filesystem::path houses;
+};
+DefaultBenchmark defaultBenchmark(const Catalog& catalog, const std::string& preset);
+
+}  // namespace cow::tools

@@ -1,0 +1,202 @@
+// cow eval: run a navigator on an ObjectNav dataset, batched, and report the field's metrics.
+// Each finished episode's line is appended to RUN/episodes.jsonl and flushed at once, so a
+// killed run loses only the episodes in flight and --resume goes on from there.
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "engine/config.hpp"
+#include "engine/episode_stream.hpp"
+#include "engine/error.hpp"
+#include "engine/log.hpp"
+#include "engine/threads.hpp"
+#include "scenes/episodes.hpp"
+#include "scenes/scene_builder.hpp"
+#include "systems/localize/oracle.hpp"
+#include "systems/navigation.hpp"
+#include "systems/summary.hpp"
+#include "tools/commands.hpp"
+#include "tools/common.hpp"
+#include "tools/episode_generation.hpp"
+
+namespace cow::tools {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct EvalOptions {
+  std::string preset = "habitat-like";
+  std::string episodes;  // empty: the default benchmark of the preset
+  std::string houses;    // empty: next to the episodes file (its "houses" folder)
+  std::string localizer = "oracle";
+  std::string explorer = "fbe";
+  int32_t batch = 64;
+  int32_t threads = 0;
+  int32_t max_steps = 500;
+  int64_t limit = 0;
+  std::string out = "runs/eval";
+  bool resume = false;
+  std::vector<std::string> overrides;
+  CatalogOptions catalog;
+};
+
+double seconds(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void progress(int64_t done, int64_t total, int64_t steps, double elapsed, int64_t successes,
+              bool final_line) {
+  const double rate = elapsed > 0 ? static_cast<double>(steps) / elapsed : 0.0;
+  const double eta = done > 0 ? elapsed * static_cast<double>(total - done) / static_cast<double>(done) : 0.0;
+  std::fprintf(stderr, "\r[%lld/%lld episodes] %.0f steps/s, success %.1f%%, ETA %.0f s   %s",
+               static_cast<long long>(done), static_cast<long long>(total), rate,
+               done > 0 ? 100.0 * static_cast<double>(successes) / static_cast<double>(done) : 0.0,
+               eta, final_line ? "\n" : "");
+  std::fflush(stderr);
+}
+
+void run(const EvalOptions& options) {
+  if (options.localizer != "oracle")
+    throw Error("--localizer", "'" + options.localizer + "' is not available (known: oracle)");
+  if (options.explorer != "fbe")
+    throw Error("--explorer", "'" + options.explorer + "' is not available (known: fbe)");
+  if (options.batch < 1) throw Error("--batch", "must be at least 1");
+  Config config = presetConfig(options.preset);
+  config.batch_size = options.batch;
+  config.threads = options.threads;
+  config.max_steps = options.max_steps;
+  for (const std::string& assignment : options.overrides) applyOverride(config, assignment);
+  const ThreadLimit thread_limit(config.threads);
+
+  const Catalog catalog = openCatalog(options.catalog);
+  fs::path episodes_file = options.episodes;
+  fs::path houses_dir = options.houses;
+  if (episodes_file.empty()) {
+    const DefaultBenchmark benchmark = defaultBenchmark(catalog, options.preset);
+    episodes_file = benchmark.episodes;
+    if (houses_dir.empty()) houses_dir = benchmark.houses;
+  }
+  if (houses_dir.empty()) houses_dir = episodes_file.parent_path() / "houses";
+  ObjectNavDataset dataset = readObjectNavDataset(episodes_file);
+  if (options.limit > 0 && static_cast<int64_t>(dataset.episodes.size()) > options.limit)
+    dataset.episodes.resize(static_cast<size_t>(options.limit));
+
+  const fs::path run_dir = options.out;
+  fs::create_directories(run_dir);
+  const fs::path log_path = run_dir / "episodes.jsonl";
+  std::vector<EpisodeResult> results;
+  if (fs::exists(log_path)) {
+    if (!options.resume)
+      throw Error(log_path.string(), "already holds results: pass --resume to go on, or another --out");
+    results = readEpisodes(log_path);
+  }
+  saveConfig(config, run_dir / "config.json");
+  logInfo("cow eval: preset " + config.preset + ", " + std::to_string(dataset.episodes.size()) +
+          " episodes from " + episodes_file.string() + ", localizer " + options.localizer +
+          ", explorer " + options.explorer + ", batch " + std::to_string(config.batch_size));
+
+  // Episode ids are positions in the dataset, which keeps them stable for --resume.
+  std::vector<int64_t> ids(dataset.episodes.size());
+  for (size_t i = 0; i < ids.size(); ++i) ids[i] = static_cast<int64_t>(i);
+  std::vector<int64_t> done_ids;
+  for (const EpisodeResult& r : results) done_ids.push_back(r.episode_id);
+  EpisodeStream stream(ids, config.batch_size, done_ids);
+
+  HouseLoader loader = [&](const std::string& scene_id) {
+    const fs::path file = houses_dir / (fs::path(scene_id).stem().string() + ".json");
+    auto house = std::make_unique<LoadedHouse>();
+    house->scene_id = scene_id;
+    house->scene = loadHouseScene(file, catalog);
+    house->render = std::make_unique<RenderScene>(house->scene);
+    house->navmesh = std::make_unique<NavMesh>(NavMesh::build(house->scene));
+    return house;
+  };
+  NavigationSetup setup;
+  setup.config = config;
+  setup.camera.width = config.camera.width;
+  setup.camera.height = config.camera.height;
+  setup.camera.hfov_rad = degToRad(config.camera.hfov_deg);
+  setup.camera.camera_height = config.agent.camera_height_m;
+  setup.mapping.agent_radius = config.agent.radius_m;
+  OracleLocalizer oracle;
+  NavigationWorld world(setup, loader, oracle, config.categories);
+  const SuccessDefinition headline = headlineSuccessFor(config.preset);
+
+  EpisodeLog log(log_path);
+  const auto t0 = std::chrono::steady_clock::now();
+  int64_t steps = 0, successes = 0, finished = 0;
+  double last_report = -1;
+  const int64_t total = stream.total();
+  const bool tty = ::isatty(STDERR_FILENO) != 0;
+  while (!stream.done()) {
+    for (int32_t slot : stream.fill()) {
+      const int64_t index = stream.episodeIn(slot);
+      const ObjectNavEpisode& episode = dataset.episodes[static_cast<size_t>(index)];
+      const auto goals =
+          dataset.goals_by_category.find(goalsKey(episode.scene_id, episode.object_category));
+      if (goals == dataset.goals_by_category.end())
+        throw Error(episodes_file.string(), "episode " + episode.episode_id + " has no goals");
+      world.start(slot, index, episode, goals->second);
+    }
+    world.tick();
+    steps += stream.activeCount();
+    for (int32_t slot = 0; slot < world.capacity(); ++slot) {
+      if (!world.ended(slot)) continue;
+      const EpisodeResult result = world.finish(slot, headline);
+      log.write(result);
+      results.push_back(result);
+      successes += headline == SuccessDefinition::kCow ? result.success_cow : result.success_habitat;
+      ++finished;
+      stream.finish(slot);
+    }
+    const double elapsed = seconds(t0);
+    if (elapsed - last_report >= (tty ? 0.5 : 10.0)) {
+      progress(finished, total, steps, elapsed, successes, !tty);
+      last_report = elapsed;
+    }
+  }
+  progress(finished, total, steps, seconds(t0), successes, true);
+  logInfo("houses in memory at the end: " + std::to_string(world.loadedHouses()) + " (" +
+          std::to_string(world.loadedHouseBytes() >> 20) + " MB of geometry and textures)");
+  logInfo(formatTimings(world.pipeline().timings()));
+
+  const Summary summary = summarize(results, headline, config.categories);
+  writeSummary(summary, run_dir);
+  std::printf("%s", summaryMarkdown(summary).c_str());
+  std::printf("\nresults in %s (episodes.jsonl, summary.json, summary.md, config.json)\n",
+              run_dir.string().c_str());
+}
+
+}  // namespace
+
+void registerEvalCommand(CLI::App& app) {
+  auto options = std::make_shared<EvalOptions>();
+  CLI::App* cmd = app.add_subcommand("eval", "Evaluate a navigator on ObjectNav episodes");
+  cmd->add_option("--preset", options->preset, "habitat-like, robothor-like or challenge-2021")
+      ->capture_default_str();
+  cmd->add_option("--episodes", options->episodes,
+                  "Dataset (habitat-lab ObjectNav json.gz); default: the preset's built-in benchmark");
+  cmd->add_option("--houses", options->houses,
+                  "Folder of the house specs the episodes' scene ids name (default: DATASET_DIR/houses)");
+  cmd->add_option("--localizer", options->localizer, "oracle")->capture_default_str();
+  cmd->add_option("--explorer", options->explorer, "fbe")->capture_default_str();
+  cmd->add_option("--batch", options->batch, "Episodes stepped together")->capture_default_str();
+  cmd->add_option("--threads", options->threads, "Worker threads (0: all cores)")
+      ->capture_default_str();
+  cmd->add_option("--max-steps", options->max_steps, "Steps before an episode ends without STOP")
+      ->capture_default_str();
+  cmd->add_option("--limit", options->limit, "Run only the first N episodes");
+  cmd->add_option("--out", options->out, "Run directory")->capture_default_str();
+  cmd->add_flag("--resume", options->resume, "Skip the episodes already in RUN/episodes.jsonl");
+  cmd->add_option("--set", options->overrides, "Config override key=value (repeatable)");
+  addCatalogOptions(*cmd, options->catalog);
+  cmd->callback([options] { run(*options); });
+}
+
+}  // namespace cow::tools
