@@ -12,3 +12,7 @@ target_link_libraries(bench_render PRIVATE cow_bench_scenes cow_systems TBB::tbb
 # Catalog model loading, cold against warm cache.
 add_executable(bench_catalog catalog.cpp)
 target_link_libraries(bench_catalog PRIVATE cow_scenes)
+
+# The batched ObjectNav loop end to end.
+add_executable(bench_eval eval.cpp)
+target_link_libraries(bench_eval PRIVATE cow_bench_scenes cow_systems)

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <memory>
 #include <set>
 #include <string>
@@ -61,6 +62,21 @@ void progress(int64_t done, int64_t total, int64_t steps, double elapsed, int64_
   std::fflush(stderr);
 }
 
+// A run killed while writing leaves at most its last line unfinished (each line is flushed
+// whole); that episode is run again, so the partial line is cut off.
+void dropTornLastLine(const fs::path& log_path) {
+  const uintmax_t size = fs::file_size(log_path);
+  if (size == 0) return;
+  std::ifstream in(log_path, std::ios::binary);
+  std::string text(static_cast<size_t>(size), '\0');
+  in.read(text.data(), static_cast<std::streamsize>(size));
+  if (text.back() == '\n') return;
+  const size_t keep = text.rfind('\n') == std::string::npos ? 0 : text.rfind('\n') + 1;
+  logWarning(log_path.string() + ": dropping an unfinished last line (" +
+             std::to_string(size - keep) + " bytes); that episode runs again");
+  fs::resize_file(log_path, keep);
+}
+
 void run(const EvalOptions& options) {
   if (options.localizer != "oracle")
     throw Error("--localizer", "'" + options.localizer + "' is not available (known: oracle)");
@@ -94,6 +110,7 @@ void run(const EvalOptions& options) {
   if (fs::exists(log_path)) {
     if (!options.resume)
       throw Error(log_path.string(), "already holds results: pass --resume to go on, or another --out");
+    dropTornLastLine(log_path);
     results = readEpisodes(log_path);
   }
   saveConfig(config, run_dir / "config.json");

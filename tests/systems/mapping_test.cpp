@@ -4,7 +4,6 @@
 #include <tbb/global_control.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -620,45 +619,6 @@ TEST(MappingHouse, A360SpinAgreesWithTheNavmesh) {
     EXPECT_GT(free_cells, 100) << k;
     EXPECT_GT(occupied, 20) << k;
     EXPECT_GE(agreement, 0.95) << k;
-  }
-}
-
-TEST(MappingHouse, ThroughputAtBatch64) {
-  const House& house = House::get();
-  const int32_t batch = 64;
-  World w(batch);
-  const std::vector<Vec3f> points = navigablePoints(house.navmesh, batch, 77);
-  ASSERT_EQ(static_cast<int32_t>(points.size()), batch);
-  for (int32_t s = 0; s < batch; ++s) {
-    const Pose p{points[s], 0.37f * s};
-    resetMap(w.table, s, p);
-    w.table.get(kTruePose)[s] = p;
-    w.table.get(kEstimatedPose)[s] = p;
-  }
-  const RenderScene* scenes[] = {&house.render};
-  renderSystem(w.camera, scenes, w.table);
-  // The first tick maps into empty grids; the timed ones fold the same frame into maps that
-  // already hold it, as mid-episode ticks mostly do.
-  mappingSystem(w.camera, w.config, w.table);
-  // The best of several ticks: on a shared machine the other load only ever adds time.
-  for (int32_t threads : {1, 0}) {
-    const ThreadLimit limit(threads);
-    double best = 1e30, total = 0;
-    const int ticks = 12;
-    for (int k = 0; k < ticks; ++k) {
-      const auto t0 = std::chrono::steady_clock::now();
-      mappingSystem(w.camera, w.config, w.table);
-      const double seconds =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      best = std::min(best, seconds);
-      total += seconds;
-    }
-    std::printf(
-        "[ mapping ] B=%d, %dx%d depth, %d threads: %.0f slots/s best tick (%.2f ms), %.0f "
-        "slots/s mean\n",
-        batch, w.camera.width, w.camera.height, limit.threads(), batch / best, 1000.0 * best,
-        batch * ticks / total);
-    EXPECT_GT(best, 0.0);
   }
 }
 

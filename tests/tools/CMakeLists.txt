@@ -1,7 +1,9 @@
 # End-to-end tests of the `cow` command: run the built binary, check output and exit codes.
 cow_add_test_binary(cow_tools_tests
   cli_test.cpp
+  eval_test.cpp
 )
+target_include_directories(cow_tools_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(cow_tools_tests PRIVATE opencv_core opencv_imgcodecs)
 target_compile_definitions(cow_tools_tests PRIVATE COW_BINARY="$<TARGET_FILE:cow>")
 add_dependencies(cow_tools_tests cow)

@@ -1,9 +1,5 @@
 // The `cow` command end to end: the built binary run as a user runs it, checking exit codes, the
 // one-line errors for bad input, and the files it writes.
-#include <sys/wait.h>
-#include <unistd.h>
-
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -12,62 +8,23 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
+#include "tests/tools/cli_runner.hpp"
+
 namespace {
 
 namespace fs = std::filesystem;
-
-struct Result {
-  int exit_code = -1;
-  std::string out, err;
-};
-
-std::string readFile(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-class CliTest : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ =
-        fs::temp_directory_path() /
-        ("cow_cli_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) +
-         "_" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  // Runs `cow ARGS` with optional environment assignments in front.
-  Result cow(const std::string& args, const std::string& env = "") {
-    const fs::path out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
-    const std::string command = env + " " + COW_BINARY + " " + args + " >" + out.string() + " 2>" +
-                                err.string() + " </dev/null";
-    const int status = std::system(command.c_str());
-    Result r;
-    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = readFile(out);
-    r.err = readFile(err);
-    return r;
-  }
-
-  static int lineCount(const std::string& text) {
-    int n = 0;
-    for (char c : text) n += c == '\n';
-    return n;
-  }
-
-  fs::path dir_;
-};
+using cow::testing::CliTest;
+using cow::testing::readFile;
+using cow::testing::Result;
 
 TEST_F(CliTest, HelpListsEveryCommand) {
   const Result r = cow("--help");
   EXPECT_EQ(r.exit_code, 0);
-  for (const char* name : {"scenes", "render"}) EXPECT_NE(r.out.find(name), std::string::npos);
+  for (const char* name : {"scenes", "render", "episodes", "eval"})
+    EXPECT_NE(r.out.find(name), std::string::npos);
   for (const char* sub :
-       {"scenes --help", "scenes gen --help", "scenes stats --help", "render --help"}) {
+       {"scenes --help", "scenes gen --help", "scenes stats --help", "render --help",
+        "episodes gen --help", "episodes stats --help", "eval --help"}) {
     const Result h = cow(sub);
     EXPECT_EQ(h.exit_code, 0) << sub;
     EXPECT_NE(h.out.find("--"), std::string::npos) << sub;

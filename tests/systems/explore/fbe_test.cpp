@@ -2,7 +2,6 @@
 
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -510,56 +509,6 @@ TEST(FbeClosedLoop, SameActionsWithOneOrTwoThreadsAndAnyBatch) {
   const std::vector<int32_t> alone = run(2, 1);
   ASSERT_LE(alone.size(), one.size() / 4 + 1);
   for (size_t t = 0; t < alone.size(); ++t) EXPECT_EQ(alone[t], one[4 * t]) << t;
-}
-
-TEST(FbeClosedLoop, PolicyThroughputAtBatch256) {
-  // Slots in every phase of a run through the three rooms: snapshots of one run's map and pose
-  // every 8 ticks, dealt round-robin to the batch.
-  const ThreeRooms world;
-  struct Snapshot {
-    std::vector<uint8_t> occupancy, blocked;
-    std::vector<float> saliency;
-    Pose pose;
-  };
-  std::vector<Snapshot> snapshots;
-  Batch one(1);
-  one.pose(0).position = cellPoint(90, 120);
-  runThreeRooms(world, one, 600, [&](int t) {
-    if (t < 12 || t % 8 != 0) return;  // past the spin
-    snapshots.push_back({{one.occupancy(0).begin(), one.occupancy(0).end()},
-                         {one.blocked(0).begin(), one.blocked(0).end()},
-                         {one.saliency(0).begin(), one.saliency(0).end()},
-                         one.pose(0)});
-  });
-  ASSERT_GE(snapshots.size(), 8u);
-  constexpr int32_t kSlots = 256;
-  Batch b(kSlots);
-  for (int32_t s = 0; s < kSlots; ++s) {
-    const Snapshot& snap = snapshots[static_cast<size_t>(s) % snapshots.size()];
-    std::copy(snap.occupancy.begin(), snap.occupancy.end(), b.occupancy(s).begin());
-    std::copy(snap.blocked.begin(), snap.blocked.end(), b.blocked(s).begin());
-    std::copy(snap.saliency.begin(), snap.saliency.end(), b.saliency(s).begin());
-    b.pose(s) = snap.pose;
-    b.skipSpin(s);
-  }
-  auto tick = [&] {
-    // The poses stay put: no slot may take that for a bump.
-    for (int32_t s = 0; s < kSlots; ++s) b.table.slot(kFbePrevAction, s)[0] = -1;
-    b.tick();
-  };
-  tick();  // warm-up
-  const int ticks = 5;
-  double seconds = 0;
-  for (int i = 0; i < ticks; ++i) {
-    const auto t0 = std::chrono::steady_clock::now();
-    tick();
-    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  }
-  int32_t exploring = 0;
-  for (int32_t s = 0; s < kSlots; ++s) exploring += b.mode(s) == FbeMode::kExplore;
-  EXPECT_GT(exploring, kSlots / 2);
-  std::printf("fbe policy: %.0f slots/s at B=%d (%d threads, %zu snapshots)\n",
-              kSlots * ticks / seconds, kSlots, currentThreadLimit(), snapshots.size());
 }
 
 TEST(FbePolicy, AForwardStepThatDoesNotMoveIsNotRepeated) {

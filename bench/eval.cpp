@@ -1,0 +1,125 @@
+// End-to-end throughput of the batched ObjectNav loop (render, failure check, odometry, oracle
+// localizer, mapping, FBE policy, act, metrics) on a generated house: steps/s against batch
+// size with each system's share of the tick, and the table's memory per slot. One JSON line
+// per batch size. Usage: bench_eval [seconds per batch, default 3] [batches, default 1,16,64,256]
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "bench/bench_scene.hpp"
+#include "engine/config.hpp"
+#include "engine/episode_stream.hpp"
+#include "scenes/categories.hpp"
+#include "scenes/episodes.hpp"
+#include "systems/localize/oracle.hpp"
+#include "systems/navigation.hpp"
+
+namespace {
+
+double now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace cow;
+  const double seconds = argc > 1 ? std::atof(argv[1]) : 3.0;
+  std::vector<int32_t> batches = {1, 16, 64, 256};
+  if (argc > 2) {
+    batches.clear();
+    for (const char* p = argv[2]; *p != 0;) {
+      char* end = nullptr;
+      const long b = std::strtol(p, &end, 10);
+      if (end == p || b < 1 || b > 4096) {
+        std::fprintf(stderr, "bench_eval: bad batch list '%s'\n", argv[2]);
+        return 2;
+      }
+      batches.push_back(static_cast<int32_t>(b));
+      p = *end == ',' ? end + 1 : end;
+    }
+  }
+  const std::string preset = "habitat-like";
+  const bench::BenchHouse house = bench::benchHouse(preset, 0);
+  const RenderScene visibility_scene(house.scene);
+  const VisibilityFn visible = visibilityByRays([&](Vec3f o, Vec3f d, float t_max) {
+    return firstHitInstance(visibility_scene, o, d, t_max);
+  });
+  const SampledEpisodes sampled = sampleEpisodes(house.scene, house.navmesh, house.scene.name,
+                                                 presetCategories(preset), visible, 1024, 1);
+  const std::vector<ObjectNavEpisode>& episodes = sampled.episodes;
+  std::printf("{\"bench\":\"eval_setup\",\"house\":\"%s\",\"episodes\":%zu}\n",
+              house.scene.name.c_str(), episodes.size());
+
+  for (int32_t batch : batches) {
+    NavigationSetup setup;
+    setup.config = presetConfig(preset);
+    setup.config.batch_size = batch;
+    HouseLoader loader = [&](const std::string& scene_id) {
+      auto loaded = std::make_unique<LoadedHouse>();
+      loaded->scene_id = scene_id;
+      loaded->scene = house.scene;
+      loaded->render = std::make_unique<RenderScene>(loaded->scene);
+      loaded->navmesh = std::make_unique<NavMesh>(NavMesh::build(loaded->scene));
+      return loaded;
+    };
+    OracleLocalizer oracle;
+    NavigationWorld world(setup, loader, oracle, setup.config.categories);
+    std::vector<int64_t> ids(episodes.size());
+    for (size_t i = 0; i < ids.size(); ++i) ids[i] = static_cast<int64_t>(i);
+    EpisodeStream stream(ids, batch);
+    const auto start_slots = [&] {
+      for (int32_t slot : stream.fill()) {
+        const ObjectNavEpisode& e = episodes[static_cast<size_t>(stream.episodeIn(slot))];
+        world.start(slot, stream.episodeIn(slot), e,
+                    sampled.goals_by_category.at(goalsKey(e.scene_id, e.object_category)));
+      }
+    };
+    const auto tick = [&] {
+      start_slots();
+      world.tick();
+      const int64_t stepped = stream.activeCount();
+      for (int32_t slot = 0; slot < batch; ++slot)
+        if (world.ended(slot)) {
+          world.finish(slot, SuccessDefinition::kHabitat);
+          stream.finish(slot);
+        }
+      return stepped;
+    };
+    tick();  // loads the house, warms the thread pool
+    world.pipeline().resetTimings();
+    int64_t steps = 0, ticks = 0;
+    const double t0 = now();
+    while ((now() - t0 < seconds || ticks < 10) && !stream.done()) {
+      steps += tick();
+      ++ticks;
+    }
+    const double elapsed = now() - t0;
+    int64_t bytes_per_slot = 0;
+    for (const std::string& name : world.table().columnNames()) {
+      const ColumnInfo& info = world.table().info(name);
+      bytes_per_slot += info.elements_per_slot * static_cast<int64_t>(info.element_size);
+    }
+    nlohmann::json shares;
+    const std::vector<StepTiming> timings = world.pipeline().timings();
+    int64_t total_ns = 0;
+    for (const StepTiming& t : timings) total_ns += t.total_ns;
+    for (const StepTiming& t : timings)
+      shares[t.name] =
+          total_ns > 0 ? static_cast<double>(t.total_ns) / static_cast<double>(total_ns) : 0.0;
+    nlohmann::json line = {{"bench", "eval"},
+                           {"batch", batch},
+                           {"ticks", ticks},
+                           {"steps", steps},
+                           {"steps_per_s", static_cast<double>(steps) / elapsed},
+                           {"bytes_per_slot", bytes_per_slot},
+                           {"share", shares}};
+    std::printf("%s\n", line.dump().c_str());
+    std::fflush(stdout);
+  }
+  return 0;
+}

@@ -1,0 +1,140 @@
+// cow eval end to end on a small generated dataset: the results do not depend on threads or
+// batch size, a run killed with SIGKILL resumes to the same results, and bad input is one clear
+// line with exit code 2.
+#include <signal.h>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "tests/tools/cli_runner.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using cow::testing::readFile;
+using cow::testing::Result;
+
+class EvalTest : public cow::testing::CliTest {
+ protected:
+  void SetUp() override {
+    CliTest::SetUp();
+    const fs::path houses = dir_ / "data" / "houses";
+    ASSERT_EQ(
+        cow("scenes gen --preset robothor-like --split val --count 2 --out " + houses.string())
+            .exit_code,
+        0);
+    const Result gen = cow("episodes gen --preset robothor-like --split val --houses " +
+                           houses.string() + " --per-house 5 --out " + dataset().string());
+    ASSERT_EQ(gen.exit_code, 0) << gen.err;
+  }
+  fs::path dataset() const { return dir_ / "data" / "episodes.json.gz"; }
+
+  Result eval(const std::string& run, const std::string& extra) {
+    return cow("eval --preset robothor-like --episodes " + dataset().string() + " --out " +
+               (dir_ / run).string() + " " + extra);
+  }
+  // The run's result lines sorted by episode id (they are written in finishing order).
+  std::vector<std::string> sortedResults(const std::string& run) {
+    std::istringstream in(readFile(dir_ / run / "episodes.jsonl"));
+    std::vector<std::string> lines;
+    for (std::string line; std::getline(in, line);)
+      if (!line.empty()) lines.push_back(line);
+    std::sort(lines.begin(), lines.end(), [](const std::string& a, const std::string& b) {
+      return std::stoll(a.substr(a.find(':') + 1)) < std::stoll(b.substr(b.find(':') + 1));
+    });
+    return lines;
+  }
+};
+
+TEST_F(EvalTest, ResultsDoNotDependOnThreadsOrBatch) {
+  const Result one = eval("one", "--threads 1 --batch 1");
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  const Result many = eval("many", "--threads 2 --batch 8");
+  ASSERT_EQ(many.exit_code, 0) << many.err;
+  const std::vector<std::string> a = sortedResults("one"), b = sortedResults("many");
+  ASSERT_EQ(a.size(), 10u);
+  EXPECT_EQ(a, b);
+  // The summary is computed from the same set of results.
+  EXPECT_EQ(readFile(dir_ / "one" / "summary.json"), readFile(dir_ / "many" / "summary.json"));
+  // The oracle navigator finds most goals in these small apartments.
+  EXPECT_NE(one.out.find("| overall | 10 |"), std::string::npos) << one.out;
+  for (const char* file : {"config.json", "summary.md"})
+    EXPECT_TRUE(fs::exists(dir_ / "one" / file)) << file;
+}
+
+TEST_F(EvalTest, KilledRunResumesToTheSameResults) {
+  ASSERT_EQ(eval("whole", "--batch 2").exit_code, 0);
+  const std::vector<std::string> whole = sortedResults("whole");
+  ASSERT_EQ(whole.size(), 10u);
+
+  // Start the same run in the background and kill it once a few episodes are written.
+  const fs::path run = dir_ / "killed";
+  const std::string command =
+      cowCommand("eval --preset robothor-like --episodes " + dataset().string() + " --out " +
+                 run.string() + " --batch 2 --threads 1") +
+      " >/dev/null 2>&1 & echo $! > " + (dir_ / "pid").string();
+  ASSERT_EQ(std::system(command.c_str()), 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  const pid_t pid = static_cast<pid_t>(std::stol(readFile(dir_ / "pid")));
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  size_t written = 0;
+  while (std::chrono::steady_clock::now() < deadline) {
+    const std::string log = readFile(run / "episodes.jsonl");
+    written = static_cast<size_t>(std::count(log.begin(), log.end(), '\n'));
+    if (written >= 3) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ASSERT_EQ(::kill(pid, SIGKILL), 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  ASSERT_GE(written, 3u);
+  const size_t before = sortedResults("killed").size();
+  EXPECT_LT(before, 10u) << "the run finished before it could be killed";
+
+  // Without --resume the run refuses to touch the results already written.
+  const Result refused = eval("killed", "--batch 2");
+  EXPECT_EQ(refused.exit_code, 2);
+  EXPECT_NE(refused.err.find("--resume"), std::string::npos) << refused.err;
+
+  const Result resumed = eval("killed", "--batch 2 --resume");
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
+  EXPECT_EQ(sortedResults("killed"), whole);
+}
+
+TEST_F(EvalTest, BadInputIsOneClearLine) {
+  // Episodes of RoboTHOR categories run with the Habitat preset: unknown goal category.
+  Result r = cow("eval --preset habitat-like --episodes " + dataset().string() + " --out " +
+                 (dir_ / "wrong_preset").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("unknown goal category"), std::string::npos) << r.err;
+
+  // The houses the episodes name are not where --houses says.
+  const fs::path empty = dir_ / "no_houses";
+  fs::create_directories(empty);
+  r = eval("missing_house", "--houses " + empty.string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find(empty.string()), std::string::npos) << r.err;
+
+  // A malformed dataset.
+  const fs::path broken = dir_ / "broken.json";
+  std::ofstream(broken) << "{\"episodes\": [ {\"episode_id\": 0, \"scene_id\": ";
+  r = cow("eval --preset robothor-like --episodes " + broken.string() + " --out " +
+          (dir_ / "broken_run").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find(broken.string()), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+
+  // An unknown localizer.
+  r = eval("clip", "--localizer clip-gradcam");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--localizer"), std::string::npos) << r.err;
+}
+
+}  // namespace
