@@ -12,6 +12,7 @@ target_link_libraries(bench_render PRIVATE cow_bench_scenes cow_systems TBB::tbb
 # Catalog model loading, cold against warm cache.
 add_executable(bench_catalog catalog.cpp)
 target_link_libraries(bench_catalog PRIVATE cow_scenes)
+target_include_directories(bench_catalog PRIVATE ${CMAKE_SOURCE_DIR})
 
 # The batched ObjectNav loop end to end.
 add_executable(bench_eval eval.cpp)

@@ -12,15 +12,8 @@
 
 #include <unistd.h>
 
+#include "bench/bench_util.hpp"
 #include "scenes/catalog.hpp"
-
-namespace {
-
-double now() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-
-}  // namespace
 
 int main(int argc, char** argv) {
   using namespace cow;
@@ -40,9 +33,9 @@ int main(int argc, char** argv) {
       ids.push_back(items[i].id);
   }
   for (const char* pass : {"cold", "warm"}) {
-    const double t0 = now();
+    const double t0 = bench::now();
     const Catalog catalog = Catalog::open(paths);  // a fresh catalog: no models in memory
-    const double t1 = now();
+    const double t1 = bench::now();
     size_t triangles = 0, loaded = 0;
     for (const std::string& id : ids) {
       if (const auto model = catalog.model(id)) {
@@ -50,7 +43,7 @@ int main(int argc, char** argv) {
         ++loaded;
       }
     }
-    const double t2 = now();
+    const double t2 = bench::now();
     std::printf(
         "{\"bench\":\"catalog\",\"pass\":\"%s\",\"open_s\":%.3f,\"models\":%zu,\"loaded\":%zu,"
         "\"triangles\":%zu,\"load_s\":%.3f}\n",

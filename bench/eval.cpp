@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bench/bench_scene.hpp"
+#include "bench/bench_util.hpp"
 #include "engine/config.hpp"
 #include "engine/episode_stream.hpp"
 #include "scenes/categories.hpp"
@@ -18,30 +19,14 @@
 #include "systems/localize/oracle.hpp"
 #include "systems/navigation.hpp"
 
-namespace {
-
-double now() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-
-}  // namespace
-
 int main(int argc, char** argv) {
   using namespace cow;
   const double seconds = argc > 1 ? std::atof(argv[1]) : 3.0;
   std::vector<int32_t> batches = {1, 16, 64, 256};
   if (argc > 2) {
-    batches.clear();
-    for (const char* p = argv[2]; *p != 0;) {
-      char* end = nullptr;
-      const long b = std::strtol(p, &end, 10);
-      if (end == p || b < 1 || b > 4096) {
-        std::fprintf(stderr, "bench_eval: bad batch list '%s'\n", argv[2]);
-        return 2;
-      }
-      batches.push_back(static_cast<int32_t>(b));
-      p = *end == ',' ? end + 1 : end;
-    }
+    const auto parsed = bench::parseBatchList("bench_eval", argv[2]);
+    if (!parsed) return 2;
+    batches = *parsed;
   }
   const std::string preset = "habitat-like";
   const bench::BenchHouse house = bench::benchHouse(preset, 0);
@@ -93,12 +78,12 @@ int main(int argc, char** argv) {
     tick();  // loads the house, warms the thread pool
     world.pipeline().resetTimings();
     int64_t steps = 0, ticks = 0;
-    const double t0 = now();
-    while ((now() - t0 < seconds || ticks < 10) && !stream.done()) {
+    const double t0 = bench::now();
+    while ((bench::now() - t0 < seconds || ticks < 10) && !stream.done()) {
       steps += tick();
       ++ticks;
     }
-    const double elapsed = now() - t0;
+    const double elapsed = bench::now() - t0;
     int64_t bytes_per_slot = 0;
     for (const std::string& name : world.table().columnNames()) {
       const ColumnInfo& info = world.table().info(name);

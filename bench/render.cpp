@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "bench/bench_scene.hpp"
+#include "bench/bench_util.hpp"
 #include "components/camera.hpp"
 #include "components/episode.hpp"
 #include "components/pose.hpp"
@@ -21,10 +22,6 @@
 #include "systems/render.hpp"
 
 namespace {
-
-double now() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
 
 // CPU seconds of the whole process (all threads): on a machine shared with other work this
 // counts only the time the benchmark actually ran, so the ratio of two is steadier.
@@ -41,24 +38,16 @@ int main(int argc, char** argv) {
   const double seconds = argc > 1 ? std::atof(argv[1]) : 1.0;
   std::vector<int32_t> batches = {1, 16, 64, 256};
   if (argc > 2) {
-    batches.clear();
-    for (const char* p = argv[2]; *p != 0;) {
-      char* end = nullptr;
-      const long b = std::strtol(p, &end, 10);
-      if (end == p || b < 1 || b > 4096) {
-        std::fprintf(stderr, "bench_render: bad batch list '%s'\n", argv[2]);
-        return 2;
-      }
-      batches.push_back(static_cast<int32_t>(b));
-      p = *end == ',' ? end + 1 : end;
-    }
+    const auto parsed = bench::parseBatchList("bench_render", argv[2]);
+    if (!parsed) return 2;
+    batches = *parsed;
   }
   const char* portable = std::getenv("COW_BENCH_PORTABLE");
   if (portable != nullptr && std::strcmp(portable, "1") == 0) setPortableRenderKernels(true);
   const bench::BenchHouse house = bench::benchHouse();
-  const double t_build = now();
+  const double t_build = bench::now();
   const RenderScene render_scene(house.scene);
-  const double build_s = now() - t_build;
+  const double build_s = bench::now() - t_build;
   const RenderScene* scenes[] = {&render_scene};
   const Camera camera;  // 224 x 224, HFOV 90
   const int64_t rays_per_frame = static_cast<int64_t>(camera.width) * camera.height;
@@ -88,11 +77,11 @@ int main(int argc, char** argv) {
     double render_s = 0, intersect_s = 0, render_cpu = 0, intersect_cpu = 0;
     int64_t frames = 0;
     while (render_s + intersect_s < 2 * seconds || frames < 4 * batch) {
-      const double t0 = now(), c0 = cpuNow();
+      const double t0 = bench::now(), c0 = cpuNow();
       renderSystem(camera, scenes, table);
-      const double t1 = now(), c1 = cpuNow();
+      const double t1 = bench::now(), c1 = cpuNow();
       hits += intersectSystem(camera, scenes, table);
-      const double t2 = now(), c2 = cpuNow();
+      const double t2 = bench::now(), c2 = cpuNow();
       render_s += t1 - t0;
       intersect_s += t2 - t1;
       render_cpu += c1 - c0;

@@ -11,8 +11,8 @@
 
 namespace cow {
 
-inline constexpr int32_t kMapSize = 256;    // cells a side: 32 m at 0.125 m
-inline constexpr float kMapCell = 0.125f;   // metres
+inline constexpr int32_t kMapSize = 256;   // cells a side: 32 m at 0.125 m
+inline constexpr float kMapCell = 0.125f;  // metres
 
 enum class MapCell : uint8_t { kUnknown = 0, kFree = 1, kOccupied = 2 };
 

@@ -18,8 +18,8 @@ namespace cow {
 
 struct NavigationWorld::HouseSlot {
   std::unique_ptr<LoadedHouse> house;
-  int32_t users = 0;       // slots running an episode in it
-  int64_t last_used = 0;   // house_clock_ when a slot last started in it
+  int32_t users = 0;      // slots running an episode in it
+  int64_t last_used = 0;  // house_clock_ when a slot last started in it
 };
 
 NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loader,
@@ -84,7 +84,8 @@ int32_t NavigationWorld::acquireHouse(const std::string& scene_id) {
     // Evict the least recently used house no slot is in.
     for (size_t i = 0; i < houses_.size(); ++i) {
       const HouseSlot& h = houses_[i];
-      if (h.users == 0 && (target < 0 || h.last_used < houses_[static_cast<size_t>(target)].last_used))
+      if (h.users == 0 &&
+          (target < 0 || h.last_used < houses_[static_cast<size_t>(target)].last_used))
         target = static_cast<int32_t>(i);
     }
   }
@@ -160,13 +161,15 @@ EpisodeResult NavigationWorld::finish(int32_t slot, SuccessDefinition headline) 
     view_points.insert(view_points.end(), goal.view_points.begin(), goal.view_points.end());
     if (goal.object_id >= 1 &&
         goal.object_id <= static_cast<int32_t>(house.house->scene.instances.size())) {
-      const Aabb& box = house.house->scene.instances[static_cast<size_t>(goal.object_id - 1)].bounds;
-      m.goal_distance_m = std::min(m.goal_distance_m, footprintDistance(box, position.x, position.z));
+      const Aabb& box =
+          house.house->scene.instances[static_cast<size_t>(goal.object_id - 1)].bounds;
+      m.goal_distance_m =
+          std::min(m.goal_distance_m, footprintDistance(box, position.x, position.z));
     }
   }
   NavQuery query(*house.house->navmesh);
-  m.geodesic_end_m = view_points.empty() ? kInfiniteDistance
-                                         : query.geodesicDistanceToAny(position, view_points);
+  m.geodesic_end_m =
+      view_points.empty() ? kInfiniteDistance : query.geodesicDistanceToAny(position, view_points);
   // Visible: a goal instance in the last frame, which STOP (it does not move) was called at.
   const std::span<const int32_t> seen = table_.slot(kInstance, slot);
   for (const ObjectGoal& goal : e.goals) {

@@ -44,7 +44,9 @@ Pipeline makeNavigationPipeline(NavigationWorld& w) {
           return activeSlots(c.table);
         });
   p.add("policy", "reads map, estimated pose, localizer fired; writes action, explore state",
-        [&w](const StepContext& c) { return fbePolicySystem(w.setup_.fbe, *w.fbe_scratch_, c.table); });
+        [&w](const StepContext& c) {
+          return fbePolicySystem(w.setup_.fbe, *w.fbe_scratch_, c.table);
+        });
   p.add("act", "reads action, true pose; writes true pose, action success, collided",
         [&w](const StepContext& c) {
           actSystem(c.config, w.navmeshes_, *w.act_scratch_, c.table);

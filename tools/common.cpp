@@ -34,7 +34,6 @@ std::vector<std::filesystem::path> houseFiles(const std::string& dir) {
   return files;
 }
 
-
 Scene loadHouseScene(const std::filesystem::path& house_file, const Catalog& catalog) {
   return buildScene(readHouse(house_file), catalog);
 }

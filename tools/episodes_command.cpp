@@ -45,8 +45,8 @@ void runGen(const GenOptions& options) {
   if (options.per_house < 1) throw Error("--per-house", "must be at least 1");
   const std::vector<fs::path> files = houseFiles(options.houses);
   const Catalog catalog = openCatalog(options.catalog);
-  const ObjectNavDataset dataset =
-      generateEpisodes(catalog, files, options.preset, options.split, options.per_house, options.seed);
+  const ObjectNavDataset dataset = generateEpisodes(catalog, files, options.preset, options.split,
+                                                    options.per_house, options.seed);
   writeObjectNavDataset(options.out, dataset);
 }
 

@@ -54,7 +54,8 @@ double seconds(std::chrono::steady_clock::time_point t0) {
 void progress(int64_t done, int64_t total, int64_t steps, double elapsed, int64_t successes,
               bool final_line) {
   const double rate = elapsed > 0 ? static_cast<double>(steps) / elapsed : 0.0;
-  const double eta = done > 0 ? elapsed * static_cast<double>(total - done) / static_cast<double>(done) : 0.0;
+  const double eta =
+      done > 0 ? elapsed * static_cast<double>(total - done) / static_cast<double>(done) : 0.0;
   std::fprintf(stderr, "\r[%lld/%lld episodes] %.0f steps/s, success %.1f%%, ETA %.0f s   %s",
                static_cast<long long>(done), static_cast<long long>(total), rate,
                done > 0 ? 100.0 * static_cast<double>(successes) / static_cast<double>(done) : 0.0,
@@ -109,7 +110,8 @@ void run(const EvalOptions& options) {
   std::vector<EpisodeResult> results;
   if (fs::exists(log_path)) {
     if (!options.resume)
-      throw Error(log_path.string(), "already holds results: pass --resume to go on, or another --out");
+      throw Error(log_path.string(),
+                  "already holds results: pass --resume to go on, or another --out");
     dropTornLastLine(log_path);
     results = readEpisodes(log_path);
   }
@@ -168,7 +170,8 @@ void run(const EvalOptions& options) {
       const EpisodeResult result = world.finish(slot, headline);
       log.write(result);
       results.push_back(result);
-      successes += headline == SuccessDefinition::kCow ? result.success_cow : result.success_habitat;
+      successes +=
+          headline == SuccessDefinition::kCow ? result.success_cow : result.success_habitat;
       ++finished;
       stream.finish(slot);
     }
@@ -197,10 +200,12 @@ void registerEvalCommand(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand("eval", "Evaluate a navigator on ObjectNav episodes");
   cmd->add_option("--preset", options->preset, "habitat-like, robothor-like or challenge-2021")
       ->capture_default_str();
-  cmd->add_option("--episodes", options->episodes,
-                  "Dataset (habitat-lab ObjectNav json.gz); default: the preset's built-in benchmark");
-  cmd->add_option("--houses", options->houses,
-                  "Folder of the house specs the episodes' scene ids name (default: DATASET_DIR/houses)");
+  cmd->add_option(
+      "--episodes", options->episodes,
+      "Dataset (habitat-lab ObjectNav json.gz); default: the preset's built-in benchmark");
+  cmd->add_option(
+      "--houses", options->houses,
+      "Folder of the house specs the episodes' scene ids name (default: DATASET_DIR/houses)");
   cmd->add_option("--localizer", options->localizer, "oracle")->capture_default_str();
   cmd->add_option("--explorer", options->explorer, "fbe")->capture_default_str();
   cmd->add_option("--batch", options->batch, "Episodes stepped together")->capture_default_str();

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Sets up (idempotent), builds `cow`, generates furnished houses of both presets and renders what
-# an agent sees in each. Output under out/ (or $COW_OUT).
+# Sets up (idempotent), builds `cow`, evaluates the oracle CLIP-on-Wheels navigator (frontier
+# exploration + ground-truth localizer) on the built-in benchmark of both presets, and renders
+# what an agent sees in a few generated houses. Output under out/ (or $COW_OUT).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./tools/setup.sh
@@ -10,11 +11,13 @@ cmake -G Ninja -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build "$BUILD" --target cow
 COW="$BUILD/tools/cow"
 for preset in habitat-like robothor-like; do
-  "$COW" scenes gen --preset "$preset" --split val --count 3 --out "$OUT/houses/$preset"
-  "$COW" scenes stats "$OUT/houses/$preset"
+  "$COW" scenes gen --preset "$preset" --split val --count 2 --out "$OUT/houses/$preset"
   for house in "$OUT/houses/$preset"/*.json; do
-    name=$(basename "$house" .json)
-    "$COW" render "$house" --out "$OUT/render/$name"
+    "$COW" render "$house" --out "$OUT/render/$(basename "$house" .json)" >/dev/null
   done
 done
-echo "houses in $OUT/houses, pictures in $OUT/render"
+for preset in habitat-like robothor-like; do
+  rm -rf "$OUT/eval/$preset"
+  "$COW" eval --preset "$preset" --out "$OUT/eval/$preset"
+done
+echo "runs in $OUT/eval (summary.md, episodes.jsonl), pictures in $OUT/render"
