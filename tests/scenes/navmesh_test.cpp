@@ -8,75 +8,12 @@
 #include <vector>
 
 #include "engine/error.hpp"
+#include "tests/support/synthetic_scene.hpp"
 
 namespace cow {
 namespace {
 
-// Synthetic houses: floor quads, wall boxes and ceilings as one triangle soup, as the house
-// generator would hand them over.
-class SceneBuilder {
- public:
-  int32_t instance(const std::string& category) {
-    Instance inst;
-    inst.id = static_cast<int32_t>(scene_.instances.size()) + 1;
-    inst.category = category;
-    inst.name = category;
-    scene_.instances.push_back(inst);
-    return inst.id;
-  }
-  // Upward-facing rectangle at height y.
-  void floor(float x0, float z0, float x1, float z1, float y = 0) {
-    const int32_t id = instance("floor");
-    quad(id, {x0, y, z0}, {x0, y, z1}, {x1, y, z1}, {x1, y, z0});
-  }
-  // Downward-facing rectangle, as a ceiling seen from the room.
-  void ceiling(float x0, float z0, float x1, float z1, float y, const std::string& category) {
-    const int32_t id = instance(category);
-    quad(id, {x0, y, z0}, {x1, y, z0}, {x1, y, z1}, {x0, y, z1});
-  }
-  void box(const std::string& category, Vec3f lo, Vec3f hi) {
-    const int32_t id = instance(category);
-    const Vec3f c[8] = {{lo.x, lo.y, lo.z}, {hi.x, lo.y, lo.z}, {hi.x, lo.y, hi.z},
-                        {lo.x, lo.y, hi.z}, {lo.x, hi.y, lo.z}, {hi.x, hi.y, lo.z},
-                        {hi.x, hi.y, hi.z}, {lo.x, hi.y, hi.z}};
-    quad(id, c[0], c[1], c[2], c[3]);  // bottom
-    quad(id, c[4], c[7], c[6], c[5]);  // top
-    quad(id, c[0], c[4], c[5], c[1]);  // -z
-    quad(id, c[3], c[2], c[6], c[7]);  // +z
-    quad(id, c[0], c[3], c[7], c[4]);  // -x
-    quad(id, c[1], c[5], c[6], c[2]);  // +x
-  }
-  void wall(float x0, float z0, float x1, float z1, float height = 2.5f) {
-    box("wall", {x0, 0, z0}, {x1, height, z1});
-  }
-  void room(float x0, float z0, float x1, float z1) {
-    Room r;
-    r.type = "living";
-    r.polygon = {{x0, z0}, {x1, z0}, {x1, z1}, {x0, z1}};
-    r.area = (x1 - x0) * (z1 - z0);
-    scene_.rooms.push_back(r);
-  }
-  Scene build() {
-    scene_.name = "synthetic";
-    return scene_;
-  }
-
- private:
-  void quad(int32_t id, Vec3f a, Vec3f b, Vec3f c, Vec3f d) {
-    const auto base = static_cast<uint32_t>(scene_.mesh.positions.size());
-    for (const Vec3f& p : {a, b, c, d}) {
-      scene_.mesh.positions.push_back(p);
-      scene_.mesh.uvs.push_back({});
-    }
-    scene_.mesh.triangles.push_back({base, base + 1, base + 2});
-    scene_.mesh.triangles.push_back({base, base + 2, base + 3});
-    for (int i = 0; i < 2; ++i) {
-      scene_.mesh.triangle_material.push_back(0);
-      scene_.mesh.triangle_instance.push_back(id);
-    }
-  }
-  Scene scene_;
-};
+using SceneBuilder = testing::SyntheticSceneBuilder;
 
 constexpr float kRadius = 0.18f;
 
