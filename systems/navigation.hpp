@@ -43,6 +43,9 @@ struct NavigationSetup {
   FbeConfig fbe;
   MappingConfig mapping;
   int32_t max_loaded_houses = 4;  // houses kept in memory (more while more are in use)
+  // Off: no action is ever judged failed, so odometry integrates every intended action (the
+  // exploration benchmark's ablation).
+  bool failure_check = true;
 };
 
 class NavigationWorld {

@@ -1,6 +1,7 @@
 // The tick of the batched ObjectNav world, in order. Each step names what it reads and writes;
 // every system processes all active slots in one call. Failure check and odometry judge the
 // action the act step executed at the end of the previous tick, from this tick's frame.
+#include "components/action.hpp"
 #include "components/episode.hpp"
 #include "systems/failure_check.hpp"
 #include "systems/navigation.hpp"
@@ -24,8 +25,12 @@ Pipeline makeNavigationPipeline(NavigationWorld& w) {
           return activeSlots(c.table) * w.setup_.camera.width * w.setup_.camera.height;
         });
   p.add("failure_check", "reads depth, previous depth, executed action; writes action failed",
-        [](const StepContext& c) {
-          failureCheckSystem(c.config, c.table);
+        [&w](const StepContext& c) {
+          if (w.setup_.failure_check) {
+            failureCheckSystem(c.config, c.table);
+          } else {
+            for (int32_t& failed : c.table.get(kActionFailed)) failed = 0;
+          }
           return activeSlots(c.table);
         });
   p.add("odometry", "reads executed action, action failed; writes estimated pose",

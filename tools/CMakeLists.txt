@@ -4,6 +4,7 @@ add_executable(cow
   common.cpp
   episode_generation.cpp
   eval_command.cpp
+  explore_bench_command.cpp
   episodes_command.cpp
   render_command.cpp
   scenes_command.cpp

@@ -6,9 +6,10 @@
 
 namespace cow::tools {
 
-void registerScenesCommand(CLI::App& app);    // cow scenes gen|stats  (scenes_command.cpp)
-void registerRenderCommand(CLI::App& app);    // cow render            (render_command.cpp)
-void registerEpisodesCommand(CLI::App& app);  // cow episodes gen|stats  (episodes_command.cpp)
-void registerEvalCommand(CLI::App& app);      // cow eval              (eval_command.cpp)
+void registerScenesCommand(CLI::App& app);        // cow scenes gen|stats  (scenes_command.cpp)
+void registerRenderCommand(CLI::App& app);        // cow render            (render_command.cpp)
+void registerEpisodesCommand(CLI::App& app);      // cow episodes gen|stats  (episodes_command.cpp)
+void registerEvalCommand(CLI::App& app);          // cow eval              (eval_command.cpp)
+void registerExploreBenchCommand(CLI::App& app);  // cow explore-bench  (explore_bench_command.cpp)
 
 }  // namespace cow::tools

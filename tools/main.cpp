@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
   cow::tools::registerRenderCommand(app);
   cow::tools::registerEpisodesCommand(app);
   cow::tools::registerEvalCommand(app);
+  cow::tools::registerExploreBenchCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -138,3 +138,35 @@ TEST_F(EvalTest, BadInputIsOneClearLine) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST_F(EvalTest, ExploreBenchReportsVisitedCellsWithAndWithoutFailureCheck) {
+  const Result r = cow("explore-bench --preset robothor-like --starts 2 --steps 40 --houses " +
+                       (dir_ / "data" / "houses").string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // One row per house and the mean: | house | visited | action % | visited | action % |
+  std::istringstream table(r.out);
+  int rows = 0;
+  for (std::string line; std::getline(table, line);) {
+    if (line.rfind("| robothor-like_val_", 0) != 0 && line.rfind("| mean |", 0) != 0) continue;
+    ++rows;
+    std::istringstream cells(line.substr(line.find('|', 1) + 1));
+    double visited_fc = 0, success_fc = 0, visited = 0, success = 0;
+    char bar = 0;
+    cells >> visited_fc >> bar >> success_fc >> bar >> visited >> bar >> success;
+    // The position is counted once a step: the start cell, plus at most one new cell for each
+    // of the 28 steps left after the 12 turns of the initial spin.
+    for (double v : {visited_fc, visited}) {
+      EXPECT_GE(v, 1.0) << line;
+      EXPECT_LE(v, 1.0 + 28) << line;
+    }
+    for (double s : {success_fc, success}) {
+      EXPECT_GT(s, 50.0) << line;
+      EXPECT_LE(s, 100.0) << line;
+    }
+  }
+  EXPECT_EQ(rows, 3) << r.out;
+}
+
+}  // namespace
