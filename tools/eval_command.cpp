@@ -118,6 +118,9 @@ void run(const EvalOptions& options) {
   saveConfig(config, run_dir / "config.json");
   logInfo("cow eval: preset " + config.preset + ", " + std::to_string(dataset.episodes.size()) +
           " episodes from " + episodes_file.string() + ", localizer " + options.localizer +
+          (options.localizer == "oracle"
+               ? " (ground-truth masks: the upper bound of localization; no CLIP weights are used)"
+               : "") +
           ", explorer " + options.explorer + ", batch " + std::to_string(config.batch_size));
 
   // Episode ids are positions in the dataset, which keeps them stable for --resume.

@@ -57,7 +57,7 @@ class EvalTest : public cow::testing::CliTest {
 TEST_F(EvalTest, ResultsDoNotDependOnThreadsOrBatch) {
   const Result one = eval("one", "--threads 1 --batch 1");
   ASSERT_EQ(one.exit_code, 0) << one.err;
-  const Result many = eval("many", "--threads 2 --batch 8");
+  const Result many = eval("many", "--threads 2 --batch 64");
   ASSERT_EQ(many.exit_code, 0) << many.err;
   const std::vector<std::string> a = sortedResults("one"), b = sortedResults("many");
   ASSERT_EQ(a.size(), 10u);

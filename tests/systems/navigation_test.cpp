@@ -1,0 +1,128 @@
+// The whole navigation loop on a generated house: frontier exploration with the oracle
+// localizer finds goals two rooms away from the start.
+#include "systems/navigation.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <deque>
+#include <map>
+#include <optional>
+#include <vector>
+
+#include "scenes/categories.hpp"
+#include "scenes/house_generator.hpp"
+#include "scenes/scene_builder.hpp"
+#include "systems/localize/oracle.hpp"
+#include "tests/support/test_support.hpp"
+
+namespace cow {
+namespace {
+
+int32_t roomAt(const Scene& scene, Vec3f p) {
+  for (size_t r = 0; r < scene.rooms.size(); ++r) {
+    const std::vector<Vec2f>& poly = scene.rooms[r].polygon;
+    bool inside = false;  // even-odd rule
+    for (size_t i = 0, j = poly.size() - 1; i < poly.size(); j = i++) {
+      if ((poly[i].y > p.z) != (poly[j].y > p.z) &&
+          p.x < (poly[j].x - poly[i].x) * (p.z - poly[i].y) / (poly[j].y - poly[i].y) + poly[i].x)
+        inside = !inside;
+    }
+    if (inside) return static_cast<int32_t>(r);
+  }
+  return -1;
+}
+
+// Doors passed on the way from room `from` to every room (breadth first over the walls' doors).
+std::vector<int32_t> roomDistances(const HouseSpec& spec, int32_t from) {
+  std::vector<int32_t> distance(spec.rooms.size(), -1);
+  std::deque<int32_t> queue{from};
+  distance[static_cast<size_t>(from)] = 0;
+  while (!queue.empty()) {
+    const int32_t r = queue.front();
+    queue.pop_front();
+    for (const HouseWall& w : spec.walls) {
+      if (w.doors.empty() || w.rooms[0] < 0 || w.rooms[1] < 0) continue;
+      for (int k = 0; k < 2; ++k) {
+        if (w.rooms[k] != r) continue;
+        const int32_t next = w.rooms[1 - k];
+        if (distance[static_cast<size_t>(next)] >= 0) continue;
+        distance[static_cast<size_t>(next)] = distance[static_cast<size_t>(r)] + 1;
+        queue.push_back(next);
+      }
+    }
+  }
+  return distance;
+}
+
+TEST(NavigationWorld, OracleFbeFindsAGoalTwoRoomsAway) {
+  const Catalog catalog = testing::testCatalog();
+  const HouseSpec spec = generateHouse(catalog, CategoryTable::load(), "habitat-like", "val", 1);
+  auto house = std::make_unique<LoadedHouse>();
+  house->scene_id = "house";
+  house->scene = buildScene(spec, catalog);
+  house->render = std::make_unique<RenderScene>(house->scene);
+  house->navmesh = std::make_unique<NavMesh>(NavMesh::build(house->scene));
+  const Scene& scene = house->scene;
+
+  const VisibilityFn visible = visibilityByRays(
+      [&](Vec3f o, Vec3f d, float t_max) { return firstHitInstance(*house->render, o, d, t_max); });
+  const SampledEpisodes sampled = sampleEpisodes(scene, *house->navmesh, "house",
+                                                 presetCategories("habitat-like"), visible, 60, 5);
+  // The first five episodes (in id order) whose every goal instance is at least two doors away.
+  std::vector<ObjectNavEpisode> far;
+  for (const ObjectNavEpisode& e : sampled.episodes) {
+    const int32_t start_room = roomAt(scene, e.start_position);
+    if (start_room < 0) continue;
+    const std::vector<int32_t> doors = roomDistances(spec, start_room);
+    bool all_far = true;
+    for (const ObjectGoal& g : sampled.goals_by_category.at(goalsKey("house", e.object_category))) {
+      const int32_t room = scene.instances[static_cast<size_t>(g.object_id - 1)].room;
+      all_far = all_far && room >= 0 && doors[static_cast<size_t>(room)] >= 2;
+    }
+    if (all_far) far.push_back(e);
+    if (far.size() == 5) break;
+  }
+  ASSERT_EQ(far.size(), 5u) << "too few episodes with their goal two rooms away";
+
+  NavigationSetup setup;
+  setup.config = presetConfig("habitat-like");
+  setup.config.batch_size = 5;
+  std::unique_ptr<LoadedHouse> only = std::move(house);
+  const HouseLoader loader = [&](const std::string&) {
+    EXPECT_NE(only, nullptr) << "the house is loaded once";
+    return std::move(only);
+  };
+  OracleLocalizer oracle;
+  NavigationWorld world(setup, loader, oracle, setup.config.categories);
+  for (int32_t slot = 0; slot < 5; ++slot) {
+    const ObjectNavEpisode& e = far[static_cast<size_t>(slot)];
+    world.start(slot, slot, e, sampled.goals_by_category.at(goalsKey("house", e.object_category)));
+  }
+  std::vector<EpisodeResult> results;
+  for (int32_t tick = 0; tick <= setup.config.max_steps && results.size() < 5; ++tick) {
+    world.tick();
+    for (int32_t slot = 0; slot < 5; ++slot)
+      if (world.ended(slot)) results.push_back(world.finish(slot, SuccessDefinition::kHabitat));
+  }
+  ASSERT_EQ(results.size(), 5u) << "every episode ends by STOP or the step limit";
+  // The oracle navigator succeeds on about 70% of the built-in benchmark's episodes: a majority
+  // of these far ones must succeed.
+  int32_t successes = 0;
+  for (const EpisodeResult& r : results) {
+    const ObjectNavEpisode& e = far[static_cast<size_t>(r.episode_id)];
+    // No shortcut through walls: the walk plus what is left of the way covers the start
+    // distance (the triangle inequality of geodesics; 5 cm for the navmesh's corners).
+    EXPECT_GE(r.path_length + r.distance_to_goal, e.geodesic_distance - 0.05f) << toJsonLine(r);
+    if (r.success_habitat) {
+      ++successes;
+      EXPECT_TRUE(r.stopped) << toJsonLine(r);
+      EXPECT_GT(r.spl, 0.0f) << toJsonLine(r);
+    }
+  }
+  EXPECT_GE(successes, 3);
+  for (const EpisodeResult& r : results) std::printf("%s\n", toJsonLine(r).c_str());
+}
+
+}  // namespace
+}  // namespace cow
