@@ -41,9 +41,9 @@ int main(int argc, char** argv) {
               house.scene.name.c_str(), episodes.size());
 
   for (int32_t batch : batches) {
-    NavigationSetup setup;
-    setup.config = presetConfig(preset);
-    setup.config.batch_size = batch;
+    Config config = presetConfig(preset);
+    config.batch_size = batch;
+    NavigationSetup setup = navigationSetupFor(config);
     HouseLoader loader = [&](const std::string& scene_id) {
       auto loaded = std::make_unique<LoadedHouse>();
       loaded->scene_id = scene_id;

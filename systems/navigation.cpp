@@ -22,6 +22,17 @@ struct NavigationWorld::HouseSlot {
   int64_t last_used = 0;  // house_clock_ when a slot last started in it
 };
 
+NavigationSetup navigationSetupFor(const Config& config) {
+  NavigationSetup setup;
+  setup.config = config;
+  setup.camera.width = config.camera.width;
+  setup.camera.height = config.camera.height;
+  setup.camera.hfov_rad = degToRad(config.camera.hfov_deg);
+  setup.camera.camera_height = config.agent.camera_height_m;
+  setup.mapping.agent_radius = config.agent.radius_m;
+  return setup;
+}
+
 NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loader,
                                  Localizer& localizer, std::vector<std::string> goals)
     : setup_(setup),

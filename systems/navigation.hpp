@@ -48,6 +48,9 @@ struct NavigationSetup {
   bool failure_check = true;
 };
 
+// The setup a Config implies: its camera and agent radius, default FBE and mapping settings.
+NavigationSetup navigationSetupFor(const Config& config);
+
 class NavigationWorld {
  public:
   // `goals` are the goal texts episodes may name (kGoalIndex indexes them).

@@ -38,4 +38,16 @@ Scene loadHouseScene(const std::filesystem::path& house_file, const Catalog& cat
   return buildScene(readHouse(house_file), catalog);
 }
 
+HouseLoader houseLoaderFor(const std::filesystem::path& houses_dir, const Catalog& catalog) {
+  return [houses_dir, &catalog](const std::string& scene_id) {
+    auto house = std::make_unique<LoadedHouse>();
+    house->scene_id = scene_id;
+    house->scene = loadHouseScene(
+        houses_dir / (std::filesystem::path(scene_id).stem().string() + ".json"), catalog);
+    house->render = std::make_unique<RenderScene>(house->scene);
+    house->navmesh = std::make_unique<NavMesh>(NavMesh::build(house->scene));
+    return house;
+  };
+}
+
 }  // namespace cow::tools

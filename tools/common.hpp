@@ -10,6 +10,7 @@
 
 #include "scenes/catalog.hpp"
 #include "scenes/scene.hpp"
+#include "systems/navigation.hpp"
 
 namespace cow::tools {
 
@@ -25,5 +26,9 @@ std::vector<std::filesystem::path> houseFiles(const std::string& dir);
 
 // Reads a house spec and builds its scene; errors name the file.
 Scene loadHouseScene(const std::filesystem::path& house_file, const Catalog& catalog);
+
+// Loads an episode's house from `houses_dir`/<scene id's file stem>.json: scene, render BVH and
+// navmesh. The catalog must outlive the loader.
+HouseLoader houseLoaderFor(const std::filesystem::path& houses_dir, const Catalog& catalog);
 
 }  // namespace cow::tools

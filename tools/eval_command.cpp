@@ -130,22 +130,8 @@ void run(const EvalOptions& options) {
   for (const EpisodeResult& r : results) done_ids.push_back(r.episode_id);
   EpisodeStream stream(ids, config.batch_size, done_ids);
 
-  HouseLoader loader = [&](const std::string& scene_id) {
-    const fs::path file = houses_dir / (fs::path(scene_id).stem().string() + ".json");
-    auto house = std::make_unique<LoadedHouse>();
-    house->scene_id = scene_id;
-    house->scene = loadHouseScene(file, catalog);
-    house->render = std::make_unique<RenderScene>(house->scene);
-    house->navmesh = std::make_unique<NavMesh>(NavMesh::build(house->scene));
-    return house;
-  };
-  NavigationSetup setup;
-  setup.config = config;
-  setup.camera.width = config.camera.width;
-  setup.camera.height = config.camera.height;
-  setup.camera.hfov_rad = degToRad(config.camera.hfov_deg);
-  setup.camera.camera_height = config.agent.camera_height_m;
-  setup.mapping.agent_radius = config.agent.radius_m;
+  HouseLoader loader = houseLoaderFor(houses_dir, catalog);
+  NavigationSetup setup = navigationSetupFor(config);
   OracleLocalizer oracle;
   NavigationWorld world(setup, loader, oracle, config.categories);
   const SuccessDefinition headline = headlineSuccessFor(config.preset);

@@ -116,14 +116,7 @@ void run(const ExploreOptions& options) {
                                   : fs::path(options.houses);
   const std::vector<fs::path> files = houseFiles(houses_dir.string());
 
-  const HouseLoader loader = [&](const std::string& scene_id) {
-    auto house = std::make_unique<LoadedHouse>();
-    house->scene_id = scene_id;
-    house->scene = loadHouseScene(houses_dir / (scene_id + ".json"), catalog);
-    house->render = std::make_unique<RenderScene>(house->scene);
-    house->navmesh = std::make_unique<NavMesh>(NavMesh::build(house->scene));
-    return house;
-  };
+  const HouseLoader loader = houseLoaderFor(houses_dir, catalog);
   // Starts: uniform navigable points of each house's largest island, uniform heading, from a
   // stream per (seed, house) so a house's starts do not depend on the others.
   std::vector<StartPose> starts;
@@ -141,13 +134,7 @@ void run(const ExploreOptions& options) {
     }
   }
 
-  NavigationSetup setup;
-  setup.config = config;
-  setup.camera.width = config.camera.width;
-  setup.camera.height = config.camera.height;
-  setup.camera.hfov_rad = degToRad(config.camera.hfov_deg);
-  setup.camera.camera_height = config.agent.camera_height_m;
-  setup.mapping.agent_radius = config.agent.radius_m;
+  NavigationSetup setup = navigationSetupFor(config);
   setup.failure_check = true;
   const auto with_check = explore(setup, loader, starts);
   setup.failure_check = false;
