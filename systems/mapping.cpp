@@ -58,9 +58,8 @@ void stampDisc(const Disc& disc, MapIndex centre, uint8_t* blocked) {
 // Per-call camera constants, the same ray grid as systems/render: the ray through pixel
 // (px, py) is forward + right * cx(px) + up * cy(py), its component along forward 1, so a point
 // at z-depth d is eye + ray * d.
-struct Lens {
+struct Lens : ImagePlane {
   int32_t width, height;
-  float half_x, step_x, half_y, step_y;
   float camera_height;
   float cx(int32_t px) const { return (static_cast<float>(px) + 0.5f) * step_x - half_x; }
   float cy(int32_t py) const { return half_y - (static_cast<float>(py) + 0.5f) * step_y; }
@@ -70,10 +69,7 @@ Lens lensOf(const Camera& camera) {
   Lens l{};
   l.width = camera.width;
   l.height = camera.height;
-  l.half_x = std::tan(0.5f * camera.hfov_rad);
-  l.half_y = l.half_x * static_cast<float>(camera.height) / static_cast<float>(camera.width);
-  l.step_x = 2.0f * l.half_x / static_cast<float>(camera.width);
-  l.step_y = 2.0f * l.half_y / static_cast<float>(camera.height);
+  static_cast<ImagePlane&>(l) = imagePlaneOf(camera);
   l.camera_height = camera.camera_height;
   return l;
 }

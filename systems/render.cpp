@@ -328,10 +328,9 @@ namespace {
 // Per-call camera constants: the ray through pixel (px, py) is
 // forward + right * ((px + 0.5) * step_x - half_x) + up * (half_y - (py + 0.5) * step_y),
 // whose component along forward is 1, so Embree's hit distance is the z-depth.
-struct RayGrid {
+struct RayGrid : ImagePlane {
   int32_t width, height;
   int32_t tiles_x, tiles_y;
-  float step_x, half_x, step_y, half_y;
   float camera_height;
 };
 
@@ -341,10 +340,7 @@ RayGrid rayGrid(const Camera& camera) {
   g.height = camera.height;
   g.tiles_x = (camera.width + kTile - 1) / kTile;
   g.tiles_y = (camera.height + kTile - 1) / kTile;
-  g.half_x = std::tan(0.5f * camera.hfov_rad);
-  g.half_y = g.half_x * static_cast<float>(camera.height) / static_cast<float>(camera.width);
-  g.step_x = 2.0f * g.half_x / static_cast<float>(camera.width);
-  g.step_y = 2.0f * g.half_y / static_cast<float>(camera.height);
+  static_cast<ImagePlane&>(g) = imagePlaneOf(camera);
   g.camera_height = camera.camera_height;
   return g;
 }

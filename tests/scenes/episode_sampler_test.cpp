@@ -8,6 +8,7 @@
 
 #include "scenes/episodes.hpp"
 #include "scenes/navmesh.hpp"
+#include "tests/support/synthetic_scene.hpp"
 
 namespace cow {
 namespace {
@@ -15,47 +16,13 @@ namespace {
 // A 6 m x 4 m floor with a closed wall at x = 2.5: the left room is cut off from the right.
 // Instances: 1 floor, 2 wall, 3 a chair in the right room, 4 a bed in the left room.
 Scene twoRoomsWithGoals() {
-  Scene s;
-  s.name = "two_rooms";
-  auto quad = [&](int32_t id, Vec3f a, Vec3f b, Vec3f c, Vec3f d) {
-    const auto base = static_cast<uint32_t>(s.mesh.positions.size());
-    for (const Vec3f& p : {a, b, c, d}) {
-      s.mesh.positions.push_back(p);
-      s.mesh.uvs.push_back({});
-    }
-    s.mesh.triangles.push_back({base, base + 1, base + 2});
-    s.mesh.triangles.push_back({base, base + 2, base + 3});
-    for (int i = 0; i < 2; ++i) {
-      s.mesh.triangle_material.push_back(0);
-      s.mesh.triangle_instance.push_back(id);
-    }
-  };
-  auto instance = [&](const std::string& category, Vec3f lo, Vec3f hi) {
-    Instance inst;
-    inst.id = static_cast<int32_t>(s.instances.size()) + 1;
-    inst.category = category;
-    inst.bounds.extend(lo);
-    inst.bounds.extend(hi);
-    s.instances.push_back(inst);
-    return inst.id;
-  };
-  const int32_t floor = instance("floor", {0, 0, 0}, {6, 0, 4});
-  quad(floor, {0, 0, 0}, {0, 0, 4}, {6, 0, 4}, {6, 0, 0});
-  const Vec3f lo{2.45f, 0, 0}, hi{2.55f, 2.5f, 4};
-  const int32_t wall = instance("wall", lo, hi);
-  const Vec3f c[8] = {{lo.x, lo.y, lo.z}, {hi.x, lo.y, lo.z}, {hi.x, lo.y, hi.z},
-                      {lo.x, lo.y, hi.z}, {lo.x, hi.y, lo.z}, {hi.x, hi.y, lo.z},
-                      {hi.x, hi.y, hi.z}, {lo.x, hi.y, hi.z}};
-  quad(wall, c[0], c[1], c[2], c[3]);
-  quad(wall, c[4], c[7], c[6], c[5]);
-  quad(wall, c[0], c[4], c[5], c[1]);
-  quad(wall, c[3], c[2], c[6], c[7]);
-  quad(wall, c[0], c[3], c[7], c[4]);
-  quad(wall, c[1], c[5], c[6], c[2]);
+  testing::SyntheticSceneBuilder b;
+  b.floor(0, 0, 6, 4);
+  b.wall(2.45f, 0, 2.55f, 4);
   // Off the 0.1 m grid, so that no candidate lies exactly 1 m from a box.
-  instance("chair", {4.83f, 0, 1.83f}, {5.17f, 0.8f, 2.17f});
-  instance("bed", {0.83f, 0, 1.83f}, {1.17f, 0.5f, 2.17f});
-  return s;
+  b.marker("chair", {4.83f, 0, 1.83f}, {5.17f, 0.8f, 2.17f});
+  b.marker("bed", {0.83f, 0, 1.83f}, {1.17f, 0.5f, 2.17f});
+  return b.build("two_rooms");
 }
 
 // Only eyes in the right room see anything.

@@ -48,6 +48,13 @@ class SyntheticSceneBuilder {
     quad(id, c[0], c[3], c[7], c[4]);  // -x
     quad(id, c[1], c[5], c[6], c[2]);  // +x
   }
+  // An instance with a box but no triangles: a goal the navmesh does not see as an obstacle.
+  int32_t marker(const std::string& category, Vec3f lo, Vec3f hi) {
+    const int32_t id = instance(category);
+    scene_.instances.back().bounds.extend(lo);
+    scene_.instances.back().bounds.extend(hi);
+    return id;
+  }
   void wall(float x0, float z0, float x1, float z1, float height = 2.5f) {
     box("wall", {x0, 0, z0}, {x1, height, z1});
   }
