@@ -1,6 +1,7 @@
 # The ECS core: agent table, pipeline, episode stream, RNG, config, errors.
 add_library(cow_engine
   config.cpp
+  data_dir.cpp
   episode_stream.cpp
   log.cpp
   pipeline.cpp
@@ -12,3 +13,6 @@ target_include_directories(cow_engine PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(cow_engine PUBLIC cow_components nlohmann_json::nlohmann_json TBB::tbb)
 # The normal sampler must give the same bits on every machine: no fused multiply-add.
 set_source_files_properties(rng.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+
+# Neural networks: safetensors, the GEMM backend, CLIP.
+add_subdirectory(nn)

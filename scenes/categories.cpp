@@ -124,11 +124,6 @@ bool contains(std::span<const std::string_view> list, std::string_view s) {
 
 }  // namespace
 
-std::filesystem::path dataDir() {
-  if (const char* env = std::getenv("COW_DATA_DIR"); env != nullptr && *env != '\0') return env;
-  return COW_SOURCE_DATA_DIR;
-}
-
 std::string_view presetSet(std::string_view preset) {
   if (preset == "habitat-like") return "habitat";
   if (preset == "robothor-like") return "robothor";

@@ -10,10 +10,9 @@
 #include <string_view>
 #include <vector>
 
-namespace cow {
+#include "engine/data_dir.hpp"
 
-// The data folder: $COW_DATA_DIR when set, else the source tree's data/ (COW_SOURCE_DATA_DIR).
-std::filesystem::path dataDir();
+namespace cow {
 
 // The benchmark categories of a preset, in their canonical order ("habitat-like": 21 Habitat
 // categories, "robothor-like": 12 RoboTHOR categories). Throws cow::Error for an unknown preset.

@@ -1,0 +1,1 @@
+#include "engine/nn/clip_weights.hpp"

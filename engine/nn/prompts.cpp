@@ -1,0 +1,1 @@
+#include "engine/nn/prompts.hpp"

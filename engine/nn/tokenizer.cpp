@@ -1,0 +1,1 @@
+#include "engine/nn/tokenizer.hpp"

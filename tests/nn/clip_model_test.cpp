@@ -1,0 +1,3 @@
+#include <gtest/gtest.h>
+
+#include "engine/nn/clip_model.hpp"

@@ -1,0 +1,3 @@
+#include <gtest/gtest.h>
+
+#include "engine/nn/image_preprocess.hpp"
