@@ -17,3 +17,8 @@ target_include_directories(bench_catalog PRIVATE ${CMAKE_SOURCE_DIR})
 # The batched ObjectNav loop end to end.
 add_executable(bench_eval eval.cpp)
 target_link_libraries(bench_eval PRIVATE cow_bench_scenes cow_systems)
+
+# CLIP encoders: images/s, raw GEMM GFLOP/s, Grad-CAM over forward, texts/s.
+add_executable(bench_clip clip.cpp)
+target_link_libraries(bench_clip PRIVATE cow_nn)
+target_include_directories(bench_clip PRIVATE ${CMAKE_SOURCE_DIR})

@@ -35,6 +35,10 @@ const std::vector<std::string> kPresetNames = {"habitat-like", "robothor-like", 
 constexpr std::string_view kCollisionNames[] = {"slide", "fail"};
 constexpr std::string_view kActuationNames[] = {"none", "robothor"};
 constexpr std::string_view kHouseStyles[] = {"multi-room", "apartment"};
+constexpr std::string_view kLocalizerMethods[] = {"oracle", "clip-gradcam", "clip-patch",
+                                                  "clip-lang"};
+constexpr std::string_view kPromptSets[] = {"openai", "vg", "simple"};
+constexpr std::string_view kPrecisions[] = {"f32", "bf16"};
 
 // One field of Config, reached through a reference accessor so that one table drives
 // toJson, configFromJson and applyOverride alike.
@@ -111,6 +115,21 @@ const std::vector<Field>& fields() {
        StringField{[](Config& c) -> std::string& { return c.house_style; }, kHouseStyles}},
       {"categories",
        ListField{[](Config& c) -> std::vector<std::string>& { return c.categories; }}},
+      {"localizer.method", StringField{[](Config& c) -> std::string& { return c.localizer.method; },
+                                       kLocalizerMethods}},
+      {"localizer.prompts",
+       StringField{[](Config& c) -> std::string& { return c.localizer.prompts; }, kPromptSets}},
+      {"localizer.weights",
+       StringField{[](Config& c) -> std::string& { return c.localizer.weights; }, {}}},
+      {"localizer.precision",
+       StringField{[](Config& c) -> std::string& { return c.localizer.precision; }, kPrecisions}},
+      {"localizer.gradcam_threshold",
+       FloatField{[](Config& c) -> float& { return c.localizer.gradcam_threshold; }, 0, 1e3,
+                  false}},
+      {"localizer.patch_threshold",
+       FloatField{[](Config& c) -> float& { return c.localizer.patch_threshold; }, 0, 1, false}},
+      {"localizer.lang_threshold",
+       FloatField{[](Config& c) -> float& { return c.localizer.lang_threshold; }, 0, 1, false}},
   };
   return kFields;
 }
@@ -335,6 +354,9 @@ Config presetConfig(std::string_view name) {
     c.collision = CollisionMode::kFail;
     c.actuation_noise = ActuationNoise::kRobothor;
     c.house_style = "apartment";
+    // CoW's RoboTHOR thresholds (its Habitat ones are the LocalizerConfig defaults).
+    c.localizer.gradcam_threshold = 0.625f;
+    c.localizer.patch_threshold = 0.875f;
     if (name == "challenge-2021") {
       // The RoboTHOR ObjectNav challenge 2021 camera.
       c.camera = {640, 480, 79.0f};

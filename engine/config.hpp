@@ -48,6 +48,19 @@ struct SensorNoiseConfig {
   bool operator==(const SensorNoiseConfig&) const = default;
 };
 
+// How goals are localized in each frame. The thresholds are CoW's per-benchmark defaults.
+struct LocalizerConfig {
+  std::string method = "oracle";     // oracle, clip-gradcam, clip-patch or clip-lang
+  std::string prompts = "openai";    // CLIP prompt ensemble: openai (80 templates), vg or simple
+  std::string weights;               // CLIP safetensors file; empty: the cache's default model
+  std::string precision = "f32";     // CLIP GEMMs in f32 or bf16
+  float gradcam_threshold = 0.375f;  // Grad-CAM: fire where 10 x relevance exceeds it
+  float patch_threshold = 0.91f;     // k-Patch: fire when a patch's softmax exceeds it
+  float lang_threshold = 0.25f;      // k-Lang: fire when a position's softmax exceeds it
+
+  bool operator==(const LocalizerConfig&) const = default;
+};
+
 // Start from presetConfig(): a default-constructed Config is habitat-like without categories.
 struct Config {
   std::string preset = "habitat-like";
@@ -66,6 +79,7 @@ struct Config {
   float failure_threshold_m = 0.1f;        // mean and std of |D_t - D_{t-1}| below: action failed
   std::string house_style = "multi-room";  // "multi-room" (large houses) or "apartment"
   std::vector<std::string> categories;     // goal categories of the benchmark, in its order
+  LocalizerConfig localizer;
 
   bool operator==(const Config&) const = default;
 };

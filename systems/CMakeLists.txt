@@ -1,7 +1,7 @@
 # Systems: free functions over the agent table, one per file pair.
 add_library(cow_systems)
 target_include_directories(cow_systems PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(cow_systems PUBLIC cow_scenes cow_engine PRIVATE embree TBB::tbb)
+target_link_libraries(cow_systems PUBLIC cow_scenes cow_engine cow_nn PRIVATE embree TBB::tbb)
 
 # Rendering.
 target_sources(cow_systems PRIVATE
@@ -37,6 +37,7 @@ target_sources(cow_systems PRIVATE
 
 # Localization.
 target_sources(cow_systems PRIVATE
+  localize/clip.cpp
   localize/oracle.cpp
 )
 

@@ -1,10 +1,13 @@
 # The `cow` command, one file per subcommand.
 add_executable(cow
   main.cpp
+  clip_command.cpp
+  clip_setup.cpp
   common.cpp
   episode_generation.cpp
   eval_command.cpp
   explore_bench_command.cpp
+  localize_bench_command.cpp
   episodes_command.cpp
   render_command.cpp
   scenes_command.cpp

@@ -123,4 +123,16 @@ DefaultBenchmark defaultBenchmark(const Catalog& catalog, const std::string& pre
   return benchmark;
 }
 
+DefaultBenchmark chooseDataset(const Catalog& catalog, const std::string& preset,
+                               const std::string& episodes, const std::string& houses) {
+  DefaultBenchmark chosen{episodes, houses};
+  if (chosen.episodes.empty()) {
+    const DefaultBenchmark benchmark = defaultBenchmark(catalog, preset);
+    chosen.episodes = benchmark.episodes;
+    if (chosen.houses.empty()) chosen.houses = benchmark.houses;
+  }
+  if (chosen.houses.empty()) chosen.houses = chosen.episodes.parent_path() / "houses";
+  return chosen;
+}
+
 }  // namespace cow::tools

@@ -31,4 +31,10 @@ struct DefaultBenchmark {
 };
 DefaultBenchmark defaultBenchmark(const Catalog& catalog, const std::string& preset);
 
+// The dataset a command runs on, from its --episodes and --houses: the preset's built-in
+// benchmark when no episodes file is given; the houses default to the episodes file's
+// "houses" folder.
+DefaultBenchmark chooseDataset(const Catalog& catalog, const std::string& preset,
+                               const std::string& episodes, const std::string& houses);
+
 }  // namespace cow::tools

@@ -19,9 +19,11 @@
 #include "engine/threads.hpp"
 #include "scenes/episodes.hpp"
 #include "scenes/scene_builder.hpp"
+#include "systems/localize/clip.hpp"
 #include "systems/localize/oracle.hpp"
 #include "systems/navigation.hpp"
 #include "systems/summary.hpp"
+#include "tools/clip_setup.hpp"
 #include "tools/commands.hpp"
 #include "tools/common.hpp"
 #include "tools/episode_generation.hpp"
@@ -45,6 +47,7 @@ struct EvalOptions {
   bool resume = false;
   std::vector<std::string> overrides;
   CatalogOptions catalog;
+  LocalizerConfig clip;  // --clip-weights, --prompts, --precision
 };
 
 double seconds(std::chrono::steady_clock::time_point t0) {
@@ -79,8 +82,7 @@ void dropTornLastLine(const fs::path& log_path) {
 }
 
 void run(const EvalOptions& options) {
-  if (options.localizer != "oracle")
-    throw Error("--localizer", "'" + options.localizer + "' is not available (known: oracle)");
+  if (options.localizer != "oracle") parseClipMethod(options.localizer, "--localizer");
   if (options.explorer != "fbe")
     throw Error("--explorer", "'" + options.explorer + "' is not available (known: fbe)");
   if (options.batch < 1) throw Error("--batch", "must be at least 1");
@@ -88,18 +90,31 @@ void run(const EvalOptions& options) {
   config.batch_size = options.batch;
   config.threads = options.threads;
   config.max_steps = options.max_steps;
+  config.localizer.method = options.localizer;
+  config.localizer.weights = options.clip.weights;
+  config.localizer.prompts = options.clip.prompts;
+  config.localizer.precision = options.clip.precision;
   for (const std::string& assignment : options.overrides) applyOverride(config, assignment);
   const ThreadLimit thread_limit(config.threads);
+  // The localizer first: missing CLIP weights fail before anything is written.
+  nn::parsePromptSet(config.localizer.prompts);
+  const bool oracle = config.localizer.method == "oracle";
+  std::unique_ptr<ClipStack> clip;
+  std::unique_ptr<Localizer> localizer;
+  if (oracle) {
+    localizer = std::make_unique<OracleLocalizer>();
+  } else {
+    const ClipLocalizerSettings settings = clipLocalizerSettings(config.localizer);
+    clip = loadClip(config.localizer);
+    config.localizer.weights = resolveClipWeights(config.localizer.weights).string();
+    localizer = std::make_unique<ClipLocalizer>(clip->model, clip->texts, settings);
+  }
 
   const Catalog catalog = openCatalog(options.catalog);
-  fs::path episodes_file = options.episodes;
-  fs::path houses_dir = options.houses;
-  if (episodes_file.empty()) {
-    const DefaultBenchmark benchmark = defaultBenchmark(catalog, options.preset);
-    episodes_file = benchmark.episodes;
-    if (houses_dir.empty()) houses_dir = benchmark.houses;
-  }
-  if (houses_dir.empty()) houses_dir = episodes_file.parent_path() / "houses";
+  const DefaultBenchmark dataset_files =
+      chooseDataset(catalog, options.preset, options.episodes, options.houses);
+  const fs::path& episodes_file = dataset_files.episodes;
+  const fs::path& houses_dir = dataset_files.houses;
   ObjectNavDataset dataset = readObjectNavDataset(episodes_file);
   if (options.limit > 0 && static_cast<int64_t>(dataset.episodes.size()) > options.limit)
     dataset.episodes.resize(static_cast<size_t>(options.limit));
@@ -117,10 +132,10 @@ void run(const EvalOptions& options) {
   }
   saveConfig(config, run_dir / "config.json");
   logInfo("cow eval: preset " + config.preset + ", " + std::to_string(dataset.episodes.size()) +
-          " episodes from " + episodes_file.string() + ", localizer " + options.localizer +
-          (options.localizer == "oracle"
-               ? " (ground-truth masks: the upper bound of localization; no CLIP weights are used)"
-               : "") +
+          " episodes from " + episodes_file.string() + ", localizer " + localizer->name() +
+          (oracle ? " (ground-truth masks: the upper bound of localization; no CLIP weights "
+                    "are used)"
+                  : " (prompts " + config.localizer.prompts + ")") +
           ", explorer " + options.explorer + ", batch " + std::to_string(config.batch_size));
 
   // Episode ids are positions in the dataset, which keeps them stable for --resume.
@@ -132,8 +147,7 @@ void run(const EvalOptions& options) {
 
   HouseLoader loader = houseLoaderFor(houses_dir, catalog);
   NavigationSetup setup = navigationSetupFor(config);
-  OracleLocalizer oracle;
-  NavigationWorld world(setup, loader, oracle, config.categories);
+  NavigationWorld world(setup, loader, *localizer, config.categories);
   const SuccessDefinition headline = headlineSuccessFor(config.preset);
 
   EpisodeLog log(log_path);
@@ -195,7 +209,9 @@ void registerEvalCommand(CLI::App& app) {
   cmd->add_option(
       "--houses", options->houses,
       "Folder of the house specs the episodes' scene ids name (default: DATASET_DIR/houses)");
-  cmd->add_option("--localizer", options->localizer, "oracle")->capture_default_str();
+  cmd->add_option("--localizer", options->localizer,
+                  "oracle (ground truth), clip-gradcam, clip-patch or clip-lang")
+      ->capture_default_str();
   cmd->add_option("--explorer", options->explorer, "fbe")->capture_default_str();
   cmd->add_option("--batch", options->batch, "Episodes stepped together")->capture_default_str();
   cmd->add_option("--threads", options->threads, "Worker threads (0: all cores)")
@@ -207,6 +223,7 @@ void registerEvalCommand(CLI::App& app) {
   cmd->add_flag("--resume", options->resume, "Skip the episodes already in RUN/episodes.jsonl");
   cmd->add_option("--set", options->overrides, "Config override key=value (repeatable)");
   addCatalogOptions(*cmd, options->catalog);
+  addClipOptions(*cmd, options->clip);
   cmd->callback([options] { run(*options); });
 }
 

@@ -17,6 +17,8 @@ int main(int argc, char** argv) {
   cow::tools::registerEpisodesCommand(app);
   cow::tools::registerEvalCommand(app);
   cow::tools::registerExploreBenchCommand(app);
+  cow::tools::registerClipCommand(app);
+  cow::tools::registerLocalizeBenchCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,1 +1,597 @@
 #include "engine/nn/clip_model.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/partitioner.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "engine/error.hpp"
+#include "engine/nn/gemm.hpp"
+
+namespace cow::nn {
+namespace {
+
+// Images go through the vision tower in chunks of this many (the last one padded), so that every
+// GEMM has the same shape whatever the batch: results do not depend on the batch.
+constexpr int64_t kImagesPerChunk = 4;
+// Texts run one at a time with their rows (up to the end token) padded to a multiple of this.
+constexpr int64_t kTextRowStep = 16;
+constexpr int32_t kHeadDim = 64;
+constexpr float kLayerNormEps = 1e-5f;
+
+#define COW_KERNEL [[gnu::target_clones("arch=x86-64-v4", "default")]]
+
+// Sums of 16 independent lanes, combined in a fixed order: vectorizes without reassociating.
+inline float laneSum(const float* acc) {
+  float s8[8];
+  for (int l = 0; l < 8; ++l) s8[l] = acc[l] + acc[l + 8];
+  for (int l = 0; l < 4; ++l) s8[l] += s8[l + 4];
+  return (s8[0] + s8[2]) + (s8[1] + s8[3]);
+}
+
+COW_KERNEL float dot(const float* a, const float* b, int64_t n) {
+  float acc[16] = {};
+  int64_t i = 0;
+  for (; i + 16 <= n; i += 16)
+    for (int l = 0; l < 16; ++l) acc[l] += a[i + l] * b[i + l];
+  for (int l = 0; i < n; ++i, ++l) acc[l] += a[i] * b[i];
+  return laneSum(acc);
+}
+
+COW_KERNEL void axpy(float a, const float* x, float* y, int64_t n) {
+  for (int64_t i = 0; i < n; ++i) y[i] += a * x[i];
+}
+
+// exp() on a vector, as a polynomial the compiler can vectorize (libm's exp does not);
+// relative error ~2e-7 over the range softmax uses (x <= 0).
+COW_KERNEL void expInPlace(float* x, int64_t n) {
+  for (int64_t i = 0; i < n; ++i) {
+    const float v = std::max(x[i], -87.0f);
+    const float k = std::nearbyint(v * 1.44269504f);
+    const float r = (v - k * 0.693359375f) + k * 2.12194440e-4f;
+    float p = 1.9875691500e-4f;
+    p = p * r + 1.3981999507e-3f;
+    p = p * r + 8.3334519073e-3f;
+    p = p * r + 4.1665795894e-2f;
+    p = p * r + 1.6666665459e-1f;
+    p = p * r + 5.0000001201e-1f;
+    p = p * r * r + r + 1.0f;
+    const int32_t bits = (static_cast<int32_t>(k) + 127) << 23;
+    float scale;
+    std::memcpy(&scale, &bits, 4);
+    x[i] = p * scale;
+  }
+}
+
+void storeRow(const float* in, void* out, int64_t n, GemmType type) {
+  if (type == GemmType::kBF16)
+    toBfloat16(in, static_cast<uint16_t*>(out), n);
+  else
+    std::memcpy(out, in, static_cast<size_t>(n) * 4);
+}
+
+// LayerNorm of `rows` rows of width w; out rows of `type`.
+COW_KERNEL void layerNorm(const float* x, int64_t rows, int64_t w, const float* gain,
+                          const float* bias, void* out, GemmType type, float* tmp) {
+  for (int64_t r = 0; r < rows; ++r) {
+    const float* xr = x + r * w;
+    float acc[16] = {};
+    int64_t i = 0;
+    for (; i + 16 <= w; i += 16)
+      for (int l = 0; l < 16; ++l) acc[l] += xr[i + l];
+    for (int l = 0; i < w; ++i, ++l) acc[l] += xr[i];
+    const float mean = laneSum(acc) / static_cast<float>(w);
+    std::fill(acc, acc + 16, 0.0f);
+    for (i = 0; i + 16 <= w; i += 16)
+      for (int l = 0; l < 16; ++l) acc[l] += (xr[i + l] - mean) * (xr[i + l] - mean);
+    for (int l = 0; i < w; ++i, ++l) acc[l] += (xr[i] - mean) * (xr[i] - mean);
+    const float rstd = 1.0f / std::sqrt(laneSum(acc) / static_cast<float>(w) + kLayerNormEps);
+    float* y = type == GemmType::kF32 ? static_cast<float*>(out) + r * w : tmp;
+    for (i = 0; i < w; ++i) y[i] = (xr[i] - mean) * rstd * gain[i] + bias[i];
+    if (type == GemmType::kBF16) toBfloat16(tmp, static_cast<uint16_t*>(out) + r * w, w);
+  }
+}
+
+// One head of self-attention over `tokens` rows of qkv ([tokens, 3 width], q then k then v);
+// writes the head's output columns of out ([tokens, width], `type`) and, when probs is set, the
+// probabilities [tokens, tokens]. causal: row i sees columns 0..i only.
+struct AttentionScratch {
+  std::vector<float> kt, scores;
+};
+
+COW_KERNEL void attentionHead(const float* qkv, int64_t tokens, int64_t width, int64_t head,
+                              bool causal, void* out, GemmType type, float* probs,
+                              AttentionScratch& s) {
+  constexpr int64_t d = kHeadDim;
+  const int64_t stride = 3 * width, padded = (tokens + 63) / 64 * 64;
+  const float* q = qkv + head * d;
+  const float* k = qkv + width + head * d;
+  const float* v = qkv + 2 * width + head * d;
+  s.kt.resize(static_cast<size_t>(d * padded));
+  s.scores.resize(static_cast<size_t>(padded));
+  // k transposed (columns padded to 64 with zeros): 64 scores are then a sum of scaled rows held
+  // in four registers, four independent chains of multiply-adds.
+  for (int64_t c = 0; c < d; ++c) {
+    float* row = s.kt.data() + c * padded;
+    for (int64_t j = 0; j < tokens; ++j) row[j] = k[j * stride + c];
+    std::fill(row + tokens, row + padded, 0.0f);
+  }
+  const float scale = 1.0f / std::sqrt(static_cast<float>(d));
+  float* sc = s.scores.data();
+  for (int64_t i = 0; i < tokens; ++i) {
+    const int64_t n = causal ? i + 1 : tokens;
+    float qs[d];
+    for (int64_t c = 0; c < d; ++c) qs[c] = q[i * stride + c] * scale;
+    for (int64_t b = 0; b < n; b += 64) {
+      float acc[64] = {};
+      for (int64_t c = 0; c < d; ++c) {
+        const float* kc = s.kt.data() + c * padded + b;
+        for (int l = 0; l < 64; ++l) acc[l] += qs[c] * kc[l];
+      }
+      std::memcpy(sc + b, acc, sizeof(acc));
+    }
+    float m = sc[0];
+    for (int64_t j = 1; j < n; ++j) m = std::max(m, sc[j]);
+    for (int64_t j = 0; j < n; ++j) sc[j] -= m;
+    expInPlace(sc, n);
+    float acc[16] = {};
+    int64_t j = 0;
+    for (; j + 16 <= n; j += 16)
+      for (int l = 0; l < 16; ++l) acc[l] += sc[j + l];
+    for (int l = 0; j < n; ++j, ++l) acc[l] += sc[j];
+    const float inv = 1.0f / laneSum(acc);
+    for (j = 0; j < n; ++j) sc[j] *= inv;
+    if (probs != nullptr) {
+      std::memcpy(probs + i * tokens, sc, static_cast<size_t>(n) * 4);
+      std::fill(probs + i * tokens + n, probs + (i + 1) * tokens, 0.0f);
+    }
+    // Four rows of v per pass: a quarter of the accumulator's trips through memory.
+    float o[d] = {};
+    for (j = 0; j + 4 <= n; j += 4) {
+      const float p0 = sc[j], p1 = sc[j + 1], p2 = sc[j + 2], p3 = sc[j + 3];
+      const float* v0 = v + j * stride;
+      const float *v1 = v0 + stride, *v2 = v1 + stride, *v3 = v2 + stride;
+      for (int64_t c = 0; c < d; ++c) o[c] += (p0 * v0[c] + p1 * v1[c]) + (p2 * v2[c] + p3 * v3[c]);
+    }
+    for (; j < n; ++j) {
+      const float p = sc[j];
+      const float* vj = v + j * stride;
+      for (int64_t c = 0; c < d; ++c) o[c] += p * vj[c];
+    }
+    if (type == GemmType::kBF16)
+      toBfloat16(o, static_cast<uint16_t*>(out) + i * width + head * d, d);
+    else
+      std::memcpy(static_cast<float*>(out) + i * width + head * d, o, sizeof(o));
+  }
+}
+
+// LayerNorm backward for one vector: given x and d loss / d y, returns d loss / d x.
+void layerNormBackward(const float* x, int64_t w, const float* gain, const float* dy, float* dx) {
+  double mean = 0, var = 0;
+  for (int64_t i = 0; i < w; ++i) mean += x[i];
+  mean /= static_cast<double>(w);
+  for (int64_t i = 0; i < w; ++i) var += (x[i] - mean) * (x[i] - mean);
+  var /= static_cast<double>(w);
+  const double rstd = 1.0 / std::sqrt(var + kLayerNormEps);
+  double mean_g = 0, mean_gx = 0;
+  for (int64_t i = 0; i < w; ++i) {
+    const double g = static_cast<double>(dy[i]) * gain[i];
+    mean_g += g;
+    mean_gx += g * (x[i] - mean) * rstd;
+  }
+  mean_g /= static_cast<double>(w);
+  mean_gx /= static_cast<double>(w);
+  for (int64_t i = 0; i < w; ++i) {
+    const double g = static_cast<double>(dy[i]) * gain[i];
+    dx[i] = static_cast<float>(rstd * (g - mean_g - (x[i] - mean) * rstd * mean_gx));
+  }
+}
+
+void layerNormOne(const float* x, int64_t w, const LayerNormWeights& ln, float* y) {
+  float tmp[1];  // unused for f32 output
+  layerNorm(x, 1, w, ln.weight.data(), ln.bias.data(), y, GemmType::kF32, tmp);
+}
+
+void normalize(float* v, int64_t n) {
+  const float norm = std::sqrt(dot(v, v, n));
+  const float inv = norm > 0 ? 1.0f / norm : 0.0f;
+  for (int64_t i = 0; i < n; ++i) v[i] *= inv;
+}
+
+// y[out] = W x for W [out, in].
+void matVec(const std::vector<float>& weight, const float* x, int64_t in, int64_t out, float* y) {
+  for (int64_t o = 0; o < out; ++o) y[o] = dot(weight.data() + o * in, x, in);
+}
+
+// y[in] = W^T x for W [out, in].
+void matTVec(const std::vector<float>& weight, const float* x, int64_t in, int64_t out, float* y) {
+  std::fill(y, y + in, 0.0f);
+  for (int64_t o = 0; o < out; ++o) axpy(x[o], weight.data() + o * in, y, in);
+}
+
+struct Block {
+  LayerNormWeights ln1, ln2;
+  PackedLinear qkv, out, fc1, fc2;
+};
+
+struct Tower {
+  int32_t width = 0, heads = 0;
+  std::vector<Block> blocks;
+};
+
+size_t bytesOf(GemmType type) { return type == GemmType::kBF16 ? 2 : 4; }
+
+// Per-thread buffers, grown on first use and then reused.
+struct Workspace {
+  GemmContext gemm;
+  AttentionScratch attention;
+  std::vector<float> x, qkv, tmp, patches_out, vec;
+  std::vector<std::byte> act, hidden, patches;
+  void grow(int64_t rows, int64_t width, size_t act_bytes) {
+    auto at_least = [](auto& v, size_t n) {
+      if (v.size() < n) v.resize(n);
+    };
+    at_least(x, static_cast<size_t>(rows * width));
+    at_least(qkv, static_cast<size_t>(rows * width * 3));
+    at_least(tmp, static_cast<size_t>(std::max<int64_t>(width * 4, 64)));
+    at_least(act, static_cast<size_t>(rows * width) * act_bytes);
+    at_least(hidden, static_cast<size_t>(rows * width * 4) * act_bytes);
+  }
+};
+
+}  // namespace
+
+struct ClipModel::Impl {
+  ClipArchitecture arch;
+  Precision precision;
+  GemmType act;
+  float logit_scale;
+  // Vision.
+  Tower vision;
+  PackedLinear patch_embed;
+  std::vector<float> class_embedding, vision_positional;
+  LayerNormWeights ln_pre, ln_post;
+  std::vector<float> vision_projection;
+  BlockWeights last_block;  // f32 copy for the Grad-CAM backward (only ln2, out, fc1, fc2 used)
+  // Text.
+  Tower text;
+  std::vector<float> token_embedding, text_positional;
+  LayerNormWeights ln_final;
+  std::vector<float> text_projection;
+
+  tbb::enumerable_thread_specific<Workspace> workspaces;
+  std::vector<float> attention;  // last block's probabilities of the last image call
+  int64_t attention_images = 0;
+
+  Tower buildTower(const std::vector<BlockWeights>& blocks, int32_t width, int32_t heads,
+                   const std::vector<int64_t>& rows) {
+    Tower t;
+    t.width = width;
+    t.heads = heads;
+    for (const BlockWeights& b : blocks) {
+      Block k;
+      k.ln1 = b.ln1;
+      k.ln2 = b.ln2;
+      k.qkv = PackedLinear(b.qkv.weight, b.qkv.bias, width, 3 * width,
+                           LinearOptions{act, GemmType::kF32, GemmActivation::kNone, false});
+      k.out = PackedLinear(b.out.weight, b.out.bias, width, width,
+                           LinearOptions{act, GemmType::kF32, GemmActivation::kNone, true});
+      k.fc1 = PackedLinear(b.fc1.weight, b.fc1.bias, width, 4 * width,
+                           LinearOptions{act, act, GemmActivation::kQuickGelu, false});
+      k.fc2 = PackedLinear(b.fc2.weight, b.fc2.bias, 4 * width, width,
+                           LinearOptions{act, GemmType::kF32, GemmActivation::kNone, true});
+      for (int64_t r : rows) {
+        k.qkv.prepare(r);
+        k.out.prepare(r);
+        k.fc1.prepare(r);
+        k.fc2.prepare(r);
+      }
+      t.blocks.push_back(std::move(k));
+    }
+    return t;
+  }
+
+  // The blocks over rows of x (images of `tokens` rows each, `groups` of them); probs, when set,
+  // receives the final block's attention [groups, heads, tokens, tokens].
+  void runBlocks(const Tower& t, Workspace& ws, int64_t groups, int64_t tokens, int64_t rows,
+                 bool causal, float* probs, float* mid_cls) {
+    const int64_t w = t.width;
+    const size_t ab = bytesOf(act);
+    for (size_t l = 0; l < t.blocks.size(); ++l) {
+      const Block& b = t.blocks[l];
+      const bool last = l + 1 == t.blocks.size();
+      layerNorm(ws.x.data(), rows, w, b.ln1.weight.data(), b.ln1.bias.data(), ws.act.data(), act,
+                ws.tmp.data());
+      b.qkv.run(ws.act.data(), ws.qkv.data(), rows, ws.gemm);
+      for (int64_t g = 0; g < groups; ++g)
+        for (int64_t h = 0; h < t.heads; ++h)
+          attentionHead(
+              ws.qkv.data() + g * tokens * 3 * w, tokens, w, h, causal,
+              ws.act.data() + static_cast<size_t>(g * tokens * w) * ab, act,
+              last && probs != nullptr ? probs + (g * t.heads + h) * tokens * tokens : nullptr,
+              ws.attention);
+      b.out.run(ws.act.data(), ws.x.data(), rows, ws.gemm);
+      if (last && mid_cls != nullptr)
+        for (int64_t g = 0; g < groups; ++g)
+          std::memcpy(mid_cls + g * w, ws.x.data() + g * tokens * w, static_cast<size_t>(w) * 4);
+      layerNorm(ws.x.data(), rows, w, b.ln2.weight.data(), b.ln2.bias.data(), ws.act.data(), act,
+                ws.tmp.data());
+      b.fc1.run(ws.act.data(), ws.hidden.data(), rows, ws.gemm);
+      b.fc2.run(ws.hidden.data(), ws.x.data(), rows, ws.gemm);
+    }
+  }
+
+  // Forward of one chunk of images (pixels of `count` <= kImagesPerChunk images, rest padded);
+  // features and, for Grad-CAM, everything the backward needs stay in the workspace.
+  void visionChunk(Workspace& ws, const float* pixels, int64_t count, float* features, float* probs,
+                   float* mid_cls, float* final_cls) {
+    const int64_t s = arch.image_size, p = arch.patch_size, grid = arch.grid(),
+                  tokens = arch.visionTokens(), w = arch.vision_width;
+    const int64_t rows = kImagesPerChunk * tokens, patch_rows = kImagesPerChunk * grid * grid,
+                  patch_in = 3 * p * p;
+    const size_t ab = bytesOf(act);
+    ws.grow(rows, std::max<int64_t>(w, arch.text_width), ab);
+    if (ws.patches.size() < static_cast<size_t>(patch_rows * patch_in) * ab)
+      ws.patches.resize(static_cast<size_t>(patch_rows * patch_in) * ab);
+    if (ws.patches_out.size() < static_cast<size_t>(patch_rows * w))
+      ws.patches_out.resize(static_cast<size_t>(patch_rows * w));
+    // Patches as rows of [3, p, p], the conv weight's order.
+    std::vector<float>& row = ws.vec;
+    row.resize(static_cast<size_t>(patch_in));
+    for (int64_t i = 0; i < kImagesPerChunk; ++i)
+      for (int64_t gy = 0; gy < grid; ++gy)
+        for (int64_t gx = 0; gx < grid; ++gx) {
+          if (i < count) {
+            const float* img = pixels + i * 3 * s * s;
+            for (int64_t c = 0; c < 3; ++c)
+              for (int64_t y = 0; y < p; ++y)
+                std::memcpy(row.data() + (c * p + y) * p, img + (c * s + gy * p + y) * s + gx * p,
+                            static_cast<size_t>(p) * 4);
+          } else {
+            std::fill(row.begin(), row.end(), 0.0f);
+          }
+          const int64_t r = (i * grid + gy) * grid + gx;
+          storeRow(row.data(), ws.patches.data() + static_cast<size_t>(r * patch_in) * ab, patch_in,
+                   act);
+        }
+    patch_embed.run(ws.patches.data(), ws.patches_out.data(), patch_rows, ws.gemm);
+    for (int64_t i = 0; i < kImagesPerChunk; ++i) {
+      float* xi = ws.x.data() + i * tokens * w;
+      for (int64_t c = 0; c < w; ++c) xi[c] = class_embedding[c] + vision_positional[c];
+      for (int64_t t = 1; t < tokens; ++t) {
+        const float* pe = ws.patches_out.data() + (i * grid * grid + t - 1) * w;
+        for (int64_t c = 0; c < w; ++c) xi[t * w + c] = pe[c] + vision_positional[t * w + c];
+      }
+    }
+    layerNorm(ws.x.data(), rows, w, ln_pre.weight.data(), ln_pre.bias.data(), ws.x.data(),
+              GemmType::kF32, ws.tmp.data());
+    runBlocks(vision, ws, kImagesPerChunk, tokens, rows, false, probs, mid_cls);
+    std::vector<float> z(static_cast<size_t>(w));
+    for (int64_t i = 0; i < count; ++i) {
+      const float* cls = ws.x.data() + i * tokens * w;
+      if (final_cls != nullptr) std::memcpy(final_cls + i * w, cls, static_cast<size_t>(w) * 4);
+      layerNormOne(cls, w, ln_post, z.data());
+      float* f = features + i * arch.embed_dim;
+      matVec(vision_projection, z.data(), w, arch.embed_dim, f);
+      normalize(f, arch.embed_dim);
+    }
+  }
+
+  // Grad-CAM backward for one image: from the final block's class-token state (mid: after
+  // attention, fin: after the MLP), the block's attention probs [heads, T, T] and qkv rows.
+  void gradCamOne(const float* mid, const float* fin, const float* probs, const float* qkv,
+                  const float* feature, const float* text, float* relevance, float* score) {
+    const int64_t w = arch.vision_width, e = arch.embed_dim, tokens = arch.visionTokens(),
+                  heads = arch.vision_heads;
+    const float scale = 100.0f;  // the header's score, whatever the stored scale
+    // Recompute the unnormalized feature's norm from z.
+    std::vector<float> z(w), f(e), df(e), dz(w), dfin(w), u(w), h(4 * w), dh(4 * w), du(w), dmid(w),
+        dattn(w);
+    layerNormOne(fin, w, ln_post, z.data());
+    matVec(vision_projection, z.data(), w, e, f.data());
+    const float norm = std::sqrt(dot(f.data(), f.data(), e));
+    *score = scale * dot(feature, text, e);
+    // d score / d f = scale (t - n <n, t>) / |f|.
+    const float nt = dot(feature, text, e);
+    for (int64_t i = 0; i < e; ++i) df[i] = scale * (text[i] - feature[i] * nt) / norm;
+    matTVec(vision_projection, df.data(), w, e, dz.data());
+    layerNormBackward(fin, w, ln_post.weight.data(), dz.data(), dfin.data());
+    // MLP of the class token: fin = mid + fc2(qg(fc1(ln2(mid)))).
+    const BlockWeights& b = last_block;
+    layerNormOne(mid, w, b.ln2, u.data());
+    matVec(b.fc1.weight, u.data(), w, 4 * w, h.data());
+    matTVec(b.fc2.weight, dfin.data(), 4 * w, w, dh.data());
+    for (int64_t j = 0; j < 4 * w; ++j) {
+      const float x = h[j] + b.fc1.bias[j];
+      const float s = 1.0f / (1.0f + std::exp(-1.702f * x));
+      dh[j] *= s + 1.702f * x * s * (1.0f - s);
+    }
+    matTVec(b.fc1.weight, dh.data(), w, 4 * w, du.data());
+    layerNormBackward(mid, w, b.ln2.weight.data(), du.data(), dmid.data());
+    for (int64_t i = 0; i < w; ++i) dmid[i] += dfin[i];
+    // mid = x + out(attn): the class token's attention output gradient, per head.
+    matTVec(b.out.weight, dmid.data(), w, w, dattn.data());
+    const int64_t stride = 3 * w;
+    for (int64_t j = 1; j < tokens; ++j) {
+      float sum = 0;
+      for (int64_t hd = 0; hd < heads; ++hd) {
+        const float grad =
+            dot(dattn.data() + hd * kHeadDim, qkv + j * stride + 2 * w + hd * kHeadDim, kHeadDim);
+        sum += std::max(grad * probs[hd * tokens * tokens + j], 0.0f);
+      }
+      relevance[j - 1] = sum / static_cast<float>(heads);
+    }
+  }
+
+  void images(std::span<const float> pixels, int64_t n, std::span<float> features,
+              const float* text, float* relevance, float* scores) {
+    const int64_t s = arch.image_size, e = arch.embed_dim, tokens = arch.visionTokens(),
+                  heads = arch.vision_heads, w = arch.vision_width, grid = arch.grid();
+    if (n < 0) throw Error("images", "negative image count " + std::to_string(n));
+    if (pixels.size() != static_cast<size_t>(n * 3 * s * s))
+      throw Error("pixels", "expected " + std::to_string(n) + " x 3 x " + std::to_string(s) +
+                                " x " + std::to_string(s) + " values, got " +
+                                std::to_string(pixels.size()));
+    if (features.size() != static_cast<size_t>(n * e))
+      throw Error("features", "expected " + std::to_string(n * e) + " values, got " +
+                                  std::to_string(features.size()));
+    const int64_t per_image = heads * tokens * tokens;
+    if (attention.size() < static_cast<size_t>(n * per_image))
+      attention.resize(static_cast<size_t>(n * per_image));
+    attention_images = n;
+    const int64_t chunks = (n + kImagesPerChunk - 1) / kImagesPerChunk;
+    tbb::parallel_for(
+        tbb::blocked_range<int64_t>(0, chunks, 1),
+        [&](const tbb::blocked_range<int64_t>& range) {
+          Workspace& ws = workspaces.local();
+          std::vector<float> chunk_probs(static_cast<size_t>(kImagesPerChunk * per_image));
+          std::vector<float> mid(static_cast<size_t>(kImagesPerChunk * w)),
+              fin(static_cast<size_t>(kImagesPerChunk * w));
+          for (int64_t c = range.begin(); c < range.end(); ++c) {
+            const int64_t first = c * kImagesPerChunk;
+            const int64_t count = std::min(kImagesPerChunk, n - first);
+            visionChunk(ws, pixels.data() + first * 3 * s * s, count, features.data() + first * e,
+                        chunk_probs.data(), mid.data(), fin.data());
+            std::memcpy(attention.data() + first * per_image, chunk_probs.data(),
+                        static_cast<size_t>(count * per_image) * 4);
+            if (text == nullptr) continue;
+            for (int64_t i = 0; i < count; ++i)
+              gradCamOne(mid.data() + i * w, fin.data() + i * w, chunk_probs.data() + i * per_image,
+                         ws.qkv.data() + i * tokens * 3 * w, features.data() + (first + i) * e,
+                         text + (first + i) * e, relevance + (first + i) * grid * grid,
+                         scores + first + i);
+          }
+        },
+        tbb::simple_partitioner());
+  }
+
+  void texts(std::span<const int32_t> tokens, int64_t n, std::span<float> features) {
+    const int64_t ctx = arch.context_length, w = arch.text_width, e = arch.embed_dim;
+    if (n < 0) throw Error("texts", "negative text count " + std::to_string(n));
+    if (tokens.size() != static_cast<size_t>(n * ctx))
+      throw Error("tokens", "expected " + std::to_string(n) + " x " + std::to_string(ctx) +
+                                " ids, got " + std::to_string(tokens.size()));
+    if (features.size() != static_cast<size_t>(n * e))
+      throw Error("features", "expected " + std::to_string(n * e) + " values, got " +
+                                  std::to_string(features.size()));
+    for (size_t i = 0; i < tokens.size(); ++i)
+      if (tokens[i] < 0 || tokens[i] >= arch.vocab_size)
+        throw Error("tokens", "id " + std::to_string(tokens[i]) + " at " + std::to_string(i) +
+                                  " is outside the vocabulary of " +
+                                  std::to_string(arch.vocab_size));
+    tbb::parallel_for(
+        tbb::blocked_range<int64_t>(0, n, 1),
+        [&](const tbb::blocked_range<int64_t>& range) {
+          Workspace& ws = workspaces.local();
+          const int64_t max_rows = (ctx + kTextRowStep - 1) / kTextRowStep * kTextRowStep;
+          ws.grow(max_rows, std::max<int64_t>(w, arch.vision_width), bytesOf(act));
+          for (int64_t t = range.begin(); t < range.end(); ++t) {
+            const int32_t* ids = tokens.data() + t * ctx;
+            const int64_t end = std::max_element(ids, ids + ctx) - ids;  // first largest id
+            const int64_t len = end + 1;
+            const int64_t rows = (len + kTextRowStep - 1) / kTextRowStep * kTextRowStep;
+            for (int64_t r = 0; r < rows; ++r) {
+              float* xr = ws.x.data() + r * w;
+              if (r < len) {
+                const float* te = token_embedding.data() + static_cast<int64_t>(ids[r]) * w;
+                for (int64_t c = 0; c < w; ++c) xr[c] = te[c] + text_positional[r * w + c];
+              } else {
+                std::fill(xr, xr + w, 0.0f);
+              }
+            }
+            // The padding rows never reach the real ones: causal attention over `rows` rows.
+            runBlocks(text, ws, 1, rows, rows, true, nullptr, nullptr);
+            std::vector<float>& z = ws.vec;
+            z.resize(static_cast<size_t>(w));
+            layerNormOne(ws.x.data() + end * w, w, ln_final, z.data());
+            float* f = features.data() + t * e;
+            matVec(text_projection, z.data(), w, e, f);
+            normalize(f, e);
+          }
+        },
+        tbb::simple_partitioner());
+  }
+};
+
+ClipModel::ClipModel(const ClipWeights& weights, ClipModelOptions options)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  const ClipArchitecture& a = weights.architecture;
+  m.arch = a;
+  m.precision = options.precision;
+  m.act = options.precision == Precision::kBF16 ? GemmType::kBF16 : GemmType::kF32;
+  m.logit_scale = std::exp(weights.logit_scale_log);
+  if (a.vision_width != a.vision_heads * kHeadDim || a.text_width != a.text_heads * kHeadDim)
+    throw Error(weights.source, "heads must have " + std::to_string(kHeadDim) + " channels");
+  if (weights.vision.blocks.empty()) throw Error(weights.source, "the vision tower has no blocks");
+  const int64_t tokens = a.visionTokens();
+  m.vision = m.buildTower(weights.vision.blocks, a.vision_width, a.vision_heads,
+                          {kImagesPerChunk * tokens});
+  const int32_t patch_in = 3 * a.patch_size * a.patch_size;
+  m.patch_embed = PackedLinear(weights.vision.patch_embedding, {}, patch_in, a.vision_width,
+                               LinearOptions{m.act, GemmType::kF32});
+  m.patch_embed.prepare(kImagesPerChunk * a.grid() * a.grid());
+  m.class_embedding = weights.vision.class_embedding;
+  m.vision_positional = weights.vision.positional_embedding;
+  m.ln_pre = weights.vision.ln_pre;
+  m.ln_post = weights.vision.ln_post;
+  m.vision_projection = weights.vision.projection.weight;
+  m.last_block = weights.vision.blocks.back();
+  m.last_block.qkv = {};
+  std::vector<int64_t> text_rows;
+  for (int64_t r = kTextRowStep; r < a.context_length + kTextRowStep; r += kTextRowStep)
+    text_rows.push_back(r);
+  m.text = m.buildTower(weights.text.blocks, a.text_width, a.text_heads, text_rows);
+  m.token_embedding = weights.text.token_embedding;
+  m.text_positional = weights.text.positional_embedding;
+  // Padding rows past the context read positional rows that do not exist: give them zeros.
+  m.text_positional.resize(static_cast<size_t>(text_rows.back() * a.text_width), 0.0f);
+  m.ln_final = weights.text.ln_final;
+  m.text_projection = weights.text.projection.weight;
+}
+
+ClipModel::~ClipModel() = default;
+
+const ClipArchitecture& ClipModel::architecture() const { return impl_->arch; }
+float ClipModel::logitScale() const { return impl_->logit_scale; }
+Precision ClipModel::precision() const { return impl_->precision; }
+
+void ClipModel::encodeImages(std::span<const float> pixels, int64_t n, std::span<float> features) {
+  impl_->images(pixels, n, features, nullptr, nullptr, nullptr);
+}
+
+void ClipModel::gradCam(std::span<const float> pixels, int64_t n,
+                        std::span<const float> text_features, std::span<float> relevance,
+                        std::span<float> scores, std::span<float> features) {
+  const ClipArchitecture& a = impl_->arch;
+  const int64_t cells = static_cast<int64_t>(a.grid()) * a.grid();
+  if (text_features.size() != static_cast<size_t>(n * a.embed_dim))
+    throw Error("text_features", "expected " + std::to_string(n * a.embed_dim) + " values, got " +
+                                     std::to_string(text_features.size()));
+  if (relevance.size() != static_cast<size_t>(n * cells))
+    throw Error("relevance", "expected " + std::to_string(n * cells) + " values, got " +
+                                 std::to_string(relevance.size()));
+  if (scores.size() != static_cast<size_t>(n))
+    throw Error("scores",
+                "expected " + std::to_string(n) + " values, got " + std::to_string(scores.size()));
+  impl_->images(pixels, n, features, text_features.data(), relevance.data(), scores.data());
+}
+
+void ClipModel::encodeText(std::span<const int32_t> tokens, int64_t n, std::span<float> features) {
+  impl_->texts(tokens, n, features);
+}
+
+std::span<const float> ClipModel::lastAttention() const {
+  const ClipArchitecture& a = impl_->arch;
+  const int64_t t = a.visionTokens();
+  return {impl_->attention.data(),
+          static_cast<size_t>(impl_->attention_images * a.vision_heads * t * t)};
+}
+
+}  // namespace cow::nn

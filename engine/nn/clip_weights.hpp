@@ -98,7 +98,7 @@ struct ClipWeights {
 ClipWeights loadClipWeights(const std::filesystem::path& path);
 
 // Deterministic random weights of the given shape (for benchmarks and tests): N(0, 0.02)
-// matrices, unit LayerNorm gains, zero biases. Same seed, same weights.
+// matrices and biases, unit LayerNorm gains. Same seed, same weights.
 ClipWeights randomClipWeights(const ClipArchitecture& architecture, uint64_t seed);
 
 // Writes weights in either layout, each tensor rounded to `dtype`.

@@ -1,2 +1,79 @@
 // The GEMM backend (oneDNN): y = x W^T + b with weights packed once.
+// Every product runs single-threaded on the calling thread, with primitives created for a fixed
+// set of row counts: oneDNN picks its kernel (and so its summation order) from the shape and the
+// thread count, so fixing both makes each output row a function of its input row alone. Callers
+// get parallelism by running independent products on several threads at once.
 #pragma once
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+namespace cow::nn {
+
+// Element type of a GEMM input or output. bf16 values are stored as their upper 16 bits.
+enum class GemmType : int32_t { kF32, kBF16 };
+
+// Fused work after the product, in this order: the activation, then y += old y.
+enum class GemmActivation : int32_t { kNone, kQuickGelu };  // quick_gelu(x) = x * sigmoid(1.702 x)
+
+struct LinearOptions {
+  GemmType input = GemmType::kF32;  // also the weights' type; accumulation is always f32
+  GemmType output = GemmType::kF32;
+  GemmActivation activation = GemmActivation::kNone;
+  bool accumulate = false;  // y += x W^T + b (residual connections)
+};
+
+// Per-thread state for running products: the oneDNN stream and a scratchpad buffer.
+class GemmContext {
+ public:
+  GemmContext();
+  ~GemmContext();
+  GemmContext(const GemmContext&) = delete;
+  GemmContext& operator=(const GemmContext&) = delete;
+
+ private:
+  friend class PackedLinear;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// A linear layer, weight [out, in] row-major (torch.nn.Linear), bias [out] or empty.
+class PackedLinear {
+ public:
+  PackedLinear();
+  PackedLinear(std::span<const float> weight, std::span<const float> bias, int32_t in, int32_t out,
+               LinearOptions options);
+  ~PackedLinear();
+  PackedLinear(PackedLinear&&) noexcept;
+  PackedLinear& operator=(PackedLinear&&) noexcept;
+
+  int32_t in() const { return in_; }
+  int32_t out() const { return out_; }
+  const LinearOptions& options() const { return options_; }
+
+  // Creates the kernel for `rows` rows (and packs the weights in its layout, shared between
+  // shapes where the layouts agree). Not thread-safe; call before running in parallel.
+  void prepare(int64_t rows);
+  // x [rows, in] of options().input, y [rows, out] of options().output, rows row-major with
+  // leading dimensions in and out. `rows` must have been prepared.
+  void run(const void* x, void* y, int64_t rows, GemmContext& context) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  int32_t in_ = 0, out_ = 0;
+  LinearOptions options_;
+};
+
+// f32 -> bf16 (round to nearest even) and back, vectorized.
+void toBfloat16(const float* in, uint16_t* out, int64_t n);
+void fromBfloat16(const uint16_t* in, float* out, int64_t n);
+
+// Raw backend speed: GFLOP/s (2 M N K per product) of y[M,N] = x[M,K] W^T on `threads`
+// threads, each running its own single-threaded product of that shape, as the encoders do.
+double measureGemmGflops(int64_t m, int64_t n, int64_t k, GemmType type, int32_t threads,
+                         double seconds);
+
+}  // namespace cow::nn

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <filesystem>
 #include <map>
 #include <span>
 #include <string>
@@ -26,6 +27,8 @@ const char* promptSetName(PromptSet set);  // "openai" / "vg" / "simple"
 // Templates with one "{}" each. openai's are read from data_dir/clip/openai_imagenet_templates.json
 // once (throws cow::Error naming the file when it is missing or malformed).
 const std::vector<std::string>& promptTemplates(PromptSet set);
+// Reads a JSON array of templates, each with exactly one "{}" (throws cow::Error naming the file).
+std::vector<std::string> loadPromptTemplates(const std::filesystem::path& path);
 std::string fillTemplate(std::string_view template_text, std::string_view text);
 
 // Text features cached per (prompt set, text) for one model. Not thread-safe.

@@ -1,5 +1,7 @@
 cow_add_test_binary(cow_systems_tests)
 target_link_libraries(cow_systems_tests PRIVATE cow_systems)
+target_compile_definitions(cow_systems_tests PRIVATE
+                           COW_CLIP_FIXTURES="${CMAKE_SOURCE_DIR}/tests/data/clip")
 
 # Rendering.
 target_sources(cow_systems_tests PRIVATE
@@ -37,6 +39,7 @@ target_sources(cow_systems_tests PRIVATE
 
 # Localization.
 target_sources(cow_systems_tests PRIVATE
+  localize/clip_test.cpp
   localize/oracle_test.cpp
 )
 

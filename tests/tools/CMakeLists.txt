@@ -5,5 +5,6 @@ cow_add_test_binary(cow_tools_tests
 )
 target_include_directories(cow_tools_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(cow_tools_tests PRIVATE opencv_core opencv_imgcodecs)
-target_compile_definitions(cow_tools_tests PRIVATE COW_BINARY="$<TARGET_FILE:cow>")
+target_compile_definitions(cow_tools_tests PRIVATE COW_BINARY="$<TARGET_FILE:cow>"
+                           COW_CLIP_FIXTURES="${CMAKE_SOURCE_DIR}/tests/data/clip")
 add_dependencies(cow_tools_tests cow)

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include "tests/tools/cli_runner.hpp"
 
@@ -132,9 +133,105 @@ TEST_F(EvalTest, BadInputIsOneClearLine) {
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
 
   // An unknown localizer.
-  r = eval("clip", "--localizer clip-gradcam");
+  r = eval("bogus", "--localizer clip-bogus");
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find("--localizer"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--localizer: unknown CLIP localizer 'clip-bogus'"), std::string::npos)
+      << r.err;
+
+  // A CLIP localizer with no weights in the cache says how to get them, before writing anything.
+  r = cow("eval --preset robothor-like --episodes " + dataset().string() + " --out " +
+              (dir_ / "no_weights").string() + " --localizer clip-gradcam",
+          "COW_CACHE=" + (dir_ / "empty_cache").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--clip-weights: no CLIP weights at"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("tools/get-clip-weights"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "no_weights"));
+
+  // Weights that are not a CLIP checkpoint.
+  r = eval("not_clip", "--localizer clip-lang --clip-weights " + broken.string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find(broken.string()), std::string::npos) << r.err;
+}
+
+// The tiny reference CLIP model (random weights) drives the CLIP localizers in a real run: the
+// results are the same with 1 thread and batch 1 as with 2 threads and batch 8.
+TEST_F(EvalTest, ClipLocalizersRunBatchedAndDeterministic) {
+  const std::string weights =
+      std::string(" --clip-weights ") + COW_CLIP_FIXTURES + "/tiny-hf.safetensors --max-steps 40";
+  const Result one = eval("gradcam1", "--localizer clip-gradcam --threads 1 --batch 1" + weights);
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  const Result many = eval("gradcam8", "--localizer clip-gradcam --threads 2 --batch 8" + weights);
+  ASSERT_EQ(many.exit_code, 0) << many.err;
+  EXPECT_EQ(sortedResults("gradcam1"), sortedResults("gradcam8"));
+  ASSERT_EQ(sortedResults("gradcam1").size(), 10u);
+  EXPECT_NE(one.err.find("localizer clip-gradcam"), std::string::npos) << one.err;
+  const std::string config = readFile(dir_ / "gradcam1" / "config.json");
+  EXPECT_NE(config.find("\"method\": \"clip-gradcam\""), std::string::npos) << config;
+  EXPECT_NE(config.find("tiny-hf.safetensors"), std::string::npos) << config;
+
+  for (const char* method : {"clip-patch", "clip-lang"}) {
+    const Result r = eval(method, std::string("--localizer ") + method +
+                                      " --limit 3 --batch 3 --prompts vg" + weights);
+    ASSERT_EQ(r.exit_code, 0) << method << r.err;
+    EXPECT_EQ(sortedResults(method).size(), 3u) << method;
+  }
+}
+
+TEST_F(EvalTest, LocalizeBenchOracleScoresOne) {
+  const Result r = cow("localize-bench --preset robothor-like --episodes " + dataset().string() +
+                       " --localizer oracle --out " + (dir_ / "loc").string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("oracle on robothor-like: macro F1 1.000"), std::string::npos) << r.out;
+  const std::string json = readFile(dir_ / "loc" / "localize.json");
+  EXPECT_NE(json.find("\"macro_f1\": 1.0"), std::string::npos) << json;
+
+  // A CLIP localizer runs on the same frames (random tiny weights: the score means nothing).
+  const Result clip = cow("localize-bench --preset robothor-like --episodes " + dataset().string() +
+                          " --localizer clip-patch --per-category 2" + " --clip-weights " +
+                          COW_CLIP_FIXTURES + "/tiny-openclip.safetensors");
+  ASSERT_EQ(clip.exit_code, 0) << clip.err;
+  EXPECT_NE(clip.out.find("clip-patch on robothor-like: macro F1 "), std::string::npos) << clip.out;
+}
+
+TEST_F(EvalTest, ClipCommandsClassifyAndDrawSaliency) {
+  const std::string weights =
+      std::string(" --clip-weights ") + COW_CLIP_FIXTURES + "/tiny-openclip.safetensors";
+  const fs::path house = dir_ / "data" / "houses" / "robothor-like_val_0000.json";
+  ASSERT_EQ(cow("render " + house.string() + " --out " + (dir_ / "view").string()).exit_code, 0);
+  const fs::path image = dir_ / "view_rgb.png";
+  ASSERT_TRUE(fs::exists(image));
+
+  const Result classify = cow("clip classify " + image.string() +
+                              " --labels \"plant, sofa,a blue stuffed cow\"" + weights);
+  ASSERT_EQ(classify.exit_code, 0) << classify.err;
+  std::istringstream lines(classify.out);
+  std::string line;
+  std::getline(lines, line);  // header
+  double total = 0;
+  int rows = 0;
+  for (; std::getline(lines, line); ++rows) total += std::stod(line.substr(line.rfind(' ') + 1));
+  EXPECT_EQ(rows, 3) << classify.out;
+  EXPECT_NEAR(total, 1.0, 2e-4) << classify.out;
+  EXPECT_NE(classify.out.find("a blue stuffed cow"), std::string::npos) << classify.out;
+
+  for (const char* method : {"gradcam", "patch", "lang"}) {
+    const fs::path out = dir_ / (std::string(method) + ".png");
+    const Result r = cow("clip saliency " + image.string() + " --text plant --method " + method +
+                         " --out " + out.string() + weights);
+    ASSERT_EQ(r.exit_code, 0) << method << r.err;
+    EXPECT_NE(r.out.find("confidence"), std::string::npos) << r.out;
+    const cv::Mat png = cv::imread(out.string());
+    ASSERT_FALSE(png.empty()) << method;
+    EXPECT_EQ(png.cols, 2 * 224);  // the frame, then the map over it
+    EXPECT_EQ(png.rows, 224);
+  }
+
+  const Result missing =
+      cow("clip classify " + (dir_ / "nothing.png").string() + " --labels plant" + weights);
+  EXPECT_EQ(missing.exit_code, 2);
+  EXPECT_NE(missing.err.find("nothing.png: cannot be read as an image"), std::string::npos)
+      << missing.err;
 }
 
 }  // namespace

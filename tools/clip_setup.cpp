@@ -1,0 +1,55 @@
+#include "tools/clip_setup.hpp"
+
+#include "engine/data_dir.hpp"
+#include "engine/error.hpp"
+#include "engine/log.hpp"
+#include "scenes/catalog.hpp"
+
+namespace cow::tools {
+
+namespace fs = std::filesystem;
+
+fs::path defaultClipWeights() {
+  return cowCacheDir() / "clip" / "openai-clip-vit-base-patch32.safetensors";
+}
+
+fs::path resolveClipWeights(const std::string& path) {
+  const fs::path file = path.empty() ? defaultClipWeights() : fs::path(path);
+  if (!fs::is_regular_file(file))
+    throw Error("--clip-weights",
+                "no CLIP weights at " + file.string() +
+                    ": run tools/get-clip-weights (downloads openai/clip-vit-base-patch32 from "
+                    "Hugging Face into the cache) or pass --clip-weights FILE.safetensors");
+  return file;
+}
+
+void addClipOptions(CLI::App& command, LocalizerConfig& config) {
+  command.add_option("--clip-weights", config.weights,
+                     "CLIP safetensors (Hugging Face CLIPModel or OpenCLIP layout); default: " +
+                         defaultClipWeights().string());
+  command.add_option("--prompts", config.prompts, "Prompt ensemble: openai, vg or simple")
+      ->capture_default_str();
+  command.add_option("--precision", config.precision, "CLIP matrix products: f32 or bf16")
+      ->capture_default_str();
+}
+
+ClipStack::ClipStack(const nn::ClipWeights& weights, nn::ClipModelOptions options)
+    : model(weights, options),
+      tokenizer(nn::ClipTokenizer::load(dataDir() / "clip" / "bpe_simple_vocab_16e6.txt.gz")),
+      texts(model, tokenizer) {}
+
+std::unique_ptr<ClipStack> loadClip(const LocalizerConfig& config) {
+  nn::parsePromptSet(config.prompts);  // a bad --prompts fails before the weights load
+  nn::ClipModelOptions options;
+  if (config.precision == "bf16")
+    options.precision = nn::Precision::kBF16;
+  else if (config.precision != "f32")
+    throw Error("--precision", "unknown precision '" + config.precision + "' (known: f32, bf16)");
+  const fs::path file = resolveClipWeights(config.weights);
+  const nn::ClipWeights weights = nn::loadClipWeights(file);
+  logInfo("CLIP: " + weights.architecture.describe() + " from " + file.string() + " (" +
+          nn::layoutName(weights.layout) + " layout, " + config.precision + ")");
+  return std::make_unique<ClipStack>(weights, options);
+}
+
+}  // namespace cow::tools

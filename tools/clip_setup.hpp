@@ -1,0 +1,41 @@
+// Loading CLIP for the commands that use it (cow clip, cow eval --localizer clip-*,
+// cow localize-bench): the weights file, the tokenizer with the shipped vocabulary, the text
+// feature cache, and the localizer built on them.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "engine/config.hpp"
+#include "engine/nn/clip_model.hpp"
+#include "engine/nn/prompts.hpp"
+#include "engine/nn/tokenizer.hpp"
+#include "systems/localize/clip.hpp"
+
+namespace cow::tools {
+
+// Where tools/get-clip-weights puts openai/clip-vit-base-patch32: <cow cache>/clip/.
+std::filesystem::path defaultClipWeights();
+
+// The weights a command uses: `path`, or the default when empty. cow::Error("--clip-weights",...)
+// saying how to get them when the file is not there.
+std::filesystem::path resolveClipWeights(const std::string& path);
+
+// --clip-weights, --prompts and --precision, bound to a LocalizerConfig.
+void addClipOptions(CLI::App& command, LocalizerConfig& config);
+
+// A loaded model with its tokenizer and text-feature cache (which refer to each other, so the
+// stack is never moved).
+struct ClipStack {
+  ClipStack(const nn::ClipWeights& weights, nn::ClipModelOptions options);
+  nn::ClipModel model;
+  nn::ClipTokenizer tokenizer;
+  nn::TextFeatureCache texts;
+};
+// Loads config.weights (resolved as above) in config.precision; logs what was loaded.
+std::unique_ptr<ClipStack> loadClip(const LocalizerConfig& config);
+
+}  // namespace cow::tools
