@@ -3,6 +3,8 @@
 // model's efficiency is a ratio), Grad-CAM time over forward time, and texts/s.
 // Prints one JSON line per measurement; bench/clip_torch.py prints the same fields for torch.
 // Usage: bench_clip [--batches 1,16,64,256] [--threads N] [--precision f32|bf16|both] [--seconds S]
+//        bench_clip --write-weights FILE   (the random ViT-B/32 as a Hugging Face safetensors file,
+//                                           for timing cow eval and cow localize-bench end to end)
 #include <time.h>
 #include <algorithm>
 #include <cmath>
@@ -87,6 +89,10 @@ int main(int argc, char** argv) {
       if (v != "both") precisions = {v == "bf16" ? Precision::kBF16 : Precision::kF32};
     } else if (std::strcmp(argv[i], "--seconds") == 0 && has_value) {
       seconds = std::atof(argv[++i]);
+    } else if (std::strcmp(argv[i], "--write-weights") == 0 && has_value) {
+      nn::saveClipWeights(nn::randomClipWeights(nn::vitB32(), 1), nn::ClipLayout::kHuggingFace,
+                          nn::DType::kF32, argv[++i]);
+      return 0;
     } else {
       std::fprintf(stderr,
                    "usage: bench_clip [--batches 1,16,64,256] [--threads N] [--precision "
@@ -107,7 +113,8 @@ int main(int argc, char** argv) {
       arch.describe().c_str(), used_threads, flops * 1e-9, weights_s);
   std::fflush(stdout);
 
-  // fc1 of one encoder chunk (4 images of 50 tokens): the largest share of the work.
+  // fc1 of one encoder chunk (4 images of 50 tokens), the largest share of the work, run as
+  // the encoder runs it (column tiles, one product per thread).
   const int64_t gm = 4 * arch.visionTokens(), gn = 4 * arch.vision_width, gk = arch.vision_width;
   const int64_t max_batch = *std::max_element(batches.begin(), batches.end());
   const int64_t size = arch.image_size, e = arch.embed_dim;

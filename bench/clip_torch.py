@@ -46,7 +46,8 @@ class Block(nn.Module):
     def forward(self, x, mask=None):
         n, t, w = x.shape
         h, d = self.heads, w // self.heads
-        qkv = self.qkv(self.ln_1(x).reshape(n * t, w)).reshape(n, t, 3, h, d).permute(2, 0, 3, 1, 4)
+        qkv = self.qkv(self.ln_1(x).reshape(n * t, w))
+        qkv = qkv.reshape(n, t, 3, h, d).permute(2, 0, 3, 1, 4)
         scores = (qkv[0] * d**-0.5) @ qkv[1].transpose(-1, -2)
         if mask is not None:
             scores = scores + mask[:t, :t]
@@ -128,7 +129,8 @@ def main():
     torch.manual_seed(1)
     flops = image_flops()
     print(json.dumps({"bench": "clip_setup", "backend": "torch", "torch": torch.__version__,
-                      "threads": args.threads, "mkldnn": args.mkldnn, "image_gflop": round(flops * 1e-9, 3)}),
+                      "threads": args.threads, "mkldnn": args.mkldnn,
+                      "image_gflop": round(flops * 1e-9, 3)}),
           flush=True)
     precisions = ["f32", "bf16"] if args.precision == "both" else [args.precision]
     for name in precisions:

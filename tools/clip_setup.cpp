@@ -4,6 +4,7 @@
 #include "engine/error.hpp"
 #include "engine/log.hpp"
 #include "scenes/catalog.hpp"
+#include "systems/localize/oracle.hpp"
 
 namespace cow::tools {
 
@@ -50,6 +51,32 @@ std::unique_ptr<ClipStack> loadClip(const LocalizerConfig& config) {
   logInfo("CLIP: " + weights.architecture.describe() + " from " + file.string() + " (" +
           nn::layoutName(weights.layout) + " layout, " + config.precision + ")");
   return std::make_unique<ClipStack>(weights, options);
+}
+
+void chooseLocalizer(const std::string& method, const LocalizerConfig& clip_options,
+                     LocalizerConfig& config) {
+  if (method != "oracle") parseClipMethod(method, "--localizer");
+  nn::parsePromptSet(clip_options.prompts);
+  config.method = method;
+  config.weights = clip_options.weights;
+  config.prompts = clip_options.prompts;
+  config.precision = clip_options.precision;
+}
+
+LoadedLocalizer loadLocalizer(LocalizerConfig& config, float oracle_min_fraction) {
+  LoadedLocalizer loaded;
+  if (config.method == "oracle") {
+    loaded.localizer = std::make_unique<OracleLocalizer>(oracle_min_fraction);
+    return loaded;
+  }
+  const ClipLocalizerSettings settings = clipLocalizerSettings(config);
+  loaded.clip = loadClip(config);
+  config.weights = resolveClipWeights(config.weights).string();
+  auto clip_localizer =
+      std::make_unique<ClipLocalizer>(loaded.clip->model, loaded.clip->texts, settings);
+  loaded.clip_localizer = clip_localizer.get();
+  loaded.localizer = std::move(clip_localizer);
+  return loaded;
 }
 
 }  // namespace cow::tools

@@ -14,6 +14,7 @@
 #include "engine/nn/prompts.hpp"
 #include "engine/nn/tokenizer.hpp"
 #include "systems/localize/clip.hpp"
+#include "systems/localize/localizer.hpp"
 
 namespace cow::tools {
 
@@ -37,5 +38,19 @@ struct ClipStack {
 };
 // Loads config.weights (resolved as above) in config.precision; logs what was loaded.
 std::unique_ptr<ClipStack> loadClip(const LocalizerConfig& config);
+
+// A command's --localizer and CLIP options into config.localizer; unknown names are cow::Error
+// naming the option.
+void chooseLocalizer(const std::string& method, const LocalizerConfig& clip_options,
+                     LocalizerConfig& config);
+
+// The localizer a config names: the oracle (firing from `oracle_min_fraction` of the frame), or a
+// CLIP method with its model loaded (and config.weights set to the file used).
+struct LoadedLocalizer {
+  std::unique_ptr<ClipStack> clip;
+  std::unique_ptr<Localizer> localizer;
+  ClipLocalizer* clip_localizer = nullptr;  // the same object, when it is a CLIP one
+};
+LoadedLocalizer loadLocalizer(LocalizerConfig& config, float oracle_min_fraction);
 
 }  // namespace cow::tools

@@ -12,6 +12,7 @@ void registerEpisodesCommand(CLI::App& app);      // cow episodes gen|stats  (ep
 void registerEvalCommand(CLI::App& app);          // cow eval              (eval_command.cpp)
 void registerExploreBenchCommand(CLI::App& app);  // cow explore-bench  (explore_bench_command.cpp)
 void registerClipCommand(CLI::App& app);          // cow clip classify|saliency  (clip_command.cpp)
-void registerLocalizeBenchCommand(CLI::App& app);  // cow localize-bench  (localize_bench_command.cpp)
+void registerLocalizeBenchCommand(
+    CLI::App& app);  // cow localize-bench  (localize_bench_command.cpp)
 
 }  // namespace cow::tools

@@ -82,7 +82,6 @@ void dropTornLastLine(const fs::path& log_path) {
 }
 
 void run(const EvalOptions& options) {
-  if (options.localizer != "oracle") parseClipMethod(options.localizer, "--localizer");
   if (options.explorer != "fbe")
     throw Error("--explorer", "'" + options.explorer + "' is not available (known: fbe)");
   if (options.batch < 1) throw Error("--batch", "must be at least 1");
@@ -90,26 +89,12 @@ void run(const EvalOptions& options) {
   config.batch_size = options.batch;
   config.threads = options.threads;
   config.max_steps = options.max_steps;
-  config.localizer.method = options.localizer;
-  config.localizer.weights = options.clip.weights;
-  config.localizer.prompts = options.clip.prompts;
-  config.localizer.precision = options.clip.precision;
+  chooseLocalizer(options.localizer, options.clip, config.localizer);
   for (const std::string& assignment : options.overrides) applyOverride(config, assignment);
   const ThreadLimit thread_limit(config.threads);
   // The localizer first: missing CLIP weights fail before anything is written.
-  nn::parsePromptSet(config.localizer.prompts);
   const bool oracle = config.localizer.method == "oracle";
-  std::unique_ptr<ClipStack> clip;
-  std::unique_ptr<Localizer> localizer;
-  if (oracle) {
-    localizer = std::make_unique<OracleLocalizer>();
-  } else {
-    const ClipLocalizerSettings settings = clipLocalizerSettings(config.localizer);
-    clip = loadClip(config.localizer);
-    config.localizer.weights = resolveClipWeights(config.localizer.weights).string();
-    localizer = std::make_unique<ClipLocalizer>(clip->model, clip->texts, settings);
-  }
-
+  LoadedLocalizer loaded = loadLocalizer(config.localizer, OracleLocalizer{}.minFraction());
   const Catalog catalog = openCatalog(options.catalog);
   const DefaultBenchmark dataset_files =
       chooseDataset(catalog, options.preset, options.episodes, options.houses);
@@ -132,7 +117,7 @@ void run(const EvalOptions& options) {
   }
   saveConfig(config, run_dir / "config.json");
   logInfo("cow eval: preset " + config.preset + ", " + std::to_string(dataset.episodes.size()) +
-          " episodes from " + episodes_file.string() + ", localizer " + localizer->name() +
+          " episodes from " + episodes_file.string() + ", localizer " + loaded.localizer->name() +
           (oracle ? " (ground-truth masks: the upper bound of localization; no CLIP weights "
                     "are used)"
                   : " (prompts " + config.localizer.prompts + ")") +
@@ -147,7 +132,7 @@ void run(const EvalOptions& options) {
 
   HouseLoader loader = houseLoaderFor(houses_dir, catalog);
   NavigationSetup setup = navigationSetupFor(config);
-  NavigationWorld world(setup, loader, *localizer, config.categories);
+  NavigationWorld world(setup, loader, *loaded.localizer, config.categories);
   const SuccessDefinition headline = headlineSuccessFor(config.preset);
 
   EpisodeLog log(log_path);

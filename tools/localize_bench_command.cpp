@@ -119,22 +119,14 @@ void score(int8_t truth, bool fired, std::span<const float> saliency, std::span<
 void run(const LocalizeBenchOptions& options) {
   Config config = presetConfig(options.preset);
   config.threads = options.threads;
-  config.localizer.method = options.localizer;
-  config.localizer.weights = options.clip.weights;
-  config.localizer.prompts = options.clip.prompts;
-  config.localizer.precision = options.clip.precision;
+  chooseLocalizer(options.localizer, options.clip, config.localizer);
   for (const std::string& assignment : options.overrides) applyOverride(config, assignment);
   if (options.per_category < 1) throw Error("--per-category", "must be at least 1");
   const ThreadLimit thread_limit(config.threads);
   const bool oracle = config.localizer.method == "oracle";
-  std::unique_ptr<ClipStack> clip;
-  std::unique_ptr<ClipLocalizer> clip_localizer;
-  if (!oracle) {
-    const ClipLocalizerSettings settings = clipLocalizerSettings(config.localizer);
-    clip = loadClip(config.localizer);
-    clip_localizer = std::make_unique<ClipLocalizer>(clip->model, clip->texts, settings);
-  }
-
+  // Here the oracle is the ground truth itself: any visible pixel counts.
+  LoadedLocalizer loaded = loadLocalizer(config.localizer, 0.0f);
+  ClipLocalizer* clip_localizer = loaded.clip_localizer;
   const Catalog catalog = openCatalog(options.catalog);
   const DefaultBenchmark files =
       chooseDataset(catalog, options.preset, options.episodes, options.houses);
@@ -217,8 +209,7 @@ void run(const LocalizeBenchOptions& options) {
   }
   logInfo("localize-bench: " + std::to_string(frames.size()) + " frames from " +
           std::to_string(houses.size()) + " houses, " + std::to_string(categories.size()) +
-          " categories asked of each, localizer " +
-          (oracle ? std::string("oracle") : clip_localizer->name()));
+          " categories asked of each, localizer " + loaded.localizer->name());
 
   // Every (frame, category) question that has an answer to check.
   struct Question {
@@ -259,9 +250,7 @@ void run(const LocalizeBenchOptions& options) {
                   frames[static_cast<size_t>(q.frame)].instance.end(),
                   table.slot(kInstance, slot).begin());
       }
-      // Here the oracle is the ground truth itself: any visible pixel counts.
-      OracleLocalizer localizer(0.0f);
-      localizer.localize({scenes, categories}, table);
+      loaded.localizer->localize({scenes, categories}, table);
       for (size_t i = 0; i < n; ++i) {
         const std::span<const float> s = table.slot(kSaliency, static_cast<int32_t>(i));
         std::copy(s.begin(), s.end(), saliency.begin() + static_cast<ptrdiff_t>(i * pixels));
@@ -313,18 +302,15 @@ void run(const LocalizeBenchOptions& options) {
   }
   const double macro = scored > 0 ? f1_sum / scored : 0.0;
   std::printf("\n%s on %s: macro F1 %.3f over %d categories, %zu frames, %zu questions\n",
-              oracle ? "oracle" : clip_localizer->name(), options.preset.c_str(), macro, scored,
-              frames.size(), questions.size());
+              loaded.localizer->name(), options.preset.c_str(), macro, scored, frames.size(),
+              questions.size());
   if (!options.out.empty()) {
     fs::create_directories(options.out);
     const fs::path file = fs::path(options.out) / "localize.json";
     std::ofstream out(file);
-    out << nlohmann::json{{"preset", options.preset},
-                          {"localizer", oracle ? "oracle" : clip_localizer->name()},
-                          {"frames", frames.size()},
-                          {"questions", questions.size()},
-                          {"macro_f1", macro},
-                          {"categories", per_category}}
+    out << nlohmann::json{{"preset", options.preset}, {"localizer", loaded.localizer->name()},
+                          {"frames", frames.size()},  {"questions", questions.size()},
+                          {"macro_f1", macro},        {"categories", per_category}}
                .dump(2)
         << "\n";
     if (!out) throw Error(file.string(), "cannot be written");

@@ -20,4 +20,16 @@ for preset in habitat-like robothor-like; do
   rm -rf "$OUT/eval/$preset"
   "$COW" eval --preset "$preset" --out "$OUT/eval/$preset"
 done
+# The CLIP localizers need real CLIP weights, which only tools/get-clip-weights downloads.
+WEIGHTS="${COW_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/cow}/clip/openai-clip-vit-base-patch32.safetensors"
+if [ -f "$WEIGHTS" ]; then
+  frame="$(ls "$OUT"/render/habitat-like_*_rgb.png | head -1)"
+  for method in gradcam patch lang; do
+    "$COW" clip saliency "$frame" --text "a chair" --method "$method" --out "$OUT/render/saliency_$method.png"
+  done
+  rm -rf "$OUT/eval/habitat-like-clip-gradcam"
+  "$COW" eval --preset habitat-like --localizer clip-gradcam --limit 30 --out "$OUT/eval/habitat-like-clip-gradcam"
+else
+  echo "no CLIP weights at $WEIGHTS: the CLIP localizers were not run (tools/get-clip-weights fetches them)"
+fi
 echo "runs in $OUT/eval (summary.md, episodes.jsonl), pictures in $OUT/render"

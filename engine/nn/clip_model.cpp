@@ -4,6 +4,7 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/partitioner.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <cmath>
@@ -20,8 +21,10 @@ namespace {
 // Images go through the vision tower in chunks of this many (the last one padded), so that every
 // GEMM has the same shape whatever the batch: results do not depend on the batch.
 constexpr int64_t kImagesPerChunk = 4;
-// Texts run one at a time with their rows (up to the end token) padded to a multiple of this.
+// Texts run with their rows (up to the end token) padded to a multiple of kTextRowStep, in groups
+// of kTextsPerChunk texts of the same padded length (the last group of a length padded).
 constexpr int64_t kTextRowStep = 16;
+constexpr int64_t kTextsPerChunk = 4;
 constexpr int32_t kHeadDim = 64;
 constexpr float kLayerNormEps = 1e-5f;
 
@@ -204,15 +207,25 @@ void normalize(float* v, int64_t n) {
   for (int64_t i = 0; i < n; ++i) v[i] *= inv;
 }
 
-// y[out] = W x for W [out, in].
-void matVec(const std::vector<float>& weight, const float* x, int64_t in, int64_t out, float* y) {
-  for (int64_t o = 0; o < out; ++o) y[o] = dot(weight.data() + o * in, x, in);
+// ys[i] = W xs[i] for W [out, in], count vectors: each row of W is read once for all of them.
+void matVecs(const std::vector<float>& weight, const float* xs, int64_t in, int64_t out, float* ys,
+             int64_t count) {
+  for (int64_t o = 0; o < out; ++o)
+    for (int64_t i = 0; i < count; ++i)
+      ys[i * out + o] = dot(weight.data() + o * in, xs + i * in, in);
 }
 
-// y[in] = W^T x for W [out, in].
-void matTVec(const std::vector<float>& weight, const float* x, int64_t in, int64_t out, float* y) {
-  std::fill(y, y + in, 0.0f);
-  for (int64_t o = 0; o < out; ++o) axpy(x[o], weight.data() + o * in, y, in);
+void matVec(const std::vector<float>& weight, const float* x, int64_t in, int64_t out, float* y) {
+  matVecs(weight, x, in, out, y, 1);
+}
+
+// ys[i] = W^T xs[i] for W [out, in], count vectors.
+void matTVecs(const std::vector<float>& weight, const float* xs, int64_t in, int64_t out, float* ys,
+              int64_t count) {
+  std::fill(ys, ys + count * in, 0.0f);
+  for (int64_t o = 0; o < out; ++o)
+    for (int64_t i = 0; i < count; ++i)
+      axpy(xs[i * out + o], weight.data() + o * in, ys + i * in, in);
 }
 
 struct Block {
@@ -229,9 +242,7 @@ size_t bytesOf(GemmType type) { return type == GemmType::kBF16 ? 2 : 4; }
 
 // Per-thread buffers, grown on first use and then reused.
 struct Workspace {
-  GemmContext gemm;
-  AttentionScratch attention;
-  std::vector<float> x, qkv, tmp, patches_out, vec;
+  std::vector<float> x, qkv, tmp, patches_out, vec, backward, probs, mid, fin;
   std::vector<std::byte> act, hidden, patches;
   void grow(int64_t rows, int64_t width, size_t act_bytes) {
     auto at_least = [](auto& v, size_t n) {
@@ -286,11 +297,9 @@ struct ClipModel::Impl {
                            LinearOptions{act, act, GemmActivation::kQuickGelu, false});
       k.fc2 = PackedLinear(b.fc2.weight, b.fc2.bias, 4 * width, width,
                            LinearOptions{act, GemmType::kF32, GemmActivation::kNone, true});
-      for (int64_t r : rows) {
-        k.qkv.prepare(r);
-        k.out.prepare(r);
-        k.fc1.prepare(r);
-        k.fc2.prepare(r);
+      for (PackedLinear* linear : {&k.qkv, &k.out, &k.fc1, &k.fc2}) {
+        for (int64_t r : rows) linear->prepare(r);
+        linear->releaseSource();
       }
       t.blocks.push_back(std::move(k));
     }
@@ -308,22 +317,28 @@ struct ClipModel::Impl {
       const bool last = l + 1 == t.blocks.size();
       layerNorm(ws.x.data(), rows, w, b.ln1.weight.data(), b.ln1.bias.data(), ws.act.data(), act,
                 ws.tmp.data());
-      b.qkv.run(ws.act.data(), ws.qkv.data(), rows, ws.gemm);
-      for (int64_t g = 0; g < groups; ++g)
-        for (int64_t h = 0; h < t.heads; ++h)
+      b.qkv.run(ws.act.data(), ws.qkv.data(), rows);
+      // Heads in parallel (isolated: a waiting thread must not start another chunk on this
+      // thread's workspace); each head is computed the same way wherever it runs.
+      tbb::this_task_arena::isolate([&] {
+        tbb::parallel_for(int64_t{0}, groups * t.heads, [&](int64_t gh) {
+          thread_local AttentionScratch scratch;
+          const int64_t g = gh / t.heads, h = gh % t.heads;
           attentionHead(
               ws.qkv.data() + g * tokens * 3 * w, tokens, w, h, causal,
               ws.act.data() + static_cast<size_t>(g * tokens * w) * ab, act,
               last && probs != nullptr ? probs + (g * t.heads + h) * tokens * tokens : nullptr,
-              ws.attention);
-      b.out.run(ws.act.data(), ws.x.data(), rows, ws.gemm);
+              scratch);
+        });
+      });
+      b.out.run(ws.act.data(), ws.x.data(), rows);
       if (last && mid_cls != nullptr)
         for (int64_t g = 0; g < groups; ++g)
           std::memcpy(mid_cls + g * w, ws.x.data() + g * tokens * w, static_cast<size_t>(w) * 4);
       layerNorm(ws.x.data(), rows, w, b.ln2.weight.data(), b.ln2.bias.data(), ws.act.data(), act,
                 ws.tmp.data());
-      b.fc1.run(ws.act.data(), ws.hidden.data(), rows, ws.gemm);
-      b.fc2.run(ws.hidden.data(), ws.x.data(), rows, ws.gemm);
+      b.fc1.run(ws.act.data(), ws.hidden.data(), rows);
+      b.fc2.run(ws.hidden.data(), ws.x.data(), rows);
     }
   }
 
@@ -360,7 +375,7 @@ struct ClipModel::Impl {
           storeRow(row.data(), ws.patches.data() + static_cast<size_t>(r * patch_in) * ab, patch_in,
                    act);
         }
-    patch_embed.run(ws.patches.data(), ws.patches_out.data(), patch_rows, ws.gemm);
+    patch_embed.run(ws.patches.data(), ws.patches_out.data(), patch_rows);
     for (int64_t i = 0; i < kImagesPerChunk; ++i) {
       float* xi = ws.x.data() + i * tokens * w;
       for (int64_t c = 0; c < w; ++c) xi[c] = class_embedding[c] + vision_positional[c];
@@ -372,7 +387,8 @@ struct ClipModel::Impl {
     layerNorm(ws.x.data(), rows, w, ln_pre.weight.data(), ln_pre.bias.data(), ws.x.data(),
               GemmType::kF32, ws.tmp.data());
     runBlocks(vision, ws, kImagesPerChunk, tokens, rows, false, probs, mid_cls);
-    std::vector<float> z(static_cast<size_t>(w));
+    std::vector<float>& z = ws.vec;
+    z.resize(static_cast<size_t>(std::max(patch_in, w)));
     for (int64_t i = 0; i < count; ++i) {
       const float* cls = ws.x.data() + i * tokens * w;
       if (final_cls != nullptr) std::memcpy(final_cls + i * w, cls, static_cast<size_t>(w) * 4);
@@ -383,49 +399,71 @@ struct ClipModel::Impl {
     }
   }
 
-  // Grad-CAM backward for one image: from the final block's class-token state (mid: after
-  // attention, fin: after the MLP), the block's attention probs [heads, T, T] and qkv rows.
-  void gradCamOne(const float* mid, const float* fin, const float* probs, const float* qkv,
-                  const float* feature, const float* text, float* relevance, float* score) {
+  // Grad-CAM backward for the `count` images of a chunk, from the final block's class-token
+  // states (mid: after attention, fin: after the MLP, [count, width]), the block's attention
+  // probabilities ([count, heads, T, T]) and qkv rows ([count, T, 3 width]). The matrix-vector
+  // products run over all images at once so that each weight row is read once per chunk.
+  void gradCamChunk(Workspace& ws, int64_t count, const float* mid, const float* fin,
+                    const float* probs, const float* qkv, const float* features, const float* text,
+                    float* relevance, float* scores) {
     const int64_t w = arch.vision_width, e = arch.embed_dim, tokens = arch.visionTokens(),
-                  heads = arch.vision_heads;
+                  heads = arch.vision_heads, hw = 4 * w;
     const float scale = 100.0f;  // the header's score, whatever the stored scale
-    // Recompute the unnormalized feature's norm from z.
-    std::vector<float> z(w), f(e), df(e), dz(w), dfin(w), u(w), h(4 * w), dh(4 * w), du(w), dmid(w),
-        dattn(w);
-    layerNormOne(fin, w, ln_post, z.data());
-    matVec(vision_projection, z.data(), w, e, f.data());
-    const float norm = std::sqrt(dot(f.data(), f.data(), e));
-    *score = scale * dot(feature, text, e);
-    // d score / d f = scale (t - n <n, t>) / |f|.
-    const float nt = dot(feature, text, e);
-    for (int64_t i = 0; i < e; ++i) df[i] = scale * (text[i] - feature[i] * nt) / norm;
-    matTVec(vision_projection, df.data(), w, e, dz.data());
-    layerNormBackward(fin, w, ln_post.weight.data(), dz.data(), dfin.data());
-    // MLP of the class token: fin = mid + fc2(qg(fc1(ln2(mid)))).
+    std::vector<float>& buf = ws.backward;
+    const int64_t per = 7 * w + 2 * e + 2 * hw;
+    if (buf.size() < static_cast<size_t>(count * per)) buf.resize(static_cast<size_t>(count * per));
+    float* z = buf.data();  // [count, w] each, then [count, e], [count, 4 w]
+    float *dz = z + count * w, *dfin = dz + count * w, *u = dfin + count * w, *du = u + count * w,
+          *dmid = du + count * w, *dattn = dmid + count * w, *f = dattn + count * w,
+          *df = f + count * e, *h = df + count * e, *dh = h + count * hw;
     const BlockWeights& b = last_block;
-    layerNormOne(mid, w, b.ln2, u.data());
-    matVec(b.fc1.weight, u.data(), w, 4 * w, h.data());
-    matTVec(b.fc2.weight, dfin.data(), 4 * w, w, dh.data());
-    for (int64_t j = 0; j < 4 * w; ++j) {
-      const float x = h[j] + b.fc1.bias[j];
-      const float s = 1.0f / (1.0f + std::exp(-1.702f * x));
-      dh[j] *= s + 1.702f * x * s * (1.0f - s);
+    for (int64_t i = 0; i < count; ++i) {
+      layerNormOne(fin + i * w, w, ln_post, z + i * w);
+      layerNormOne(mid + i * w, w, b.ln2, u + i * w);
     }
-    matTVec(b.fc1.weight, dh.data(), w, 4 * w, du.data());
-    layerNormBackward(mid, w, b.ln2.weight.data(), du.data(), dmid.data());
-    for (int64_t i = 0; i < w; ++i) dmid[i] += dfin[i];
-    // mid = x + out(attn): the class token's attention output gradient, per head.
-    matTVec(b.out.weight, dmid.data(), w, w, dattn.data());
-    const int64_t stride = 3 * w;
-    for (int64_t j = 1; j < tokens; ++j) {
-      float sum = 0;
-      for (int64_t hd = 0; hd < heads; ++hd) {
-        const float grad =
-            dot(dattn.data() + hd * kHeadDim, qkv + j * stride + 2 * w + hd * kHeadDim, kHeadDim);
-        sum += std::max(grad * probs[hd * tokens * tokens + j], 0.0f);
+    matVecs(vision_projection, z, w, e, f, count);
+    for (int64_t i = 0; i < count; ++i) {
+      const float* n = features + i * e;
+      const float* t = text + i * e;
+      const float nt = dot(n, t, e);
+      scores[i] = scale * nt;
+      // d score / d f = scale (t - n <n, t>) / |f|, through the L2 normalization.
+      const float norm = std::sqrt(dot(f + i * e, f + i * e, e));
+      for (int64_t c = 0; c < e; ++c) df[i * e + c] = scale * (t[c] - n[c] * nt) / norm;
+    }
+    matTVecs(vision_projection, df, w, e, dz, count);
+    for (int64_t i = 0; i < count; ++i)
+      layerNormBackward(fin + i * w, w, ln_post.weight.data(), dz + i * w, dfin + i * w);
+    // The class token's MLP: fin = mid + fc2(quick_gelu(fc1(ln2(mid)))).
+    matVecs(b.fc1.weight, u, w, hw, h, count);
+    matTVecs(b.fc2.weight, dfin, hw, w, dh, count);
+    for (int64_t i = 0; i < count; ++i)
+      for (int64_t j = 0; j < hw; ++j) {
+        const float x = h[i * hw + j] + b.fc1.bias[j];
+        const float s = 1.0f / (1.0f + std::exp(-1.702f * x));
+        dh[i * hw + j] *= s + 1.702f * x * s * (1.0f - s);
       }
-      relevance[j - 1] = sum / static_cast<float>(heads);
+    matTVecs(b.fc1.weight, dh, w, hw, du, count);
+    for (int64_t i = 0; i < count; ++i) {
+      layerNormBackward(mid + i * w, w, b.ln2.weight.data(), du + i * w, dmid + i * w);
+      for (int64_t c = 0; c < w; ++c) dmid[i * w + c] += dfin[i * w + c];
+    }
+    // mid = x + out(attention): the class token's attention-output gradient, per head g_h;
+    // d score / d A_h[cls, j] = <g_h, v_h[j]>, and rows other than the class token get none.
+    matTVecs(b.out.weight, dmid, w, w, dattn, count);
+    const int64_t stride = 3 * w;
+    for (int64_t i = 0; i < count; ++i) {
+      const float* qi = qkv + i * tokens * stride;
+      const float* pi = probs + i * heads * tokens * tokens;
+      for (int64_t j = 1; j < tokens; ++j) {
+        float sum = 0;
+        for (int64_t hd = 0; hd < heads; ++hd) {
+          const float grad =
+              dot(dattn + i * w + hd * kHeadDim, qi + j * stride + 2 * w + hd * kHeadDim, kHeadDim);
+          sum += std::max(grad * pi[hd * tokens * tokens + j], 0.0f);
+        }
+        relevance[i * (tokens - 1) + j - 1] = sum / static_cast<float>(heads);
+      }
     }
   }
 
@@ -450,9 +488,10 @@ struct ClipModel::Impl {
         tbb::blocked_range<int64_t>(0, chunks, 1),
         [&](const tbb::blocked_range<int64_t>& range) {
           Workspace& ws = workspaces.local();
-          std::vector<float> chunk_probs(static_cast<size_t>(kImagesPerChunk * per_image));
-          std::vector<float> mid(static_cast<size_t>(kImagesPerChunk * w)),
-              fin(static_cast<size_t>(kImagesPerChunk * w));
+          std::vector<float>&chunk_probs = ws.probs, &mid = ws.mid, &fin = ws.fin;
+          chunk_probs.resize(static_cast<size_t>(kImagesPerChunk * per_image));
+          mid.resize(static_cast<size_t>(kImagesPerChunk * w));
+          fin.resize(static_cast<size_t>(kImagesPerChunk * w));
           for (int64_t c = range.begin(); c < range.end(); ++c) {
             const int64_t first = c * kImagesPerChunk;
             const int64_t count = std::min(kImagesPerChunk, n - first);
@@ -461,11 +500,9 @@ struct ClipModel::Impl {
             std::memcpy(attention.data() + first * per_image, chunk_probs.data(),
                         static_cast<size_t>(count * per_image) * 4);
             if (text == nullptr) continue;
-            for (int64_t i = 0; i < count; ++i)
-              gradCamOne(mid.data() + i * w, fin.data() + i * w, chunk_probs.data() + i * per_image,
-                         ws.qkv.data() + i * tokens * 3 * w, features.data() + (first + i) * e,
-                         text + (first + i) * e, relevance + (first + i) * grid * grid,
-                         scores + first + i);
+            gradCamChunk(ws, count, mid.data(), fin.data(), chunk_probs.data(), ws.qkv.data(),
+                         features.data() + first * e, text + first * e,
+                         relevance + first * grid * grid, scores + first);
           }
         },
         tbb::simple_partitioner());
@@ -485,34 +522,63 @@ struct ClipModel::Impl {
         throw Error("tokens", "id " + std::to_string(tokens[i]) + " at " + std::to_string(i) +
                                   " is outside the vocabulary of " +
                                   std::to_string(arch.vocab_size));
+    // Texts grouped by padded length, kTextsPerChunk to a product: each group's shape depends
+    // only on that length, so a text's result does not depend on the other texts.
+    auto rowsOf = [](int64_t len) {
+      return (len + kTextRowStep - 1) / kTextRowStep * kTextRowStep;
+    };
+    std::vector<int64_t> ends(static_cast<size_t>(n));
+    std::vector<std::vector<int64_t>> by_rows(static_cast<size_t>(rowsOf(ctx) / kTextRowStep + 1));
+    for (int64_t t = 0; t < n; ++t) {
+      const int32_t* ids = tokens.data() + t * ctx;
+      ends[t] = std::max_element(ids, ids + ctx) - ids;  // the first largest id: the end token
+      by_rows[rowsOf(ends[t] + 1) / kTextRowStep].push_back(t);
+    }
+    struct Group {
+      int64_t rows = 0, first = 0, count = 0;  // into order
+    };
+    std::vector<int64_t> order;
+    std::vector<Group> groups;
+    for (size_t b = 0; b < by_rows.size(); ++b)
+      for (size_t i = 0; i < by_rows[b].size(); i += kTextsPerChunk) {
+        const int64_t count = std::min<int64_t>(kTextsPerChunk, by_rows[b].size() - i);
+        groups.push_back(
+            {static_cast<int64_t>(b) * kTextRowStep, static_cast<int64_t>(order.size()), count});
+        order.insert(order.end(), by_rows[b].begin() + i, by_rows[b].begin() + i + count);
+      }
     tbb::parallel_for(
-        tbb::blocked_range<int64_t>(0, n, 1),
-        [&](const tbb::blocked_range<int64_t>& range) {
+        tbb::blocked_range<size_t>(0, groups.size(), 1),
+        [&](const tbb::blocked_range<size_t>& range) {
           Workspace& ws = workspaces.local();
-          const int64_t max_rows = (ctx + kTextRowStep - 1) / kTextRowStep * kTextRowStep;
-          ws.grow(max_rows, std::max<int64_t>(w, arch.vision_width), bytesOf(act));
-          for (int64_t t = range.begin(); t < range.end(); ++t) {
-            const int32_t* ids = tokens.data() + t * ctx;
-            const int64_t end = std::max_element(ids, ids + ctx) - ids;  // first largest id
-            const int64_t len = end + 1;
-            const int64_t rows = (len + kTextRowStep - 1) / kTextRowStep * kTextRowStep;
-            for (int64_t r = 0; r < rows; ++r) {
-              float* xr = ws.x.data() + r * w;
-              if (r < len) {
-                const float* te = token_embedding.data() + static_cast<int64_t>(ids[r]) * w;
-                for (int64_t c = 0; c < w; ++c) xr[c] = te[c] + text_positional[r * w + c];
-              } else {
-                std::fill(xr, xr + w, 0.0f);
+          ws.grow(kTextsPerChunk * rowsOf(ctx), std::max<int64_t>(w, arch.vision_width),
+                  bytesOf(act));
+          for (size_t gi = range.begin(); gi < range.end(); ++gi) {
+            const Group& g = groups[gi];
+            for (int64_t k = 0; k < kTextsPerChunk; ++k) {
+              const int32_t* ids = k < g.count ? tokens.data() + order[g.first + k] * ctx : nullptr;
+              const int64_t len = ids != nullptr ? ends[order[g.first + k]] + 1 : 0;
+              for (int64_t r = 0; r < g.rows; ++r) {
+                float* xr = ws.x.data() + (k * g.rows + r) * w;
+                if (r < len) {
+                  const float* te = token_embedding.data() + static_cast<int64_t>(ids[r]) * w;
+                  for (int64_t c = 0; c < w; ++c) xr[c] = te[c] + text_positional[r * w + c];
+                } else {
+                  std::fill(xr, xr + w, 0.0f);
+                }
               }
             }
-            // The padding rows never reach the real ones: causal attention over `rows` rows.
-            runBlocks(text, ws, 1, rows, rows, true, nullptr, nullptr);
+            // The padding rows never reach the real ones: attention is causal.
+            runBlocks(text, ws, kTextsPerChunk, g.rows, kTextsPerChunk * g.rows, true, nullptr,
+                      nullptr);
             std::vector<float>& z = ws.vec;
             z.resize(static_cast<size_t>(w));
-            layerNormOne(ws.x.data() + end * w, w, ln_final, z.data());
-            float* f = features.data() + t * e;
-            matVec(text_projection, z.data(), w, e, f);
-            normalize(f, e);
+            for (int64_t k = 0; k < g.count; ++k) {
+              const int64_t t = order[g.first + k];
+              layerNormOne(ws.x.data() + (k * g.rows + ends[t]) * w, w, ln_final, z.data());
+              float* f = features.data() + t * e;
+              matVec(text_projection, z.data(), w, e, f);
+              normalize(f, e);
+            }
           }
         },
         tbb::simple_partitioner());
@@ -537,6 +603,7 @@ ClipModel::ClipModel(const ClipWeights& weights, ClipModelOptions options)
   m.patch_embed = PackedLinear(weights.vision.patch_embedding, {}, patch_in, a.vision_width,
                                LinearOptions{m.act, GemmType::kF32});
   m.patch_embed.prepare(kImagesPerChunk * a.grid() * a.grid());
+  m.patch_embed.releaseSource();
   m.class_embedding = weights.vision.class_embedding;
   m.vision_positional = weights.vision.positional_embedding;
   m.ln_pre = weights.vision.ln_pre;
@@ -546,12 +613,13 @@ ClipModel::ClipModel(const ClipWeights& weights, ClipModelOptions options)
   m.last_block.qkv = {};
   std::vector<int64_t> text_rows;
   for (int64_t r = kTextRowStep; r < a.context_length + kTextRowStep; r += kTextRowStep)
-    text_rows.push_back(r);
+    text_rows.push_back(kTextsPerChunk * r);
   m.text = m.buildTower(weights.text.blocks, a.text_width, a.text_heads, text_rows);
   m.token_embedding = weights.text.token_embedding;
   m.text_positional = weights.text.positional_embedding;
   // Padding rows past the context read positional rows that do not exist: give them zeros.
-  m.text_positional.resize(static_cast<size_t>(text_rows.back() * a.text_width), 0.0f);
+  m.text_positional.resize(static_cast<size_t>(text_rows.back() / kTextsPerChunk * a.text_width),
+                           0.0f);
   m.ln_final = weights.text.ln_final;
   m.text_projection = weights.text.projection.weight;
 }

@@ -14,7 +14,10 @@
 
 namespace cow::nn {
 
-enum class Precision : int32_t { kF32, kBF16 };  // bf16: GEMM inputs rounded to bf16, f32 accumulation
+enum class Precision : int32_t {
+  kF32,
+  kBF16
+};  // bf16: GEMM inputs rounded to bf16, f32 accumulation
 
 struct ClipModelOptions {
   Precision precision = Precision::kF32;
@@ -40,8 +43,9 @@ class ClipModel {
   // Grad-CAM for ViT (Chefer et al.), final block only, as CoW: for image i and the
   // L2-normalized text feature text_features[i] ([n, embed_dim]), score_i = 100 <img_i, txt_i>;
   // cam = mean over heads of clamp(d score / d A * A, 0) with A the final block's attention
-  // probabilities; relevance_i = (I + cam)[class token, patch tokens] -> [n, grid * grid], row-major
-  // over the patch grid (row 0 = top). Also writes the image features ([n, embed_dim]) and scores.
+  // probabilities; relevance_i = (I + cam)[class token, patch tokens] -> [n, grid * grid],
+  // row-major over the patch grid (row 0 = top). Also writes the image features ([n, embed_dim])
+  // and scores.
   void gradCam(std::span<const float> pixels, int64_t n, std::span<const float> text_features,
                std::span<float> relevance, std::span<float> scores, std::span<float> features);
 

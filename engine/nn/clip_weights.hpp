@@ -35,9 +35,10 @@ struct ClipArchitecture {
   // Joint embedding.
   int32_t embed_dim = 512;
 
-  int32_t grid() const { return image_size / patch_size; }           // 7 for B/32 at 224
-  int32_t visionTokens() const { return grid() * grid() + 1; }       // class token first
-  std::string describe() const;  // e.g. "ViT-B/32 224 px (vision 768 x 12, text 512 x 12, embed 512)"
+  int32_t grid() const { return image_size / patch_size; }      // 7 for B/32 at 224
+  int32_t visionTokens() const { return grid() * grid() + 1; }  // class token first
+  std::string describe()
+      const;  // e.g. "ViT-B/32 224 px (vision 768 x 12, text 512 x 12, embed 512)"
 };
 
 // Known shapes, for benchmarks and random models.

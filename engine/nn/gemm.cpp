@@ -2,6 +2,7 @@
 
 #include <omp.h>
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <atomic>
@@ -47,26 +48,41 @@ size_t typeSize(GemmType type) { return type == GemmType::kBF16 ? 2 : 4; }
 
 }  // namespace
 
-struct GemmContext::Impl {
+namespace {
+
+// The stream and scratchpad of the thread a column tile runs on.
+struct ThreadContext {
   dnnl::stream stream{cpuEngine()};
   std::vector<std::byte> scratch;
 };
 
-GemmContext::GemmContext() : impl_(std::make_unique<Impl>()) {}
-GemmContext::~GemmContext() = default;
+ThreadContext& threadContext() {
+  thread_local ThreadContext context;
+  return context;
+}
+
+}  // namespace
 
 struct PackedLinear::Impl {
+  // Output columns [begin, end): a product of its own, so that two threads can share one.
+  struct Tile {
+    int64_t begin = 0, end = 0;
+    std::vector<float> weight;  // the tile's rows of the weight, [end - begin, in]
+  };
+  struct Kernel {
+    dnnl::matmul primitive;
+    size_t packed = 0;  // index into the tile's packed weights
+    dnnl::memory::desc src, dst, bias, scratch;
+  };
   struct Shape {
     int64_t rows = 0;
-    dnnl::matmul primitive;
-    size_t packed = 0;  // index into `weights`
-    size_t scratch_bytes = 0;
-    dnnl::memory::desc src, dst, scratch;
+    std::vector<Kernel> tiles;
   };
-  std::vector<float> weight;  // as given, [out, in]; packed per layout on demand
+  std::vector<Tile> tiles;
   std::vector<float> bias;
-  std::vector<dnnl::memory> weights;  // packed, one per distinct layout
+  std::vector<std::vector<dnnl::memory>> packed;  // per tile, one per distinct layout
   std::vector<Shape> shapes;
+  bool released = false;
 };
 
 PackedLinear::PackedLinear() = default;
@@ -80,24 +96,36 @@ PackedLinear::PackedLinear(std::span<const float> weight, std::span<const float>
   COW_ASSERT(in > 0 && out > 0);
   COW_ASSERT(weight.size() == static_cast<size_t>(in) * static_cast<size_t>(out));
   COW_ASSERT(bias.empty() || bias.size() == static_cast<size_t>(out));
-  impl_->weight.assign(weight.begin(), weight.end());
+  // Two column tiles (multiples of 64) where the layer is wide enough to be worth splitting.
+  const int64_t half = out >= 256 ? (out / 2 + 63) / 64 * 64 : out;
+  for (int64_t begin = 0; begin < out; begin += half) {
+    Impl::Tile tile;
+    tile.begin = begin;
+    tile.end = std::min<int64_t>(out, begin + half);
+    tile.weight.assign(weight.begin() + begin * in, weight.begin() + tile.end * in);
+    impl_->tiles.push_back(std::move(tile));
+  }
+  impl_->packed.resize(impl_->tiles.size());
   impl_->bias.assign(bias.begin(), bias.end());
 }
+
+void PackedLinear::releaseSource() {
+  for (Impl::Tile& tile : impl_->tiles) std::vector<float>().swap(tile.weight);
+  impl_->released = true;
+}
+
+int32_t PackedLinear::tiles() const { return static_cast<int32_t>(impl_->tiles.size()); }
 
 void PackedLinear::prepare(int64_t rows) {
   COW_ASSERT(impl_ != nullptr && rows > 0);
   for (const Impl::Shape& s : impl_->shapes)
     if (s.rows == rows) return;
+  COW_ASSERT(!impl_->released);
   using md = dnnl::memory::desc;
   using tag = dnnl::memory::format_tag;
+  using dims = dnnl::memory::dims;
   const OneThread one;
   const int64_t k = in_, n = out_;
-  const md src(dnnl::memory::dims{rows, k}, dataType(options_.input), tag::ab);
-  const md weights_any(dnnl::memory::dims{k, n}, dataType(options_.input), tag::any);
-  const md bias_md = impl_->bias.empty()
-                         ? md()
-                         : md(dnnl::memory::dims{1, n}, dnnl::memory::data_type::f32, tag::ab);
-  const md dst(dnnl::memory::dims{rows, n}, dataType(options_.output), tag::ab);
   dnnl::post_ops post;
   if (options_.activation == GemmActivation::kQuickGelu)
     post.append_eltwise(1.0f, dnnl::algorithm::eltwise_swish, 1.702f, 0.0f);
@@ -105,69 +133,93 @@ void PackedLinear::prepare(int64_t rows) {
   dnnl::primitive_attr attr;
   attr.set_post_ops(post);
   attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
-  const dnnl::matmul::primitive_desc pd(dnnl::matmul::desc(src, weights_any, bias_md, dst), attr,
-                                        cpuEngine());
-
   Impl::Shape shape;
   shape.rows = rows;
-  shape.primitive = dnnl::matmul(pd);
-  shape.scratch_bytes = pd.scratchpad_desc().get_size();
-  shape.src = src;
-  shape.dst = dst;
-  shape.scratch = pd.scratchpad_desc();
-  // Reuse a packed copy whose layout this kernel wants too.
-  shape.packed = impl_->weights.size();
-  for (size_t i = 0; i < impl_->weights.size(); ++i)
-    if (impl_->weights[i].get_desc() == pd.weights_desc()) shape.packed = i;
-  if (shape.packed == impl_->weights.size()) {
-    // The weight [out, in] row-major is the [in, out] matrix in column-major order ("ba").
-    const md plain(dnnl::memory::dims{k, n}, dnnl::memory::data_type::f32, tag::ba);
-    dnnl::memory source(plain, cpuEngine(), impl_->weight.data());
-    dnnl::memory packed(pd.weights_desc(), cpuEngine());
-    dnnl::stream stream(cpuEngine());
-    dnnl::reorder(source, packed).execute(stream, source, packed);
-    stream.wait();
-    impl_->weights.push_back(packed);
+  for (size_t t = 0; t < impl_->tiles.size(); ++t) {
+    const Impl::Tile& tile = impl_->tiles[t];
+    const int64_t width = tile.end - tile.begin;
+    Impl::Kernel kernel;
+    kernel.src = md(dims{rows, k}, dataType(options_.input), tag::ab);
+    const md weights_any(dims{k, width}, dataType(options_.input), tag::any);
+    kernel.bias =
+        impl_->bias.empty() ? md() : md(dims{1, width}, dnnl::memory::data_type::f32, dims{n, 1});
+    // The tile's columns of the full output: leading dimension n.
+    kernel.dst = md(dims{rows, width}, dataType(options_.output), dims{n, 1});
+    const dnnl::matmul::primitive_desc pd(
+        dnnl::matmul::desc(kernel.src, weights_any, kernel.bias, kernel.dst), attr, cpuEngine());
+    kernel.primitive = dnnl::matmul(pd);
+    kernel.scratch = pd.scratchpad_desc();
+    // Reuse a packed copy whose layout this kernel wants too.
+    std::vector<dnnl::memory>& packed = impl_->packed[t];
+    kernel.packed = packed.size();
+    for (size_t i = 0; i < packed.size(); ++i)
+      if (packed[i].get_desc() == pd.weights_desc()) kernel.packed = i;
+    if (kernel.packed == packed.size()) {
+      // The weight [out, in] row-major is the [in, out] matrix in column-major order ("ba").
+      const md plain(dims{k, width}, dnnl::memory::data_type::f32, tag::ba);
+      dnnl::memory source(plain, cpuEngine(), const_cast<float*>(tile.weight.data()));
+      dnnl::memory target(pd.weights_desc(), cpuEngine());
+      dnnl::stream stream(cpuEngine());
+      dnnl::reorder(source, target).execute(stream, source, target);
+      stream.wait();
+      packed.push_back(target);
+    }
+    shape.tiles.push_back(std::move(kernel));
   }
   impl_->shapes.push_back(std::move(shape));
 }
 
-void PackedLinear::run(const void* x, void* y, int64_t rows, GemmContext& context) const {
+void PackedLinear::runTile(const void* x, void* y, int64_t rows, int32_t tile) const {
   const Impl::Shape* shape = nullptr;
   for (const Impl::Shape& s : impl_->shapes)
     if (s.rows == rows) shape = &s;
-  COW_ASSERT(shape != nullptr);
+  COW_ASSERT(shape != nullptr && tile >= 0 && static_cast<size_t>(tile) < shape->tiles.size());
+  const Impl::Kernel& kernel = shape->tiles[tile];
+  const Impl::Tile& columns = impl_->tiles[tile];
   const OneThread one;
-  GemmContext::Impl& c = *context.impl_;
-  if (c.scratch.size() < shape->scratch_bytes) c.scratch.resize(shape->scratch_bytes);
+  ThreadContext& c = threadContext();
+  if (c.scratch.size() < kernel.scratch.get_size()) c.scratch.resize(kernel.scratch.get_size());
   dnnl::engine& engine = cpuEngine();
-  dnnl::memory src(shape->src, engine, const_cast<void*>(x));
-  dnnl::memory dst(shape->dst, engine, y);
-  dnnl::memory scratch(shape->scratch, engine, c.scratch.data());
-  std::unordered_map<int, dnnl::memory> args = {{DNNL_ARG_SRC, src},
-                                                {DNNL_ARG_WEIGHTS, impl_->weights[shape->packed]},
-                                                {DNNL_ARG_DST, dst},
-                                                {DNNL_ARG_SCRATCHPAD, scratch}};
-  if (!impl_->bias.empty()) {
-    const dnnl::memory::desc bias_md(dnnl::memory::dims{1, out_}, dnnl::memory::data_type::f32,
-                                     dnnl::memory::format_tag::ab);
-    args.emplace(DNNL_ARG_BIAS, dnnl::memory(bias_md, engine, impl_->bias.data()));
-  }
-  shape->primitive.execute(c.stream, args);
+  std::byte* out =
+      static_cast<std::byte*>(y) + static_cast<size_t>(columns.begin) * typeSize(options_.output);
+  std::unordered_map<int, dnnl::memory> args = {
+      {DNNL_ARG_SRC, dnnl::memory(kernel.src, engine, const_cast<void*>(x))},
+      {DNNL_ARG_WEIGHTS, impl_->packed[tile][kernel.packed]},
+      {DNNL_ARG_DST, dnnl::memory(kernel.dst, engine, out)},
+      {DNNL_ARG_SCRATCHPAD, dnnl::memory(kernel.scratch, engine, c.scratch.data())}};
+  if (!impl_->bias.empty())
+    args.emplace(
+        DNNL_ARG_BIAS,
+        dnnl::memory(kernel.bias, engine, const_cast<float*>(impl_->bias.data()) + columns.begin));
+  kernel.primitive.execute(c.stream, args);
   c.stream.wait();
 }
 
-void toBfloat16(const float* in, uint16_t* out, int64_t n) {
+void PackedLinear::run(const void* x, void* y, int64_t rows) const {
+  if (impl_->tiles.size() == 1) {
+    runTile(x, y, rows, 0);
+    return;
+  }
+  // Isolated: a thread waiting here must not pick up the caller's other work (which may use
+  // the caller's per-thread buffers).
+  tbb::this_task_arena::isolate(
+      [&] { tbb::parallel_for(0, tiles(), [&](int32_t t) { runTile(x, y, rows, t); }); });
+}
+
+[[gnu::target_clones("arch=x86-64-v4", "default")]] void toBfloat16(const float* in, uint16_t* out,
+                                                                    int64_t n) {
   for (int64_t i = 0; i < n; ++i) {
     uint32_t bits;
     std::memcpy(&bits, &in[i], 4);
-    // Round to nearest even; NaN stays NaN because its mantissa bits keep it above infinity.
-    bits += 0x7fffu + ((bits >> 16) & 1u);
-    out[i] = static_cast<uint16_t>(bits >> 16);
+    // Round to nearest even; a NaN keeps a mantissa bit so that it cannot round to infinity.
+    const bool nan = (bits & 0x7fffffffu) > 0x7f800000u;
+    const uint32_t rounded = (bits + 0x7fffu + ((bits >> 16) & 1u)) >> 16;
+    out[i] = static_cast<uint16_t>(nan ? (bits >> 16) | 0x40u : rounded);
   }
 }
 
-void fromBfloat16(const uint16_t* in, float* out, int64_t n) {
+[[gnu::target_clones("arch=x86-64-v4", "default")]] void fromBfloat16(const uint16_t* in,
+                                                                      float* out, int64_t n) {
   for (int64_t i = 0; i < n; ++i) {
     const uint32_t bits = static_cast<uint32_t>(in[i]) << 16;
     std::memcpy(&out[i], &bits, 4);
@@ -184,11 +236,9 @@ double measureGemmGflops(int64_t m, int64_t n, int64_t k, GemmType type, int32_t
                       LinearOptions{type, GemmType::kF32});
   linear.prepare(m);
   std::vector<std::vector<std::byte>> xs(threads), ys(threads);
-  std::vector<std::unique_ptr<GemmContext>> contexts(threads);
   for (int32_t t = 0; t < threads; ++t) {
     xs[t].assign(static_cast<size_t>(m * k) * typeSize(type), std::byte{0x3c});
     ys[t].resize(static_cast<size_t>(m * n) * 4);
-    contexts[t] = std::make_unique<GemmContext>();
   }
   std::atomic<int64_t> products{0};
   const auto start = std::chrono::steady_clock::now();
@@ -196,9 +246,9 @@ double measureGemmGflops(int64_t m, int64_t n, int64_t k, GemmType type, int32_t
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   };
   tbb::parallel_for(0, threads, [&](int32_t t) {
-    linear.run(xs[t].data(), ys[t].data(), m, *contexts[t]);  // warm-up
+    linear.run(xs[t].data(), ys[t].data(), m);  // warm-up
     while (elapsed() < seconds) {
-      linear.run(xs[t].data(), ys[t].data(), m, *contexts[t]);
+      linear.run(xs[t].data(), ys[t].data(), m);
       products.fetch_add(1);
     }
   });

@@ -1,8 +1,8 @@
 // The GEMM backend (oneDNN): y = x W^T + b with weights packed once.
-// Every product runs single-threaded on the calling thread, with primitives created for a fixed
-// set of row counts: oneDNN picks its kernel (and so its summation order) from the shape and the
-// thread count, so fixing both makes each output row a function of its input row alone. Callers
-// get parallelism by running independent products on several threads at once.
+// Every product runs single-threaded, with primitives created for a fixed set of row counts and
+// fixed column tiles: oneDNN picks its kernel (and so its summation order) from the shape and the
+// thread count, so fixing both makes each output row a function of its input row alone.
+// Parallelism comes from running independent products (and tiles) on several threads at once.
 #pragma once
 
 #include <cstdint>
@@ -25,20 +25,6 @@ struct LinearOptions {
   bool accumulate = false;  // y += x W^T + b (residual connections)
 };
 
-// Per-thread state for running products: the oneDNN stream and a scratchpad buffer.
-class GemmContext {
- public:
-  GemmContext();
-  ~GemmContext();
-  GemmContext(const GemmContext&) = delete;
-  GemmContext& operator=(const GemmContext&) = delete;
-
- private:
-  friend class PackedLinear;
-  struct Impl;
-  std::unique_ptr<Impl> impl_;
-};
-
 // A linear layer, weight [out, in] row-major (torch.nn.Linear), bias [out] or empty.
 class PackedLinear {
  public:
@@ -56,9 +42,16 @@ class PackedLinear {
   // Creates the kernel for `rows` rows (and packs the weights in its layout, shared between
   // shapes where the layouts agree). Not thread-safe; call before running in parallel.
   void prepare(int64_t rows);
+  // Frees the unpacked copy of the weights once every shape is prepared (prepare() may not be
+  // called after).
+  void releaseSource();
   // x [rows, in] of options().input, y [rows, out] of options().output, rows row-major with
-  // leading dimensions in and out. `rows` must have been prepared.
-  void run(const void* x, void* y, int64_t rows, GemmContext& context) const;
+  // leading dimensions in and out. `rows` must have been prepared. The output columns are split
+  // in fixed tiles, each always the same product: run() shares them among idle threads,
+  // runTile() computes one; either way every value is the same.
+  void run(const void* x, void* y, int64_t rows) const;
+  void runTile(const void* x, void* y, int64_t rows, int32_t tile) const;
+  int32_t tiles() const;
 
  private:
   struct Impl;
@@ -72,7 +65,7 @@ void toBfloat16(const float* in, uint16_t* out, int64_t n);
 void fromBfloat16(const uint16_t* in, float* out, int64_t n);
 
 // Raw backend speed: GFLOP/s (2 M N K per product) of y[M,N] = x[M,K] W^T on `threads`
-// threads, each running its own single-threaded product of that shape, as the encoders do.
+// threads, each running its own products of that shape through run(), as the encoders do.
 double measureGemmGflops(int64_t m, int64_t n, int64_t k, GemmType type, int32_t threads,
                          double seconds);
 

@@ -18,6 +18,7 @@ class OracleLocalizer final : public Localizer {
   // glimpses from firing.
   explicit OracleLocalizer(float min_fraction = 0.0009f) : min_fraction_(min_fraction) {}
   const char* name() const override { return "oracle"; }
+  float minFraction() const { return min_fraction_; }
   void localize(const LocalizeInputs& inputs, Table& table) override;
 
  private:

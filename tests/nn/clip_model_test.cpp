@@ -497,14 +497,13 @@ TEST(Gemm, MatchesPlainProduct) {
   fill(w, static_cast<size_t>(k) * n, rng, 1.0f);
   fill(b, static_cast<size_t>(n), rng, 1.0f);
   fill(x, static_cast<size_t>(m) * k, rng, 1.0f);
-  GemmContext context;
   for (const bool gelu : {false, true}) {
     PackedLinear lin(w, b, k, n,
                      {GemmType::kF32, GemmType::kF32,
                       gelu ? GemmActivation::kQuickGelu : GemmActivation::kNone, true});
     lin.prepare(m);
     std::vector<float> y(m * n, 0.5f);
-    lin.run(x.data(), y.data(), m, context);
+    lin.run(x.data(), y.data(), m);
     for (int64_t r = 0; r < m; ++r)
       for (int32_t o = 0; o < n; ++o) {
         double s = b[o];
@@ -530,9 +529,8 @@ TEST(Gemm, Bf16RoundsInputs) {
   fromBfloat16(wb.data(), wr.data(), static_cast<int64_t>(w.size()));
   PackedLinear lin(w, {}, k, n, {GemmType::kBF16, GemmType::kF32});
   lin.prepare(m);
-  GemmContext context;
   std::vector<float> y(m * n);
-  lin.run(xb.data(), y.data(), m, context);
+  lin.run(xb.data(), y.data(), m);
   for (int64_t r = 0; r < m; ++r)
     for (int32_t o = 0; o < n; ++o) {
       double s = 0;
@@ -540,6 +538,15 @@ TEST(Gemm, Bf16RoundsInputs) {
       EXPECT_NEAR(y[r * n + o], s, 1e-4) << r << " " << o;
     }
   for (size_t i = 0; i < x.size(); ++i) EXPECT_EQ(xb[i], floatToBfloat16(x[i])) << i;
+  // A NaN whose payload is only in the low bits stays a NaN.
+  const uint32_t nan_bits = 0x7f800001u;
+  float nan;
+  std::memcpy(&nan, &nan_bits, 4);
+  uint16_t nan_b = 0;
+  toBfloat16(&nan, &nan_b, 1);
+  float back = 0;
+  fromBfloat16(&nan_b, &back, 1);
+  EXPECT_TRUE(std::isnan(back));
 }
 
 }  // namespace

@@ -16,20 +16,10 @@ namespace cow::nn {
 namespace {
 
 namespace fs = std::filesystem;
+using cow::testing::errorOf;
 using ::testing::HasSubstr;
 
 fs::path fixture(const std::string& name) { return fs::path(COW_CLIP_FIXTURES) / name; }
-
-template <typename F>
-std::string errorOf(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no cow::Error thrown";
-  return "";
-}
 
 // Every weight vector of the canonical form, named, in a fixed order.
 std::vector<std::pair<std::string, const std::vector<float>*>> allVectors(const ClipWeights& w) {

@@ -17,21 +17,10 @@ namespace cow::nn {
 namespace {
 
 namespace fs = std::filesystem;
+using cow::testing::errorOf;
 using ::testing::HasSubstr;
 
 fs::path fixture(const std::string& name) { return fs::path(COW_CLIP_FIXTURES) / name; }
-
-// The message of the cow::Error that `f` throws ("" and a test failure when it throws none).
-template <typename F>
-std::string errorOf(F&& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  ADD_FAILURE() << "no cow::Error thrown";
-  return "";
-}
 
 // A file with the given header text and `data_bytes` zero bytes after it.
 void writeRaw(const fs::path& path, const std::string& header, size_t data_bytes) {

@@ -1,5 +1,5 @@
-// Helpers the test binaries share: scratch folders, the catalog with the build tree's model
-// cache, and a small hand-made house.
+// Helpers the test binaries share: scratch folders, the message of an expected error, the catalog
+// with the build tree's model cache, and a small hand-made house.
 #pragma once
 
 #include <unistd.h>
@@ -9,6 +9,9 @@
 #include <string>
 #include <system_error>
 
+#include <gtest/gtest.h>
+
+#include "engine/error.hpp"
 #include "scenes/catalog.hpp"
 #include "scenes/house.hpp"
 
@@ -35,6 +38,18 @@ class TempDir {
  private:
   std::filesystem::path path_;
 };
+
+// The message of the cow::Error that `f` throws ("" and a test failure when it throws none).
+template <typename F>
+std::string errorOf(F&& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  ADD_FAILURE() << "no cow::Error thrown";
+  return "";
+}
 
 // The installed catalogs, with models cached in the build tree (shared by the tests that load
 // real models, never the user's cache).
