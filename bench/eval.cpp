@@ -1,11 +1,16 @@
 // End-to-end throughput of the batched ObjectNav loop (render, failure check, odometry, oracle
 // localizer, mapping, FBE policy, act, metrics) on a generated house: steps/s against batch
 // size with each system's share of the tick, and the table's memory per slot. One JSON line
-// per batch size. Usage: bench_eval [seconds per batch, default 3] [batches, default 1,16,64,256]
+// per batch size. Then the same loop at batch 64 with an episode video (systems/video) recorded
+// for every episode, against the loop without: one "eval_video" line with both steps/s.
+// Usage: bench_eval [seconds per batch, default 3] [batches, default 1,16,64,256]
+//        [video batches, default 64; 0: none]
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <memory>
+#include <set>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -18,6 +23,7 @@
 #include "scenes/episodes.hpp"
 #include "systems/localize/oracle.hpp"
 #include "systems/navigation.hpp"
+#include "systems/video.hpp"
 
 int main(int argc, char** argv) {
   using namespace cow;
@@ -27,6 +33,16 @@ int main(int argc, char** argv) {
     const auto parsed = bench::parseBatchList("bench_eval", argv[2]);
     if (!parsed) return 2;
     batches = *parsed;
+  }
+  std::vector<int32_t> video_batches = {64};
+  if (argc > 3) {
+    if (std::string(argv[3]) == "0") {
+      video_batches.clear();
+    } else {
+      const auto parsed = bench::parseBatchList("bench_eval", argv[3]);
+      if (!parsed) return 2;
+      video_batches = *parsed;
+    }
   }
   const std::string preset = "habitat-like";
   const bench::BenchHouse house = bench::benchHouse(preset, 0);
@@ -40,7 +56,8 @@ int main(int argc, char** argv) {
   std::printf("{\"bench\":\"eval_setup\",\"house\":\"%s\",\"episodes\":%zu}\n",
               house.scene.name.c_str(), episodes.size());
 
-  for (int32_t batch : batches) {
+  // One measurement: steps/s of the loop at `batch`, with videos of every episode or without.
+  const auto measure = [&](int32_t batch, const std::filesystem::path& video_dir) {
     Config config = presetConfig(preset);
     config.batch_size = batch;
     NavigationSetup setup = navigationSetupFor(config);
@@ -57,20 +74,27 @@ int main(int argc, char** argv) {
     std::vector<int64_t> ids(episodes.size());
     for (size_t i = 0; i < ids.size(); ++i) ids[i] = static_cast<int64_t>(i);
     EpisodeStream stream(ids, batch);
+    VideoConfig video_config;
+    video_config.dir = video_dir;
+    const std::set<int64_t> filmed =
+        video_dir.empty() ? std::set<int64_t>{} : std::set<int64_t>(ids.begin(), ids.end());
+    EpisodeVideoRecorder videos(video_config, filmed, batch);
     const auto start_slots = [&] {
       for (int32_t slot : stream.fill()) {
         const ObjectNavEpisode& e = episodes[static_cast<size_t>(stream.episodeIn(slot))];
         world.start(slot, stream.episodeIn(slot), e,
                     sampled.goals_by_category.at(goalsKey(e.scene_id, e.object_category)));
+        videos.begin(world, slot);
       }
     };
     const auto tick = [&] {
       start_slots();
       world.tick();
+      videos.record(world);
       const int64_t stepped = stream.activeCount();
       for (int32_t slot = 0; slot < batch; ++slot)
         if (world.ended(slot)) {
-          world.finish(slot, SuccessDefinition::kHabitat);
+          videos.finish(slot, world.finish(slot, SuccessDefinition::kHabitat));
           stream.finish(slot);
         }
       return stepped;
@@ -96,13 +120,34 @@ int main(int argc, char** argv) {
     for (const StepTiming& t : timings)
       shares[t.name] =
           total_ns > 0 ? static_cast<double>(t.total_ns) / static_cast<double>(total_ns) : 0.0;
-    nlohmann::json line = {{"bench", "eval"},
-                           {"batch", batch},
-                           {"ticks", ticks},
-                           {"steps", steps},
-                           {"steps_per_s", static_cast<double>(steps) / elapsed},
-                           {"bytes_per_slot", bytes_per_slot},
-                           {"share", shares}};
+    return nlohmann::json{{"bench", "eval"},
+                          {"batch", batch},
+                          {"ticks", ticks},
+                          {"steps", steps},
+                          {"steps_per_s", static_cast<double>(steps) / elapsed},
+                          {"bytes_per_slot", bytes_per_slot},
+                          {"share", shares},
+                          {"videos_written", videos.written()}};
+  };
+  for (int32_t batch : batches) {
+    nlohmann::json line = measure(batch, {});
+    line.erase("videos_written");
+    std::printf("%s\n", line.dump().c_str());
+    std::fflush(stdout);
+  }
+  const std::filesystem::path video_dir =
+      std::filesystem::temp_directory_path() / "cow_bench_videos";
+  for (int32_t batch : video_batches) {
+    const double plain = measure(batch, {})["steps_per_s"].get<double>();
+    const nlohmann::json filmed = measure(batch, video_dir);
+    std::filesystem::remove_all(video_dir);
+    const double with_videos = filmed["steps_per_s"].get<double>();
+    const nlohmann::json line = {{"bench", "eval_video"},
+                                 {"batch", batch},
+                                 {"steps_per_s", plain},
+                                 {"steps_per_s_with_videos", with_videos},
+                                 {"video_cost", plain > 0 ? 1.0 - with_videos / plain : 0.0},
+                                 {"videos_written", filmed["videos_written"]}};
     std::printf("%s\n", line.dump().c_str());
     std::fflush(stdout);
   }

@@ -431,6 +431,23 @@ int32_t NavMesh::largestIsland() const { return islandCount() > 0 ? 0 : -1; }
 float NavMesh::navigableArea() const { return impl_->total_area; }
 const dtNavMesh* NavMesh::detour() const { return impl_->nav.get(); }
 
+std::vector<std::vector<Vec2f>> NavMesh::polygonOutlines() const {
+  std::vector<std::vector<Vec2f>> outlines;
+  const dtNavMesh* mesh = impl_->nav.get();
+  const dtMeshTile* tile = mesh->getTile(0);
+  if (tile == nullptr || tile->header == nullptr) return outlines;
+  outlines.reserve(static_cast<size_t>(impl_->polygon_count));
+  for (int32_t i = 0; i < impl_->polygon_count; ++i) {
+    const dtPoly& poly = tile->polys[i];
+    std::vector<Vec2f>& outline = outlines.emplace_back();
+    for (int v = 0; v < poly.vertCount; ++v) {
+      const float* p = &tile->verts[poly.verts[v] * 3];
+      outline.push_back({p[0], p[2]});
+    }
+  }
+  return outlines;
+}
+
 void NavQuery::QueryDeleter::operator()(dtNavMeshQuery* query) const { dtFreeNavMeshQuery(query); }
 
 NavQuery::NavQuery(const NavMesh& mesh)

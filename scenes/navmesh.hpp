@@ -74,6 +74,9 @@ class NavMesh {
 
   // The Detour mesh itself (one tile), for debug drawing and tools; read-only.
   const dtNavMesh* detour() const;
+  // Every polygon's outline seen from above, (x, z) metres, in polygon order; for drawing the
+  // walkable area on a map.
+  std::vector<std::vector<Vec2f>> polygonOutlines() const;
 
  private:
   friend class NavQuery;

@@ -46,3 +46,9 @@ target_sources(cow_systems PRIVATE
   navigation.cpp
   pipeline.cpp
 )
+
+# Episode videos.
+target_sources(cow_systems PRIVATE
+  video.cpp
+)
+target_link_libraries(cow_systems PRIVATE opencv_videoio opencv_imgproc opencv_core)

@@ -194,6 +194,16 @@ EpisodeResult NavigationWorld::finish(int32_t slot, SuccessDefinition headline) 
   return evaluateEpisode(m, headline);
 }
 
+int64_t NavigationWorld::episodeId(int32_t slot) const {
+  return slot_episodes_[static_cast<size_t>(slot)].episode_id;
+}
+const std::string& NavigationWorld::episodeCategory(int32_t slot) const {
+  return slot_episodes_[static_cast<size_t>(slot)].category;
+}
+const std::vector<ObjectGoal>& NavigationWorld::episodeGoals(int32_t slot) const {
+  return slot_episodes_[static_cast<size_t>(slot)].goals;
+}
+
 int32_t NavigationWorld::loadedHouses() const {
   int32_t n = 0;
   for (const HouseSlot& h : houses_) n += h.house != nullptr;

@@ -77,6 +77,14 @@ class NavigationWorld {
   // The ended episode's metrics; frees the slot.
   EpisodeResult finish(int32_t slot, SuccessDefinition headline);
 
+  // The setup the world runs with (its camera, for readers of the image columns).
+  const NavigationSetup& setup() const { return setup_; }
+  // The episode started in `slot` (its id, goal category and goal instances); kept after
+  // finish until the slot starts another, so an ended episode can still be described.
+  int64_t episodeId(int32_t slot) const;
+  const std::string& episodeCategory(int32_t slot) const;
+  const std::vector<ObjectGoal>& episodeGoals(int32_t slot) const;
+
   // Houses in memory and the bytes their geometry takes (for the run log).
   int32_t loadedHouses() const;
   int64_t loadedHouseBytes() const;

@@ -72,14 +72,8 @@ Json meansJson(const MetricMeans& m) {
   return j;
 }
 
-// Fixed decimals, locale-independent and correctly rounded.
-std::string fixed(double v, int decimals) {
-  char buf[64];
-  auto [end, ec] = std::to_chars(buf, buf + sizeof(buf), v, std::chars_format::fixed, decimals);
-  COW_ASSERT(ec == std::errc());
-  return std::string(buf, end);
-}
-std::string percent(double fraction) { return fixed(100.0 * fraction, 1); }
+std::string fixed(double v, int decimals) { return formatFixed(v, decimals); }
+std::string percent(double fraction) { return formatPercent(fraction); }
 
 std::string headlineText(SuccessDefinition d) {
   return d == SuccessDefinition::kCow
@@ -256,5 +250,14 @@ void writeSummary(const Summary& summary, const std::filesystem::path& run_dir) 
   writeFile(run_dir / "summary.json", summaryJson(summary));
   writeFile(run_dir / "summary.md", summaryMarkdown(summary));
 }
+
+std::string formatFixed(double value, int decimals) {
+  char buf[64];
+  auto [end, ec] = std::to_chars(buf, buf + sizeof(buf), value, std::chars_format::fixed, decimals);
+  COW_ASSERT(ec == std::errc());
+  return std::string(buf, end);
+}
+
+std::string formatPercent(double fraction) { return formatFixed(100.0 * fraction, 1); }
 
 }  // namespace cow

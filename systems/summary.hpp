@@ -69,6 +69,11 @@ std::string summaryJson(const Summary& summary);
 // failure counts. Success, SPL, SoftSPL and action success in percent with one decimal;
 // distance to goal in metres with two; steps with one.
 std::string summaryMarkdown(const Summary& summary);
+
+// The number formats of summary.md, for every other view of the same numbers (the HTML report):
+// fixed decimals, locale-independent and correctly rounded; a fraction as a percent with one.
+std::string formatFixed(double value, int decimals);
+std::string formatPercent(double fraction);
 // Writes summary.json and summary.md into `run_dir` (which must exist); cow::Error naming the
 // file when one cannot be written.
 void writeSummary(const Summary& summary, const std::filesystem::path& run_dir);

@@ -10,6 +10,9 @@ add_executable(cow
   localize_bench_command.cpp
   episodes_command.cpp
   render_command.cpp
+  render_map_command.cpp
+  report.cpp
+  report_command.cpp
   scenes_command.cpp
 )
 target_include_directories(cow PRIVATE ${CMAKE_SOURCE_DIR})

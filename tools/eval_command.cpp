@@ -3,6 +3,7 @@
 // killed run loses only the episodes in flight and --resume goes on from there.
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -10,6 +11,7 @@
 #include <memory>
 #include <set>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "engine/config.hpp"
@@ -23,10 +25,12 @@
 #include "systems/localize/oracle.hpp"
 #include "systems/navigation.hpp"
 #include "systems/summary.hpp"
+#include "systems/video.hpp"
 #include "tools/clip_setup.hpp"
 #include "tools/commands.hpp"
 #include "tools/common.hpp"
 #include "tools/episode_generation.hpp"
+#include "tools/report.hpp"
 
 namespace cow::tools {
 namespace {
@@ -45,6 +49,9 @@ struct EvalOptions {
   int64_t limit = 0;
   std::string out = "runs/eval";
   bool resume = false;
+  bool report = true;     // RUN/report.html at the end
+  int64_t video = 0;      // videos of the first N episodes
+  std::string video_ids;  // or of these, comma-separated
   std::vector<std::string> overrides;
   CatalogOptions catalog;
   LocalizerConfig clip;  // --clip-weights, --prompts, --precision
@@ -81,6 +88,28 @@ void dropTornLastLine(const fs::path& log_path) {
   fs::resize_file(log_path, keep);
 }
 
+// The episode ids --video / --video-ids select; an id the dataset does not hold is an error.
+std::set<int64_t> videoEpisodes(const EvalOptions& options, int64_t episodes) {
+  std::set<int64_t> ids;
+  if (options.video < 0) throw Error("--video", "must be at least 0");
+  for (int64_t i = 0; i < std::min(options.video, episodes); ++i) ids.insert(i);
+  std::string_view rest = options.video_ids;
+  while (!rest.empty()) {
+    const size_t comma = std::min(rest.find(','), rest.size());
+    const std::string item(rest.substr(0, comma));
+    rest.remove_prefix(std::min(comma + 1, rest.size()));
+    const bool digits = !item.empty() && item.size() <= 18 &&
+                        item.find_first_not_of("0123456789") == std::string::npos;
+    if (!digits) throw Error("--video-ids", "'" + item + "' is not an episode id");
+    const int64_t id = std::stoll(item);
+    if (id >= episodes)
+      throw Error("--video-ids",
+                  "no episode " + item + " (the run has " + std::to_string(episodes) + ")");
+    ids.insert(id);
+  }
+  return ids;
+}
+
 void run(const EvalOptions& options) {
   if (options.explorer != "fbe")
     throw Error("--explorer", "'" + options.explorer + "' is not available (known: fbe)");
@@ -104,6 +133,8 @@ void run(const EvalOptions& options) {
   if (options.limit > 0 && static_cast<int64_t>(dataset.episodes.size()) > options.limit)
     dataset.episodes.resize(static_cast<size_t>(options.limit));
 
+  const std::set<int64_t> video_ids =
+      videoEpisodes(options, static_cast<int64_t>(dataset.episodes.size()));
   const fs::path run_dir = options.out;
   fs::create_directories(run_dir);
   const fs::path log_path = run_dir / "episodes.jsonl";
@@ -134,6 +165,10 @@ void run(const EvalOptions& options) {
   NavigationSetup setup = navigationSetupFor(config);
   NavigationWorld world(setup, loader, *loaded.localizer, config.categories);
   const SuccessDefinition headline = headlineSuccessFor(config.preset);
+  VideoConfig video_config;
+  video_config.dir = run_dir / "videos";
+  video_config.headline = headline;
+  EpisodeVideoRecorder videos(video_config, video_ids, world.capacity());
 
   EpisodeLog log(log_path);
   const auto t0 = std::chrono::steady_clock::now();
@@ -150,12 +185,15 @@ void run(const EvalOptions& options) {
       if (goals == dataset.goals_by_category.end())
         throw Error(episodes_file.string(), "episode " + episode.episode_id + " has no goals");
       world.start(slot, index, episode, goals->second);
+      videos.begin(world, slot);
     }
     world.tick();
+    videos.record(world);
     steps += stream.activeCount();
     for (int32_t slot = 0; slot < world.capacity(); ++slot) {
       if (!world.ended(slot)) continue;
       const EpisodeResult result = world.finish(slot, headline);
+      videos.finish(slot, result);
       log.write(result);
       results.push_back(result);
       successes +=
@@ -176,9 +214,10 @@ void run(const EvalOptions& options) {
 
   const Summary summary = summarize(results, headline, config.categories);
   writeSummary(summary, run_dir);
+  if (options.report) writeRunReport({run_dir}, run_dir / "report.html");
   std::printf("%s", summaryMarkdown(summary).c_str());
-  std::printf("\nresults in %s (episodes.jsonl, summary.json, summary.md, config.json)\n",
-              run_dir.string().c_str());
+  std::printf("\nresults in %s (episodes.jsonl, summary.json, summary.md, config.json%s)\n",
+              run_dir.string().c_str(), options.report ? ", report.html" : "");
 }
 
 }  // namespace
@@ -206,6 +245,11 @@ void registerEvalCommand(CLI::App& app) {
   cmd->add_option("--limit", options->limit, "Run only the first N episodes");
   cmd->add_option("--out", options->out, "Run directory")->capture_default_str();
   cmd->add_flag("--resume", options->resume, "Skip the episodes already in RUN/episodes.jsonl");
+  cmd->add_flag("!--no-report", options->report, "Do not write RUN/report.html at the end");
+  cmd->add_option("--video", options->video,
+                  "Write RUN/videos/episode_<id>.mp4 for the first N episodes");
+  cmd->add_option("--video-ids", options->video_ids,
+                  "Write videos of these episode ids (comma-separated)");
   cmd->add_option("--set", options->overrides, "Config override key=value (repeatable)");
   addCatalogOptions(*cmd, options->catalog);
   addClipOptions(*cmd, options->clip);

@@ -14,10 +14,12 @@ int main(int argc, char** argv) {
   app.set_help_all_flag("--help-all", "Print help for every subcommand");
   cow::tools::registerScenesCommand(app);
   cow::tools::registerRenderCommand(app);
+  cow::tools::registerRenderMapCommand(app);
   cow::tools::registerEpisodesCommand(app);
   cow::tools::registerEvalCommand(app);
   cow::tools::registerExploreBenchCommand(app);
   cow::tools::registerClipCommand(app);
+  cow::tools::registerReportCommand(app);
   cow::tools::registerLocalizeBenchCommand(app);
   try {
     app.parse(argc, argv);

@@ -2,9 +2,21 @@
 cow_add_test_binary(cow_tools_tests
   cli_test.cpp
   eval_test.cpp
+  report_test.cpp
+  render_map_test.cpp
 )
 target_include_directories(cow_tools_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(cow_tools_tests PRIVATE opencv_core opencv_imgcodecs)
 target_compile_definitions(cow_tools_tests PRIVATE COW_BINARY="$<TARGET_FILE:cow>"
                            COW_CLIP_FIXTURES="${CMAKE_SOURCE_DIR}/tests/data/clip")
 add_dependencies(cow_tools_tests cow)
+# Files tests leave for people to look at (report_test.cpp's browser screenshot).
+target_compile_definitions(cow_tools_tests PRIVATE
+                           COW_TEST_ARTIFACTS="${CMAKE_BINARY_DIR}/test-artifacts")
+target_link_libraries(cow_tools_tests PRIVATE nlohmann_json::nlohmann_json)
+
+# Episode videos (cow eval --video).
+target_sources(cow_tools_tests PRIVATE
+  video_test.cpp
+)
+target_link_libraries(cow_tools_tests PRIVATE opencv_videoio)

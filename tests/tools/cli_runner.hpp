@@ -68,4 +68,29 @@ class CliTest : public ::testing::Test {
   fs::path dir_;
 };
 
+// A CLI test with a small generated dataset in its folder: robothor-like val houses
+// (data/houses, 2 unless a test asks for another size) and episodes in each
+// (data/episodes.json.gz, 5 per house).
+class SmallDatasetTest : public CliTest {
+ protected:
+  explicit SmallDatasetTest(int house_count = 2, int episodes_per_house = 5)
+      : house_count_(house_count), episodes_per_house_(episodes_per_house) {}
+  void SetUp() override {
+    CliTest::SetUp();
+    ASSERT_EQ(cow("scenes gen --preset robothor-like --split val --count " +
+                  std::to_string(house_count_) + " --out " + houses().string())
+                  .exit_code,
+              0);
+    const Result gen =
+        cow("episodes gen --preset robothor-like --split val --houses " + houses().string() +
+            " --per-house " + std::to_string(episodes_per_house_) + " --out " + dataset().string());
+    ASSERT_EQ(gen.exit_code, 0) << gen.err;
+  }
+  fs::path houses() const { return dir_ / "data" / "houses"; }
+  fs::path dataset() const { return dir_ / "data" / "episodes.json.gz"; }
+
+ private:
+  int house_count_, episodes_per_house_;
+};
+
 }  // namespace cow::testing

@@ -23,21 +23,8 @@ namespace fs = std::filesystem;
 using cow::testing::readFile;
 using cow::testing::Result;
 
-class EvalTest : public cow::testing::CliTest {
+class EvalTest : public cow::testing::SmallDatasetTest {
  protected:
-  void SetUp() override {
-    CliTest::SetUp();
-    const fs::path houses = dir_ / "data" / "houses";
-    ASSERT_EQ(
-        cow("scenes gen --preset robothor-like --split val --count 2 --out " + houses.string())
-            .exit_code,
-        0);
-    const Result gen = cow("episodes gen --preset robothor-like --split val --houses " +
-                           houses.string() + " --per-house 5 --out " + dataset().string());
-    ASSERT_EQ(gen.exit_code, 0) << gen.err;
-  }
-  fs::path dataset() const { return dir_ / "data" / "episodes.json.gz"; }
-
   Result eval(const std::string& run, const std::string& extra) {
     return cow("eval --preset robothor-like --episodes " + dataset().string() + " --out " +
                (dir_ / run).string() + " " + extra);
@@ -67,7 +54,7 @@ TEST_F(EvalTest, ResultsDoNotDependOnThreadsOrBatch) {
   EXPECT_EQ(readFile(dir_ / "one" / "summary.json"), readFile(dir_ / "many" / "summary.json"));
   // The oracle navigator finds most goals in these small apartments.
   EXPECT_NE(one.out.find("| overall | 10 |"), std::string::npos) << one.out;
-  for (const char* file : {"config.json", "summary.md"})
+  for (const char* file : {"config.json", "summary.md", "report.html"})
     EXPECT_TRUE(fs::exists(dir_ / "one" / file)) << file;
 }
 

@@ -1,0 +1,392 @@
+#include "systems/video.hpp"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <span>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "components/action.hpp"
+#include "components/episode.hpp"
+#include "components/explore.hpp"
+#include "components/map.hpp"
+#include "components/observation.hpp"
+#include "components/odometry.hpp"
+#include "components/pose.hpp"
+#include "components/saliency.hpp"
+#include "engine/error.hpp"
+
+namespace cow {
+
+namespace {
+
+constexpr int32_t kCaptionPx = 44;
+constexpr double kSaliencyAlpha = 0.55;
+// BGR colours of the map.
+const cv::Vec3b kUnknownColour{48, 48, 48};
+const cv::Vec3b kFreeColour{205, 205, 205};
+const cv::Vec3b kOccupiedColour{110, 60, 25};
+const cv::Vec3b kFrontierColour{230, 200, 0};
+const cv::Scalar kPathColour{40, 170, 40};
+const cv::Scalar kEstimatedColour{0, 140, 255};
+const cv::Scalar kTrueColour{255, 0, 255};
+const cv::Scalar kGoalColour{0, 230, 255};
+const cv::Scalar kFiredColour{0, 255, 255};
+
+const char* actionName(int32_t action) {
+  switch (static_cast<Action>(action)) {
+    case Action::kStop:
+      return "STOP";
+    case Action::kMoveForward:
+      return "MOVE_FORWARD";
+    case Action::kTurnLeft:
+      return "TURN_LEFT";
+    case Action::kTurnRight:
+      return "TURN_RIGHT";
+  }
+  return "?";
+}
+
+const char* modeName(int32_t mode) {
+  switch (static_cast<FbeMode>(mode)) {
+    case FbeMode::kSpin:
+      return "spin";
+    case FbeMode::kExplore:
+      return "explore";
+    case FbeMode::kExploit:
+      return "exploit";
+  }
+  return "?";
+}
+
+int32_t evenAtLeast2(double v) { return std::max(2, static_cast<int32_t>(std::lround(v / 2)) * 2); }
+
+void putLine(cv::Mat& frame, const std::string& text, int32_t y, const cv::Scalar& colour) {
+  cv::putText(frame, text, {8, y}, cv::FONT_HERSHEY_SIMPLEX, 0.5, colour, 1, cv::LINE_AA);
+}
+
+}  // namespace
+
+std::filesystem::path episodeVideoPath(const VideoConfig& config, int64_t episode_id) {
+  return config.dir / ("episode_" + std::to_string(episode_id) + ".mp4");
+}
+
+int64_t episodeVideoFrames(const VideoConfig& config, int64_t steps) {
+  return steps + config.outcome_frames;
+}
+
+struct EpisodeVideoRecorder::SlotVideo {
+  int64_t episode_id = -1;
+  std::filesystem::path path;
+  cv::VideoWriter writer;
+  // The true pose the current frame was rendered at: after a tick kTruePose already holds the
+  // pose the act step moved to, while kRgb and kEstimatedPose belong to the pose before it.
+  Pose view_pose;
+  cv::Mat frame;        // the last frame written, reused for the outcome
+  std::string caption;  // its first caption line
+  int32_t steps = 0;
+  // Work images, reused every frame.
+  cv::Mat rgb, saliency8, heat, depth8, depth_colour, cells, fired_mask;
+};
+
+EpisodeVideoRecorder::EpisodeVideoRecorder(VideoConfig config, std::set<int64_t> episodes,
+                                           int32_t capacity)
+    : config_(std::move(config)), episodes_(std::move(episodes)) {
+  slots_.resize(static_cast<size_t>(capacity));
+}
+
+EpisodeVideoRecorder::~EpisodeVideoRecorder() = default;
+
+void EpisodeVideoRecorder::begin(const NavigationWorld& world, int32_t slot) {
+  std::unique_ptr<SlotVideo>& v = slots_[static_cast<size_t>(slot)];
+  v.reset();
+  const int64_t id = world.episodeId(slot);
+  if (!episodes_.contains(id)) return;
+  const Camera& camera = world.setup().camera;
+  const int32_t image_w = evenAtLeast2(static_cast<double>(config_.panel_px) * camera.width /
+                                       std::max(1, camera.height));
+  const cv::Size size(2 * image_w + config_.panel_px, config_.panel_px + kCaptionPx);
+  auto video = std::make_unique<SlotVideo>();
+  video->episode_id = id;
+  video->path = episodeVideoPath(config_, id);
+  std::error_code ec;
+  std::filesystem::create_directories(config_.dir, ec);
+  if (ec) throw Error(config_.dir.string(), "cannot create the folder: " + ec.message());
+  video->writer.open(video->path.string(), cv::CAP_FFMPEG,
+                     cv::VideoWriter::fourcc('m', 'p', '4', 'v'), config_.fps, size);
+  if (!video->writer.isOpened())
+    throw Error(video->path.string(), "cannot open an MPEG-4 (mp4v) video writer with FFmpeg");
+  video->view_pose = world.table().get(kTruePose)[slot];
+  v = std::move(video);
+}
+
+namespace {
+
+// The RGB frame with the saliency blended over it and the fired region outlined.
+void imagePanel(const Table& table, int32_t slot, const Camera& camera, cv::Mat& work_rgb,
+                cv::Mat& saliency8, cv::Mat& heat, cv::Mat& fired_mask, cv::Mat panel) {
+  const int32_t w = camera.width, h = camera.height;
+  const std::span<const uint8_t> rgb = table.slot(kRgb, slot);
+  const cv::Mat rgb_view(h, w, CV_8UC3, const_cast<uint8_t*>(rgb.data()));
+  cv::cvtColor(rgb_view, work_rgb, cv::COLOR_RGB2BGR);
+  const bool fired = table.get(kLocalizerFired)[slot] != 0;
+  const std::span<const float> saliency = table.slot(kSaliency, slot);
+  saliency8.create(h, w, CV_8UC1);
+  fired_mask.create(h, w, CV_8UC1);
+  bool any = false;
+  for (int32_t i = 0; i < w * h; ++i) {
+    const float s = std::clamp(saliency[static_cast<size_t>(i)], 0.0f, 1.0f);
+    saliency8.data[i] = static_cast<uint8_t>(255.0f * s + 0.5f);
+    fired_mask.data[i] = fired && s > 0 ? 255 : 0;
+    any |= s > 0;
+  }
+  if (any) {
+    cv::applyColorMap(saliency8, heat, cv::COLORMAP_JET);
+    for (int32_t i = 0; i < w * h; ++i) {
+      if (saliency8.data[i] == 0 && saliency[static_cast<size_t>(i)] <= 0) continue;
+      cv::Vec3b& p = work_rgb.at<cv::Vec3b>(i / w, i % w);
+      const cv::Vec3b& q = heat.at<cv::Vec3b>(i / w, i % w);
+      for (int c = 0; c < 3; ++c)
+        p[c] = static_cast<uint8_t>((1 - kSaliencyAlpha) * p[c] + kSaliencyAlpha * q[c] + 0.5);
+    }
+  }
+  cv::resize(work_rgb, panel, panel.size(), 0, 0, cv::INTER_LINEAR);
+  if (fired && any) {
+    std::vector<std::vector<cv::Point>> contours;
+    cv::findContours(fired_mask, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
+    const double sx = static_cast<double>(panel.cols) / w, sy = static_cast<double>(panel.rows) / h;
+    for (auto& contour : contours)
+      for (cv::Point& p : contour)
+        p = {static_cast<int>(std::lround((p.x + 0.5) * sx)),
+             static_cast<int>(std::lround((p.y + 0.5) * sy))};
+    cv::polylines(panel, contours, true, kFiredColour, 2, cv::LINE_AA);
+  }
+}
+
+// Depth with a fixed turbo scale (stable colours from frame to frame), black where nothing is hit.
+void depthPanel(const Table& table, int32_t slot, const Camera& camera, float max_depth,
+                cv::Mat& depth8, cv::Mat& colour, cv::Mat panel) {
+  const int32_t w = camera.width, h = camera.height;
+  const std::span<const float> depth = table.slot(kDepth, slot);
+  depth8.create(h, w, CV_8UC1);
+  for (int32_t i = 0; i < w * h; ++i)
+    depth8.data[i] = static_cast<uint8_t>(
+        255.0f * std::clamp(depth[static_cast<size_t>(i)] / max_depth, 0.0f, 1.0f) + 0.5f);
+  cv::applyColorMap(depth8, colour, cv::COLORMAP_TURBO);
+  for (int32_t i = 0; i < w * h; ++i)
+    if (!(depth[static_cast<size_t>(i)] > 0)) colour.at<cv::Vec3b>(i / w, i % w) = {0, 0, 0};
+  cv::resize(colour, panel, panel.size(), 0, 0, cv::INTER_NEAREST);
+}
+
+// The square of the map shown: the known cells, the goals and both poses with a margin, its
+// side one of a few sizes (at 256 pixels, 2.7 or more per cell up to 96 cells, 12 m) so the zoom
+// changes seldom.
+struct MapWindow {
+  int32_t row = 0, col = 0, size = kMapSize;
+};
+MapWindow mapWindow(std::span<const uint8_t> occupancy, Vec2f origin,
+                    std::span<const Vec2f> points) {
+  int32_t r0 = kMapSize, r1 = -1, c0 = kMapSize, c1 = -1;
+  const auto include = [&](int32_t r, int32_t c) {
+    r0 = std::min(r0, r), r1 = std::max(r1, r), c0 = std::min(c0, c), c1 = std::max(c1, c);
+  };
+  for (int32_t r = 0; r < kMapSize; ++r)
+    for (int32_t c = 0; c < kMapSize; ++c)
+      if (occupancy[static_cast<size_t>(r * kMapSize + c)] != 0) include(r, c);
+  for (const Vec2f& p : points) {
+    const MapIndex i = worldToMapIndex(origin, p.x, p.y);
+    include(std::clamp(i.row, 0, kMapSize - 1), std::clamp(i.col, 0, kMapSize - 1));
+  }
+  constexpr int32_t kMargin = 6;
+  const int32_t need = std::max(r1 - r0, c1 - c0) + 1 + 2 * kMargin;
+  MapWindow w;
+  for (int32_t size : {48, 64, 96, 128, 192, 256}) {
+    w.size = size;
+    if (size >= need) break;
+  }
+  // Centred on the box, on an 8-cell grid so the view does not creep cell by cell.
+  const auto place = [&](int32_t lo, int32_t hi) {
+    const int32_t start = ((lo + hi + 1) / 2 - w.size / 2 + 4) / 8 * 8;
+    return std::clamp(start, 0, kMapSize - w.size);
+  };
+  w.row = place(r0, r1);
+  w.col = place(c0, c1);
+  return w;
+}
+
+// The map window: occupancy, frontier, saliency tint, path, goals and both poses.
+void mapPanel(const NavigationWorld& world, int32_t slot, const Pose& true_pose, cv::Mat& cells,
+              cv::Mat panel) {
+  const Table& table = world.table();
+  const std::span<const uint8_t> occupancy = table.slot(kMapOccupancy, slot);
+  const std::span<const float> saliency = table.slot(kMapSaliency, slot);
+  const Vec2f origin = table.get(kMapOrigin)[slot];
+  const Pose estimated = table.get(kEstimatedPose)[slot];
+  std::vector<Vec2f> points = {{true_pose.position.x, true_pose.position.z},
+                               {estimated.position.x, estimated.position.z}};
+  for (const ObjectGoal& goal : world.episodeGoals(slot))
+    points.push_back({goal.position.x, goal.position.z});
+  const MapWindow view = mapWindow(occupancy, origin, points);
+  const int32_t window = view.size;
+  const auto at = [&](int32_t r, int32_t c) {
+    return static_cast<MapCell>(occupancy[static_cast<size_t>(r * kMapSize + c)]);
+  };
+  cells.create(window, window, CV_8UC3);
+  for (int32_t wr = 0; wr < window; ++wr) {
+    const int32_t r = view.row + wr;
+    for (int32_t wc = 0; wc < window; ++wc) {
+      const int32_t c = view.col + wc;
+      const MapCell cell = at(r, c);
+      cv::Vec3b colour = kUnknownColour;
+      if (cell == MapCell::kOccupied) {
+        colour = kOccupiedColour;
+      } else if (cell == MapCell::kFree) {
+        // A frontier cell: free with an unknown 4-neighbour (the grid's border is not unknown).
+        const bool frontier = (r > 0 && at(r - 1, c) == MapCell::kUnknown) ||
+                              (r + 1 < kMapSize && at(r + 1, c) == MapCell::kUnknown) ||
+                              (c > 0 && at(r, c - 1) == MapCell::kUnknown) ||
+                              (c + 1 < kMapSize && at(r, c + 1) == MapCell::kUnknown);
+        colour = frontier ? kFrontierColour : kFreeColour;
+      }
+      const float s = saliency[static_cast<size_t>(r * kMapSize + c)];
+      if (s > 0) {
+        // Red, stronger with the value, so weak saliency still shows.
+        const float a = 0.35f + 0.65f * std::min(s, 1.0f);
+        colour = {static_cast<uint8_t>((1 - a) * colour[0]),
+                  static_cast<uint8_t>((1 - a) * colour[1]),
+                  static_cast<uint8_t>((1 - a) * colour[2] + a * 255)};
+      }
+      cells.at<cv::Vec3b>(wr, wc) = colour;
+    }
+  }
+  cv::resize(cells, panel, panel.size(), 0, 0, cv::INTER_NEAREST);
+  const double scale = static_cast<double>(panel.cols) / window;
+  constexpr int kShift = 4;  // sub-pixel drawing
+  const auto toPanel = [&](double col, double row) {
+    return cv::Point(static_cast<int>(std::lround((col - view.col) * scale * (1 << kShift))),
+                     static_cast<int>(std::lround((row - view.row) * scale * (1 << kShift))));
+  };
+  const auto worldToPanel = [&](float x, float z) {
+    return toPanel((x - origin.x) / kMapCell, (z - origin.y) / kMapCell);
+  };
+  // The A* path, cell centres.
+  const int32_t length = std::clamp(table.get(kFbePathLength)[slot], 0, kFbePathCapacity);
+  if (length > 1) {
+    const std::span<const int32_t> path = table.slot(kFbePath, slot);
+    std::vector<cv::Point> points;
+    points.reserve(static_cast<size_t>(length));
+    for (int32_t i = 0; i < length; ++i) {
+      const int32_t cell = path[static_cast<size_t>(i)];
+      points.push_back(toPanel(cell % kMapSize + 0.5, cell / kMapSize + 0.5));
+    }
+    cv::polylines(panel, points, false, kPathColour, 2, cv::LINE_AA, kShift);
+  }
+  for (const ObjectGoal& goal : world.episodeGoals(slot)) {
+    const cv::Point p = worldToPanel(goal.position.x, goal.position.z);
+    cv::circle(panel, p, static_cast<int>(6 << kShift), {0, 0, 0}, -1, cv::LINE_AA, kShift);
+    cv::circle(panel, p, static_cast<int>(4 << kShift), kGoalColour, -1, cv::LINE_AA, kShift);
+  }
+  const auto arrow = [&](const Pose& pose, const cv::Scalar& colour) {
+    const Vec3f f = forwardOf(pose.yaw);
+    const cv::Point p = worldToPanel(pose.position.x, pose.position.z);
+    const double len = 16.0 * (1 << kShift);
+    const cv::Point tip(p.x + static_cast<int>(std::lround(f.x * len)),
+                        p.y + static_cast<int>(std::lround(f.z * len)));
+    cv::circle(panel, p, static_cast<int>(3 << kShift), colour, -1, cv::LINE_AA, kShift);
+    cv::arrowedLine(panel, p, tip, colour, 2, cv::LINE_AA, kShift, 0.4);
+  };
+  arrow(true_pose, kTrueColour);
+  arrow(estimated, kEstimatedColour);
+  // Legend.
+  int x = 6;
+  const int y = panel.rows - 8;
+  for (const auto& [label, colour] :
+       {std::pair<const char*, cv::Scalar>{"est.", kEstimatedColour},
+        {"true", kTrueColour},
+        {"goal", kGoalColour},
+        {"path", kPathColour},
+        {"frontier", cv::Scalar(kFrontierColour[0], kFrontierColour[1], kFrontierColour[2])}}) {
+    cv::rectangle(panel, {x, y - 9}, {x + 9, y}, colour, -1);
+    cv::putText(panel, label, {x + 12, y}, cv::FONT_HERSHEY_SIMPLEX, 0.34, {255, 255, 255}, 1,
+                cv::LINE_AA);
+    x += 16 + 6 * static_cast<int>(std::string(label).size());
+  }
+}
+
+}  // namespace
+
+void EpisodeVideoRecorder::record(const NavigationWorld& world) {
+  const Table& table = world.table();
+  const std::span<const int32_t> active = table.get(kActive);
+  std::vector<int32_t> recording;
+  for (int32_t slot = 0; slot < static_cast<int32_t>(slots_.size()); ++slot)
+    if (slots_[static_cast<size_t>(slot)] && active[static_cast<size_t>(slot)] != 0)
+      recording.push_back(slot);
+  const Camera& camera = world.setup().camera;
+  tbb::parallel_for(size_t{0}, recording.size(), [&](size_t k) {
+    const int32_t slot = recording[k];
+    SlotVideo& v = *slots_[static_cast<size_t>(slot)];
+    const int32_t p = config_.panel_px;
+    const int32_t image_w =
+        evenAtLeast2(static_cast<double>(p) * camera.width / std::max(1, camera.height));
+    v.frame.create(p + kCaptionPx, 2 * image_w + p, CV_8UC3);
+    v.frame.setTo(cv::Scalar(0, 0, 0));
+    imagePanel(table, slot, camera, v.rgb, v.saliency8, v.heat, v.fired_mask,
+               v.frame(cv::Rect(0, 0, image_w, p)));
+    depthPanel(table, slot, camera, config_.max_depth_m, v.depth8, v.depth_colour,
+               v.frame(cv::Rect(image_w, 0, image_w, p)));
+    mapPanel(world, slot, v.view_pose, v.cells, v.frame(cv::Rect(2 * image_w, 0, p, p)));
+    ++v.steps;
+    char line[160];
+    std::snprintf(line, sizeof line, "step %d   %s   %s   action success %d", v.steps,
+                  actionName(table.get(kAction)[slot]), modeName(table.get(kFbeMode)[slot]),
+                  table.get(kActionSuccess)[slot]);
+    v.caption = line;
+    putLine(v.frame, v.caption, p + 18, {255, 255, 255});
+    std::snprintf(line, sizeof line, "episode %lld   goal: %s",
+                  static_cast<long long>(v.episode_id), world.episodeCategory(slot).c_str());
+    putLine(v.frame, line, p + 38, {180, 180, 180});
+    v.writer.write(v.frame);
+    // The next frame is rendered where the act step just moved the agent.
+    v.view_pose = table.get(kTruePose)[slot];
+  });
+}
+
+void EpisodeVideoRecorder::finish(int32_t slot, const EpisodeResult& result) {
+  std::unique_ptr<SlotVideo>& v = slots_[static_cast<size_t>(slot)];
+  if (!v) return;
+  if (!v->frame.empty()) {
+    const int32_t p = config_.panel_px;
+    v->frame(cv::Rect(0, p, v->frame.cols, kCaptionPx)).setTo(cv::Scalar(0, 0, 0));
+    putLine(v->frame, v->caption, p + 18, {255, 255, 255});
+    const bool success =
+        config_.headline == SuccessDefinition::kCow ? result.success_cow : result.success_habitat;
+    char distance[32];
+    if (std::isfinite(result.distance_to_goal))
+      std::snprintf(distance, sizeof distance, "%.2f m", result.distance_to_goal);
+    else
+      std::snprintf(distance, sizeof distance, "no path");
+    char line[200];
+    std::snprintf(line, sizeof line, "%s  cow %d habitat %d  SPL %.3f  distance to goal %s  %s",
+                  success ? "SUCCESS" : "FAILURE", result.success_cow ? 1 : 0,
+                  result.success_habitat ? 1 : 0, result.spl, distance,
+                  result.failure_reason == FailureReason::kNone
+                      ? (result.stopped ? "stopped" : "")
+                      : std::string(toString(result.failure_reason)).c_str());
+    putLine(v->frame, line, p + 38, success ? cv::Scalar(80, 220, 80) : cv::Scalar(80, 80, 255));
+    for (int32_t i = 0; i < config_.outcome_frames; ++i) v->writer.write(v->frame);
+  }
+  v->writer.release();
+  ++written_;
+  v.reset();
+}
+
+}  // namespace cow

@@ -1,0 +1,68 @@
+// Episode videos: one MP4 per selected episode, one frame per step, composed from the batch's
+// columns after each tick. Side by side: the RGB frame with the localizer's saliency over it
+// and the fired region outlined; the depth, colour-mapped; the agent's top-down map with its
+// frontier, A* path, estimated and true pose and the goal instances (cropped to what is known,
+// zoomed in steps); under them a caption
+// (step, action, explore mode, action success). The episode's last frame is held for about a
+// second with its outcome (success, SPL, distance to goal).
+//
+// The recorder only reads the world, so recording cannot change any result.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <set>
+#include <vector>
+
+#include "systems/metrics.hpp"
+#include "systems/navigation.hpp"
+
+namespace cow {
+
+struct VideoConfig {
+  std::filesystem::path dir;    // episode_<id>.mp4 files go here (created on the first video)
+  double fps = 10;              // one step a frame
+  int32_t panel_px = 256;       // height of each panel (the map is square)
+  float max_depth_m = 8.0f;     // the depth colour map spans 0..max_depth_m (black: no hit)
+  int32_t outcome_frames = 10;  // the last frame, with the outcome, is written this many times
+  SuccessDefinition headline = SuccessDefinition::kCow;  // the outcome's SUCCESS / FAILURE
+};
+
+// The file an episode's video is written to: dir/episode_<id>.mp4.
+std::filesystem::path episodeVideoPath(const VideoConfig& config, int64_t episode_id);
+
+// A video of `steps` steps has steps + outcome_frames frames (one per tick the episode was
+// active, STOP included, then the held outcome).
+int64_t episodeVideoFrames(const VideoConfig& config, int64_t steps);
+
+class EpisodeVideoRecorder {
+ public:
+  // Records the episodes whose ids are in `episodes`.
+  EpisodeVideoRecorder(VideoConfig config, std::set<int64_t> episodes, int32_t capacity);
+  ~EpisodeVideoRecorder();
+  EpisodeVideoRecorder(const EpisodeVideoRecorder&) = delete;
+  EpisodeVideoRecorder& operator=(const EpisodeVideoRecorder&) = delete;
+
+  // Right after world.start(slot, ...): opens the slot's video when its episode is selected.
+  // Raises cow::Error naming the file when the writer cannot be opened.
+  void begin(const NavigationWorld& world, int32_t slot);
+  // After each world.tick(): one frame for every active slot being recorded (composed and
+  // encoded in parallel across slots).
+  void record(const NavigationWorld& world);
+  // After world.finish(slot, ...) returned `result`: the held outcome frames, then the file
+  // is closed. Nothing for a slot that is not being recorded.
+  void finish(int32_t slot, const EpisodeResult& result);
+
+  // Videos finished so far.
+  int64_t written() const { return written_; }
+
+ private:
+  struct SlotVideo;
+  VideoConfig config_;
+  std::set<int64_t> episodes_;
+  std::vector<std::unique_ptr<SlotVideo>> slots_;
+  int64_t written_ = 0;
+};
+
+}  // namespace cow

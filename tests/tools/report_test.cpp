@@ -1,0 +1,221 @@
+// cow report end to end: a real run's page holds every number of its summary.json as summary.md
+// formats it, draws its charts as inline SVG, fetches nothing, pairs runs of the two presets into
+// the Figure 5 scatter, and renders in a real (headless) browser.
+#include <charconv>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "tests/tools/cli_runner.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using cow::testing::readFile;
+using cow::testing::Result;
+using Json = nlohmann::json;
+
+std::string fixed(double v, int decimals) {
+  char buf[64];
+  auto [end, ec] = std::to_chars(buf, buf + sizeof(buf), v, std::chars_format::fixed, decimals);
+  return std::string(buf, end);
+}
+std::string percent(const Json& fraction) { return fixed(100.0 * fraction.get<double>(), 1); }
+std::string cell(const std::string& text) { return "<td>" + text + "</td>"; }
+
+// The table rows the page must hold, built from summary.json alone.
+std::vector<std::string> expectedRows(const Json& summary) {
+  std::vector<std::string> rows;
+  for (const char* mean : {"overall", "class_balanced"}) {
+    const Json& m = summary.at(mean);
+    rows.push_back(
+        std::string("<th scope=\"row\">") +
+        (std::string(mean) == "overall" ? "overall" : "class-balanced") + "</th>" +
+        cell(std::to_string(m.at("episodes").get<int64_t>())) + cell(percent(m.at("success"))) +
+        cell(percent(m.at("spl"))) + cell(percent(m.at("soft_spl"))) +
+        cell(fixed(m.at("distance_to_goal").get<double>(), 2)) +
+        cell(percent(m.at("success_cow"))) + cell(percent(m.at("success_habitat"))) +
+        cell(fixed(m.at("steps").get<double>(), 1)) + cell(percent(m.at("action_success_rate"))));
+  }
+  for (const Json& c : summary.at("categories")) {
+    std::string row = "<th scope=\"row\">" + c.at("category").get<std::string>() + "</th>" +
+                      cell(std::to_string(c.at("episodes").get<int64_t>()));
+    if (c.at("success").is_null())
+      row += "<td>-</td><td>-</td><td>-</td><td>-</td><td>-</td><td>-</td>";
+    else
+      row +=
+          cell(percent(c.at("success"))) + cell(percent(c.at("spl"))) +
+          cell(percent(c.at("soft_spl"))) + cell(fixed(c.at("distance_to_goal").get<double>(), 2)) +
+          cell(fixed(c.at("steps").get<double>(), 1)) + cell(percent(c.at("action_success_rate")));
+    row += cell(std::to_string(c.at("unreachable").get<int64_t>()));
+    rows.push_back(row);
+  }
+  for (const auto& [name, count] : summary.at("failures").items())
+    rows.push_back("<th scope=\"row\">" + name + "</th>" +
+                   cell(std::to_string(count.get<int64_t>())));
+  return rows;
+}
+
+size_t count(const std::string& text, const std::string& what) {
+  size_t n = 0;
+  for (size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+  return n;
+}
+
+class ReportTest : public cow::testing::SmallDatasetTest {
+ protected:
+  void SetUp() override {
+    SmallDatasetTest::SetUp();
+    if (HasFatalFailure()) return;
+    const Result eval = cow("eval --preset robothor-like --episodes " + dataset().string() +
+                            " --out " + run().string());
+    ASSERT_EQ(eval.exit_code, 0) << eval.err;
+    summary_ = Json::parse(readFile(run() / "summary.json"));
+  }
+  fs::path run() const { return dir_ / "run"; }
+
+  Json summary_;
+};
+
+TEST_F(ReportTest, PageHoldsTheSummaryAndItsCharts) {
+  const fs::path page = dir_ / "report.html";
+  const Result r = cow("report " + run().string() + " --out " + page.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string html = readFile(page);
+  ASSERT_FALSE(html.empty());
+
+  EXPECT_GE(summary_.at("categories").size(), 2u);
+  for (const std::string& row : expectedRows(summary_))
+    EXPECT_NE(html.find(row), std::string::npos) << row;
+  // The overall and class-balanced rows appear in the comparison and in the run's section.
+  EXPECT_EQ(count(html, expectedRows(summary_)[0]), 2u);
+
+  // Category bars (SPL, Success), two histograms, the outcomes: five charts, drawn in SVG.
+  EXPECT_EQ(count(html, "<svg class=\"chart\""), 5u);
+  EXPECT_EQ(count(html, "</svg>"), 5u);
+  EXPECT_GE(count(html, "<rect "), summary_.at("categories").size() * 2);
+  EXPECT_NE(html.find("SPL per category"), std::string::npos);
+  EXPECT_NE(html.find("Distance to goal at failure"), std::string::npos);
+  // The configuration table.
+  EXPECT_NE(html.find("<th>preset</th><td>robothor-like</td>"), std::string::npos);
+  EXPECT_NE(html.find("<th>localizer</th><td>oracle</td>"), std::string::npos);
+  EXPECT_NE(html.find("<th>max steps</th><td>500</td>"), std::string::npos);
+  // One run cannot be paired across presets: the page says so instead of an empty chart.
+  EXPECT_NE(html.find("No pair of runs to compare"), std::string::npos);
+
+  // Self-contained: no script, nothing fetched from anywhere.
+  EXPECT_EQ(html.find("<script"), std::string::npos);
+  for (const char* link :
+       {"src=\"http", "href=\"http", "src='http", "href='http", "url(http", "@import"})
+    EXPECT_EQ(html.find(link), std::string::npos) << link;
+  EXPECT_EQ(html.find("http"), std::string::npos);
+}
+
+TEST_F(ReportTest, PairsPresetsIntoFigure5AndLinksVideos) {
+  // The same run relabelled as habitat-like stands in for a run of the other preset.
+  const fs::path habitat = dir_ / "habitat";
+  fs::copy(run(), habitat, fs::copy_options::recursive);
+  Json config = Json::parse(readFile(habitat / "config.json"));
+  config["preset"] = "habitat-like";
+  std::ofstream(habitat / "config.json") << config.dump(2);
+
+  const fs::path videos = run() / "videos";
+  fs::create_directories(videos);
+  std::ofstream(videos / "episode_0.mp4") << "not really a video";
+  std::ofstream(videos / "episode_1.mp4") << "not really a video";
+  cv::Mat thumb(16, 16, CV_8UC3, cv::Scalar(40, 160, 220));
+  ASSERT_TRUE(cv::imwrite((videos / "episode_0.png").string(), thumb));
+
+  const fs::path page = dir_ / "both.html";
+  const Result r =
+      cow("report " + habitat.string() + " " + run().string() + " --out " + page.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string html = readFile(page);
+  EXPECT_EQ(html.find("No pair of runs to compare"), std::string::npos);
+  EXPECT_NE(html.find("SPL, habitat-like vs robothor-like"), std::string::npos);
+  EXPECT_EQ(count(html, "<circle "), 1u);
+  // One row pair per run in the comparison, then each run's own section.
+  EXPECT_EQ(count(html, expectedRows(summary_)[0]), 4u);
+  EXPECT_EQ(count(html, "<section class=\"run\">"), 2u);
+  // Videos are linked relative to the page; a PNG next to one is its inlined thumbnail.
+  EXPECT_NE(html.find("<a href=\"run/videos/episode_0.mp4\"><img alt=\"episode_0.mp4\" "
+                      "src=\"data:image/png;base64,iVBORw0KGgo"),
+            std::string::npos);
+  EXPECT_NE(html.find("<a href=\"run/videos/episode_1.mp4\">episode_1.mp4</a>"), std::string::npos);
+}
+
+TEST_F(ReportTest, BadInputIsOneClearLine) {
+  const fs::path missing = dir_ / "no_such_run";
+  Result r = cow("report " + missing.string() + " --out " + (dir_ / "a.html").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find(missing.string()), std::string::npos) << r.err;
+  EXPECT_EQ(lineCount(r.err), 1) << r.err;
+
+  std::ofstream(run() / "summary.json") << "{\"headline_success\": \"cow\", \"episodes\": ";
+  r = cow("report " + run().string() + " --out " + (dir_ / "b.html").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find((run() / "summary.json").string()), std::string::npos) << r.err;
+  EXPECT_EQ(lineCount(r.err), 1) << r.err;
+
+  // Well-formed JSON that is not a summary.
+  std::ofstream(run() / "summary.json") << "{\"episodes\": 3}";
+  r = cow("report " + run().string() + " --out " + (dir_ / "c.html").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find((run() / "summary.json").string()), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "c.html"));
+}
+
+// The page as a browser sees it: headless Chromium's DOM holds the summary values, and its
+// screenshot (kept in the build tree) is a real picture.
+TEST_F(ReportTest, RendersInHeadlessChromium) {
+  const char* chromium = "/usr/bin/chromium";
+  if (!fs::exists(chromium))
+    GTEST_SKIP() << "Chromium is not installed (apt-get install chromium chromium-driver): the "
+                    "browser check did not run";
+  const fs::path page = dir_ / "report.html";
+  ASSERT_EQ(cow("report " + run().string() + " --out " + page.string()).exit_code, 0);
+
+  const fs::path artifacts = COW_TEST_ARTIFACTS;
+  fs::create_directories(artifacts);
+  const fs::path screenshot = artifacts / "report_screenshot.png";
+  fs::remove(screenshot);
+  const std::string browser =
+      std::string("timeout 120 ") + chromium +
+      " --headless --no-sandbox --disable-gpu --no-first-run --disable-background-networking"
+      " --disable-component-update --disable-sync --user-data-dir=";
+  const fs::path dom = dir_ / "dom.html";
+  const std::string dump = browser + (dir_ / "profile-dom").string() + " --dump-dom file://" +
+                           page.string() + " >" + dom.string() + " 2>" +
+                           (dir_ / "chromium-dom.err").string();
+  ASSERT_EQ(std::system(dump.c_str()), 0) << readFile(dir_ / "chromium-dom.err");
+  const std::string text = readFile(dom);
+  ASSERT_NE(text.find("ObjectNav evaluation report"), std::string::npos) << text.substr(0, 500);
+  for (const std::string& row : expectedRows(summary_))
+    EXPECT_NE(text.find(row), std::string::npos) << row;
+  EXPECT_EQ(count(text, "<svg class=\"chart\""), 5u);
+
+  const std::string shot = browser + (dir_ / "profile-shot").string() +
+                           " --screenshot=" + screenshot.string() +
+                           " --hide-scrollbars --window-size=1280,2000 file://" + page.string() +
+                           " >" + (dir_ / "chromium-shot.err").string() + " 2>&1";
+  ASSERT_EQ(std::system(shot.c_str()), 0) << readFile(dir_ / "chromium-shot.err");
+  ASSERT_TRUE(fs::exists(screenshot)) << readFile(dir_ / "chromium-shot.err");
+  EXPECT_GT(fs::file_size(screenshot), 20000u);
+  const cv::Mat png = cv::imread(screenshot.string());
+  ASSERT_FALSE(png.empty());
+  EXPECT_EQ(png.cols, 1280);
+  EXPECT_EQ(png.rows, 2000);
+  // Text, tables and charts, not a blank page.
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(png, mean, stddev);
+  EXPECT_GT(stddev[0], 10.0);
+}
+
+}  // namespace

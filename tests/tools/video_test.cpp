@@ -1,0 +1,96 @@
+// cow eval --video / --video-ids: one MP4 per selected episode with one frame per step plus
+// the held outcome frames, which decodes back; writing videos leaves the results byte for byte
+// the same; a bad id list is one line and exit code 2.
+#include <algorithm>
+#include <filesystem>
+#include <sstream>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <opencv2/core.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "tests/tools/cli_runner.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using cow::testing::readFile;
+using cow::testing::Result;
+
+// systems/video.hpp's VideoConfig defaults: 256-pixel panels (224 x 224 camera: three of
+// them side by side), a 44-pixel caption, the outcome held for 10 frames.
+constexpr int kFrameWidth = 3 * 256, kFrameHeight = 256 + 44, kOutcomeFrames = 10;
+
+// One house, three episodes.
+class VideoTest : public cow::testing::SmallDatasetTest {
+ protected:
+  VideoTest() : SmallDatasetTest(1, 3) {}
+
+  Result eval(const std::string& run, const std::string& extra) {
+    return cow("eval --preset robothor-like --episodes " + dataset().string() + " --out " +
+               (dir_ / run).string() + " --max-steps 20 --batch 4 " + extra);
+  }
+  // The "steps" of episode `id` in a run's episodes.jsonl.
+  int stepsOf(const std::string& run, int id) {
+    std::istringstream in(readFile(dir_ / run / "episodes.jsonl"));
+    for (std::string line; std::getline(in, line);) {
+      if (line.rfind("{\"episode_id\":" + std::to_string(id) + ",", 0) != 0) continue;
+      const size_t at = line.find("\"steps\":");
+      return at == std::string::npos ? -1 : std::stoi(line.substr(at + 8));
+    }
+    return -1;
+  }
+};
+
+TEST_F(VideoTest, OneFramePerStepThenTheOutcome) {
+  const Result r = eval("run", "--video 2");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (int id = 0; id < 2; ++id) {
+    const fs::path video = dir_ / "run" / "videos" / ("episode_" + std::to_string(id) + ".mp4");
+    ASSERT_TRUE(fs::exists(video)) << video;
+    const int steps = stepsOf("run", id);
+    ASSERT_GT(steps, 0);
+    ASSERT_LE(steps, 20);
+    cv::VideoCapture capture(video.string(), cv::CAP_FFMPEG);
+    ASSERT_TRUE(capture.isOpened()) << video;
+    int frames = 0;
+    cv::Mat frame;
+    while (capture.read(frame)) {
+      ASSERT_EQ(frame.cols, kFrameWidth);
+      ASSERT_EQ(frame.rows, kFrameHeight);
+      ++frames;
+    }
+    EXPECT_EQ(frames, steps + kOutcomeFrames) << video;
+  }
+  EXPECT_FALSE(fs::exists(dir_ / "run" / "videos" / "episode_2.mp4"));
+}
+
+TEST_F(VideoTest, VideosDoNotChangeTheResults) {
+  const Result plain = eval("plain", "");
+  ASSERT_EQ(plain.exit_code, 0) << plain.err;
+  const Result filmed = eval("filmed", "--video 2");
+  ASSERT_EQ(filmed.exit_code, 0) << filmed.err;
+  const std::string a = readFile(dir_ / "plain" / "episodes.jsonl");
+  EXPECT_EQ(std::count(a.begin(), a.end(), '\n'), 3);
+  EXPECT_EQ(a, readFile(dir_ / "filmed" / "episodes.jsonl"));
+  EXPECT_FALSE(fs::exists(dir_ / "plain" / "videos"));
+
+  const Result picked = eval("picked", "--video-ids 2");
+  ASSERT_EQ(picked.exit_code, 0) << picked.err;
+  EXPECT_EQ(a, readFile(dir_ / "picked" / "episodes.jsonl"));
+  EXPECT_TRUE(fs::exists(dir_ / "picked" / "videos" / "episode_2.mp4"));
+  EXPECT_FALSE(fs::exists(dir_ / "picked" / "videos" / "episode_0.mp4"));
+}
+
+TEST_F(VideoTest, BadIdsAreOneClearLine) {
+  for (const char* ids : {"1,x", "7", "1,,2", "-1"}) {
+    const Result r = eval(std::string("bad") + ids, std::string("--video-ids=") + ids);
+    EXPECT_EQ(r.exit_code, 2) << ids;
+    EXPECT_NE(r.err.find("--video-ids"), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_FALSE(fs::exists(dir_ / (std::string("bad") + ids) / "episodes.jsonl")) << ids;
+  }
+}
+
+}  // namespace

@@ -1,0 +1,645 @@
+#include "tools/report.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstdint>
+#include <fstream>
+#include <map>
+#include <optional>
+#include <sstream>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "engine/error.hpp"
+#include "systems/metrics.hpp"
+#include "systems/summary.hpp"
+
+namespace cow::tools {
+namespace {
+
+namespace fs = std::filesystem;
+using Json = nlohmann::ordered_json;
+
+// ---- Formatting, exactly as summary.md does it ------------------------------------------------
+
+std::string fixed(double v, int decimals) { return formatFixed(v, decimals); }
+std::string percent(double fraction) { return formatPercent(fraction); }
+
+std::string escape(std::string_view text) {
+  std::string out;
+  out.reserve(text.size());
+  for (char c : text) {
+    switch (c) {
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&#39;";
+        break;
+      default:
+        out += c;
+    }
+  }
+  return out;
+}
+
+std::string base64(const std::string& bytes) {
+  static constexpr char kDigits[] =
+      "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((bytes.size() + 2) / 3 * 4);
+  for (size_t i = 0; i < bytes.size(); i += 3) {
+    uint32_t v = static_cast<uint8_t>(bytes[i]) << 16;
+    if (i + 1 < bytes.size()) v |= static_cast<uint8_t>(bytes[i + 1]) << 8;
+    if (i + 2 < bytes.size()) v |= static_cast<uint8_t>(bytes[i + 2]);
+    out += kDigits[(v >> 18) & 63];
+    out += kDigits[(v >> 12) & 63];
+    out += i + 1 < bytes.size() ? kDigits[(v >> 6) & 63] : '=';
+    out += i + 2 < bytes.size() ? kDigits[v & 63] : '=';
+  }
+  return out;
+}
+
+std::string readText(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(path.string(), "cannot be read");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// ---- A run, as read from its folder -----------------------------------------------------------
+
+struct Means {
+  bool present = false;  // false: a category whose episodes were all unreachable
+  int64_t episodes = 0;
+  double success = 0, success_cow = 0, success_habitat = 0, spl = 0, soft_spl = 0;
+  double distance_to_goal = 0, steps = 0, action_success_rate = 0;
+};
+
+struct CategoryRow {
+  std::string name;
+  int64_t unreachable = 0;
+  Means means;
+};
+
+struct Run {
+  fs::path dir;
+  std::string name;
+  Json config;  // null without config.json
+  std::string preset, method, prompts;
+  std::string headline;
+  int64_t episodes = 0, unreachable = 0;
+  Means overall, class_balanced;
+  std::vector<CategoryRow> categories;
+  std::vector<std::pair<std::string, int64_t>> outcomes;
+  bool has_episodes = false;
+  std::vector<EpisodeResult> results;
+  std::vector<fs::path> videos;
+};
+
+Means parseMeans(const Json& j) {
+  Means m;
+  m.episodes = j.at("episodes").get<int64_t>();
+  if (j.at("success").is_null()) return m;
+  m.present = true;
+  m.success = j.at("success").get<double>();
+  m.success_cow = j.at("success_cow").get<double>();
+  m.success_habitat = j.at("success_habitat").get<double>();
+  m.spl = j.at("spl").get<double>();
+  m.soft_spl = j.at("soft_spl").get<double>();
+  m.distance_to_goal = j.at("distance_to_goal").get<double>();
+  m.steps = j.at("steps").get<double>();
+  m.action_success_rate = j.at("action_success_rate").get<double>();
+  return m;
+}
+
+Json parseJsonFile(const fs::path& path) {
+  try {
+    return Json::parse(readText(path));
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(path.string(), std::string("malformed JSON: ") + e.what());
+  }
+}
+
+std::string configString(const Json& config, const char* section, const char* key,
+                         const std::string& fallback) {
+  if (!config.is_object()) return fallback;
+  const Json* j = &config;
+  if (section != nullptr) {
+    if (!config.contains(section) || !config[section].is_object()) return fallback;
+    j = &config[section];
+  }
+  if (!j->contains(key)) return fallback;
+  const Json& v = (*j)[key];
+  return v.is_string() ? v.get<std::string>() : v.dump();
+}
+
+Run readRun(const fs::path& dir) {
+  if (!fs::is_directory(dir)) throw Error(dir.string(), "is not a run folder");
+  Run run;
+  run.dir = dir;
+  run.name =
+      dir.filename().empty() ? dir.parent_path().filename().string() : dir.filename().string();
+  if (run.name.empty() || run.name == ".") run.name = fs::absolute(dir).filename().string();
+
+  const fs::path summary_path = dir / "summary.json";
+  if (!fs::exists(summary_path))
+    throw Error(summary_path.string(), "missing (not a cow eval run?)");
+  const Json summary = parseJsonFile(summary_path);
+  try {
+    run.headline = summary.at("headline_success").get<std::string>();
+    run.episodes = summary.at("episodes").get<int64_t>();
+    run.unreachable = summary.at("unreachable").get<int64_t>();
+    run.overall = parseMeans(summary.at("overall"));
+    run.class_balanced = parseMeans(summary.at("class_balanced"));
+    for (const Json& c : summary.at("categories"))
+      run.categories.push_back(
+          {c.at("category").get<std::string>(), c.at("unreachable").get<int64_t>(), parseMeans(c)});
+    for (const auto& [name, count] : summary.at("failures").items())
+      run.outcomes.emplace_back(name, count.get<int64_t>());
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(summary_path.string(), std::string("not a cow summary: ") + e.what());
+  }
+
+  const fs::path config_path = dir / "config.json";
+  if (fs::exists(config_path)) {
+    run.config = parseJsonFile(config_path);
+    if (!run.config.is_object()) throw Error(config_path.string(), "not a JSON object");
+  }
+  run.preset = configString(run.config, nullptr, "preset", "unknown");
+  // Configs written before the localizer key existed are oracle runs.
+  run.method = configString(run.config, "localizer", "method", "oracle");
+  run.prompts = configString(run.config, "localizer", "prompts", "openai");
+
+  const fs::path episodes_path = dir / "episodes.jsonl";
+  if (fs::exists(episodes_path)) {
+    run.has_episodes = true;
+    run.results = readEpisodes(episodes_path);
+  }
+  const fs::path videos = dir / "videos";
+  if (fs::is_directory(videos))
+    for (const fs::directory_entry& e : fs::directory_iterator(videos))
+      if (e.is_regular_file() && e.path().extension() == ".mp4") run.videos.push_back(e.path());
+  std::sort(run.videos.begin(), run.videos.end());
+  return run;
+}
+
+// ---- SVG charts -------------------------------------------------------------------------------
+
+// A round tick step (1, 2 or 5 x 10^k) giving at most about `ticks` intervals up to `max`.
+double niceStep(double max, int ticks) {
+  if (!(max > 0)) return 1;
+  const double raw = max / ticks;
+  const double p = std::pow(10.0, std::floor(std::log10(raw)));
+  for (double m : {1.0, 2.0, 5.0, 10.0})
+    if (m * p >= raw) return m * p;
+  return 10 * p;
+}
+
+std::string num(double v) {
+  // Tick labels: integers plainly, otherwise the fewest decimals that show the value.
+  if (std::abs(v - std::round(v)) < 1e-9) return fixed(std::round(v), 0);
+  if (std::abs(v * 10 - std::round(v * 10)) < 1e-6) return fixed(v, 1);
+  return fixed(v, 2);
+}
+
+std::string px(double v) { return fixed(v, 1); }
+
+std::string svgText(double x, double y, std::string_view text, const char* anchor,
+                    const char* cls = "") {
+  return "<text x=\"" + px(x) + "\" y=\"" + px(y) + "\" text-anchor=\"" + anchor + "\"" +
+         (cls[0] != '\0' ? std::string(" class=\"") + cls + "\"" : std::string()) + ">" +
+         escape(text) + "</text>";
+}
+
+std::string svgLine(double x1, double y1, double x2, double y2, const char* cls) {
+  return "<line x1=\"" + px(x1) + "\" y1=\"" + px(y1) + "\" x2=\"" + px(x2) + "\" y2=\"" + px(y2) +
+         "\" class=\"" + cls + "\"/>";
+}
+
+std::string svgOpen(double width, double height, std::string_view title) {
+  return "<svg class=\"chart\" width=\"" + px(width) + "\" height=\"" + px(height) +
+         "\" viewBox=\"0 0 " + px(width) + " " + px(height) + "\" role=\"img\" aria-label=\"" +
+         escape(title) + "\">" + svgText(width / 2, 18, title, "middle", "title");
+}
+
+struct Bar {
+  std::string label;
+  std::optional<double> value;  // none: nothing to draw ("-")
+  std::string text;             // the value as printed next to the bar
+  const char* cls = "bar";
+};
+
+// Horizontal bars from 0 to `max` (percent charts pass 100), with a value axis at the bottom.
+std::string horizontalBars(std::string_view title, const std::vector<Bar>& bars, double max,
+                           std::string_view axis_label) {
+  const double left = 150, right = 60, top = 32, row = 22, width = 560;
+  const double plot_w = width - left - right;
+  const double height = top + row * static_cast<double>(bars.size()) + 48;
+  const double bottom = top + row * static_cast<double>(bars.size());
+  if (!(max > 0)) max = 1;
+  std::string s = svgOpen(width, height, title);
+  const double step = niceStep(max, 5);
+  for (double t = 0; t <= max + 1e-9; t += step) {
+    const double x = left + plot_w * t / max;
+    s += svgLine(x, top, x, bottom, "grid");
+    s += svgText(x, bottom + 14, num(t), "middle", "tick");
+  }
+  for (size_t i = 0; i < bars.size(); ++i) {
+    const double y = top + row * static_cast<double>(i);
+    s += svgText(left - 6, y + row / 2 + 4, bars[i].label, "end", "label");
+    if (bars[i].value) {
+      const double w = plot_w * std::clamp(*bars[i].value, 0.0, max) / max;
+      s += "<rect x=\"" + px(left) + "\" y=\"" + px(y + 3) + "\" width=\"" + px(w) +
+           "\" height=\"" + px(row - 6) + "\" class=\"" + bars[i].cls + "\"/>";
+      s += svgText(left + w + 4, y + row / 2 + 4, bars[i].text, "start", "value");
+    } else {
+      s += svgText(left + 4, y + row / 2 + 4, "no episodes", "start", "value");
+    }
+  }
+  s += svgLine(left, bottom, left + plot_w, bottom, "axis");
+  s += svgLine(left, top, left, bottom, "axis");
+  s += svgText(left + plot_w / 2, bottom + 34, axis_label, "middle", "axis-label");
+  return s + "</svg>";
+}
+
+// A histogram of `values` over [0, max] in round-width bins, counts on the y axis.
+std::string histogram(std::string_view title, const std::vector<double>& values, double max,
+                      std::string_view x_label) {
+  const double width = 560, height = 260, left = 50, right = 20, top = 32, bottom_margin = 50;
+  const double plot_w = width - left - right, plot_h = height - top - bottom_margin;
+  const double bottom = top + plot_h;
+  std::string s = svgOpen(width, height, title);
+  if (values.empty()) {
+    s += svgText(width / 2, top + plot_h / 2, "no episodes", "middle", "label");
+    return s + "</svg>";
+  }
+  for (double v : values) max = std::max(max, v);
+  const double bin = niceStep(max, 10);
+  const int bins = std::max(1, static_cast<int>(std::ceil(max / bin - 1e-9)) + (max == 0 ? 1 : 0));
+  const double range = bin * bins;
+  std::vector<int64_t> counts(static_cast<size_t>(bins), 0);
+  for (double v : values)
+    ++counts[static_cast<size_t>(std::clamp(static_cast<int>(v / bin), 0, bins - 1))];
+  const int64_t top_count = *std::max_element(counts.begin(), counts.end());
+  const double y_step = std::max(1.0, niceStep(static_cast<double>(top_count), 5));
+  // Headroom above the tallest bar for its count.
+  const double y_max = y_step * std::ceil((static_cast<double>(top_count) + 0.5) / y_step);
+  for (double t = 0; t <= y_max + 1e-9; t += y_step) {
+    const double y = bottom - plot_h * t / y_max;
+    s += svgLine(left, y, left + plot_w, y, "grid");
+    s += svgText(left - 6, y + 4, num(t), "end", "tick");
+  }
+  for (int i = 0; i < bins; ++i) {
+    const double x = left + plot_w * i / bins;
+    const double h = plot_h * static_cast<double>(counts[static_cast<size_t>(i)]) / y_max;
+    s += "<rect x=\"" + px(x + 1) + "\" y=\"" + px(bottom - h) + "\" width=\"" +
+         px(plot_w / bins - 2) + "\" height=\"" + px(h) + "\" class=\"bar\"><title>" +
+         escape(num(bin * i) + " to " + num(bin * (i + 1)) + ": " +
+                std::to_string(counts[static_cast<size_t>(i)])) +
+         "</title></rect>";
+    if (counts[static_cast<size_t>(i)] > 0)
+      s += svgText(x + plot_w / bins / 2, bottom - h - 4,
+                   std::to_string(counts[static_cast<size_t>(i)]), "middle", "value");
+  }
+  const int label_every = bins > 10 ? 2 : 1;
+  for (int i = 0; i <= bins; i += label_every)
+    s += svgText(left + plot_w * i / bins, bottom + 14, num(range * i / bins), "middle", "tick");
+  s += svgLine(left, bottom, left + plot_w, bottom, "axis");
+  s += svgLine(left, top, left, bottom, "axis");
+  s += svgText(left + plot_w / 2, bottom + 34, x_label, "middle", "axis-label");
+  s += "<text x=\"14\" y=\"" + px(top + plot_h / 2) + "\" text-anchor=\"middle\" " +
+       "class=\"axis-label\" transform=\"rotate(-90 14 " + px(top + plot_h / 2) +
+       ")\">episodes</text>";
+  return s + "</svg>";
+}
+
+struct Point {
+  std::string label;
+  double x = 0, y = 0;  // percent
+};
+
+// CoW's Figure 5: 0..100 on both axes, the diagonal dashed, each point labelled.
+std::string scatter(std::string_view title, const std::vector<Point>& points,
+                    std::string_view x_label, std::string_view y_label) {
+  const double size = 360, left = 60, top = 32, width = left + size + 160, height = top + size + 50;
+  const double bottom = top + size;
+  std::string s = svgOpen(width, height, title);
+  for (int t = 0; t <= 100; t += 20) {
+    const double x = left + size * t / 100, y = bottom - size * t / 100;
+    s += svgLine(x, top, x, bottom, "grid");
+    s += svgLine(left, y, left + size, y, "grid");
+    s += svgText(x, bottom + 14, std::to_string(t), "middle", "tick");
+    s += svgText(left - 6, y + 4, std::to_string(t), "end", "tick");
+  }
+  s += svgLine(left, bottom, left + size, top, "diagonal");
+  s += svgLine(left, bottom, left + size, bottom, "axis");
+  s += svgLine(left, top, left, bottom, "axis");
+  for (const Point& p : points) {
+    const double x = left + size * std::clamp(p.x, 0.0, 100.0) / 100;
+    const double y = bottom - size * std::clamp(p.y, 0.0, 100.0) / 100;
+    s += "<circle cx=\"" + px(x) + "\" cy=\"" + px(y) + "\" r=\"5\" class=\"point\"><title>" +
+         escape(p.label + ": " + fixed(p.x, 1) + ", " + fixed(p.y, 1)) + "</title></circle>";
+    s += svgText(x + 8, y + 4, p.label, "start", "label");
+  }
+  s += svgText(left + size / 2, bottom + 34, x_label, "middle", "axis-label");
+  s += "<text x=\"16\" y=\"" + px(top + size / 2) + "\" text-anchor=\"middle\" " +
+       "class=\"axis-label\" transform=\"rotate(-90 16 " + px(top + size / 2) + ")\">" +
+       escape(y_label) + "</text>";
+  return s + "</svg>";
+}
+
+// ---- HTML sections ----------------------------------------------------------------------------
+
+constexpr const char* kStyle = R"(
+body{font:14px/1.45 "DejaVu Sans",Arial,sans-serif;color:#1d2433;margin:0;background:#f4f6f9}
+main{max-width:1220px;margin:0 auto;padding:20px 28px 40px}
+h1{font-size:24px;margin:8px 0 4px}
+h2{font-size:19px;margin:30px 0 8px;border-bottom:2px solid #2f6db5;padding-bottom:4px}
+h3{font-size:15px;margin:18px 0 6px}p.note{color:#5a6474;margin:4px 0 10px}
+section.run{background:#fff;border:1px solid #d8dde6;border-radius:6px;padding:4px 18px 16px;
+  margin-top:22px}
+table{border-collapse:collapse;margin:6px 0 12px;background:#fff}
+th,td{border:1px solid #d8dde6;padding:3px 8px;font-variant-numeric:tabular-nums;white-space:nowrap}
+table.config td{white-space:normal;word-break:break-all}
+thead th{background:#e9eef6;font-weight:600;font-size:13px;white-space:normal}td{text-align:right}
+tbody th{text-align:left;font-weight:normal}td.text{text-align:left}
+table.config td{text-align:left}table.config th{text-align:left;background:#f3f5f9;font-weight:600}
+.charts{display:flex;flex-wrap:wrap;gap:10px;align-items:flex-start}
+svg.chart{background:#fff;border:1px solid #e1e5ec;border-radius:4px}
+svg text{font:12px "DejaVu Sans",Arial,sans-serif;fill:#1d2433}
+svg text.title{font-weight:bold;font-size:13px}
+svg text.tick{fill:#5a6474;font-size:11px}svg text.value{font-size:11px}
+svg .grid{stroke:#e6e9ef}svg .axis{stroke:#5a6474}svg .bar{fill:#2f6db5}svg .bar-ok{fill:#3c9a5f}
+svg .diagonal{stroke:#aab2bf;stroke-dasharray:4 4}svg .point{fill:#d9692b}
+.videos{display:flex;flex-wrap:wrap;gap:10px}
+.videos a{display:block;text-align:center;font-size:12px}
+.videos img{display:block;width:224px;border:1px solid #d8dde6}
+)";
+
+std::string meansCells(const Means& m) {
+  if (!m.present) return "<td>-</td><td>-</td><td>-</td><td>-</td><td>-</td><td>-</td>";
+  return "<td>" + percent(m.success) + "</td><td>" + percent(m.spl) + "</td><td>" +
+         percent(m.soft_spl) + "</td><td>" + fixed(m.distance_to_goal, 2) + "</td><td>" +
+         fixed(m.steps, 1) + "</td><td>" + percent(m.action_success_rate) + "</td>";
+}
+
+// The headline row of summary.md: Episodes, Success, SPL, SoftSPL, DTG, Success CoW, Success
+// Habitat, Steps, Action success.
+std::string headlineCells(const Means& m) {
+  return "<td>" + std::to_string(m.episodes) + "</td><td>" + percent(m.success) + "</td><td>" +
+         percent(m.spl) + "</td><td>" + percent(m.soft_spl) + "</td><td>" +
+         fixed(m.distance_to_goal, 2) + "</td><td>" + percent(m.success_cow) + "</td><td>" +
+         percent(m.success_habitat) + "</td><td>" + fixed(m.steps, 1) + "</td><td>" +
+         percent(m.action_success_rate) + "</td>";
+}
+
+constexpr const char* kHeadlineHeader =
+    "<th>Episodes</th><th>Success (%)</th><th>SPL (%)</th><th>SoftSPL (%)</th><th>DTG (m)</th>"
+    "<th>Success CoW (%)</th><th>Success Habitat (%)</th><th>Steps</th>"
+    "<th>Action success (%)</th>";
+
+std::string comparisonTable(const std::vector<Run>& runs) {
+  std::string h =
+      "<table class=\"summary\"><thead><tr><th>Run</th><th>Preset</th>"
+      "<th>Localizer</th><th>Prompts</th><th>Mean</th>";
+  h += kHeadlineHeader;
+  h += "</tr></thead><tbody>";
+  for (const Run& r : runs) {
+    h += "<tr><th rowspan=\"2\" scope=\"rowgroup\">" + escape(r.name) + "</th><td class=\"text\" " +
+         "rowspan=\"2\">" + escape(r.preset) + "</td><td class=\"text\" rowspan=\"2\">" +
+         escape(r.method) + "</td><td class=\"text\" rowspan=\"2\">" + escape(r.prompts) +
+         "</td><th scope=\"row\">overall</th>" + headlineCells(r.overall) + "</tr>";
+    h += "<tr><th scope=\"row\">class-balanced</th>" + headlineCells(r.class_balanced) + "</tr>";
+  }
+  return h + "</tbody></table>";
+}
+
+// Runs of the two presets with the same localizer and prompts, paired in the order given.
+std::string figure5(const std::vector<Run>& runs) {
+  std::map<std::pair<std::string, std::string>,
+           std::pair<std::vector<const Run*>, std::vector<const Run*>>>
+      groups;
+  std::vector<std::pair<std::string, std::string>> order;
+  for (const Run& r : runs) {
+    const auto key = std::make_pair(r.method, r.prompts);
+    if (groups.count(key) == 0) order.push_back(key);
+    auto& g = groups[key];
+    if (r.preset == "habitat-like") g.first.push_back(&r);
+    if (r.preset == "robothor-like") g.second.push_back(&r);
+  }
+  std::vector<Point> points;
+  std::string rows;
+  for (const auto& key : order) {
+    const auto& [habitat, robothor] = groups[key];
+    const size_t n = std::min(habitat.size(), robothor.size());
+    for (size_t i = 0; i < n; ++i) {
+      std::string label = key.first + " / " + key.second;
+      if (n > 1) label += " #" + std::to_string(i + 1);
+      points.push_back({label, 100 * habitat[i]->overall.spl, 100 * robothor[i]->overall.spl});
+      rows += "<tr><th scope=\"row\">" + escape(label) + "</th><td class=\"text\">" +
+              escape(habitat[i]->name) + "</td><td>" + percent(habitat[i]->overall.spl) +
+              "</td><td class=\"text\">" + escape(robothor[i]->name) + "</td><td>" +
+              percent(robothor[i]->overall.spl) + "</td></tr>";
+    }
+  }
+  std::string h = "<h2>SPL across presets (CoW's Figure 5)</h2>";
+  if (points.empty())
+    return h + "<p class=\"note\">No pair of runs to compare: the scatter needs a habitat-like " +
+           "and a robothor-like run with the same localizer method and prompts.</p>";
+  h += "<p class=\"note\">One point per localizer and prompt set: its overall SPL on "
+       "habitat-like (x) and on robothor-like (y).</p>";
+  h += "<div class=\"charts\">" + scatter("SPL, habitat-like vs robothor-like", points,
+                                          "SPL on habitat-like (%)", "SPL on robothor-like (%)");
+  h += "<table class=\"pairs\"><thead><tr><th>Localizer</th><th>habitat-like run</th>"
+       "<th>SPL (%)</th><th>robothor-like run</th><th>SPL (%)</th></tr></thead><tbody>" +
+       rows + "</tbody></table></div>";
+  return h;
+}
+
+std::string configTable(const Run& r) {
+  std::vector<std::pair<std::string, std::string>> rows;
+  rows.reserve(24);
+  auto add = [&rows](std::string key, std::string value) {
+    rows.push_back({std::move(key), std::move(value)});
+  };
+  const Json& c = r.config;
+  auto get = [&](const char* section, const char* key) {
+    return configString(c, section, key, "-");
+  };
+  add("folder", r.dir.string());
+  add("preset", r.preset);
+  add("localizer", r.method);
+  add("prompts", r.prompts);
+  if (r.method != "oracle") {
+    add("precision", get("localizer", "precision"));
+    const std::string weights = get("localizer", "weights");
+    add("CLIP weights", weights == "" ? "the cache's default" : weights);
+  }
+  add("headline success", r.headline);
+  add("episodes",
+      std::to_string(r.episodes) + " (" + std::to_string(r.unreachable) + " unreachable)");
+  add("batch", get(nullptr, "batch_size"));
+  add("max steps", get(nullptr, "max_steps"));
+  add("seed", get(nullptr, "seed"));
+  add("threads", get(nullptr, "threads"));
+  add("camera", get("camera", "width") + " x " + get("camera", "height") + ", " +
+                    get("camera", "hfov_deg") + " deg");
+  add("actions", get("actions", "forward_m") + " m, " + get("actions", "turn_deg") + " deg");
+  add("collision", get(nullptr, "collision"));
+  add("actuation noise", get(nullptr, "actuation_noise"));
+  add("success distance", get(nullptr, "success_distance_m") + " m");
+  add("map cell", get(nullptr, "map_cell_m") + " m");
+  add("house style", get(nullptr, "house_style"));
+  std::string h;
+  if (c.is_null()) h += "<p class=\"note\">No config.json in this run.</p>";
+  // Two key/value pairs a line keeps the table compact.
+  h += "<table class=\"config\"><tbody>";
+  for (size_t i = 0; i < rows.size(); i += 2) {
+    h += "<tr>";
+    for (size_t k = i; k < std::min(i + 2, rows.size()); ++k)
+      h += "<th>" + escape(rows[k].first) + "</th><td>" + escape(rows[k].second) + "</td>";
+    h += "</tr>";
+  }
+  return h + "</tbody></table>";
+}
+
+std::string categoryTable(const Run& r) {
+  std::string h =
+      "<table class=\"categories\"><thead><tr><th>Category</th><th>Episodes</th>"
+      "<th>Success (%)</th><th>SPL (%)</th><th>SoftSPL (%)</th><th>DTG (m)</th><th>Steps</th>"
+      "<th>Action success (%)</th><th>Unreachable</th></tr></thead><tbody>";
+  for (const CategoryRow& c : r.categories)
+    h += "<tr><th scope=\"row\">" + escape(c.name) + "</th><td>" +
+         std::to_string(c.means.episodes) + "</td>" + meansCells(c.means) + "<td>" +
+         std::to_string(c.unreachable) + "</td></tr>";
+  return h + "</tbody></table>";
+}
+
+std::string runSection(const Run& r, const fs::path& page_dir) {
+  std::string h = "<section class=\"run\"><h2>" + escape(r.name) + "</h2>";
+  h += "<h3>Configuration</h3>" + configTable(r);
+
+  h += "<h3>Summary</h3><table class=\"summary\"><thead><tr><th>Mean</th>";
+  h += kHeadlineHeader;
+  h += "</tr></thead><tbody><tr><th scope=\"row\">overall</th>" + headlineCells(r.overall) +
+       "</tr><tr><th scope=\"row\">class-balanced</th>" + headlineCells(r.class_balanced) +
+       "</tr></tbody></table>";
+  h += "<p class=\"note\">Success and SPL use the headline definition (" + escape(r.headline) +
+       "); class-balanced is the mean over categories of the per-category means. DTG: geodesic "
+       "distance from the final position to the nearest goal view point.</p>";
+
+  h += "<h3>Per category</h3>" + categoryTable(r);
+  std::vector<Bar> spl, success;
+  for (const CategoryRow& c : r.categories) {
+    const bool p = c.means.present;
+    spl.push_back({c.name, p ? std::optional(100 * c.means.spl) : std::nullopt,
+                   p ? percent(c.means.spl) : ""});
+    success.push_back({c.name, p ? std::optional(100 * c.means.success) : std::nullopt,
+                       p ? percent(c.means.success) : ""});
+  }
+  h += "<div class=\"charts\">" + horizontalBars("SPL per category", spl, 100, "SPL (%)") +
+       horizontalBars("Success per category", success, 100, "Success (%)") + "</div>";
+
+  h += "<h3>Episodes</h3>";
+  if (!r.has_episodes) {
+    h += "<p class=\"note\">No episodes.jsonl in this run: no histograms.</p>";
+  } else {
+    std::vector<double> steps, failure_distance;
+    for (const EpisodeResult& e : r.results) {
+      if (e.unreachable()) continue;
+      steps.push_back(e.steps);
+      if (e.failure_reason != FailureReason::kNone && std::isfinite(e.distance_to_goal))
+        failure_distance.push_back(e.distance_to_goal);
+    }
+    double max_steps = 0;
+    if (r.config.is_object() && r.config.contains("max_steps") && r.config["max_steps"].is_number())
+      max_steps = r.config["max_steps"].get<double>();
+    h += "<div class=\"charts\">" +
+         histogram("Episode length", steps, max_steps, "steps (reachable episodes)") +
+         histogram("Distance to goal at failure", failure_distance, 0,
+                   "distance to goal (m), failed episodes") +
+         "</div>";
+  }
+
+  h += "<h3>Outcomes</h3><div class=\"charts\"><table class=\"outcomes\"><thead><tr>"
+       "<th>Outcome</th><th>Episodes</th></tr></thead><tbody>";
+  std::vector<Bar> bars;
+  double max_count = 0;
+  for (const auto& [name, count] : r.outcomes) {
+    h += "<tr><th scope=\"row\">" + escape(name) + "</th><td>" + std::to_string(count) +
+         "</td></tr>";
+    bars.push_back({name, static_cast<double>(count), std::to_string(count),
+                    name == "success" ? "bar-ok" : "bar"});
+    max_count = std::max(max_count, static_cast<double>(count));
+  }
+  h += "</tbody></table>";
+  const double step = niceStep(max_count, 5);
+  h += horizontalBars("Outcomes", bars, step * std::ceil(max_count / step), "episodes") + "</div>";
+
+  if (!r.videos.empty()) {
+    h += "<h3>Videos</h3><div class=\"videos\">";
+    for (const fs::path& video : r.videos) {
+      const std::string href = fs::absolute(video)
+                                   .lexically_normal()
+                                   .lexically_relative(fs::absolute(page_dir).lexically_normal())
+                                   .generic_string();
+      const fs::path thumb = fs::path(video).replace_extension(".png");
+      h += "<a href=\"" + escape(href) + "\">";
+      if (fs::is_regular_file(thumb))
+        h += "<img alt=\"" + escape(video.filename().string()) + "\" src=\"data:image/png;base64," +
+             base64(readText(thumb)) + "\">";
+      h += escape(video.filename().string()) + "</a>";
+    }
+    h += "</div>";
+  }
+  return h + "</section>";
+}
+
+}  // namespace
+
+std::string runReportHtml(const std::vector<fs::path>& run_dirs, const fs::path& page_dir) {
+  if (run_dirs.empty()) throw Error("report", "no run folder given");
+  std::vector<Run> runs;
+  for (const fs::path& dir : run_dirs) runs.push_back(readRun(dir));
+
+  std::string h = "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>";
+  h += runs.size() == 1 ? "cow report: " + escape(runs[0].name) : std::string("cow report");
+  h += "</title><style>";
+  h += kStyle;
+  h += "</style></head><body><main><h1>ObjectNav evaluation report</h1>";
+  h += "<p class=\"note\">" + std::to_string(runs.size()) + (runs.size() == 1 ? " run" : " runs") +
+       ". Success, SPL, SoftSPL and action success in percent; DTG in metres.</p>";
+  h += "<h2>Summary</h2>" + comparisonTable(runs);
+  h += figure5(runs);
+  for (const Run& r : runs) h += runSection(r, page_dir);
+  return h + "</main></body></html>\n";
+}
+
+void writeRunReport(const std::vector<fs::path>& runs, const fs::path& out) {
+  const fs::path dir = out.parent_path().empty() ? fs::path(".") : out.parent_path();
+  const std::string html = runReportHtml(runs, dir);
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  std::ofstream file(out, std::ios::binary | std::ios::trunc);
+  if (!file) throw Error(out.string(), "cannot open for writing");
+  file << html;
+  file.flush();
+  if (!file) throw Error(out.string(), "write failed");
+}
+
+}  // namespace cow::tools
