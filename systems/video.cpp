@@ -11,6 +11,7 @@
 #include <vector>
 
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
@@ -383,6 +384,11 @@ void EpisodeVideoRecorder::finish(int32_t slot, const EpisodeResult& result) {
                       : std::string(toString(result.failure_reason)).c_str());
     putLine(v->frame, line, p + 38, success ? cv::Scalar(80, 220, 80) : cv::Scalar(80, 80, 255));
     for (int32_t i = 0; i < config_.outcome_frames; ++i) v->writer.write(v->frame);
+    // The outcome frame, half size, next to the video: the run report's thumbnail.
+    cv::Mat thumbnail;
+    cv::resize(v->frame, thumbnail, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+    std::filesystem::path png = v->path;
+    cv::imwrite(png.replace_extension(".png").string(), thumbnail);
   }
   v->writer.release();
   ++written_;

@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 
 #include "tests/tools/cli_runner.hpp"
@@ -62,6 +63,13 @@ TEST_F(VideoTest, OneFramePerStepThenTheOutcome) {
       ++frames;
     }
     EXPECT_EQ(frames, steps + kOutcomeFrames) << video;
+    // Its thumbnail, the outcome frame at half size, and the run's report links both.
+    const cv::Mat thumbnail = cv::imread(fs::path(video).replace_extension(".png").string());
+    EXPECT_EQ(thumbnail.cols, kFrameWidth / 2);
+    EXPECT_EQ(thumbnail.rows, kFrameHeight / 2);
+    const std::string report = readFile(dir_ / "run" / "report.html");
+    EXPECT_NE(report.find("videos/episode_" + std::to_string(id) + ".mp4"), std::string::npos);
+    EXPECT_NE(report.find("data:image/png;base64,"), std::string::npos);
   }
   EXPECT_FALSE(fs::exists(dir_ / "run" / "videos" / "episode_2.mp4"));
 }
