@@ -62,10 +62,10 @@ struct BenchFrame {
   std::string category;  // the goal it was rendered for
   std::vector<uint8_t> rgb;
   std::vector<int32_t> instance;
-  // Per category (index into the preset's list): 1 present, 0 absent, -1 not asked.
+  // Per pixel: the index of the category it shows (into the preset's list), -1 for none.
+  std::vector<int32_t> pixel_category;
+  // Per category: 1 present, 0 absent, -1 not asked.
   std::vector<int8_t> truth;
-  // Per category: whether each pixel shows it, for the overlap test (only for present ones).
-  std::vector<std::vector<uint8_t>> masks;
 };
 
 struct Coverage {
@@ -93,15 +93,17 @@ struct Counts {
   }
 };
 
-// Scores one answer: the localizer's mask (saliency > 0 where it fired) against the truth.
-void score(int8_t truth, bool fired, std::span<const float> saliency, std::span<const uint8_t> gt,
+// Scores one answer for category k: the localizer's mask (saliency > 0 where it fired) against
+// the frame's pixels of k.
+void score(const BenchFrame& frame, int32_t k, bool fired, std::span<const float> saliency,
            Counts& counts) {
+  const int8_t truth = frame.truth[static_cast<size_t>(k)];
   int64_t mask = 0, overlap = 0;
   if (fired)
     for (size_t i = 0; i < saliency.size(); ++i)
       if (saliency[i] > 0) {
         ++mask;
-        overlap += truth == 1 && gt[i];
+        overlap += frame.pixel_category[i] == k;
       }
   if (truth == 1) {
     ++counts.present;
@@ -154,11 +156,13 @@ void run(const LocalizeBenchOptions& options) {
     std::vector<uint8_t> rgb(static_cast<size_t>(pixels) * 3);
     std::vector<float> depth(static_cast<size_t>(pixels));
     std::vector<int32_t> instance(static_cast<size_t>(pixels));
-    std::map<int32_t, int32_t> category_of;  // instance id -> category index
+    std::vector<int32_t> pixel_category(static_cast<size_t>(pixels));
+    // Instance id (0 = nothing hit) -> category index, -1 for none.
+    std::vector<int32_t> category_of(house->scene.instances.size() + 1, -1);
     for (const Instance& inst : house->scene.instances) {
       const auto it = std::find(categories.begin(), categories.end(), inst.category);
       if (it != categories.end())
-        category_of[inst.id] = static_cast<int32_t>(it - categories.begin());
+        category_of[static_cast<size_t>(inst.id)] = static_cast<int32_t>(it - categories.begin());
     }
     bool used = false;
     for (size_t c = 0; c < categories.size(); ++c) {
@@ -173,9 +177,10 @@ void run(const LocalizeBenchOptions& options) {
           renderView(camera, *house->render, Pose{at, yaw}, rgb, depth, instance);
           std::vector<Coverage> coverage(categories.size());
           for (int64_t i = 0; i < pixels; ++i) {
-            const auto it = category_of.find(instance[static_cast<size_t>(i)]);
-            if (it == category_of.end()) continue;
-            Coverage& cov = coverage[static_cast<size_t>(it->second)];
+            const int32_t k = category_of[static_cast<size_t>(instance[static_cast<size_t>(i)])];
+            pixel_category[static_cast<size_t>(i)] = k;
+            if (k < 0) continue;
+            Coverage& cov = coverage[static_cast<size_t>(k)];
             const int32_t x = static_cast<int32_t>(i % camera.width);
             const int32_t y = static_cast<int32_t>(i / camera.width);
             ++cov.pixels;
@@ -183,21 +188,12 @@ void run(const LocalizeBenchOptions& options) {
             cov.y0 = std::min(cov.y0, y), cov.y1 = std::max(cov.y1, y);
           }
           if (!clearlyVisible(coverage[c], pixels, small_objects)) continue;
-          BenchFrame frame{scene_id, categories[c], rgb, instance, {}, {}};
+          BenchFrame frame{scene_id, categories[c], rgb, instance, pixel_category, {}};
           frame.truth.resize(categories.size());
-          frame.masks.resize(categories.size());
-          for (size_t k = 0; k < categories.size(); ++k) {
+          for (size_t k = 0; k < categories.size(); ++k)
             frame.truth[k] = clearlyVisible(coverage[k], pixels, small_objects) ? 1
                              : coverage[k].pixels == 0                          ? 0
                                                                                 : -1;
-            if (frame.truth[k] != 1) continue;
-            frame.masks[k].resize(static_cast<size_t>(pixels));
-            for (int64_t i = 0; i < pixels; ++i) {
-              const auto it = category_of.find(instance[static_cast<size_t>(i)]);
-              frame.masks[k][static_cast<size_t>(i)] =
-                  it != category_of.end() && it->second == static_cast<int32_t>(k);
-            }
-          }
           frames.push_back(std::move(frame));
           frame_house.push_back(static_cast<int32_t>(houses.size()));
           ++kept[c];
@@ -278,9 +274,9 @@ void run(const LocalizeBenchOptions& options) {
       const Question& q = questions[q0 + i];
       const BenchFrame& frame = frames[static_cast<size_t>(q.frame)];
       score(
-          frame.truth[static_cast<size_t>(q.category)], fired[i] != 0,
+          frame, q.category, fired[i] != 0,
           std::span(saliency).subspan(i * static_cast<size_t>(pixels), static_cast<size_t>(pixels)),
-          frame.masks[static_cast<size_t>(q.category)], counts[static_cast<size_t>(q.category)]);
+          counts[static_cast<size_t>(q.category)]);
     }
   }
 
