@@ -16,3 +16,6 @@ set_source_files_properties(rng.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=of
 
 # Neural networks: safetensors, the GEMM backend, CLIP.
 add_subdirectory(nn)
+
+# Video files.
+add_subdirectory(video)

@@ -13,7 +13,6 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
 
 #include "components/action.hpp"
 #include "components/episode.hpp"
@@ -24,6 +23,7 @@
 #include "components/pose.hpp"
 #include "components/saliency.hpp"
 #include "engine/error.hpp"
+#include "engine/video/mp4_writer.hpp"
 
 namespace cow {
 
@@ -74,6 +74,33 @@ void putLine(cv::Mat& frame, const std::string& text, int32_t y, const cv::Scala
   cv::putText(frame, text, {8, y}, cv::FONT_HERSHEY_SIMPLEX, 0.5, colour, 1, cv::LINE_AA);
 }
 
+// OpenCV's colour map as a table of 256 BGR entries, made once: one lookup a pixel.
+struct ColourTable {
+  cv::Vec3b colour[256];
+  explicit ColourTable(cv::ColormapTypes map) {
+    cv::Mat ramp(1, 256, CV_8UC1), mapped;
+    for (int i = 0; i < 256; ++i) ramp.data[i] = static_cast<uint8_t>(i);
+    cv::applyColorMap(ramp, mapped, map);
+    for (int i = 0; i < 256; ++i) colour[i] = mapped.at<cv::Vec3b>(0, i);
+  }
+};
+const ColourTable& jetTable() {
+  static const ColourTable table(cv::COLORMAP_JET);
+  return table;
+}
+const ColourTable& turboTable() {
+  static const ColourTable table(cv::COLORMAP_TURBO);
+  return table;
+}
+
+// `image` into `panel`: as it is when the sizes agree (the default), else resized.
+void fitInto(const cv::Mat& image, cv::Mat panel, int interpolation) {
+  if (image.size() == panel.size())
+    image.copyTo(panel);
+  else
+    cv::resize(image, panel, panel.size(), 0, 0, interpolation);
+}
+
 }  // namespace
 
 std::filesystem::path episodeVideoPath(const VideoConfig& config, int64_t episode_id) {
@@ -86,17 +113,64 @@ int64_t episodeVideoFrames(const VideoConfig& config, int64_t steps) {
 
 struct EpisodeVideoRecorder::SlotVideo {
   int64_t episode_id = -1;
-  std::filesystem::path path;
-  cv::VideoWriter writer;
+  std::unique_ptr<Mp4Writer> writer;
   // The true pose the current frame was rendered at: after a tick kTruePose already holds the
   // pose the act step moved to, while kRgb and kEstimatedPose belong to the pose before it.
   Pose view_pose;
-  cv::Mat frame;        // the last frame written, reused for the outcome
-  std::string caption;  // its first caption line
+  cv::Mat frame;             // the last frame written, reused for the outcome
+  cv::Mat caption_template;  // the caption strip without its first line (the episode, the legend)
+  std::string caption;       // the first caption line of the last frame
   int32_t steps = 0;
   // Work images, reused every frame.
-  cv::Mat rgb, saliency8, heat, depth8, depth_colour, cells, fired_mask;
+  cv::Mat image, depth, cells, fired_mask;
 };
+
+namespace {
+
+struct FrameLayout {
+  int32_t image_w = 0;  // the RGB and depth panels' width (the camera's aspect)
+  int32_t panel = 0;    // the panels' height and the map's side
+  cv::Rect rgb() const { return {0, 0, image_w, panel}; }
+  cv::Rect depth() const { return {image_w, 0, image_w, panel}; }
+  cv::Rect map() const { return {2 * image_w, 0, panel, panel}; }
+  cv::Rect caption() const { return {0, panel, 2 * image_w + panel, kCaptionPx}; }
+  cv::Size size() const { return {2 * image_w + panel, panel + kCaptionPx}; }
+};
+
+FrameLayout frameLayout(const VideoConfig& config, const Camera& camera) {
+  FrameLayout layout;
+  layout.panel = evenAtLeast2(config.panel_px);
+  layout.image_w =
+      evenAtLeast2(static_cast<double>(layout.panel) * camera.width / std::max(1, camera.height));
+  return layout;
+}
+
+// The caption strip's fixed part: the episode and its goal on the second line, and under the
+// map the legend of its colours.
+cv::Mat captionTemplate(const FrameLayout& layout, int64_t episode_id,
+                        const std::string& category) {
+  cv::Mat strip(kCaptionPx, layout.size().width, CV_8UC3, cv::Scalar(0, 0, 0));
+  char line[160];
+  std::snprintf(line, sizeof line, "episode %lld   goal: %s", static_cast<long long>(episode_id),
+                category.c_str());
+  putLine(strip, line, 38, {180, 180, 180});
+  int x = layout.map().x + 4;
+  const int y = 38;
+  for (const auto& [label, colour] :
+       {std::pair<const char*, cv::Scalar>{"est.", kEstimatedColour},
+        {"true", kTrueColour},
+        {"goal", kGoalColour},
+        {"path", kPathColour},
+        {"frontier", cv::Scalar(kFrontierColour[0], kFrontierColour[1], kFrontierColour[2])}}) {
+    cv::rectangle(strip, {x, y - 9}, {x + 9, y}, colour, -1);
+    cv::putText(strip, label, {x + 12, y}, cv::FONT_HERSHEY_SIMPLEX, 0.34, {255, 255, 255}, 1,
+                cv::LINE_AA);
+    x += 16 + 6 * static_cast<int>(std::string(label).size());
+  }
+  return strip;
+}
+
+}  // namespace
 
 EpisodeVideoRecorder::EpisodeVideoRecorder(VideoConfig config, std::set<int64_t> episodes,
                                            int32_t capacity)
@@ -111,56 +185,50 @@ void EpisodeVideoRecorder::begin(const NavigationWorld& world, int32_t slot) {
   v.reset();
   const int64_t id = world.episodeId(slot);
   if (!episodes_.contains(id)) return;
-  const Camera& camera = world.setup().camera;
-  const int32_t image_w = evenAtLeast2(static_cast<double>(config_.panel_px) * camera.width /
-                                       std::max(1, camera.height));
-  const cv::Size size(2 * image_w + config_.panel_px, config_.panel_px + kCaptionPx);
+  const FrameLayout layout = frameLayout(config_, world.setup().camera);
   auto video = std::make_unique<SlotVideo>();
   video->episode_id = id;
-  video->path = episodeVideoPath(config_, id);
   std::error_code ec;
   std::filesystem::create_directories(config_.dir, ec);
   if (ec) throw Error(config_.dir.string(), "cannot create the folder: " + ec.message());
-  video->writer.open(video->path.string(), cv::CAP_FFMPEG,
-                     cv::VideoWriter::fourcc('m', 'p', '4', 'v'), config_.fps, size);
-  if (!video->writer.isOpened())
-    throw Error(video->path.string(), "cannot open an MPEG-4 (mp4v) video writer with FFmpeg");
+  Mp4WriterOptions options;
+  options.fps = config_.fps;
+  options.quantizer = config_.quantizer;
+  video->writer = std::make_unique<Mp4Writer>(episodeVideoPath(config_, id), layout.size().width,
+                                              layout.size().height, options);
+  video->caption_template = captionTemplate(layout, id, world.episodeCategory(slot));
   video->view_pose = world.table().get(kTruePose)[slot];
   v = std::move(video);
 }
 
 namespace {
 
-// The RGB frame with the saliency blended over it and the fired region outlined.
-void imagePanel(const Table& table, int32_t slot, const Camera& camera, cv::Mat& work_rgb,
-                cv::Mat& saliency8, cv::Mat& heat, cv::Mat& fired_mask, cv::Mat panel) {
+// The RGB frame with the saliency blended over it (JET) and the fired region outlined.
+void imagePanel(const Table& table, int32_t slot, const Camera& camera, cv::Mat& image,
+                cv::Mat& fired_mask, cv::Mat panel) {
   const int32_t w = camera.width, h = camera.height;
-  const std::span<const uint8_t> rgb = table.slot(kRgb, slot);
-  const cv::Mat rgb_view(h, w, CV_8UC3, const_cast<uint8_t*>(rgb.data()));
-  cv::cvtColor(rgb_view, work_rgb, cv::COLOR_RGB2BGR);
-  const bool fired = table.get(kLocalizerFired)[slot] != 0;
-  const std::span<const float> saliency = table.slot(kSaliency, slot);
-  saliency8.create(h, w, CV_8UC1);
-  fired_mask.create(h, w, CV_8UC1);
+  const cv::Mat rgb(h, w, CV_8UC3, const_cast<uint8_t*>(table.slot(kRgb, slot).data()));
+  cv::cvtColor(rgb, image, cv::COLOR_RGB2BGR);
+  const float* saliency = table.slot(kSaliency, slot).data();
+  // Most frames have no saliency: one branch-free pass finds out.
   bool any = false;
-  for (int32_t i = 0; i < w * h; ++i) {
-    const float s = std::clamp(saliency[static_cast<size_t>(i)], 0.0f, 1.0f);
-    saliency8.data[i] = static_cast<uint8_t>(255.0f * s + 0.5f);
-    fired_mask.data[i] = fired && s > 0 ? 255 : 0;
-    any |= s > 0;
-  }
+  for (int32_t i = 0; i < w * h; ++i) any |= saliency[i] > 0;
+  const bool fired = any && table.get(kLocalizerFired)[slot] != 0;
   if (any) {
-    cv::applyColorMap(saliency8, heat, cv::COLORMAP_JET);
+    const cv::Vec3b* jet = jetTable().colour;
+    if (fired) fired_mask.create(h, w, CV_8UC1);
     for (int32_t i = 0; i < w * h; ++i) {
-      if (saliency8.data[i] == 0 && saliency[static_cast<size_t>(i)] <= 0) continue;
-      cv::Vec3b& p = work_rgb.at<cv::Vec3b>(i / w, i % w);
-      const cv::Vec3b& q = heat.at<cv::Vec3b>(i / w, i % w);
+      const float s = std::min(saliency[i], 1.0f);
+      if (fired) fired_mask.data[i] = s > 0 ? 255 : 0;
+      if (!(s > 0)) continue;
+      uint8_t* p = image.data + 3 * i;
+      const cv::Vec3b& q = jet[static_cast<int>(255.0f * s + 0.5f)];
       for (int c = 0; c < 3; ++c)
         p[c] = static_cast<uint8_t>((1 - kSaliencyAlpha) * p[c] + kSaliencyAlpha * q[c] + 0.5);
     }
   }
-  cv::resize(work_rgb, panel, panel.size(), 0, 0, cv::INTER_LINEAR);
-  if (fired && any) {
+  fitInto(image, panel, cv::INTER_LINEAR);
+  if (fired) {
     std::vector<std::vector<cv::Point>> contours;
     cv::findContours(fired_mask, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
     const double sx = static_cast<double>(panel.cols) / w, sy = static_cast<double>(panel.rows) / h;
@@ -174,34 +242,37 @@ void imagePanel(const Table& table, int32_t slot, const Camera& camera, cv::Mat&
 
 // Depth with a fixed turbo scale (stable colours from frame to frame), black where nothing is hit.
 void depthPanel(const Table& table, int32_t slot, const Camera& camera, float max_depth,
-                cv::Mat& depth8, cv::Mat& colour, cv::Mat panel) {
+                cv::Mat& image, cv::Mat panel) {
   const int32_t w = camera.width, h = camera.height;
-  const std::span<const float> depth = table.slot(kDepth, slot);
-  depth8.create(h, w, CV_8UC1);
+  const float* depth = table.slot(kDepth, slot).data();
+  const cv::Vec3b* turbo = turboTable().colour;
+  image.create(h, w, CV_8UC3);
+  cv::Vec3b* out = image.ptr<cv::Vec3b>();
   for (int32_t i = 0; i < w * h; ++i)
-    depth8.data[i] = static_cast<uint8_t>(
-        255.0f * std::clamp(depth[static_cast<size_t>(i)] / max_depth, 0.0f, 1.0f) + 0.5f);
-  cv::applyColorMap(depth8, colour, cv::COLORMAP_TURBO);
-  for (int32_t i = 0; i < w * h; ++i)
-    if (!(depth[static_cast<size_t>(i)] > 0)) colour.at<cv::Vec3b>(i / w, i % w) = {0, 0, 0};
-  cv::resize(colour, panel, panel.size(), 0, 0, cv::INTER_NEAREST);
+    out[i] = depth[i] > 0
+                 ? turbo[static_cast<int>(255.0f * std::min(depth[i] / max_depth, 1.0f) + 0.5f)]
+                 : cv::Vec3b{0, 0, 0};
+  fitInto(image, panel, cv::INTER_NEAREST);
 }
 
 // The square of the map shown: the known cells, the goals and both poses with a margin, its
-// side one of a few sizes (at 256 pixels, 2.7 or more per cell up to 96 cells, 12 m) so the zoom
+// side one of a few sizes (at 224 pixels, 2.3 or more per cell up to 96 cells, 12 m) so the zoom
 // changes seldom.
 struct MapWindow {
   int32_t row = 0, col = 0, size = kMapSize;
 };
 MapWindow mapWindow(std::span<const uint8_t> occupancy, Vec2f origin,
                     std::span<const Vec2f> points) {
+  const cv::Mat known(kMapSize, kMapSize, CV_8UC1, const_cast<uint8_t*>(occupancy.data()));
+  const cv::Rect box = cv::boundingRect(known);  // of the non-zero (known) cells
   int32_t r0 = kMapSize, r1 = -1, c0 = kMapSize, c1 = -1;
   const auto include = [&](int32_t r, int32_t c) {
     r0 = std::min(r0, r), r1 = std::max(r1, r), c0 = std::min(c0, c), c1 = std::max(c1, c);
   };
-  for (int32_t r = 0; r < kMapSize; ++r)
-    for (int32_t c = 0; c < kMapSize; ++c)
-      if (occupancy[static_cast<size_t>(r * kMapSize + c)] != 0) include(r, c);
+  if (!box.empty()) {
+    include(box.y, box.x);
+    include(box.y + box.height - 1, box.x + box.width - 1);
+  }
   for (const Vec2f& p : points) {
     const MapIndex i = worldToMapIndex(origin, p.x, p.y);
     include(std::clamp(i.row, 0, kMapSize - 1), std::clamp(i.col, 0, kMapSize - 1));
@@ -243,6 +314,7 @@ void mapPanel(const NavigationWorld& world, int32_t slot, const Pose& true_pose,
   cells.create(window, window, CV_8UC3);
   for (int32_t wr = 0; wr < window; ++wr) {
     const int32_t r = view.row + wr;
+    cv::Vec3b* out = cells.ptr<cv::Vec3b>(wr);
     for (int32_t wc = 0; wc < window; ++wc) {
       const int32_t c = view.col + wc;
       const MapCell cell = at(r, c);
@@ -265,7 +337,7 @@ void mapPanel(const NavigationWorld& world, int32_t slot, const Pose& true_pose,
                   static_cast<uint8_t>((1 - a) * colour[1]),
                   static_cast<uint8_t>((1 - a) * colour[2] + a * 255)};
       }
-      cells.at<cv::Vec3b>(wr, wc) = colour;
+      out[wc] = colour;
     }
   }
   cv::resize(cells, panel, panel.size(), 0, 0, cv::INTER_NEAREST);
@@ -306,20 +378,6 @@ void mapPanel(const NavigationWorld& world, int32_t slot, const Pose& true_pose,
   };
   arrow(true_pose, kTrueColour);
   arrow(estimated, kEstimatedColour);
-  // Legend.
-  int x = 6;
-  const int y = panel.rows - 8;
-  for (const auto& [label, colour] :
-       {std::pair<const char*, cv::Scalar>{"est.", kEstimatedColour},
-        {"true", kTrueColour},
-        {"goal", kGoalColour},
-        {"path", kPathColour},
-        {"frontier", cv::Scalar(kFrontierColour[0], kFrontierColour[1], kFrontierColour[2])}}) {
-    cv::rectangle(panel, {x, y - 9}, {x + 9, y}, colour, -1);
-    cv::putText(panel, label, {x + 12, y}, cv::FONT_HERSHEY_SIMPLEX, 0.34, {255, 255, 255}, 1,
-                cv::LINE_AA);
-    x += 16 + 6 * static_cast<int>(std::string(label).size());
-  }
 }
 
 }  // namespace
@@ -332,30 +390,23 @@ void EpisodeVideoRecorder::record(const NavigationWorld& world) {
     if (slots_[static_cast<size_t>(slot)] && active[static_cast<size_t>(slot)] != 0)
       recording.push_back(slot);
   const Camera& camera = world.setup().camera;
+  const FrameLayout layout = frameLayout(config_, camera);
   tbb::parallel_for(size_t{0}, recording.size(), [&](size_t k) {
     const int32_t slot = recording[k];
     SlotVideo& v = *slots_[static_cast<size_t>(slot)];
-    const int32_t p = config_.panel_px;
-    const int32_t image_w =
-        evenAtLeast2(static_cast<double>(p) * camera.width / std::max(1, camera.height));
-    v.frame.create(p + kCaptionPx, 2 * image_w + p, CV_8UC3);
-    v.frame.setTo(cv::Scalar(0, 0, 0));
-    imagePanel(table, slot, camera, v.rgb, v.saliency8, v.heat, v.fired_mask,
-               v.frame(cv::Rect(0, 0, image_w, p)));
-    depthPanel(table, slot, camera, config_.max_depth_m, v.depth8, v.depth_colour,
-               v.frame(cv::Rect(image_w, 0, image_w, p)));
-    mapPanel(world, slot, v.view_pose, v.cells, v.frame(cv::Rect(2 * image_w, 0, p, p)));
+    v.frame.create(layout.size(), CV_8UC3);
+    imagePanel(table, slot, camera, v.image, v.fired_mask, v.frame(layout.rgb()));
+    depthPanel(table, slot, camera, config_.max_depth_m, v.depth, v.frame(layout.depth()));
+    mapPanel(world, slot, v.view_pose, v.cells, v.frame(layout.map()));
+    v.caption_template.copyTo(v.frame(layout.caption()));
     ++v.steps;
     char line[160];
     std::snprintf(line, sizeof line, "step %d   %s   %s   action success %d", v.steps,
                   actionName(table.get(kAction)[slot]), modeName(table.get(kFbeMode)[slot]),
                   table.get(kActionSuccess)[slot]);
     v.caption = line;
-    putLine(v.frame, v.caption, p + 18, {255, 255, 255});
-    std::snprintf(line, sizeof line, "episode %lld   goal: %s",
-                  static_cast<long long>(v.episode_id), world.episodeCategory(slot).c_str());
-    putLine(v.frame, line, p + 38, {180, 180, 180});
-    v.writer.write(v.frame);
+    putLine(v.frame, v.caption, layout.panel + 18, {255, 255, 255});
+    v.writer->write(v.frame);
     // The next frame is rendered where the act step just moved the agent.
     v.view_pose = table.get(kTruePose)[slot];
   });
@@ -365,7 +416,7 @@ void EpisodeVideoRecorder::finish(int32_t slot, const EpisodeResult& result) {
   std::unique_ptr<SlotVideo>& v = slots_[static_cast<size_t>(slot)];
   if (!v) return;
   if (!v->frame.empty()) {
-    const int32_t p = config_.panel_px;
+    const int32_t p = v->frame.rows - kCaptionPx;
     v->frame(cv::Rect(0, p, v->frame.cols, kCaptionPx)).setTo(cv::Scalar(0, 0, 0));
     putLine(v->frame, v->caption, p + 18, {255, 255, 255});
     const bool success =
@@ -383,14 +434,14 @@ void EpisodeVideoRecorder::finish(int32_t slot, const EpisodeResult& result) {
                       ? (result.stopped ? "stopped" : "")
                       : std::string(toString(result.failure_reason)).c_str());
     putLine(v->frame, line, p + 38, success ? cv::Scalar(80, 220, 80) : cv::Scalar(80, 80, 255));
-    for (int32_t i = 0; i < config_.outcome_frames; ++i) v->writer.write(v->frame);
+    for (int32_t i = 0; i < config_.outcome_frames; ++i) v->writer->write(v->frame);
     // The outcome frame, half size, next to the video: the run report's thumbnail.
     cv::Mat thumbnail;
     cv::resize(v->frame, thumbnail, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-    std::filesystem::path png = v->path;
+    std::filesystem::path png = v->writer->path();
     cv::imwrite(png.replace_extension(".png").string(), thumbnail);
   }
-  v->writer.release();
+  v->writer->finish();
   ++written_;
   v.reset();
 }

@@ -8,7 +8,7 @@ PACKAGES=(
   libeigen3-dev libembree-dev libopencv-dev libtbb-dev libsuitesparse-dev
   librecast-dev libtinyobjloader-dev nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev libzip-dev zlib1g-dev
-  libdnnl-dev libpcre2-dev
+  libdnnl-dev libpcre2-dev libavcodec-dev libavformat-dev libavutil-dev
   sweethome3d-furniture
 )
 

@@ -19,9 +19,9 @@ namespace fs = std::filesystem;
 using cow::testing::readFile;
 using cow::testing::Result;
 
-// systems/video.hpp's VideoConfig defaults: 256-pixel panels (224 x 224 camera: three of
-// them side by side), a 44-pixel caption, the outcome held for 10 frames.
-constexpr int kFrameWidth = 3 * 256, kFrameHeight = 256 + 44, kOutcomeFrames = 10;
+// systems/video.hpp's VideoConfig defaults: 224-pixel panels (the 224 x 224 camera unscaled: three
+// of them side by side), a 44-pixel caption, the outcome held for 10 frames.
+constexpr int kFrameWidth = 3 * 224, kFrameHeight = 224 + 44, kOutcomeFrames = 10;
 
 // One house, three episodes.
 class VideoTest : public cow::testing::SmallDatasetTest {
