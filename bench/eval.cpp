@@ -2,9 +2,11 @@
 // localizer, mapping, FBE policy, act, metrics) on a generated house: steps/s against batch
 // size with each system's share of the tick, and the table's memory per slot. One JSON line
 // per batch size. Then the same loop at batch 64 with an episode video (systems/video) recorded
-// for every episode, against the loop without: one "eval_video" line with both steps/s.
+// for every episode, against the loop without: one "eval_video" line with both steps/s (medians
+// of three alternating runs each) and the recording's time per frame, composing and encoding.
 // Usage: bench_eval [seconds per batch, default 3] [batches, default 1,16,64,256]
 //        [video batches, default 64; 0: none]
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -127,27 +129,48 @@ int main(int argc, char** argv) {
                           {"steps_per_s", static_cast<double>(steps) / elapsed},
                           {"bytes_per_slot", bytes_per_slot},
                           {"share", shares},
-                          {"videos_written", videos.written()}};
+                          {"videos_written", videos.written()},
+                          {"video_frames", videos.timing().frames},
+                          {"video_compose_s", videos.timing().compose_s},
+                          {"video_encode_s", videos.timing().encode_s}};
   };
   for (int32_t batch : batches) {
     nlohmann::json line = measure(batch, {});
-    line.erase("videos_written");
+    for (const char* key : {"videos_written", "video_frames", "video_compose_s", "video_encode_s"})
+      line.erase(key);
     std::printf("%s\n", line.dump().c_str());
     std::fflush(stdout);
   }
   const std::filesystem::path video_dir =
       std::filesystem::temp_directory_path() / "cow_bench_videos";
+  // Plain and filmed runs alternate, three of each, and the medians are compared: the machine's
+  // speed drifts over the seconds a measurement takes.
+  constexpr int kRounds = 3;
+  const auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+  };
   for (int32_t batch : video_batches) {
-    const double plain = measure(batch, {})["steps_per_s"].get<double>();
-    const nlohmann::json filmed = measure(batch, video_dir);
-    std::filesystem::remove_all(video_dir);
-    const double with_videos = filmed["steps_per_s"].get<double>();
-    const nlohmann::json line = {{"bench", "eval_video"},
-                                 {"batch", batch},
-                                 {"steps_per_s", plain},
-                                 {"steps_per_s_with_videos", with_videos},
-                                 {"video_cost", plain > 0 ? 1.0 - with_videos / plain : 0.0},
-                                 {"videos_written", filmed["videos_written"]}};
+    std::vector<double> plain, filmed;
+    nlohmann::json last_filmed;
+    for (int round = 0; round < kRounds; ++round) {
+      plain.push_back(measure(batch, {})["steps_per_s"].get<double>());
+      last_filmed = measure(batch, video_dir);
+      std::filesystem::remove_all(video_dir);
+      filmed.push_back(last_filmed["steps_per_s"].get<double>());
+    }
+    const double without = median(plain), with_videos = median(filmed);
+    const double frames = std::max(1.0, last_filmed["video_frames"].get<double>());
+    const nlohmann::json line = {
+        {"bench", "eval_video"},
+        {"batch", batch},
+        {"steps_per_s", without},
+        {"steps_per_s_with_videos", with_videos},
+        {"video_cost", without > 0 ? 1.0 - with_videos / without : 0.0},
+        {"videos_written", last_filmed["videos_written"]},
+        // Per frame, in thread milliseconds, from the last filmed run.
+        {"compose_ms_per_frame", 1e3 * last_filmed["video_compose_s"].get<double>() / frames},
+        {"encode_ms_per_frame", 1e3 * last_filmed["video_encode_s"].get<double>() / frames}};
     std::printf("%s\n", line.dump().c_str());
     std::fflush(stdout);
   }

@@ -3,6 +3,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <span>
@@ -93,12 +94,15 @@ const ColourTable& turboTable() {
   return table;
 }
 
-// `image` into `panel`: as it is when the sizes agree (the default), else resized.
-void fitInto(const cv::Mat& image, cv::Mat panel, int interpolation) {
-  if (image.size() == panel.size())
-    image.copyTo(panel);
-  else
-    cv::resize(image, panel, panel.size(), 0, 0, interpolation);
+// A panel showing a camera-sized picture is drawn in place when it is camera-sized (the
+// default); otherwise in `work`, and finishPicture() resizes that into the panel.
+cv::Mat pictureCanvas(cv::Mat panel, cv::Mat& work, const Camera& camera) {
+  if (panel.cols == camera.width && panel.rows == camera.height) return panel;
+  work.create(camera.height, camera.width, CV_8UC3);
+  return work;
+}
+void finishPicture(const cv::Mat& canvas, cv::Mat panel, int interpolation) {
+  if (canvas.data != panel.data) cv::resize(canvas, panel, panel.size(), 0, 0, interpolation);
 }
 
 }  // namespace
@@ -121,6 +125,7 @@ struct EpisodeVideoRecorder::SlotVideo {
   cv::Mat caption_template;  // the caption strip without its first line (the episode, the legend)
   std::string caption;       // the first caption line of the last frame
   int32_t steps = 0;
+  EpisodeVideoRecorder::Timing timing;
   // Work images, reused every frame.
   cv::Mat image, depth, cells, fired_mask;
 };
@@ -208,7 +213,8 @@ void imagePanel(const Table& table, int32_t slot, const Camera& camera, cv::Mat&
                 cv::Mat& fired_mask, cv::Mat panel) {
   const int32_t w = camera.width, h = camera.height;
   const cv::Mat rgb(h, w, CV_8UC3, const_cast<uint8_t*>(table.slot(kRgb, slot).data()));
-  cv::cvtColor(rgb, image, cv::COLOR_RGB2BGR);
+  cv::Mat canvas = pictureCanvas(panel, image, camera);
+  cv::cvtColor(rgb, canvas, cv::COLOR_RGB2BGR);
   const float* saliency = table.slot(kSaliency, slot).data();
   // Most frames have no saliency: one branch-free pass finds out.
   bool any = false;
@@ -221,13 +227,13 @@ void imagePanel(const Table& table, int32_t slot, const Camera& camera, cv::Mat&
       const float s = std::min(saliency[i], 1.0f);
       if (fired) fired_mask.data[i] = s > 0 ? 255 : 0;
       if (!(s > 0)) continue;
-      uint8_t* p = image.data + 3 * i;
+      uint8_t* p = canvas.ptr<uint8_t>(i / w) + 3 * (i % w);
       const cv::Vec3b& q = jet[static_cast<int>(255.0f * s + 0.5f)];
       for (int c = 0; c < 3; ++c)
         p[c] = static_cast<uint8_t>((1 - kSaliencyAlpha) * p[c] + kSaliencyAlpha * q[c] + 0.5);
     }
   }
-  fitInto(image, panel, cv::INTER_LINEAR);
+  finishPicture(canvas, panel, cv::INTER_LINEAR);
   if (fired) {
     std::vector<std::vector<cv::Point>> contours;
     cv::findContours(fired_mask, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
@@ -246,13 +252,16 @@ void depthPanel(const Table& table, int32_t slot, const Camera& camera, float ma
   const int32_t w = camera.width, h = camera.height;
   const float* depth = table.slot(kDepth, slot).data();
   const cv::Vec3b* turbo = turboTable().colour;
-  image.create(h, w, CV_8UC3);
-  cv::Vec3b* out = image.ptr<cv::Vec3b>();
-  for (int32_t i = 0; i < w * h; ++i)
-    out[i] = depth[i] > 0
-                 ? turbo[static_cast<int>(255.0f * std::min(depth[i] / max_depth, 1.0f) + 0.5f)]
-                 : cv::Vec3b{0, 0, 0};
-  fitInto(image, panel, cv::INTER_NEAREST);
+  cv::Mat canvas = pictureCanvas(panel, image, camera);
+  const float to_index = 255.0f / max_depth;
+  for (int32_t y = 0; y < h; ++y) {
+    const float* row = depth + static_cast<ptrdiff_t>(y) * w;
+    cv::Vec3b* out = canvas.ptr<cv::Vec3b>(y);
+    for (int32_t x = 0; x < w; ++x)
+      out[x] = row[x] > 0 ? turbo[static_cast<int>(std::min(row[x] * to_index, 255.0f) + 0.5f)]
+                          : cv::Vec3b{0, 0, 0};
+  }
+  finishPicture(canvas, panel, cv::INTER_NEAREST);
 }
 
 // The square of the map shown: the known cells, the goals and both poses with a margin, its
@@ -367,17 +376,18 @@ void mapPanel(const NavigationWorld& world, int32_t slot, const Pose& true_pose,
     cv::circle(panel, p, static_cast<int>(6 << kShift), {0, 0, 0}, -1, cv::LINE_AA, kShift);
     cv::circle(panel, p, static_cast<int>(4 << kShift), kGoalColour, -1, cv::LINE_AA, kShift);
   }
-  const auto arrow = [&](const Pose& pose, const cv::Scalar& colour) {
+  const auto arrow = [&](const Pose& pose, const cv::Scalar& colour, int thickness) {
     const Vec3f f = forwardOf(pose.yaw);
     const cv::Point p = worldToPanel(pose.position.x, pose.position.z);
     const double len = 16.0 * (1 << kShift);
     const cv::Point tip(p.x + static_cast<int>(std::lround(f.x * len)),
                         p.y + static_cast<int>(std::lround(f.z * len)));
-    cv::circle(panel, p, static_cast<int>(3 << kShift), colour, -1, cv::LINE_AA, kShift);
-    cv::arrowedLine(panel, p, tip, colour, 2, cv::LINE_AA, kShift, 0.4);
+    cv::circle(panel, p, (thickness + 1) << kShift, colour, -1, cv::LINE_AA, kShift);
+    cv::arrowedLine(panel, p, tip, colour, thickness, cv::LINE_AA, kShift, 0.4);
   };
-  arrow(true_pose, kTrueColour);
-  arrow(estimated, kEstimatedColour);
+  // The true pose wider and under the estimate, so it still shows around it where they agree.
+  arrow(true_pose, kTrueColour, 4);
+  arrow(estimated, kEstimatedColour, 2);
 }
 
 }  // namespace
@@ -394,6 +404,7 @@ void EpisodeVideoRecorder::record(const NavigationWorld& world) {
   tbb::parallel_for(size_t{0}, recording.size(), [&](size_t k) {
     const int32_t slot = recording[k];
     SlotVideo& v = *slots_[static_cast<size_t>(slot)];
+    const auto start = std::chrono::steady_clock::now();
     v.frame.create(layout.size(), CV_8UC3);
     imagePanel(table, slot, camera, v.image, v.fired_mask, v.frame(layout.rgb()));
     depthPanel(table, slot, camera, config_.max_depth_m, v.depth, v.frame(layout.depth()));
@@ -406,10 +417,22 @@ void EpisodeVideoRecorder::record(const NavigationWorld& world) {
                   table.get(kActionSuccess)[slot]);
     v.caption = line;
     putLine(v.frame, v.caption, layout.panel + 18, {255, 255, 255});
+    const auto composed = std::chrono::steady_clock::now();
     v.writer->write(v.frame);
+    ++v.timing.frames;
+    v.timing.compose_s += std::chrono::duration<double>(composed - start).count();
+    v.timing.encode_s +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - composed).count();
     // The next frame is rendered where the act step just moved the agent.
     v.view_pose = table.get(kTruePose)[slot];
   });
+}
+
+EpisodeVideoRecorder::Timing EpisodeVideoRecorder::timing() const {
+  Timing sum = finished_timing_;
+  for (const std::unique_ptr<SlotVideo>& v : slots_)
+    if (v) sum += v->timing;
+  return sum;
 }
 
 void EpisodeVideoRecorder::finish(int32_t slot, const EpisodeResult& result) {
@@ -442,6 +465,7 @@ void EpisodeVideoRecorder::finish(int32_t slot, const EpisodeResult& result) {
     cv::imwrite(png.replace_extension(".png").string(), thumbnail);
   }
   v->writer->finish();
+  finished_timing_ += v->timing;
   ++written_;
   v.reset();
 }

@@ -58,12 +58,26 @@ class EpisodeVideoRecorder {
   // Videos finished so far.
   int64_t written() const { return written_; }
 
+  // Where recording time goes, summed over every frame so far (thread seconds: frames are
+  // made in parallel across slots).
+  struct Timing {
+    int64_t frames = 0;
+    double compose_s = 0;  // drawing the panels and the caption
+    double encode_s = 0;   // colour conversion, MPEG-4 encoding and writing
+    Timing& operator+=(const Timing& other) {
+      frames += other.frames, compose_s += other.compose_s, encode_s += other.encode_s;
+      return *this;
+    }
+  };
+  Timing timing() const;
+
  private:
   struct SlotVideo;
   VideoConfig config_;
   std::set<int64_t> episodes_;
   std::vector<std::unique_ptr<SlotVideo>> slots_;
   int64_t written_ = 0;
+  Timing finished_timing_;  // of the videos already finished
 };
 
 }  // namespace cow
