@@ -2,8 +2,9 @@
 // localizer, mapping, FBE policy, act, metrics) on a generated house: steps/s against batch
 // size with each system's share of the tick, and the table's memory per slot. One JSON line
 // per batch size. Then the same loop at batch 64 with an episode video (systems/video) recorded
-// for every episode, against the loop without: one "eval_video" line with both steps/s (medians
-// of three alternating runs each) and the recording's time per frame, composing and encoding.
+// for every episode, against the loop without: one "eval_video" line per codec (H.264, MPEG-4)
+// with both steps/s (medians of three alternating runs each) and the recording's time per
+// frame, composing and encoding.
 // Usage: bench_eval [seconds per batch, default 3] [batches, default 1,16,64,256]
 //        [video batches, default 64; 0: none]
 #include <algorithm>
@@ -11,6 +12,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <set>
 #include <vector>
@@ -59,7 +61,8 @@ int main(int argc, char** argv) {
               house.scene.name.c_str(), episodes.size());
 
   // One measurement: steps/s of the loop at `batch`, with videos of every episode or without.
-  const auto measure = [&](int32_t batch, const std::filesystem::path& video_dir) {
+  const auto measure = [&](int32_t batch, const std::filesystem::path& video_dir,
+                           VideoCodec codec) {
     Config config = presetConfig(preset);
     config.batch_size = batch;
     NavigationSetup setup = navigationSetupFor(config);
@@ -78,6 +81,7 @@ int main(int argc, char** argv) {
     EpisodeStream stream(ids, batch);
     VideoConfig video_config;
     video_config.dir = video_dir;
+    video_config.encoding.codec = codec;
     const std::set<int64_t> filmed =
         video_dir.empty() ? std::set<int64_t>{} : std::set<int64_t>(ids.begin(), ids.end());
     EpisodeVideoRecorder videos(video_config, filmed, batch);
@@ -135,7 +139,7 @@ int main(int argc, char** argv) {
                           {"video_encode_s", videos.timing().encode_s}};
   };
   for (int32_t batch : batches) {
-    nlohmann::json line = measure(batch, {});
+    nlohmann::json line = measure(batch, {}, VideoCodec::kH264);
     for (const char* key : {"videos_written", "video_frames", "video_compose_s", "video_encode_s"})
       line.erase(key);
     std::printf("%s\n", line.dump().c_str());
@@ -143,35 +147,43 @@ int main(int argc, char** argv) {
   }
   const std::filesystem::path video_dir =
       std::filesystem::temp_directory_path() / "cow_bench_videos";
-  // Plain and filmed runs alternate, three of each, and the medians are compared: the machine's
-  // speed drifts over the seconds a measurement takes.
+  // Plain and filmed runs (H.264, then MPEG-4) alternate, three of each, and the medians are
+  // compared: the machine's speed drifts over the seconds a measurement takes.
   constexpr int kRounds = 3;
   const auto median = [](std::vector<double> v) {
     std::sort(v.begin(), v.end());
     return v[v.size() / 2];
   };
   for (int32_t batch : video_batches) {
-    std::vector<double> plain, filmed;
-    nlohmann::json last_filmed;
+    std::vector<double> plain;
+    std::map<VideoCodec, std::vector<double>> filmed;
+    std::map<VideoCodec, nlohmann::json> last_filmed;
     for (int round = 0; round < kRounds; ++round) {
-      plain.push_back(measure(batch, {})["steps_per_s"].get<double>());
-      last_filmed = measure(batch, video_dir);
-      std::filesystem::remove_all(video_dir);
-      filmed.push_back(last_filmed["steps_per_s"].get<double>());
+      plain.push_back(measure(batch, {}, VideoCodec::kH264)["steps_per_s"].get<double>());
+      for (VideoCodec codec : {VideoCodec::kH264, VideoCodec::kMpeg4}) {
+        last_filmed[codec] = measure(batch, video_dir, codec);
+        std::filesystem::remove_all(video_dir);
+        filmed[codec].push_back(last_filmed[codec]["steps_per_s"].get<double>());
+      }
     }
-    const double without = median(plain), with_videos = median(filmed);
-    const double frames = std::max(1.0, last_filmed["video_frames"].get<double>());
-    const nlohmann::json line = {
-        {"bench", "eval_video"},
-        {"batch", batch},
-        {"steps_per_s", without},
-        {"steps_per_s_with_videos", with_videos},
-        {"video_cost", without > 0 ? 1.0 - with_videos / without : 0.0},
-        {"videos_written", last_filmed["videos_written"]},
-        // Per frame, in thread milliseconds, from the last filmed run.
-        {"compose_ms_per_frame", 1e3 * last_filmed["video_compose_s"].get<double>() / frames},
-        {"encode_ms_per_frame", 1e3 * last_filmed["video_encode_s"].get<double>() / frames}};
-    std::printf("%s\n", line.dump().c_str());
+    const double without = median(plain);
+    for (const auto& [codec, runs] : filmed) {
+      const nlohmann::json& last = last_filmed[codec];
+      const double with_videos = median(runs);
+      const double frames = std::max(1.0, last["video_frames"].get<double>());
+      const nlohmann::json line = {
+          {"bench", "eval_video"},
+          {"batch", batch},
+          {"codec", videoCodecName(codec)},
+          {"steps_per_s", without},
+          {"steps_per_s_with_videos", with_videos},
+          {"video_cost", without > 0 ? 1.0 - with_videos / without : 0.0},
+          {"videos_written", last["videos_written"]},
+          // Per frame, in thread milliseconds, from the last filmed run.
+          {"compose_ms_per_frame", 1e3 * last["video_compose_s"].get<double>() / frames},
+          {"encode_ms_per_frame", 1e3 * last["video_encode_s"].get<double>() / frames}};
+      std::printf("%s\n", line.dump().c_str());
+    }
     std::fflush(stdout);
   }
   return 0;

@@ -51,4 +51,4 @@ target_sources(cow_systems PRIVATE
 target_sources(cow_systems PRIVATE
   video.cpp
 )
-target_link_libraries(cow_systems PRIVATE cow_video opencv_imgcodecs opencv_imgproc opencv_core)
+target_link_libraries(cow_systems PUBLIC cow_video PRIVATE opencv_imgcodecs opencv_imgproc opencv_core)

@@ -196,11 +196,8 @@ void EpisodeVideoRecorder::begin(const NavigationWorld& world, int32_t slot) {
   std::error_code ec;
   std::filesystem::create_directories(config_.dir, ec);
   if (ec) throw Error(config_.dir.string(), "cannot create the folder: " + ec.message());
-  Mp4WriterOptions options;
-  options.fps = config_.fps;
-  options.quantizer = config_.quantizer;
   video->writer = std::make_unique<Mp4Writer>(episodeVideoPath(config_, id), layout.size().width,
-                                              layout.size().height, options);
+                                              layout.size().height, config_.encoding);
   video->caption_template = captionTemplate(layout, id, world.episodeCategory(slot));
   video->view_pose = world.table().get(kTruePose)[slot];
   v = std::move(video);

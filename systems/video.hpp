@@ -15,6 +15,7 @@
 #include <set>
 #include <vector>
 
+#include "engine/video/mp4_writer.hpp"
 #include "systems/metrics.hpp"
 #include "systems/navigation.hpp"
 
@@ -22,9 +23,8 @@ namespace cow {
 
 struct VideoConfig {
   std::filesystem::path dir;  // episode_<id>.mp4 files go here (created on the first video)
-  double fps = 10;            // one step a frame
+  Mp4WriterOptions encoding;  // codec and quality; at encoding.fps (10) frames, one a step
   int32_t panel_px = 224;     // height of each panel (the map is square); the camera's: no scaling
-  int32_t quantizer = 8;      // MPEG-4 quantizer, 2 (best) to 31
   float max_depth_m = 8.0f;   // the depth colour map spans 0..max_depth_m (black: no hit)
   int32_t outcome_frames = 10;  // the last frame, with the outcome, is written this many times
   SuccessDefinition headline = SuccessDefinition::kCow;  // the outcome's SUCCESS / FAILURE

@@ -19,6 +19,7 @@
 #include "engine/error.hpp"
 #include "engine/log.hpp"
 #include "engine/threads.hpp"
+#include "engine/video/mp4_writer.hpp"
 #include "scenes/episodes.hpp"
 #include "scenes/scene_builder.hpp"
 #include "systems/localize/clip.hpp"
@@ -52,6 +53,7 @@ struct EvalOptions {
   bool report = true;     // RUN/report.html at the end
   int64_t video = 0;      // videos of the first N episodes
   std::string video_ids;  // or of these, comma-separated
+  std::string video_codec = "h264";
   std::vector<std::string> overrides;
   CatalogOptions catalog;
   LocalizerConfig clip;  // --clip-weights, --prompts, --precision
@@ -114,6 +116,7 @@ void run(const EvalOptions& options) {
   if (options.explorer != "fbe")
     throw Error("--explorer", "'" + options.explorer + "' is not available (known: fbe)");
   if (options.batch < 1) throw Error("--batch", "must be at least 1");
+  const VideoCodec video_codec = parseVideoCodec(options.video_codec, "--video-codec");
   Config config = presetConfig(options.preset);
   config.batch_size = options.batch;
   config.threads = options.threads;
@@ -168,6 +171,7 @@ void run(const EvalOptions& options) {
   VideoConfig video_config;
   video_config.dir = run_dir / "videos";
   video_config.headline = headline;
+  video_config.encoding.codec = video_codec;
   EpisodeVideoRecorder videos(video_config, video_ids, world.capacity());
 
   EpisodeLog log(log_path);
@@ -250,6 +254,9 @@ void registerEvalCommand(CLI::App& app) {
                   "Write RUN/videos/episode_<id>.mp4 for the first N episodes");
   cmd->add_option("--video-ids", options->video_ids,
                   "Write videos of these episode ids (comma-separated)");
+  cmd->add_option("--video-codec", options->video_codec,
+                  "h264 (plays in browsers) or mpeg4 (faster to encode)")
+      ->capture_default_str();
   cmd->add_option("--set", options->overrides, "Config override key=value (repeatable)");
   addCatalogOptions(*cmd, options->catalog);
   addClipOptions(*cmd, options->clip);

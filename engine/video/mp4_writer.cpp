@@ -30,10 +30,20 @@ std::string avError(int code) {
 
 }  // namespace
 
+VideoCodec parseVideoCodec(std::string_view name, std::string_view where) {
+  if (name == "h264") return VideoCodec::kH264;
+  if (name == "mpeg4") return VideoCodec::kMpeg4;
+  throw Error(std::string(where), "'" + std::string(name) + "' is not a video codec (h264, mpeg4)");
+}
+
+const char* videoCodecName(VideoCodec codec) {
+  return codec == VideoCodec::kH264 ? "h264" : "mpeg4";
+}
+
 struct Mp4Writer::State {
   std::filesystem::path path;
   int32_t width = 0, height = 0;
-  int32_t quality = 0;  // lambda of the fixed quantizer, set on every frame
+  int32_t quality = 0;  // MPEG-4: lambda of the fixed quantizer, set on every frame
   AVFormatContext* format = nullptr;
   AVCodecContext* codec = nullptr;
   AVStream* stream = nullptr;
@@ -50,14 +60,14 @@ struct Mp4Writer::State {
   // Sends `input` (nullptr: flush) and writes every packet the encoder hands back.
   void encode(const AVFrame* input) {
     int rc = avcodec_send_frame(codec, input);
-    if (rc < 0) fail("MPEG-4 encoding failed: " + avError(rc));
+    if (rc < 0) fail("video encoding failed: " + avError(rc));
     while ((rc = avcodec_receive_packet(codec, packet)) == 0) {
       av_packet_rescale_ts(packet, codec->time_base, stream->time_base);
       packet->stream_index = stream->index;
       rc = av_interleaved_write_frame(format, packet);
       if (rc < 0) fail("cannot write the video: " + avError(rc));
     }
-    if (rc != AVERROR(EAGAIN) && rc != AVERROR_EOF) fail("MPEG-4 encoding failed: " + avError(rc));
+    if (rc != AVERROR(EAGAIN) && rc != AVERROR_EOF) fail("video encoding failed: " + avError(rc));
   }
 
   void release() {
@@ -80,14 +90,19 @@ Mp4Writer::Mp4Writer(const std::filesystem::path& path, int32_t width, int32_t h
   if (width < 2 || height < 2 || width % 2 != 0 || height % 2 != 0)
     s.fail("video size " + std::to_string(width) + "x" + std::to_string(height) +
            " must be even and at least 2x2");
-  if (options.quantizer < 2 || options.quantizer > 31)
-    s.fail("MPEG-4 quantizer " + std::to_string(options.quantizer) + " is not in 2..31");
+  const bool h264 = options.codec == VideoCodec::kH264;
+  if (h264 && (options.h264_crf < 0 || options.h264_crf > 51))
+    s.fail("H.264 constant rate factor " + std::to_string(options.h264_crf) + " is not in 0..51");
+  if (!h264 && (options.mpeg4_quantizer < 2 || options.mpeg4_quantizer > 31))
+    s.fail("MPEG-4 quantizer " + std::to_string(options.mpeg4_quantizer) + " is not in 2..31");
   if (!(options.fps > 0)) s.fail("frame rate must be positive");
   try {
     int rc = avformat_alloc_output_context2(&s.format, nullptr, "mp4", path.c_str());
     if (rc < 0 || !s.format) s.fail("cannot set up an MP4 file: " + avError(rc));
-    const AVCodec* encoder = avcodec_find_encoder(AV_CODEC_ID_MPEG4);
-    if (!encoder) s.fail("this FFmpeg has no MPEG-4 encoder");
+    const AVCodec* encoder =
+        h264 ? avcodec_find_encoder_by_name("libx264") : avcodec_find_encoder(AV_CODEC_ID_MPEG4);
+    if (!encoder)
+      s.fail(std::string("this FFmpeg has no ") + (h264 ? "x264" : "MPEG-4") + " encoder");
     s.stream = avformat_new_stream(s.format, nullptr);
     s.codec = avcodec_alloc_context3(encoder);
     for (AVFrame*& f : s.pool) f = av_frame_alloc();
@@ -109,9 +124,6 @@ Mp4Writer::Mp4Writer(const std::filesystem::path& path, int32_t width, int32_t h
     c.gop_size = std::max(1, options.keyframe_interval);
     c.max_b_frames = 0;
     c.thread_count = 1;
-    c.flags |= AV_CODEC_FLAG_QSCALE;
-    c.global_quality = FF_QP2LAMBDA * options.quantizer;
-    s.quality = c.global_quality;
     // What cv::cvtColor's BGR to I420 gives: BT.601, limited range. Tagged, so players agree.
     c.colorspace = AVCOL_SPC_SMPTE170M;
     c.color_primaries = AVCOL_PRI_SMPTE170M;
@@ -119,10 +131,20 @@ Mp4Writer::Mp4Writer(const std::filesystem::path& path, int32_t width, int32_t h
     c.color_range = AVCOL_RANGE_MPEG;
     if (s.format->oformat->flags & AVFMT_GLOBALHEADER) c.flags |= AV_CODEC_FLAG_GLOBAL_HEADER;
     AVDictionary* settings = nullptr;
-    if (!options.motion_search) av_dict_set(&settings, "motion_est", "zero", 0);
+    if (h264) {
+      // No lookahead and no frame delay: a frame is coded when it is written.
+      av_dict_set(&settings, "preset", "ultrafast", 0);
+      av_dict_set(&settings, "tune", "zerolatency", 0);
+      av_dict_set_int(&settings, "crf", options.h264_crf, 0);
+    } else {
+      c.flags |= AV_CODEC_FLAG_QSCALE;
+      c.global_quality = FF_QP2LAMBDA * options.mpeg4_quantizer;
+      s.quality = c.global_quality;
+      av_dict_set(&settings, "motion_est", "zero", 0);
+    }
     rc = avcodec_open2(s.codec, encoder, &settings);
     av_dict_free(&settings);
-    if (rc < 0) s.fail("the MPEG-4 encoder refused the settings: " + avError(rc));
+    if (rc < 0) s.fail("the video encoder refused the settings: " + avError(rc));
     rc = avcodec_parameters_from_context(s.stream->codecpar, s.codec);
     if (rc < 0) s.fail("cannot set up the video stream: " + avError(rc));
     s.stream->time_base = c.time_base;
@@ -178,7 +200,7 @@ void Mp4Writer::write(const cv::Mat& bgr) {
     plane += static_cast<ptrdiff_t>(w) * h;
   }
   frame->pts = s.frames;
-  frame->quality = s.quality;
+  frame->quality = s.quality;  // 0 (unused) for H.264
   s.encode(frame);
   ++s.frames;
 }

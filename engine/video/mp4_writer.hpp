@@ -1,28 +1,37 @@
-// MPEG-4 Part 2 video in an MP4 file, through FFmpeg's libavcodec and libavformat.
+// Video in an MP4 file through FFmpeg's libavcodec and libavformat: H.264 (x264), which
+// browsers play, or MPEG-4 Part 2, cheaper to encode.
 //
-// Each writer encodes on the calling thread (one encoder thread, no slice threads): callers
-// that write many videos at once parallelize across writers, which keeps every core busy
-// without oversubscribing them. Frames are coded at a fixed quantizer, so quality does not
-// depend on the content or on how many frames a video has.
+// Each writer encodes on the calling thread (one encoder thread, no slice or frame threads):
+// callers that write many videos at once parallelize across writers, which keeps every core busy
+// without oversubscribing them. Quality is fixed (a constant rate factor or quantizer), so it does
+// not depend on the content or on how many frames a video has.
 #pragma once
 
 #include <cstdint>
 #include <filesystem>
 #include <memory>
+#include <string_view>
 
 #include <opencv2/core.hpp>
 
 namespace cow {
 
+enum class VideoCodec { kH264, kMpeg4 };
+
+// "h264" or "mpeg4"; raises cow::Error naming `where` otherwise.
+VideoCodec parseVideoCodec(std::string_view name, std::string_view where);
+const char* videoCodecName(VideoCodec codec);
+
 struct Mp4WriterOptions {
+  VideoCodec codec = VideoCodec::kH264;
   double fps = 10;
-  // MPEG-4 quantizer, 2 (best) to 31. 5 keeps text and thin lines clean.
-  int32_t quantizer = 5;
-  // A keyframe every this many frames, so a player can seek.
-  int32_t keyframe_interval = 10;
-  // Search for motion between frames. Off, each block is predicted from the same place in the
-  // previous frame: much less work, and still cheap for the parts that do not move.
-  bool motion_search = false;
+  // H.264: x264's constant rate factor, 0 (lossless) to 51, with its fastest preset.
+  int32_t h264_crf = 26;
+  // MPEG-4: the quantizer, 2 (best) to 31, each block predicted from the same place in the
+  // previous frame (no motion search: much less work, still cheap where nothing moves).
+  int32_t mpeg4_quantizer = 8;
+  // A keyframe at least this often, so a player can seek.
+  int32_t keyframe_interval = 30;
 };
 
 class Mp4Writer {

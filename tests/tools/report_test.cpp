@@ -13,6 +13,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "tests/support/chromium_support.hpp"
 #include "tests/tools/cli_runner.hpp"
 
 namespace {
@@ -175,10 +176,7 @@ TEST_F(ReportTest, BadInputIsOneClearLine) {
 // The page as a browser sees it: headless Chromium's DOM holds the summary values, and its
 // screenshot (kept in the build tree) is a real picture.
 TEST_F(ReportTest, RendersInHeadlessChromium) {
-  const char* chromium = "/usr/bin/chromium";
-  if (!fs::exists(chromium))
-    GTEST_SKIP() << "Chromium is not installed (apt-get install chromium chromium-driver): the "
-                    "browser check did not run";
+  if (!cow::testing::chromiumInstalled()) GTEST_SKIP() << cow::testing::kNoChromium;
   const fs::path page = dir_ / "report.html";
   ASSERT_EQ(cow("report " + run().string() + " --out " + page.string()).exit_code, 0);
 
@@ -186,13 +184,9 @@ TEST_F(ReportTest, RendersInHeadlessChromium) {
   fs::create_directories(artifacts);
   const fs::path screenshot = artifacts / "report_screenshot.png";
   fs::remove(screenshot);
-  const std::string browser =
-      std::string("timeout 120 ") + chromium +
-      " --headless --no-sandbox --disable-gpu --no-first-run --disable-background-networking"
-      " --disable-component-update --disable-sync --user-data-dir=";
   const fs::path dom = dir_ / "dom.html";
-  const std::string dump = browser + (dir_ / "profile-dom").string() + " --dump-dom file://" +
-                           page.string() + " >" + dom.string() + " 2>" +
+  const std::string dump = cow::testing::headlessChromium(dir_ / "profile-dom") +
+                           " --dump-dom file://" + page.string() + " >" + dom.string() + " 2>" +
                            (dir_ / "chromium-dom.err").string();
   ASSERT_EQ(std::system(dump.c_str()), 0) << readFile(dir_ / "chromium-dom.err");
   const std::string text = readFile(dom);
@@ -201,7 +195,7 @@ TEST_F(ReportTest, RendersInHeadlessChromium) {
     EXPECT_NE(text.find(row), std::string::npos) << row;
   EXPECT_EQ(count(text, "<svg class=\"chart\""), 5u);
 
-  const std::string shot = browser + (dir_ / "profile-shot").string() +
+  const std::string shot = cow::testing::headlessChromium(dir_ / "profile-shot") +
                            " --screenshot=" + screenshot.string() +
                            " --hide-scrollbars --window-size=1280,2000 file://" + page.string() +
                            " >" + (dir_ / "chromium-shot.err").string() + " 2>&1";

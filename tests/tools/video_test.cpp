@@ -1,8 +1,11 @@
 // cow eval --video / --video-ids: one MP4 per selected episode with one frame per step plus
-// the held outcome frames, which decodes back; writing videos leaves the results byte for byte
-// the same; a bad id list is one line and exit code 2.
+// the held outcome frames, which decodes back (H.264 by default, MPEG-4 with --video-codec
+// mpeg4); writing videos leaves the results byte for byte the same; a bad id list or codec is
+// one line and exit code 2.
 #include <algorithm>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <sstream>
 #include <string>
 
@@ -11,6 +14,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
 
+#include "tests/support/chromium_support.hpp"
+#include "tests/support/video_support.hpp"
 #include "tests/tools/cli_runner.hpp"
 
 namespace {
@@ -50,6 +55,7 @@ TEST_F(VideoTest, OneFramePerStepThenTheOutcome) {
   for (int id = 0; id < 2; ++id) {
     const fs::path video = dir_ / "run" / "videos" / ("episode_" + std::to_string(id) + ".mp4");
     ASSERT_TRUE(fs::exists(video)) << video;
+    EXPECT_EQ(cow::testing::videoFourcc(video), "avc1") << video;
     const int steps = stepsOf("run", id);
     ASSERT_GT(steps, 0);
     ASSERT_LE(steps, 20);
@@ -84,14 +90,45 @@ TEST_F(VideoTest, VideosDoNotChangeTheResults) {
   EXPECT_EQ(a, readFile(dir_ / "filmed" / "episodes.jsonl"));
   EXPECT_FALSE(fs::exists(dir_ / "plain" / "videos"));
 
-  const Result picked = eval("picked", "--video-ids 2");
+  const Result picked = eval("picked", "--video-ids 2 --video-codec mpeg4");
   ASSERT_EQ(picked.exit_code, 0) << picked.err;
   EXPECT_EQ(a, readFile(dir_ / "picked" / "episodes.jsonl"));
-  EXPECT_TRUE(fs::exists(dir_ / "picked" / "videos" / "episode_2.mp4"));
+  const fs::path video = dir_ / "picked" / "videos" / "episode_2.mp4";
+  EXPECT_EQ(cow::testing::videoFourcc(video), "mp4v");
+  cv::VideoCapture capture(video.string(), cv::CAP_FFMPEG);
+  EXPECT_EQ(capture.get(cv::CAP_PROP_FRAME_COUNT), stepsOf("picked", 2) + kOutcomeFrames);
   EXPECT_FALSE(fs::exists(dir_ / "picked" / "videos" / "episode_0.mp4"));
 }
 
-TEST_F(VideoTest, BadIdsAreOneClearLine) {
+// A user opens the report's video link in a browser: headless Chromium decodes the default
+// (H.264) video at its size and length.
+TEST_F(VideoTest, PlaysInHeadlessChromium) {
+  if (!cow::testing::chromiumInstalled()) GTEST_SKIP() << cow::testing::kNoChromium;
+  const Result r = eval("run", "--video 1");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const int steps = stepsOf("run", 0);
+  ASSERT_GT(steps, 0);
+  const fs::path page = dir_ / "play.html";
+  std::ofstream(page)
+      << "<html><body><video id=\"v\" src=\"run/videos/episode_0.mp4\" muted "
+         "preload=\"auto\"></video><pre id=\"out\">waiting</pre><script>\n"
+         "const v = document.getElementById('v'), out = document.getElementById('out');\n"
+         "v.addEventListener('loadeddata', () => { out.textContent = 'decoded ' + v.videoWidth +"
+         " 'x' + v.videoHeight + ' ' + v.duration.toFixed(1) + ' s'; });\n"
+         "v.addEventListener('error', () => { out.textContent = 'error ' + v.error.code; });\n"
+         "</script></body></html>\n";
+  const fs::path dom = dir_ / "play-dom.html";
+  const std::string command = cow::testing::headlessChromium(dir_ / "profile") +
+                              " --virtual-time-budget=10000 --dump-dom file://" + page.string() +
+                              " >" + dom.string() + " 2>" + (dir_ / "chromium.err").string();
+  ASSERT_EQ(std::system(command.c_str()), 0) << readFile(dir_ / "chromium.err");
+  char expected[64];
+  std::snprintf(expected, sizeof expected, "decoded %dx%d %.1f s", kFrameWidth, kFrameHeight,
+                (steps + kOutcomeFrames) / 10.0);
+  EXPECT_NE(readFile(dom).find(expected), std::string::npos) << expected << "\n" << readFile(dom);
+}
+
+TEST_F(VideoTest, BadIdsOrCodecAreOneClearLine) {
   for (const char* ids : {"1,x", "7", "1,,2", "-1"}) {
     const Result r = eval(std::string("bad") + ids, std::string("--video-ids=") + ids);
     EXPECT_EQ(r.exit_code, 2) << ids;
@@ -99,6 +136,13 @@ TEST_F(VideoTest, BadIdsAreOneClearLine) {
     EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
     EXPECT_FALSE(fs::exists(dir_ / (std::string("bad") + ids) / "episodes.jsonl")) << ids;
   }
+  const Result r = eval("badcodec", "--video 1 --video-codec vp9");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--video-codec: 'vp9' is not a video codec (h264, mpeg4)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "badcodec"));
 }
 
 }  // namespace

@@ -1,6 +1,6 @@
-// Mp4Writer: what it writes decodes back with OpenCV's FFmpeg reader at the size, frame count,
-// frame rate and colours written; bad sizes, settings, frames and paths are one-line errors
-// naming the file.
+// Mp4Writer, H.264 and MPEG-4: what it writes decodes back with OpenCV's FFmpeg reader at the
+// size, frame count, frame rate and colours written, in the codec asked for; bad sizes, settings,
+// frames and paths are one-line errors naming the file.
 #include "engine/video/mp4_writer.hpp"
 
 #include <cstdint>
@@ -13,12 +13,14 @@
 #include <opencv2/videoio.hpp>
 
 #include "tests/support/test_support.hpp"
+#include "tests/support/video_support.hpp"
 
 namespace cow {
 namespace {
 
 using testing::errorOf;
 using testing::TempDir;
+using testing::videoFourcc;
 
 constexpr int kWidth = 160, kHeight = 96;
 
@@ -51,13 +53,15 @@ double meanAbsDifference(const cv::Mat& a, const cv::Mat& b) {
 }
 
 TEST(Mp4WriterTest, FramesDecodeBackAsWritten) {
-  for (const bool motion_search : {false, true}) {
-    SCOPED_TRACE(motion_search ? "motion search" : "no motion search");
+  for (const VideoCodec codec : {VideoCodec::kH264, VideoCodec::kMpeg4}) {
+    SCOPED_TRACE(videoCodecName(codec));
     TempDir dir;
     const std::filesystem::path path = dir.path() / "clip.mp4";
     Mp4WriterOptions options;
-    options.quantizer = 3;
-    options.motion_search = motion_search;
+    options.codec = codec;
+    options.h264_crf = 12;
+    options.mpeg4_quantizer = 3;
+    options.keyframe_interval = 10;
     constexpr int kFrames = 25;  // past two keyframe intervals
     {
       Mp4Writer writer(path, kWidth, kHeight, options);
@@ -65,6 +69,7 @@ TEST(Mp4WriterTest, FramesDecodeBackAsWritten) {
       EXPECT_EQ(writer.frames(), kFrames);
       writer.finish();
     }
+    EXPECT_EQ(videoFourcc(path), codec == VideoCodec::kH264 ? "avc1" : "mp4v");
     double fps = 0;
     const std::vector<cv::Mat> frames = decode(path, &fps);
     ASSERT_EQ(frames.size(), size_t{kFrames});
@@ -87,23 +92,28 @@ TEST(Mp4WriterTest, FramesDecodeBackAsWritten) {
   }
 }
 
-TEST(Mp4WriterTest, HigherQuantizerMeansSmallerFile) {
-  TempDir dir;
-  std::uintmax_t sizes[2] = {};
-  for (int k = 0; k < 2; ++k) {
-    Mp4WriterOptions options;
-    options.quantizer = k == 0 ? 2 : 20;
-    const std::filesystem::path path = dir.path() / (k == 0 ? "fine.mp4" : "coarse.mp4");
-    Mp4Writer writer(path, kWidth, kHeight, options);
-    cv::Mat noise(kHeight, kWidth, CV_8UC3);
-    for (int i = 0; i < 5; ++i) {
-      cv::randu(noise, 0, 255);
-      writer.write(noise);
+TEST(Mp4WriterTest, CoarserQualityMeansSmallerFile) {
+  for (const VideoCodec codec : {VideoCodec::kH264, VideoCodec::kMpeg4}) {
+    SCOPED_TRACE(videoCodecName(codec));
+    TempDir dir;
+    std::uintmax_t sizes[2] = {};
+    for (int k = 0; k < 2; ++k) {
+      Mp4WriterOptions options;
+      options.codec = codec;
+      options.h264_crf = k == 0 ? 10 : 40;
+      options.mpeg4_quantizer = k == 0 ? 2 : 20;
+      const std::filesystem::path path = dir.path() / (k == 0 ? "fine.mp4" : "coarse.mp4");
+      Mp4Writer writer(path, kWidth, kHeight, options);
+      cv::Mat noise(kHeight, kWidth, CV_8UC3);
+      for (int i = 0; i < 5; ++i) {
+        cv::randu(noise, 0, 255);
+        writer.write(noise);
+      }
+      writer.finish();
+      sizes[k] = std::filesystem::file_size(path);
     }
-    writer.finish();
-    sizes[k] = std::filesystem::file_size(path);
+    EXPECT_GT(sizes[0], 2 * sizes[1]);
   }
-  EXPECT_GT(sizes[0], 2 * sizes[1]);
 }
 
 TEST(Mp4WriterTest, FrameRateIsStored) {
@@ -127,9 +137,17 @@ TEST(Mp4WriterTest, BadInputIsOneLineNamingTheFile) {
   EXPECT_NE(e.find(path.string()), std::string::npos) << e;
   EXPECT_NE(e.find("161x96 must be even"), std::string::npos) << e;
   Mp4WriterOptions options;
-  options.quantizer = 40;
+  options.h264_crf = 52;
+  e = errorOf([&] { Mp4Writer(path, kWidth, kHeight, options); });
+  EXPECT_NE(e.find("constant rate factor 52 is not in 0..51"), std::string::npos) << e;
+  options.codec = VideoCodec::kMpeg4;
+  options.mpeg4_quantizer = 40;
   e = errorOf([&] { Mp4Writer(path, kWidth, kHeight, options); });
   EXPECT_NE(e.find("quantizer 40 is not in 2..31"), std::string::npos) << e;
+  EXPECT_EQ(errorOf([] { parseVideoCodec("vp9", "--video-codec"); }),
+            "--video-codec: 'vp9' is not a video codec (h264, mpeg4)");
+  EXPECT_EQ(parseVideoCodec("mpeg4", "x"), VideoCodec::kMpeg4);
+  EXPECT_STREQ(videoCodecName(parseVideoCodec("h264", "x")), "h264");
   const std::filesystem::path nowhere = dir.path() / "no" / "such" / "dir" / "x.mp4";
   e = errorOf([&] { Mp4Writer(nowhere, kWidth, kHeight); });
   EXPECT_NE(e.find(nowhere.string()), std::string::npos) << e;
