@@ -18,7 +18,8 @@ for preset in habitat-like robothor-like; do
 done
 for preset in habitat-like robothor-like; do
   rm -rf "$OUT/eval/$preset"
-  "$COW" eval --preset "$preset" --out "$OUT/eval/$preset"
+  # Videos of the first four episodes, linked from the run's report.html.
+  "$COW" eval --preset "$preset" --video 4 --out "$OUT/eval/$preset"
 done
 # The CLIP localizers need real CLIP weights, which only tools/get-clip-weights downloads.
 WEIGHTS="${COW_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/cow}/clip/openai-clip-vit-base-patch32.safetensors"
@@ -32,4 +33,4 @@ if [ -f "$WEIGHTS" ]; then
 else
   echo "no CLIP weights at $WEIGHTS: the CLIP localizers were not run (tools/get-clip-weights fetches them)"
 fi
-echo "runs in $OUT/eval (summary.md, episodes.jsonl), pictures in $OUT/render"
+echo "runs in $OUT/eval (report.html, summary.md, episodes.jsonl, videos/), pictures in $OUT/render"
