@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <optional>
 #include <set>
 #include <vector>
 
@@ -60,9 +61,11 @@ int main(int argc, char** argv) {
   std::printf("{\"bench\":\"eval_setup\",\"house\":\"%s\",\"episodes\":%zu}\n",
               house.scene.name.c_str(), episodes.size());
 
-  // One measurement: steps/s of the loop at `batch`, with videos of every episode or without.
-  const auto measure = [&](int32_t batch, const std::filesystem::path& video_dir,
-                           VideoCodec codec) {
+  const std::filesystem::path video_dir =
+      std::filesystem::temp_directory_path() / "cow_bench_videos";
+  // One measurement: steps/s of the loop at `batch`, with videos of every episode in `filmed`'s
+  // codec, or without.
+  const auto measure = [&](int32_t batch, std::optional<VideoCodec> filmed) {
     Config config = presetConfig(preset);
     config.batch_size = batch;
     NavigationSetup setup = navigationSetupFor(config);
@@ -81,10 +84,10 @@ int main(int argc, char** argv) {
     EpisodeStream stream(ids, batch);
     VideoConfig video_config;
     video_config.dir = video_dir;
-    video_config.encoding.codec = codec;
-    const std::set<int64_t> filmed =
-        video_dir.empty() ? std::set<int64_t>{} : std::set<int64_t>(ids.begin(), ids.end());
-    EpisodeVideoRecorder videos(video_config, filmed, batch);
+    video_config.encoding.codec = filmed.value_or(VideoCodec::kH264);
+    EpisodeVideoRecorder videos(
+        video_config, filmed ? std::set<int64_t>(ids.begin(), ids.end()) : std::set<int64_t>{},
+        batch);
     const auto start_slots = [&] {
       for (int32_t slot : stream.fill()) {
         const ObjectNavEpisode& e = episodes[static_cast<size_t>(stream.episodeIn(slot))];
@@ -139,14 +142,12 @@ int main(int argc, char** argv) {
                           {"video_encode_s", videos.timing().encode_s}};
   };
   for (int32_t batch : batches) {
-    nlohmann::json line = measure(batch, {}, VideoCodec::kH264);
+    nlohmann::json line = measure(batch, std::nullopt);
     for (const char* key : {"videos_written", "video_frames", "video_compose_s", "video_encode_s"})
       line.erase(key);
     std::printf("%s\n", line.dump().c_str());
     std::fflush(stdout);
   }
-  const std::filesystem::path video_dir =
-      std::filesystem::temp_directory_path() / "cow_bench_videos";
   // Plain and filmed runs (H.264, then MPEG-4) alternate, three of each, and the medians are
   // compared: the machine's speed drifts over the seconds a measurement takes.
   constexpr int kRounds = 3;
@@ -159,9 +160,9 @@ int main(int argc, char** argv) {
     std::map<VideoCodec, std::vector<double>> filmed;
     std::map<VideoCodec, nlohmann::json> last_filmed;
     for (int round = 0; round < kRounds; ++round) {
-      plain.push_back(measure(batch, {}, VideoCodec::kH264)["steps_per_s"].get<double>());
+      plain.push_back(measure(batch, std::nullopt)["steps_per_s"].get<double>());
       for (VideoCodec codec : {VideoCodec::kH264, VideoCodec::kMpeg4}) {
-        last_filmed[codec] = measure(batch, video_dir, codec);
+        last_filmed[codec] = measure(batch, codec);
         std::filesystem::remove_all(video_dir);
         filmed[codec].push_back(last_filmed[codec]["steps_per_s"].get<double>());
       }

@@ -47,9 +47,7 @@ struct Mp4Writer::State {
   AVFormatContext* format = nullptr;
   AVCodecContext* codec = nullptr;
   AVStream* stream = nullptr;
-  // Input frames in turn: the encoder keeps a reference to the last frames it was given, so
-  // reusing one frame would make it allocate a fresh buffer for every write.
-  AVFrame* pool[3] = {};
+  AVFrame* frame = nullptr;
   AVPacket* packet = nullptr;
   cv::Mat yuv;  // I420: the Y plane, then U, then V
   int64_t frames = 0;
@@ -74,7 +72,7 @@ struct Mp4Writer::State {
     if (format && format->pb) avio_closep(&format->pb);
     avformat_free_context(format);
     avcodec_free_context(&codec);
-    for (AVFrame*& f : pool) av_frame_free(&f);
+    av_frame_free(&frame);
     av_packet_free(&packet);
     format = nullptr;
   }
@@ -105,10 +103,9 @@ Mp4Writer::Mp4Writer(const std::filesystem::path& path, int32_t width, int32_t h
       s.fail(std::string("this FFmpeg has no ") + (h264 ? "x264" : "MPEG-4") + " encoder");
     s.stream = avformat_new_stream(s.format, nullptr);
     s.codec = avcodec_alloc_context3(encoder);
-    for (AVFrame*& f : s.pool) f = av_frame_alloc();
+    s.frame = av_frame_alloc();
     s.packet = av_packet_alloc();
-    if (!s.stream || !s.codec || !s.pool[0] || !s.pool[1] || !s.pool[2] || !s.packet)
-      s.fail("out of memory");
+    if (!s.stream || !s.codec || !s.frame || !s.packet) s.fail("out of memory");
 
     // FFmpeg's notes go to stderr for every file; only its errors are worth showing.
     static std::once_flag quiet;
@@ -150,13 +147,11 @@ Mp4Writer::Mp4Writer(const std::filesystem::path& path, int32_t width, int32_t h
     s.stream->time_base = c.time_base;
     s.stream->avg_frame_rate = rate;
 
-    for (AVFrame* f : s.pool) {
-      f->format = c.pix_fmt;
-      f->width = width;
-      f->height = height;
-      rc = av_frame_get_buffer(f, 0);
-      if (rc < 0) s.fail("out of memory: " + avError(rc));
-    }
+    s.frame->format = c.pix_fmt;
+    s.frame->width = width;
+    s.frame->height = height;
+    rc = av_frame_get_buffer(s.frame, 0);
+    if (rc < 0) s.fail("out of memory: " + avError(rc));
 
     rc = avio_open(&s.format->pb, path.c_str(), AVIO_FLAG_WRITE);
     if (rc < 0) s.fail("cannot create the file: " + avError(rc));
@@ -186,10 +181,9 @@ void Mp4Writer::write(const cv::Mat& bgr) {
     s.fail("frame is not " + std::to_string(s.width) + "x" + std::to_string(s.height) +
            " BGR 8-bit");
   cv::cvtColor(bgr, s.yuv, cv::COLOR_BGR2YUV_I420);
-  AVFrame* frame = s.pool[s.frames % 3];
-  for (AVFrame* f : s.pool)
-    if (av_frame_is_writable(f)) frame = f;
-  int rc = av_frame_make_writable(frame);
+  // A new buffer only while the encoder still holds the last frame's.
+  AVFrame* frame = s.frame;
+  const int rc = av_frame_make_writable(frame);
   if (rc < 0) s.fail("out of memory: " + avError(rc));
   const uint8_t* plane = s.yuv.data;
   for (int p = 0; p < 3; ++p) {
