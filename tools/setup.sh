@@ -1,15 +1,31 @@
 #!/usr/bin/env bash
-# Installs everything cow needs from Debian's packages (idempotent) and extracts the
-# Sweet Home 3D application resources (textures, default catalog) without Java.
+# Installs everything cow's build, quick start and whole test suite need from Debian 12's
+# packages (idempotent), and extracts the Sweet Home 3D application resources (textures, default
+# catalog) without Java. Every package is named here: none is assumed to be present already or to
+# come along as another's "recommends" (apt runs with --no-install-recommends).
 set -euo pipefail
 
 PACKAGES=(
+  # Toolchain and build (CMake + Ninja, pkg-config for libzip and PCRE2; git to clone).
   build-essential cmake ninja-build pkg-config git
+  # Engine and systems: ray casting (Embree), tasks (TBB), images (OpenCV), linear algebra
+  # (Eigen, SuiteSparse), navmesh (Recast/Detour), models (tinyobjloader, libzip, zlib), JSON and
+  # the command line (nlohmann-json, CLI11).
   libeigen3-dev libembree-dev libopencv-dev libtbb-dev libsuitesparse-dev
-  librecast-dev libtinyobjloader-dev nlohmann-json3-dev libcli11-dev
-  libgtest-dev libgmock-dev libbenchmark-dev libzip-dev zlib1g-dev
-  libdnnl-dev libpcre2-dev libavcodec-dev libavformat-dev libavutil-dev
+  librecast-dev libtinyobjloader-dev nlohmann-json3-dev libcli11-dev libzip-dev zlib1g-dev
+  # CLIP (engine/nn): oneDNN, whose CMake config requires OpenCL's headers and loader even on
+  # the CPU (libdnnl-dev only recommends them); PCRE2 for the tokenizer.
+  libdnnl-dev ocl-icd-opencl-dev opencl-headers libpcre2-dev
+  # Episode videos (engine/video): libavcodec (with x264), libavformat.
+  libavcodec-dev libavformat-dev libavutil-dev
+  # Houses: the free furniture catalogs of Sweet Home 3D.
   sweethome3d-furniture
+  # Tests and benchmarks: GoogleTest, GoogleMock, Google Benchmark.
+  libgtest-dev libgmock-dev libbenchmark-dev
+  # Browser tests of the report and the videos: headless Chromium, with a font to draw text.
+  chromium fonts-dejavu-core
+  # tools/get-clip-weights downloads over HTTPS.
+  curl ca-certificates
 )
 
 SUDO=""

@@ -1,5 +1,5 @@
-// Headless Chromium for the tests that check pages in a real browser (.ci/run installs it;
-// elsewhere those tests skip with kNoChromium).
+// Headless Chromium for the tests that check pages in a real browser. tools/setup.sh installs
+// it, so a missing browser is a failure of the set-up, never a skipped test.
 #pragma once
 
 #include <filesystem>
@@ -9,8 +9,8 @@ namespace cow::testing {
 
 inline constexpr const char* kChromium = "/usr/bin/chromium";
 inline constexpr const char* kNoChromium =
-    "Chromium is not installed (apt-get install chromium chromium-driver): the browser check did "
-    "not run";
+    "Chromium is not installed at /usr/bin/chromium: run tools/setup.sh (it installs Debian's "
+    "chromium package)";
 
 inline bool chromiumInstalled() { return std::filesystem::exists(kChromium); }
 

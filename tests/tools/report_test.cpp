@@ -176,7 +176,7 @@ TEST_F(ReportTest, BadInputIsOneClearLine) {
 // The page as a browser sees it: headless Chromium's DOM holds the summary values, and its
 // screenshot (kept in the build tree) is a real picture.
 TEST_F(ReportTest, RendersInHeadlessChromium) {
-  if (!cow::testing::chromiumInstalled()) GTEST_SKIP() << cow::testing::kNoChromium;
+  ASSERT_TRUE(cow::testing::chromiumInstalled()) << cow::testing::kNoChromium;
   const fs::path page = dir_ / "report.html";
   ASSERT_EQ(cow("report " + run().string() + " --out " + page.string()).exit_code, 0);
 

@@ -103,7 +103,7 @@ TEST_F(VideoTest, VideosDoNotChangeTheResults) {
 // A user opens the report's video link in a browser: headless Chromium decodes the default
 // (H.264) video at its size and length.
 TEST_F(VideoTest, PlaysInHeadlessChromium) {
-  if (!cow::testing::chromiumInstalled()) GTEST_SKIP() << cow::testing::kNoChromium;
+  ASSERT_TRUE(cow::testing::chromiumInstalled()) << cow::testing::kNoChromium;
   const Result r = eval("run", "--video 1");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const int steps = stepsOf("run", 0);
