@@ -3,6 +3,7 @@
 #include "engine/data_dir.hpp"
 #include "engine/error.hpp"
 #include "engine/log.hpp"
+#include "engine/nn/gemm.hpp"
 #include "scenes/catalog.hpp"
 #include "systems/localize/oracle.hpp"
 
@@ -49,7 +50,11 @@ std::unique_ptr<ClipStack> loadClip(const LocalizerConfig& config) {
   const fs::path file = resolveClipWeights(config.weights);
   const nn::ClipWeights weights = nn::loadClipWeights(file);
   logInfo("CLIP: " + weights.architecture.describe() + " from " + file.string() + " (" +
-          nn::layoutName(weights.layout) + " layout, " + config.precision + ")");
+          nn::layoutName(weights.layout) + " layout, " + config.precision +
+          (options.precision == nn::Precision::kBF16 && !nn::nativeBf16Gemm()
+               ? ", emulated in f32: this CPU has no bf16 matrix kernels"
+               : "") +
+          ")");
   return std::make_unique<ClipStack>(weights, options);
 }
 

@@ -348,7 +348,10 @@ struct ClipModel::Impl {
                    float* mid_cls, float* final_cls) {
     const int64_t s = arch.image_size, p = arch.patch_size, grid = arch.grid(),
                   tokens = arch.visionTokens(), w = arch.vision_width;
-    const int64_t rows = kImagesPerChunk * tokens, patch_rows = kImagesPerChunk * grid * grid,
+    // Row counts padded (with zero rows) to where an image's rows give the same bits at every
+    // position of the chunk.
+    const int64_t rows = rowStableCount(kImagesPerChunk * tokens, act),
+                  patch_rows = rowStableCount(kImagesPerChunk * grid * grid, act),
                   patch_in = 3 * p * p;
     const size_t ab = bytesOf(act);
     ws.grow(rows, std::max<int64_t>(w, arch.text_width), ab);
@@ -375,7 +378,12 @@ struct ClipModel::Impl {
           storeRow(row.data(), ws.patches.data() + static_cast<size_t>(r * patch_in) * ab, patch_in,
                    act);
         }
+    std::fill(row.begin(), row.end(), 0.0f);
+    for (int64_t r = kImagesPerChunk * grid * grid; r < patch_rows; ++r)
+      storeRow(row.data(), ws.patches.data() + static_cast<size_t>(r * patch_in) * ab, patch_in,
+               act);
     patch_embed.run(ws.patches.data(), ws.patches_out.data(), patch_rows);
+    std::fill(ws.x.begin() + kImagesPerChunk * tokens * w, ws.x.begin() + rows * w, 0.0f);
     for (int64_t i = 0; i < kImagesPerChunk; ++i) {
       float* xi = ws.x.data() + i * tokens * w;
       for (int64_t c = 0; c < w; ++c) xi[c] = class_embedding[c] + vision_positional[c];
@@ -598,11 +606,11 @@ ClipModel::ClipModel(const ClipWeights& weights, ClipModelOptions options)
   if (weights.vision.blocks.empty()) throw Error(weights.source, "the vision tower has no blocks");
   const int64_t tokens = a.visionTokens();
   m.vision = m.buildTower(weights.vision.blocks, a.vision_width, a.vision_heads,
-                          {kImagesPerChunk * tokens});
+                          {rowStableCount(kImagesPerChunk * tokens, m.act)});
   const int32_t patch_in = 3 * a.patch_size * a.patch_size;
   m.patch_embed = PackedLinear(weights.vision.patch_embedding, {}, patch_in, a.vision_width,
                                LinearOptions{m.act, GemmType::kF32});
-  m.patch_embed.prepare(kImagesPerChunk * a.grid() * a.grid());
+  m.patch_embed.prepare(rowStableCount(kImagesPerChunk * a.grid() * a.grid(), m.act));
   m.patch_embed.releaseSource();
   m.class_embedding = weights.vision.class_embedding;
   m.vision_positional = weights.vision.positional_embedding;

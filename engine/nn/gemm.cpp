@@ -9,8 +9,11 @@
 #include <chrono>
 #include <cstring>
 #include <dnnl.hpp>
+#include <map>
+#include <mutex>
 #include <string>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "engine/error.hpp"
@@ -48,12 +51,34 @@ size_t typeSize(GemmType type) { return type == GemmType::kBF16 ? 2 : 4; }
 
 }  // namespace
 
+bool nativeBf16Gemm() {
+  static const bool native = [] {
+    using md = dnnl::memory::desc;
+    using dims = dnnl::memory::dims;
+    const auto bf16 = dnnl::memory::data_type::bf16;
+    const auto f32 = dnnl::memory::data_type::f32;
+    try {
+      const dnnl::matmul::primitive_desc pd(
+          dnnl::matmul::desc(md(dims{4, 64}, bf16, dnnl::memory::format_tag::ab),
+                             md(dims{64, 64}, bf16, dnnl::memory::format_tag::any), md(),
+                             md(dims{4, 64}, f32, dnnl::memory::format_tag::ab)),
+          cpuEngine());
+      return true;
+    } catch (const dnnl::error&) {
+      return false;  // no bf16 matmul kernel for this CPU (oneDNN wants AVX-512)
+    }
+  }();
+  return native;
+}
+
 namespace {
 
-// The stream and scratchpad of the thread a column tile runs on.
+// The stream and scratchpad of the thread a column tile runs on; with bf16 emulated, the f32
+// copies of the input and of the tile's output.
 struct ThreadContext {
   dnnl::stream stream{cpuEngine()};
   std::vector<std::byte> scratch;
+  std::vector<float> input, output;
 };
 
 ThreadContext& threadContext() {
@@ -83,6 +108,10 @@ struct PackedLinear::Impl {
   std::vector<std::vector<dnnl::memory>> packed;  // per tile, one per distinct layout
   std::vector<Shape> shapes;
   bool released = false;
+  // bf16 without a bf16 kernel: the weights and inputs are rounded to bf16 exactly as a bf16
+  // kernel reads them, and the product runs in f32 (the products of bf16 values are exact in
+  // f32, so only the summation order can differ from a native kernel).
+  bool emulated_bf16 = false;
 };
 
 PackedLinear::PackedLinear() = default;
@@ -107,6 +136,14 @@ PackedLinear::PackedLinear(std::span<const float> weight, std::span<const float>
   }
   impl_->packed.resize(impl_->tiles.size());
   impl_->bias.assign(bias.begin(), bias.end());
+  impl_->emulated_bf16 = options.input == GemmType::kBF16 && !nativeBf16Gemm();
+  if (impl_->emulated_bf16) {
+    for (Impl::Tile& tile : impl_->tiles) {
+      std::vector<uint16_t> rounded(tile.weight.size());
+      toBfloat16(tile.weight.data(), rounded.data(), static_cast<int64_t>(rounded.size()));
+      fromBfloat16(rounded.data(), tile.weight.data(), static_cast<int64_t>(rounded.size()));
+    }
+  }
 }
 
 void PackedLinear::releaseSource() {
@@ -135,16 +172,22 @@ void PackedLinear::prepare(int64_t rows) {
   attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
   Impl::Shape shape;
   shape.rows = rows;
+  const bool emulated = impl_->emulated_bf16;
+  const GemmType input = emulated ? GemmType::kF32 : options_.input;
   for (size_t t = 0; t < impl_->tiles.size(); ++t) {
     const Impl::Tile& tile = impl_->tiles[t];
     const int64_t width = tile.end - tile.begin;
     Impl::Kernel kernel;
-    kernel.src = md(dims{rows, k}, dataType(options_.input), tag::ab);
-    const md weights_any(dims{k, width}, dataType(options_.input), tag::any);
+    kernel.src = md(dims{rows, k}, dataType(input), tag::ab);
+    const md weights_any(dims{k, width}, dataType(input), tag::any);
     kernel.bias =
         impl_->bias.empty() ? md() : md(dims{1, width}, dnnl::memory::data_type::f32, dims{n, 1});
-    // The tile's columns of the full output: leading dimension n.
-    kernel.dst = md(dims{rows, width}, dataType(options_.output), dims{n, 1});
+    // The tile's columns of the full output: leading dimension n (emulated with a bf16 output:
+    // an f32 tile of its own, rounded into the output after the product).
+    if (emulated && options_.output == GemmType::kBF16)
+      kernel.dst = md(dims{rows, width}, dnnl::memory::data_type::f32, dims{width, 1});
+    else
+      kernel.dst = md(dims{rows, width}, dataType(options_.output), dims{n, 1});
     const dnnl::matmul::primitive_desc pd(
         dnnl::matmul::desc(kernel.src, weights_any, kernel.bias, kernel.dst), attr, cpuEngine());
     kernel.primitive = dnnl::matmul(pd);
@@ -182,10 +225,25 @@ void PackedLinear::runTile(const void* x, void* y, int64_t rows, int32_t tile) c
   dnnl::engine& engine = cpuEngine();
   std::byte* out =
       static_cast<std::byte*>(y) + static_cast<size_t>(columns.begin) * typeSize(options_.output);
+  const int64_t width = columns.end - columns.begin;
+  const bool emulated_out = impl_->emulated_bf16 && options_.output == GemmType::kBF16;
+  if (impl_->emulated_bf16) {
+    c.input.resize(static_cast<size_t>(rows * in_));
+    fromBfloat16(static_cast<const uint16_t*>(x), c.input.data(), rows * in_);
+    x = c.input.data();
+  }
+  if (emulated_out) {
+    c.output.resize(static_cast<size_t>(rows * width));
+    if (options_.accumulate)
+      for (int64_t r = 0; r < rows; ++r)
+        fromBfloat16(reinterpret_cast<const uint16_t*>(out) + r * out_, c.output.data() + r * width,
+                     width);
+  }
   std::unordered_map<int, dnnl::memory> args = {
       {DNNL_ARG_SRC, dnnl::memory(kernel.src, engine, const_cast<void*>(x))},
       {DNNL_ARG_WEIGHTS, impl_->packed[tile][kernel.packed]},
-      {DNNL_ARG_DST, dnnl::memory(kernel.dst, engine, out)},
+      {DNNL_ARG_DST,
+       dnnl::memory(kernel.dst, engine, emulated_out ? static_cast<void*>(c.output.data()) : out)},
       {DNNL_ARG_SCRATCHPAD, dnnl::memory(kernel.scratch, engine, c.scratch.data())}};
   if (!impl_->bias.empty())
     args.emplace(
@@ -193,6 +251,9 @@ void PackedLinear::runTile(const void* x, void* y, int64_t rows, int32_t tile) c
         dnnl::memory(kernel.bias, engine, const_cast<float*>(impl_->bias.data()) + columns.begin));
   kernel.primitive.execute(c.stream, args);
   c.stream.wait();
+  if (emulated_out)
+    for (int64_t r = 0; r < rows; ++r)
+      toBfloat16(c.output.data() + r * width, reinterpret_cast<uint16_t*>(out) + r * out_, width);
 }
 
 void PackedLinear::run(const void* x, void* y, int64_t rows) const {
@@ -224,6 +285,55 @@ void PackedLinear::run(const void* x, void* y, int64_t rows) const {
     const uint32_t bits = static_cast<uint32_t>(in[i]) << 16;
     std::memcpy(&out[i], &bits, 4);
   }
+}
+
+namespace {
+
+// Whether, at `rows` rows, each row of a product equals the same row computed alone.
+bool rowsAreStable(int64_t rows, GemmType type) {
+  constexpr int32_t kIn = 64, kOut = 64;
+  std::vector<float> weight(static_cast<size_t>(kIn * kOut)), x(static_cast<size_t>(rows * kIn));
+  uint32_t state = 12345;
+  const auto next = [&state] {
+    state = state * 1664525u + 1013904223u;
+    return static_cast<float>(state >> 8) / 16777216.0f - 0.5f;
+  };
+  for (float& v : weight) v = next();
+  for (float& v : x) v = next();
+  std::vector<std::byte> input(x.size() * typeSize(type));
+  if (type == GemmType::kBF16)
+    toBfloat16(x.data(), reinterpret_cast<uint16_t*>(input.data()), static_cast<int64_t>(x.size()));
+  else
+    std::memcpy(input.data(), x.data(), x.size() * 4);
+  PackedLinear linear(weight, {}, kIn, kOut, LinearOptions{type, GemmType::kF32});
+  linear.prepare(rows);
+  linear.prepare(1);
+  std::vector<float> all(static_cast<size_t>(rows * kOut)), one(kOut);
+  linear.run(input.data(), all.data(), rows);
+  for (int64_t r = 0; r < rows; ++r) {
+    linear.run(input.data() + static_cast<size_t>(r * kIn) * typeSize(type), one.data(), 1);
+    if (std::memcmp(one.data(), all.data() + r * kOut, sizeof(float) * kOut) != 0) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+int64_t rowStableCount(int64_t rows, GemmType type) {
+  COW_ASSERT(rows > 0);
+  static std::mutex mutex;
+  static std::map<std::pair<int64_t, GemmType>, int64_t> known;
+  const std::lock_guard<std::mutex> lock(mutex);
+  const auto key = std::make_pair(rows, type);
+  if (const auto it = known.find(key); it != known.end()) return it->second;
+  // On AVX2 the next multiple of 12 rows has been stable; the search stops 48 rows further.
+  int64_t stable = rows;
+  while (!rowsAreStable(stable, type) && stable < rows + 48) ++stable;
+  if (!rowsAreStable(stable, type))
+    throw Error("oneDNN", "no row count from " + std::to_string(rows) +
+                              " gives row-independent products on this CPU");
+  known[key] = stable;
+  return stable;
 }
 
 double measureGemmGflops(int64_t m, int64_t n, int64_t k, GemmType type, int32_t threads,

@@ -60,6 +60,18 @@ class PackedLinear {
   LinearOptions options_;
 };
 
+// Whether this CPU has oneDNN bf16 matrix products (AVX-512 BF16 / AMX, or AVX-512 with
+// emulation inside oneDNN). Without them a bf16 PackedLinear rounds its weights and inputs to
+// bf16 and multiplies in f32: the same numbers up to summation order, at f32 speed.
+bool nativeBf16Gemm();
+
+// The smallest row count >= `rows` at which every row of a product gets the same bits as that
+// row computed alone. oneDNN's kernels treat the last rows of some row counts differently (on
+// AVX2, the last one to three rows of most counts), so a batch padded to this count gives each
+// row a result independent of its position. Probed once per (rows, type) on a small product
+// and cached; thread-safe.
+int64_t rowStableCount(int64_t rows, GemmType type);
+
 // f32 -> bf16 (round to nearest even) and back, vectorized.
 void toBfloat16(const float* in, uint16_t* out, int64_t n);
 void fromBfloat16(const uint16_t* in, float* out, int64_t n);

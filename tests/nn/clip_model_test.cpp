@@ -348,7 +348,7 @@ void expectDeterministic(const ClipWeights& m, Precision precision) {
   }
   EXPECT_EQ(std::memcmp(feat.data(), gfeat.data(), feat.size() * 4), 0);
   for (int32_t threads : {1, 2})
-    for (int64_t i : {int64_t{0}, int64_t{4}, n - 1}) {
+    for (int64_t i = 0; i < n; ++i) {  // every position in a chunk of images
       const ThreadLimit limit(threads);
       std::vector<float> t1(e), f1(e), r1(cells), s1(1), g1(e);
       model.encodeText(std::span(ids).subspan(i * a.context_length, a.context_length), 1, t1);
@@ -511,6 +511,40 @@ TEST(Gemm, MatchesPlainProduct) {
         if (gelu) s = s / (1 + std::exp(-1.702 * s));
         EXPECT_NEAR(y[r * n + o], s + 0.5, 1e-4) << r << " " << o;
       }
+  }
+}
+
+// Padded to rowStableCount(), every row of a product has the bits of the same row alone,
+// whatever its position (oneDNN's AVX2 kernels compute the last rows of most counts otherwise).
+TEST(Gemm, RowStableCountMakesRowsIndependentOfTheirPosition) {
+  std::mt19937 rng(5);
+  const int32_t k = 192, n = 320;
+  std::vector<float> w, x;
+  fill(w, static_cast<size_t>(k) * n, rng, 1.0f);
+  for (GemmType type : {GemmType::kF32, GemmType::kBF16}) {
+    for (int64_t rows : {int64_t{7}, int64_t{68}, int64_t{200}}) {
+      const int64_t stable = rowStableCount(rows, type);
+      EXPECT_GE(stable, rows);
+      EXPECT_LT(stable, rows + 48);
+      EXPECT_EQ(rowStableCount(rows, type), stable) << "cached";
+      PackedLinear lin(w, {}, k, n, {type, GemmType::kF32});
+      lin.prepare(stable);
+      lin.prepare(1);
+      fill(x, static_cast<size_t>(stable) * k, rng, 1.0f);
+      std::vector<uint16_t> xb(x.size());
+      toBfloat16(x.data(), xb.data(), static_cast<int64_t>(x.size()));
+      const size_t bytes = type == GemmType::kBF16 ? 2 : 4;
+      const std::byte* input = type == GemmType::kBF16
+                                   ? reinterpret_cast<const std::byte*>(xb.data())
+                                   : reinterpret_cast<const std::byte*>(x.data());
+      std::vector<float> all(static_cast<size_t>(stable) * n), one(n);
+      lin.run(input, all.data(), stable);
+      for (int64_t r = 0; r < stable; ++r) {
+        lin.run(input + static_cast<size_t>(r * k) * bytes, one.data(), 1);
+        EXPECT_EQ(std::memcmp(one.data(), all.data() + r * n, n * 4), 0)
+            << "rows " << stable << " row " << r << (type == GemmType::kBF16 ? " bf16" : " f32");
+      }
+    }
   }
 }
 
