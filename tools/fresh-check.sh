@@ -138,7 +138,7 @@ end_phase() { say "$phase_name took $((SECONDS - phase_start)) s"; }
 # On a failed command: its exit code, the first line that looks like an error, and the log's end.
 report_failure() {
   local log="$1" rc="$2" first
-  first="$(grep -m1 -nE '(^E: |[Ee]rror[: ]|FAILED|\*\*\*Failed|No such file|not found|Could NOT)' "$log" || true)"
+  first="$(grep -m1 -nE '(\*\*\*Failed|\[  FAILED  \]|^E: |CMake Error|Could NOT|: error:|fatal error|^cow: |No such file|command not found)' "$log" || true)"
   echo "----- last lines of $log -----" >&2
   tail -n 40 "$log" >&2
   echo "-----" >&2
