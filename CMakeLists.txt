@@ -51,6 +51,8 @@ add_subdirectory(components)
 add_subdirectory(engine)
 add_subdirectory(scenes)
 add_subdirectory(systems)
+add_subdirectory(run)
+add_subdirectory(io)
 add_subdirectory(tools)
 
 if(COW_BUILD_TESTS)

@@ -16,7 +16,7 @@ target_include_directories(bench_catalog PRIVATE ${CMAKE_SOURCE_DIR})
 
 # The batched ObjectNav loop end to end.
 add_executable(bench_eval eval.cpp)
-target_link_libraries(bench_eval PRIVATE cow_bench_scenes cow_systems)
+target_link_libraries(bench_eval PRIVATE cow_bench_scenes cow_io cow_run)
 
 # CLIP encoders: images/s, raw GEMM GFLOP/s, Grad-CAM over forward, texts/s.
 add_executable(bench_clip clip.cpp)

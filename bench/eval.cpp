@@ -23,12 +23,13 @@
 #include "bench/bench_scene.hpp"
 #include "bench/bench_util.hpp"
 #include "engine/config.hpp"
-#include "engine/episode_stream.hpp"
+#include "io/video.hpp"
+#include "run/evaluator.hpp"
+#include "run/houses.hpp"
+#include "run/world.hpp"
 #include "scenes/categories.hpp"
 #include "scenes/episodes.hpp"
 #include "systems/localize/oracle.hpp"
-#include "systems/navigation.hpp"
-#include "systems/video.hpp"
 
 int main(int argc, char** argv) {
   using namespace cow;
@@ -70,49 +71,33 @@ int main(int argc, char** argv) {
     config.batch_size = batch;
     NavigationSetup setup = navigationSetupFor(config);
     HouseLoader loader = [&](const std::string& scene_id) {
-      auto loaded = std::make_unique<LoadedHouse>();
-      loaded->scene_id = scene_id;
-      loaded->scene = house.scene;
-      loaded->render = std::make_unique<RenderScene>(loaded->scene);
-      loaded->navmesh = std::make_unique<NavMesh>(NavMesh::build(loaded->scene));
-      return loaded;
+      return prepareHouse(scene_id, house.scene);
     };
     OracleLocalizer oracle;
     NavigationWorld world(setup, loader, oracle, setup.config.categories);
-    std::vector<int64_t> ids(episodes.size());
-    for (size_t i = 0; i < ids.size(); ++i) ids[i] = static_cast<int64_t>(i);
-    EpisodeStream stream(ids, batch);
+    std::vector<EpisodeToRun> runs;
+    std::set<int64_t> ids;
+    for (size_t i = 0; i < episodes.size(); ++i) {
+      const ObjectNavEpisode& e = episodes[i];
+      runs.push_back({static_cast<int64_t>(i), &e,
+                      sampled.goals_by_category.at(goalsKey(e.scene_id, e.object_category))});
+      ids.insert(static_cast<int64_t>(i));
+    }
     VideoConfig video_config;
     video_config.dir = video_dir;
     video_config.encoding.codec = filmed.value_or(VideoCodec::kH264);
-    EpisodeVideoRecorder videos(
-        video_config, filmed ? std::set<int64_t>(ids.begin(), ids.end()) : std::set<int64_t>{},
-        batch);
-    const auto start_slots = [&] {
-      for (int32_t slot : stream.fill()) {
-        const ObjectNavEpisode& e = episodes[static_cast<size_t>(stream.episodeIn(slot))];
-        world.start(slot, stream.episodeIn(slot), e,
-                    sampled.goals_by_category.at(goalsKey(e.scene_id, e.object_category)));
-        videos.begin(world, slot);
-      }
-    };
-    const auto tick = [&] {
-      start_slots();
-      world.tick();
-      videos.record(world);
-      const int64_t stepped = stream.activeCount();
-      for (int32_t slot = 0; slot < batch; ++slot)
-        if (world.ended(slot)) {
-          videos.finish(slot, world.finish(slot, SuccessDefinition::kHabitat));
-          stream.finish(slot);
-        }
-      return stepped;
-    };
+    EpisodeVideoRecorder videos(video_config, filmed ? ids : std::set<int64_t>{}, batch);
+    EvaluatorObserver observer;
+    observer.started = [&](int32_t slot) { videos.begin(world, slot); };
+    observer.ticked = [&] { videos.record(world); };
+    observer.finished = [&](int32_t slot, const EpisodeResult& r) { videos.finish(slot, r); };
+    Evaluator evaluator(world, std::move(runs), {}, observer);
+    const auto tick = [&] { return evaluator.tick(); };
     tick();  // loads the house, warms the thread pool
     world.pipeline().resetTimings();
     int64_t steps = 0, ticks = 0;
     const double t0 = bench::now();
-    while ((bench::now() - t0 < seconds || ticks < 10) && !stream.done()) {
+    while ((bench::now() - t0 < seconds || ticks < 10) && !evaluator.done()) {
       steps += tick();
       ++ticks;
     }

@@ -40,15 +40,3 @@ target_sources(cow_systems PRIVATE
   localize/clip.cpp
   localize/oracle.cpp
 )
-
-# The navigation world and its tick.
-target_sources(cow_systems PRIVATE
-  navigation.cpp
-  pipeline.cpp
-)
-
-# Episode videos.
-target_sources(cow_systems PRIVATE
-  video.cpp
-)
-target_link_libraries(cow_systems PUBLIC cow_video PRIVATE opencv_imgcodecs opencv_imgproc opencv_core)

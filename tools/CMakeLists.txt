@@ -2,9 +2,7 @@
 add_executable(cow
   main.cpp
   clip_command.cpp
-  clip_setup.cpp
   common.cpp
-  episode_generation.cpp
   eval_command.cpp
   explore_bench_command.cpp
   localize_bench_command.cpp
@@ -16,5 +14,5 @@ add_executable(cow
   scenes_command.cpp
 )
 target_include_directories(cow PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(cow PRIVATE cow_systems cow_scenes cow_engine CLI11::CLI11
+target_link_libraries(cow PRIVATE cow_io cow_run cow_systems cow_scenes cow_engine CLI11::CLI11
                       opencv_core opencv_imgproc opencv_imgcodecs)

@@ -16,7 +16,8 @@
 #include "engine/config.hpp"
 #include "engine/error.hpp"
 #include "engine/nn/image_preprocess.hpp"
-#include "tools/clip_setup.hpp"
+#include "run/localizer_setup.hpp"
+#include "tools/common.hpp"
 #include "tools/commands.hpp"
 
 namespace cow::tools {

@@ -1,5 +1,5 @@
-// Pieces several `cow` subcommands share: where the furniture catalogs are, and loading a house
-// file into a scene.
+// Options several `cow` subcommands share: where the furniture catalogs are, and CLIP's weights,
+// prompts and precision.
 #pragma once
 
 #include <filesystem>
@@ -8,9 +8,8 @@
 
 #include <CLI/CLI.hpp>
 
+#include "engine/config.hpp"
 #include "scenes/catalog.hpp"
-#include "scenes/scene.hpp"
-#include "systems/navigation.hpp"
 
 namespace cow::tools {
 
@@ -21,14 +20,7 @@ struct CatalogOptions {
 void addCatalogOptions(CLI::App& command, CatalogOptions& options);
 Catalog openCatalog(const CatalogOptions& options);
 
-// The house specs (*.json) of a folder, sorted; cow::Error when it is not a folder or holds none.
-std::vector<std::filesystem::path> houseFiles(const std::string& dir);
-
-// Reads a house spec and builds its scene; errors name the file.
-Scene loadHouseScene(const std::filesystem::path& house_file, const Catalog& catalog);
-
-// Loads an episode's house from `houses_dir`/<scene id's file stem>.json: scene, render BVH and
-// navmesh. The catalog must outlive the loader.
-HouseLoader houseLoaderFor(const std::filesystem::path& houses_dir, const Catalog& catalog);
+// --clip-weights, --prompts and --precision, bound to a LocalizerConfig.
+void addClipOptions(CLI::App& command, LocalizerConfig& config);
 
 }  // namespace cow::tools

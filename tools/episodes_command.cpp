@@ -15,6 +15,8 @@
 
 #include "engine/error.hpp"
 #include "engine/rng.hpp"
+#include "run/benchmark.hpp"
+#include "run/houses.hpp"
 #include "scenes/categories.hpp"
 #include "scenes/episodes.hpp"
 #include "scenes/house.hpp"
@@ -24,7 +26,6 @@
 #include "systems/render.hpp"
 #include "tools/commands.hpp"
 #include "tools/common.hpp"
-#include "tools/episode_generation.hpp"
 
 namespace cow::tools {
 namespace {

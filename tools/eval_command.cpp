@@ -15,22 +15,23 @@
 #include <vector>
 
 #include "engine/config.hpp"
-#include "engine/episode_stream.hpp"
 #include "engine/error.hpp"
 #include "engine/log.hpp"
 #include "engine/threads.hpp"
 #include "engine/video/mp4_writer.hpp"
+#include "io/video.hpp"
+#include "run/benchmark.hpp"
+#include "run/evaluator.hpp"
+#include "run/houses.hpp"
+#include "run/localizer_setup.hpp"
+#include "run/world.hpp"
 #include "scenes/episodes.hpp"
 #include "scenes/scene_builder.hpp"
 #include "systems/localize/clip.hpp"
 #include "systems/localize/oracle.hpp"
-#include "systems/navigation.hpp"
 #include "systems/summary.hpp"
-#include "systems/video.hpp"
-#include "tools/clip_setup.hpp"
 #include "tools/commands.hpp"
 #include "tools/common.hpp"
-#include "tools/episode_generation.hpp"
 #include "tools/report.hpp"
 
 namespace cow::tools {
@@ -157,17 +158,13 @@ void run(const EvalOptions& options) {
                   : " (prompts " + config.localizer.prompts + ")") +
           ", explorer " + options.explorer + ", batch " + std::to_string(config.batch_size));
 
-  // Episode ids are positions in the dataset, which keeps them stable for --resume.
-  std::vector<int64_t> ids(dataset.episodes.size());
-  for (size_t i = 0; i < ids.size(); ++i) ids[i] = static_cast<int64_t>(i);
   std::vector<int64_t> done_ids;
   for (const EpisodeResult& r : results) done_ids.push_back(r.episode_id);
-  EpisodeStream stream(ids, config.batch_size, done_ids);
 
   HouseLoader loader = houseLoaderFor(houses_dir, catalog);
   NavigationSetup setup = navigationSetupFor(config);
   NavigationWorld world(setup, loader, *loaded.localizer, config.categories);
-  const SuccessDefinition headline = headlineSuccessFor(config.preset);
+  const SuccessDefinition headline = setup.headline;
   VideoConfig video_config;
   video_config.dir = run_dir / "videos";
   video_config.headline = headline;
@@ -175,43 +172,31 @@ void run(const EvalOptions& options) {
   EpisodeVideoRecorder videos(video_config, video_ids, world.capacity());
 
   EpisodeLog log(log_path);
+  int64_t successes = 0;
+  EvaluatorObserver observer;
+  observer.started = [&](int32_t slot) { videos.begin(world, slot); };
+  observer.ticked = [&] { videos.record(world); };
+  observer.finished = [&](int32_t slot, const EpisodeResult& result) {
+    videos.finish(slot, result);
+    log.write(result);
+    results.push_back(result);
+    successes += headline == SuccessDefinition::kCow ? result.success_cow : result.success_habitat;
+  };
+  Evaluator evaluator(world, datasetEpisodes(dataset), done_ids, observer);
   const auto t0 = std::chrono::steady_clock::now();
-  int64_t steps = 0, successes = 0, finished = 0;
   double last_report = -1;
-  const int64_t total = stream.total();
   const bool tty = ::isatty(STDERR_FILENO) != 0;
-  while (!stream.done()) {
-    for (int32_t slot : stream.fill()) {
-      const int64_t index = stream.episodeIn(slot);
-      const ObjectNavEpisode& episode = dataset.episodes[static_cast<size_t>(index)];
-      const auto goals =
-          dataset.goals_by_category.find(goalsKey(episode.scene_id, episode.object_category));
-      if (goals == dataset.goals_by_category.end())
-        throw Error(episodes_file.string(), "episode " + episode.episode_id + " has no goals");
-      world.start(slot, index, episode, goals->second);
-      videos.begin(world, slot);
-    }
-    world.tick();
-    videos.record(world);
-    steps += stream.activeCount();
-    for (int32_t slot = 0; slot < world.capacity(); ++slot) {
-      if (!world.ended(slot)) continue;
-      const EpisodeResult result = world.finish(slot, headline);
-      videos.finish(slot, result);
-      log.write(result);
-      results.push_back(result);
-      successes +=
-          headline == SuccessDefinition::kCow ? result.success_cow : result.success_habitat;
-      ++finished;
-      stream.finish(slot);
-    }
+  while (!evaluator.done()) {
+    evaluator.tick();
     const double elapsed = seconds(t0);
     if (elapsed - last_report >= (tty ? 0.5 : 10.0)) {
-      progress(finished, total, steps, elapsed, successes, !tty);
+      progress(evaluator.finished(), evaluator.total(), evaluator.steps(), elapsed, successes,
+               !tty);
       last_report = elapsed;
     }
   }
-  progress(finished, total, steps, seconds(t0), successes, true);
+  progress(evaluator.finished(), evaluator.total(), evaluator.steps(), seconds(t0), successes,
+           true);
   logInfo("houses in memory at the end: " + std::to_string(world.loadedHouses()) + " (" +
           std::to_string(world.loadedHouseBytes() >> 20) + " MB of geometry and textures)");
   logInfo(formatTimings(world.pipeline().timings()));

@@ -11,18 +11,20 @@
 #include <utility>
 #include <vector>
 
+#include "components/episode.hpp"
 #include "components/pose.hpp"
 #include "engine/config.hpp"
-#include "engine/episode_stream.hpp"
 #include "engine/error.hpp"
 #include "engine/rng.hpp"
 #include "engine/threads.hpp"
+#include "run/benchmark.hpp"
+#include "run/evaluator.hpp"
+#include "run/houses.hpp"
+#include "run/world.hpp"
 #include "scenes/navmesh.hpp"
 #include "systems/localize/oracle.hpp"
-#include "systems/navigation.hpp"
 #include "tools/commands.hpp"
 #include "tools/common.hpp"
-#include "tools/episode_generation.hpp"
 
 namespace cow::tools {
 namespace {
@@ -59,40 +61,39 @@ std::map<std::string, Outcome> explore(const NavigationSetup& setup, const House
                                        const std::vector<StartPose>& starts) {
   OracleLocalizer never_fires;
   NavigationWorld world(setup, loader, never_fires, {kNoGoal});
-  std::vector<int64_t> ids(starts.size());
-  for (size_t i = 0; i < ids.size(); ++i) ids[i] = static_cast<int64_t>(i);
-  EpisodeStream stream(ids, setup.config.batch_size);
+  std::vector<ObjectNavEpisode> episodes(starts.size());
+  std::vector<EpisodeToRun> runs;
+  for (size_t i = 0; i < starts.size(); ++i) {
+    ObjectNavEpisode& episode = episodes[i];
+    episode.episode_id = std::to_string(i);
+    episode.scene_id = starts[i].scene_id;
+    episode.start_position = starts[i].pose.position;
+    episode.start_yaw = starts[i].pose.yaw;
+    episode.object_category = kNoGoal;
+    runs.push_back({static_cast<int64_t>(i), &episode, {}});
+  }
   std::vector<std::set<std::pair<int32_t, int32_t>>> visited(static_cast<size_t>(world.capacity()));
   std::map<std::string, Outcome> by_house;
-  while (!stream.done()) {
-    for (int32_t slot : stream.fill()) {
-      const StartPose& s = starts[static_cast<size_t>(stream.episodeIn(slot))];
-      ObjectNavEpisode episode;
-      episode.episode_id = std::to_string(stream.episodeIn(slot));
-      episode.scene_id = s.scene_id;
-      episode.start_position = s.pose.position;
-      episode.start_yaw = s.pose.yaw;
-      episode.object_category = kNoGoal;
-      world.start(slot, stream.episodeIn(slot), episode, {});
-      visited[static_cast<size_t>(slot)].clear();
-    }
-    world.tick();
+  EvaluatorObserver observer;
+  observer.started = [&](int32_t slot) { visited[static_cast<size_t>(slot)].clear(); };
+  observer.ticked = [&] {
+    const auto active = world.table().get(kActive);
     const auto poses = world.table().get(kTruePose);
     for (int32_t slot = 0; slot < world.capacity(); ++slot) {
-      if (stream.episodeIn(slot) == EpisodeStream::kNoEpisode) continue;
+      if (active[slot] == 0) continue;
       const Vec3f p = poses[slot].position;
       visited[static_cast<size_t>(slot)].insert(
           {static_cast<int32_t>(std::floor(p.x / kVisitCell)),
            static_cast<int32_t>(std::floor(p.z / kVisitCell))});
-      if (!world.ended(slot)) continue;
-      const EpisodeResult result = world.finish(slot, SuccessDefinition::kCow);
-      Outcome& o = by_house[starts[static_cast<size_t>(stream.episodeIn(slot))].scene_id];
-      o.visited += static_cast<double>(visited[static_cast<size_t>(slot)].size());
-      o.action_success += result.action_success_rate;
-      ++o.runs;
-      stream.finish(slot);
     }
-  }
+  };
+  observer.finished = [&](int32_t slot, const EpisodeResult& result) {
+    Outcome& o = by_house[starts[static_cast<size_t>(result.episode_id)].scene_id];
+    o.visited += static_cast<double>(visited[static_cast<size_t>(slot)].size());
+    o.action_success += result.action_success_rate;
+    ++o.runs;
+  };
+  Evaluator(world, std::move(runs), {}, observer).run();
   for (auto& [house, o] : by_house) {
     o.visited /= static_cast<double>(o.runs);
     o.action_success /= static_cast<double>(o.runs);

@@ -29,14 +29,15 @@
 #include "engine/error.hpp"
 #include "engine/log.hpp"
 #include "engine/threads.hpp"
+#include "run/benchmark.hpp"
+#include "run/houses.hpp"
+#include "run/localizer_setup.hpp"
+#include "run/world.hpp"
 #include "systems/localize/clip.hpp"
 #include "systems/localize/oracle.hpp"
-#include "systems/navigation.hpp"
 #include "systems/render.hpp"
-#include "tools/clip_setup.hpp"
 #include "tools/commands.hpp"
 #include "tools/common.hpp"
-#include "tools/episode_generation.hpp"
 
 namespace cow::tools {
 namespace {

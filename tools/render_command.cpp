@@ -16,6 +16,7 @@
 #include "components/camera.hpp"
 #include "engine/error.hpp"
 #include "engine/rng.hpp"
+#include "run/houses.hpp"
 #include "scenes/navmesh.hpp"
 #include "systems/render.hpp"
 #include "tools/commands.hpp"

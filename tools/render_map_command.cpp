@@ -15,6 +15,7 @@
 
 #include "components/pose.hpp"
 #include "engine/error.hpp"
+#include "run/houses.hpp"
 #include "scenes/episodes.hpp"
 #include "scenes/house.hpp"
 #include "scenes/navmesh.hpp"

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "engine/error.hpp"
+#include "run/houses.hpp"
 #include "scenes/categories.hpp"
 #include "scenes/house.hpp"
 #include "scenes/house_generator.hpp"

@@ -47,8 +47,3 @@ target_sources(cow_systems_tests PRIVATE
 target_sources(cow_systems_tests PRIVATE
   episode_sampling_test.cpp
 )
-
-# The navigation world end to end.
-target_sources(cow_systems_tests PRIVATE
-  navigation_test.cpp
-)

@@ -24,7 +24,7 @@ namespace fs = std::filesystem;
 using cow::testing::readFile;
 using cow::testing::Result;
 
-// systems/video.hpp's VideoConfig defaults: 224-pixel panels (the 224 x 224 camera unscaled: three
+// io/video.hpp's VideoConfig defaults: 224-pixel panels (the 224 x 224 camera unscaled: three
 // of them side by side), a 44-pixel caption, the outcome held for 10 frames.
 constexpr int kFrameWidth = 3 * 224, kFrameHeight = 224 + 44, kOutcomeFrames = 10;
 

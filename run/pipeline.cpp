@@ -3,8 +3,8 @@
 // action the act step executed at the end of the previous tick, from this tick's frame.
 #include "components/action.hpp"
 #include "components/episode.hpp"
+#include "run/world.hpp"
 #include "systems/failure_check.hpp"
-#include "systems/navigation.hpp"
 #include "systems/odometry.hpp"
 
 namespace cow {

@@ -1,4 +1,4 @@
-#include "tools/clip_setup.hpp"
+#include "run/localizer_setup.hpp"
 
 #include "engine/data_dir.hpp"
 #include "engine/error.hpp"
@@ -6,7 +6,7 @@
 #include "scenes/catalog.hpp"
 #include "systems/localize/oracle.hpp"
 
-namespace cow::tools {
+namespace cow {
 
 namespace fs = std::filesystem;
 
@@ -22,16 +22,6 @@ fs::path resolveClipWeights(const std::string& path) {
                     ": run tools/get-clip-weights (downloads openai/clip-vit-base-patch32 from "
                     "Hugging Face into the cache) or pass --clip-weights FILE.safetensors");
   return file;
-}
-
-void addClipOptions(CLI::App& command, LocalizerConfig& config) {
-  command.add_option("--clip-weights", config.weights,
-                     "CLIP safetensors (Hugging Face CLIPModel or OpenCLIP layout); default: " +
-                         defaultClipWeights().string());
-  command.add_option("--prompts", config.prompts, "Prompt ensemble: openai, vg or simple")
-      ->capture_default_str();
-  command.add_option("--precision", config.precision, "CLIP matrix products: f32 or bf16")
-      ->capture_default_str();
 }
 
 ClipStack::ClipStack(const nn::ClipWeights& weights, nn::ClipModelOptions options)
@@ -79,4 +69,4 @@ LoadedLocalizer loadLocalizer(LocalizerConfig& config, float oracle_min_fraction
   return loaded;
 }
 
-}  // namespace cow::tools
+}  // namespace cow

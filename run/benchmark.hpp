@@ -10,7 +10,7 @@
 #include "scenes/catalog.hpp"
 #include "scenes/episodes.hpp"
 
-namespace cow::tools {
+namespace cow {
 
 // `per_house` episodes for each house spec in `house_files` (all of `preset` and `split`),
 // numbered 0.. in file order; prints one line per house with its rejections. A house's episodes
@@ -37,4 +37,4 @@ DefaultBenchmark defaultBenchmark(const Catalog& catalog, const std::string& pre
 DefaultBenchmark chooseDataset(const Catalog& catalog, const std::string& preset,
                                const std::string& episodes, const std::string& houses);
 
-}  // namespace cow::tools
+}  // namespace cow

@@ -1,4 +1,4 @@
-#include "tools/episode_generation.hpp"
+#include "run/benchmark.hpp"
 
 #include <chrono>
 #include <cstdio>
@@ -6,15 +6,15 @@
 #include "engine/error.hpp"
 #include "engine/log.hpp"
 #include "engine/rng.hpp"
+#include "run/houses.hpp"
 #include "scenes/categories.hpp"
 #include "scenes/house.hpp"
 #include "scenes/house_generator.hpp"
 #include "scenes/navmesh.hpp"
 #include "scenes/scene_builder.hpp"
 #include "systems/render.hpp"
-#include "tools/common.hpp"
 
-namespace cow::tools {
+namespace cow {
 namespace {
 
 namespace fs = std::filesystem;
@@ -135,4 +135,4 @@ DefaultBenchmark chooseDataset(const Catalog& catalog, const std::string& preset
   return chosen;
 }
 
-}  // namespace cow::tools
+}  // namespace cow

@@ -7,8 +7,6 @@
 #include <memory>
 #include <string>
 
-#include <CLI/CLI.hpp>
-
 #include "engine/config.hpp"
 #include "engine/nn/clip_model.hpp"
 #include "engine/nn/prompts.hpp"
@@ -16,7 +14,7 @@
 #include "systems/localize/clip.hpp"
 #include "systems/localize/localizer.hpp"
 
-namespace cow::tools {
+namespace cow {
 
 // Where tools/get-clip-weights puts openai/clip-vit-base-patch32: <cow cache>/clip/.
 std::filesystem::path defaultClipWeights();
@@ -24,9 +22,6 @@ std::filesystem::path defaultClipWeights();
 // The weights a command uses: `path`, or the default when empty. cow::Error("--clip-weights",...)
 // saying how to get them when the file is not there.
 std::filesystem::path resolveClipWeights(const std::string& path);
-
-// --clip-weights, --prompts and --precision, bound to a LocalizerConfig.
-void addClipOptions(CLI::App& command, LocalizerConfig& config);
 
 // A loaded model with its tokenizer and text-feature cache (which refer to each other, so the
 // stack is never moved).
@@ -53,4 +48,4 @@ struct LoadedLocalizer {
 };
 LoadedLocalizer loadLocalizer(LocalizerConfig& config, float oracle_min_fraction);
 
-}  // namespace cow::tools
+}  // namespace cow

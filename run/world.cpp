@@ -1,4 +1,4 @@
-#include "systems/navigation.hpp"
+#include "run/world.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -30,6 +30,7 @@ NavigationSetup navigationSetupFor(const Config& config) {
   setup.camera.hfov_rad = degToRad(config.camera.hfov_deg);
   setup.camera.camera_height = config.agent.camera_height_m;
   setup.mapping.agent_radius = config.agent.radius_m;
+  setup.headline = headlineSuccessFor(config.preset);
   return setup;
 }
 
@@ -113,7 +114,7 @@ int32_t NavigationWorld::acquireHouse(const std::string& scene_id) {
 }
 
 void NavigationWorld::start(int32_t slot, int64_t episode_id, const ObjectNavEpisode& episode,
-                            const std::vector<ObjectGoal>& goals) {
+                            std::span<const ObjectGoal> goals) {
   COW_ASSERT(table_.get(kActive)[slot] == 0);
   const auto goal = std::find(goals_.begin(), goals_.end(), episode.object_category);
   if (goal == goals_.end())
@@ -135,7 +136,7 @@ void NavigationWorld::start(int32_t slot, int64_t episode_id, const ObjectNavEpi
   e.episode_id = episode_id;
   e.scene_id = episode.scene_id;
   e.category = episode.object_category;
-  e.goals = goals;
+  e.goals.assign(goals.begin(), goals.end());
   table_.get(kActive)[slot] = 1;
 }
 

@@ -1,12 +1,13 @@
 // The batched ObjectNav world: the agent table with every column of the tick, the houses its
 // episodes run in (loaded on demand, least recently used evicted), and the tick itself (see
-// makeNavigationPipeline in systems/pipeline.cpp). Episodes start in free slots and end by STOP
-// or the step limit; the caller (cow eval) streams them in and writes their results.
+// makeNavigationPipeline in run/pipeline.cpp). Episodes start in free slots and end by STOP or
+// the step limit; the Evaluator (run/evaluator.hpp) streams them in and hands out their results.
 #pragma once
 
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -46,6 +47,7 @@ struct NavigationSetup {
   // Off: no action is ever judged failed, so odometry integrates every intended action (the
   // exploration benchmark's ablation).
   bool failure_check = true;
+  SuccessDefinition headline = SuccessDefinition::kCow;  // the success SPL and summaries use
 };
 
 // The setup a Config implies: its camera and agent radius, default FBE and mapping settings.
@@ -69,7 +71,7 @@ class NavigationWorld {
   // every system's per-slot state. `goals` are the episode's goal instances (view points
   // included). An unknown goal category raises cow::Error.
   void start(int32_t slot, int64_t episode_id, const ObjectNavEpisode& episode,
-             const std::vector<ObjectGoal>& goals);
+             std::span<const ObjectGoal> goals);
   // One tick for every active slot.
   void tick();
   // Whether the slot's episode ended on the last tick (STOP or the step limit).
@@ -120,7 +122,7 @@ class NavigationWorld {
   friend Pipeline makeNavigationPipeline(NavigationWorld& world);
 };
 
-// The tick, in order, each step saying what it reads and writes (systems/pipeline.cpp).
+// The tick, in order, each step saying what it reads and writes (run/pipeline.cpp).
 Pipeline makeNavigationPipeline(NavigationWorld& world);
 
 }  // namespace cow

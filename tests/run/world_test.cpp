@@ -1,6 +1,6 @@
 // The whole navigation loop on a generated house: frontier exploration with the oracle
 // localizer finds goals two rooms away from the start.
-#include "systems/navigation.hpp"
+#include "run/world.hpp"
 
 #include <gtest/gtest.h>
 

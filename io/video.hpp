@@ -16,8 +16,8 @@
 #include <vector>
 
 #include "engine/video/mp4_writer.hpp"
+#include "run/world.hpp"
 #include "systems/metrics.hpp"
-#include "systems/navigation.hpp"
 
 namespace cow {
 

@@ -1,4 +1,4 @@
-#include "systems/video.hpp"
+#include "io/video.hpp"
 
 #include <tbb/parallel_for.h>
 

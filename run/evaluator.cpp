@@ -1,0 +1,61 @@
+#include "run/evaluator.hpp"
+
+#include "engine/error.hpp"
+
+namespace cow {
+namespace {
+
+std::vector<int64_t> idsOf(const std::vector<EpisodeToRun>& episodes) {
+  std::vector<int64_t> ids;
+  ids.reserve(episodes.size());
+  for (const EpisodeToRun& e : episodes) ids.push_back(e.id);
+  return ids;
+}
+
+}  // namespace
+
+std::vector<EpisodeToRun> datasetEpisodes(const ObjectNavDataset& dataset) {
+  std::vector<EpisodeToRun> episodes;
+  episodes.reserve(dataset.episodes.size());
+  for (size_t i = 0; i < dataset.episodes.size(); ++i) {
+    const ObjectNavEpisode& e = dataset.episodes[i];
+    const auto goals = dataset.goals_by_category.find(goalsKey(e.scene_id, e.object_category));
+    COW_ASSERT(goals != dataset.goals_by_category.end());
+    episodes.push_back({static_cast<int64_t>(i), &e, goals->second});
+  }
+  return episodes;
+}
+
+Evaluator::Evaluator(NavigationWorld& world, std::vector<EpisodeToRun> episodes,
+                     std::span<const int64_t> done_ids, EvaluatorObserver observer)
+    : world_(world),
+      episodes_(std::move(episodes)),
+      stream_(idsOf(episodes_), world.capacity(), done_ids),
+      observer_(std::move(observer)) {
+  for (size_t i = 0; i < episodes_.size(); ++i) index_of_[episodes_[i].id] = i;
+}
+
+int64_t Evaluator::tick() {
+  for (int32_t slot : stream_.fill()) {
+    const EpisodeToRun& e = episodes_[index_of_.at(stream_.episodeIn(slot))];
+    world_.start(slot, e.id, *e.episode, e.goals);
+    if (observer_.started) observer_.started(slot);
+  }
+  world_.tick();
+  if (observer_.ticked) observer_.ticked();
+  const int64_t stepped = stream_.activeCount();
+  steps_ += stepped;
+  for (int32_t slot = 0; slot < world_.capacity(); ++slot) {
+    if (!world_.ended(slot)) continue;
+    const EpisodeResult result = world_.finish(slot, world_.setup().headline);
+    stream_.finish(slot);
+    if (observer_.finished) observer_.finished(slot, result);
+  }
+  return stepped;
+}
+
+void Evaluator::run() {
+  while (!done()) tick();
+}
+
+}  // namespace cow

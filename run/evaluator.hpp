@@ -1,0 +1,75 @@
+// The one loop every driver runs (cow eval, cow explore-bench, bench_eval, and later the Python
+// binding and the MPI ranks): free slots take the next episodes (continuous batching), the
+// world ticks, and the episodes that ended are measured and their slots freed. A driver calls
+// tick() until done() and watches through an observer; it never writes a fill/tick/finish
+// loop of its own.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <span>
+#include <unordered_map>
+#include <vector>
+
+#include "engine/episode_stream.hpp"
+#include "run/world.hpp"
+#include "scenes/episodes.hpp"
+#include "systems/metrics.hpp"
+
+namespace cow {
+
+// One episode to run: its stable id (which keys its random streams and its result line) and
+// what the world starts it from. The episode and its goals belong to the caller and must
+// outlive the evaluator.
+struct EpisodeToRun {
+  int64_t id = 0;
+  const ObjectNavEpisode* episode = nullptr;
+  std::span<const ObjectGoal> goals;
+};
+
+// Every episode of a dataset, its position in the file as its id (stable for --resume), with
+// the goals its scene and category name (readObjectNavDataset checked that they exist).
+std::vector<EpisodeToRun> datasetEpisodes(const ObjectNavDataset& dataset);
+
+// What a driver sees of the loop; every hook may be left empty.
+struct EvaluatorObserver {
+  // Right after the world started an episode in `slot`.
+  std::function<void(int32_t slot)> started;
+  // After each world tick, while the slots whose episode ended still hold its last state.
+  std::function<void()> ticked;
+  // After an episode ended and was measured; its slot is free again.
+  std::function<void(int32_t slot, const EpisodeResult& result)> finished;
+};
+
+class Evaluator {
+ public:
+  // `done_ids`: episodes an earlier run finished (--resume), never started again.
+  Evaluator(NavigationWorld& world, std::vector<EpisodeToRun> episodes,
+            std::span<const int64_t> done_ids = {}, EvaluatorObserver observer = {});
+
+  // Nothing running and nothing left to start.
+  bool done() const { return stream_.done(); }
+  // One round: start episodes in the free slots, tick the world, finish the episodes that
+  // ended (headline success from the world's setup). Returns the episodes stepped in the tick.
+  int64_t tick();
+  // tick() until done().
+  void run();
+
+  // Episodes this evaluator runs (those done before excluded), and finished so far.
+  int64_t total() const { return stream_.total(); }
+  int64_t finished() const { return stream_.finishedCount(); }
+  // Steps taken so far, over every episode.
+  int64_t steps() const { return steps_; }
+  const EpisodeStream& stream() const { return stream_; }
+
+ private:
+  NavigationWorld& world_;
+  std::vector<EpisodeToRun> episodes_;
+  std::unordered_map<int64_t, size_t> index_of_;  // episode id -> index in episodes_
+  EpisodeStream stream_;
+  EvaluatorObserver observer_;
+  int64_t steps_ = 0;
+};
+
+}  // namespace cow

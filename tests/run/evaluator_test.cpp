@@ -1,0 +1,128 @@
+// The Evaluator, the one fill -> tick -> finish loop: every episode runs once, results do not
+// depend on the batch, episodes done before are skipped, and the observer sees each stage.
+#include "run/evaluator.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "components/episode.hpp"
+#include "run/houses.hpp"
+#include "scenes/categories.hpp"
+#include "scenes/house_generator.hpp"
+#include "scenes/scene_builder.hpp"
+#include "systems/localize/oracle.hpp"
+#include "tests/support/test_support.hpp"
+
+namespace cow {
+namespace {
+
+constexpr int32_t kEpisodes = 10;
+
+// A generated apartment and episodes sampled in it, shared by the tests (loading it takes a
+// second).
+struct Apartment {
+  Scene scene;
+  SampledEpisodes sampled;
+};
+const Apartment& apartment() {
+  static const Apartment a = [] {
+    const Catalog catalog = testing::testCatalog();
+    Apartment made;
+    made.scene = buildScene(
+        generateHouse(catalog, CategoryTable::load(), "robothor-like", "val", 2), catalog);
+    const std::unique_ptr<LoadedHouse> house = prepareHouse("apartment", made.scene);
+    const VisibilityFn visible = visibilityByRays([&](Vec3f o, Vec3f d, float t_max) {
+      return firstHitInstance(*house->render, o, d, t_max);
+    });
+    made.sampled = sampleEpisodes(made.scene, *house->navmesh, "apartment",
+                                  presetCategories("robothor-like"), visible, kEpisodes, 3);
+    return made;
+  }();
+  return a;
+}
+
+struct RunRecord {
+  std::map<int64_t, std::string> lines;  // episode id -> result line
+  int64_t started = 0, ticks = 0, finished = 0, steps = 0, house_loads = 0;
+  int64_t ended_seen_in_ticked = 0;  // slots ended when `ticked` ran, summed over ticks
+  int64_t steps_of_results = 0;
+};
+
+RunRecord evaluate(int32_t batch, std::vector<int64_t> done_ids = {}) {
+  const Apartment& a = apartment();
+  Config config = presetConfig("robothor-like");
+  config.batch_size = batch;
+  config.max_steps = 60;
+  RunRecord run;
+  const HouseLoader loader = [&](const std::string& scene_id) {
+    ++run.house_loads;
+    return prepareHouse(scene_id, a.scene);
+  };
+  OracleLocalizer oracle;
+  NavigationWorld world(navigationSetupFor(config), loader, oracle, config.categories);
+  ObjectNavDataset dataset;
+  dataset.episodes = a.sampled.episodes;
+  dataset.goals_by_category = a.sampled.goals_by_category;
+  EvaluatorObserver observer;
+  observer.started = [&](int32_t slot) {
+    ++run.started;
+    EXPECT_EQ(world.table().get(kActive)[slot], 1);
+  };
+  observer.ticked = [&] {
+    ++run.ticks;
+    for (int32_t slot = 0; slot < world.capacity(); ++slot)
+      run.ended_seen_in_ticked += world.ended(slot);
+  };
+  observer.finished = [&](int32_t slot, const EpisodeResult& result) {
+    ++run.finished;
+    EXPECT_EQ(world.table().get(kActive)[slot], 0) << "the slot is free again";
+    EXPECT_TRUE(run.lines.emplace(result.episode_id, toJsonLine(result)).second)
+        << "episode " << result.episode_id << " finished twice";
+    run.steps_of_results += result.steps;
+  };
+  Evaluator evaluator(world, datasetEpisodes(dataset), done_ids, observer);
+  EXPECT_EQ(evaluator.total(), kEpisodes - static_cast<int64_t>(done_ids.size()));
+  while (!evaluator.done()) {
+    const int64_t stepped = evaluator.tick();
+    EXPECT_GE(stepped, 1);
+    EXPECT_LE(stepped, batch);
+  }
+  run.steps = evaluator.steps();
+  EXPECT_EQ(evaluator.finished(), evaluator.total());
+  return run;
+}
+
+TEST(Evaluator, RunsEveryEpisodeOnceWithTheSameResultsWhateverTheBatch) {
+  ASSERT_EQ(apartment().sampled.episodes.size(), static_cast<size_t>(kEpisodes));
+  const RunRecord one = evaluate(1);
+  ASSERT_EQ(one.lines.size(), static_cast<size_t>(kEpisodes));
+  EXPECT_EQ(one.started, kEpisodes);
+  EXPECT_EQ(one.finished, kEpisodes);
+  EXPECT_EQ(one.house_loads, 1) << "one house, loaded once";
+  // Every step of every episode is counted once, and each ended slot is seen before it is freed.
+  EXPECT_EQ(one.steps, one.steps_of_results);
+  EXPECT_EQ(one.ended_seen_in_ticked, kEpisodes);
+  EXPECT_EQ(one.ticks, one.steps) << "batch 1: one episode stepped per tick";
+  for (const int32_t batch : {4, 16}) {
+    const RunRecord batched = evaluate(batch);
+    EXPECT_EQ(batched.lines, one.lines) << "batch " << batch;
+    EXPECT_EQ(batched.steps, one.steps);
+    EXPECT_LT(batched.ticks, one.ticks) << "batch " << batch << " steps episodes together";
+  }
+}
+
+TEST(Evaluator, SkipsTheEpisodesDoneBefore) {
+  const RunRecord whole = evaluate(4);
+  const RunRecord rest = evaluate(4, {0, 3, 9});
+  EXPECT_EQ(rest.started, kEpisodes - 3);
+  std::map<int64_t, std::string> expected = whole.lines;
+  for (const int64_t done : {0, 3, 9}) expected.erase(done);
+  EXPECT_EQ(rest.lines, expected);
+}
+
+}  // namespace
+}  // namespace cow
