@@ -1,7 +1,7 @@
 // End-to-end throughput of the batched ObjectNav loop (render, failure check, odometry, oracle
 // localizer, mapping, FBE policy, act, metrics) on a generated house: steps/s against batch
 // size with each system's share of the tick, and the table's memory per slot. One JSON line
-// per batch size. Then the same loop at batch 64 with an episode video (systems/video) recorded
+// per batch size. Then the same loop at batch 64 with an episode video (io/video) recorded
 // for every episode, against the loop without: one "eval_video" line per codec (H.264, MPEG-4)
 // with both steps/s (medians of three alternating runs each) and the recording's time per
 // frame, composing and encoding.
@@ -70,9 +70,7 @@ int main(int argc, char** argv) {
     Config config = presetConfig(preset);
     config.batch_size = batch;
     NavigationSetup setup = navigationSetupFor(config);
-    HouseLoader loader = [&](const std::string& scene_id) {
-      return prepareHouse(scene_id, house.scene);
-    };
+    HouseLoader loader = [&](const std::string&) { return house.scene; };
     OracleLocalizer oracle;
     NavigationWorld world(setup, loader, oracle, setup.config.categories);
     std::vector<EpisodeToRun> runs;

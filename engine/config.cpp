@@ -34,7 +34,10 @@ const std::vector<std::string> kPresetNames = {"habitat-like", "robothor-like", 
 
 constexpr std::string_view kCollisionNames[] = {"slide", "fail"};
 constexpr std::string_view kActuationNames[] = {"none", "robothor"};
-constexpr std::string_view kHouseStyles[] = {"multi-room", "apartment"};
+constexpr std::string_view kSuccessNames[] = {"cow", "habitat"};
+constexpr const char* kFixedMapCell =
+    "only 0.125 is available (the map is 256 x 256 cells of 0.125 m)";
+constexpr const char* kNoSensorNoise = "not yet available (the engine has no sensor noise step)";
 constexpr std::string_view kLocalizerMethods[] = {"oracle", "clip-gradcam", "clip-patch",
                                                   "clip-lang"};
 constexpr std::string_view kPromptSets[] = {"openai", "vg", "simple"};
@@ -52,10 +55,12 @@ struct SeedField {
 struct FloatField {
   float& (*ref)(Config&);
   double lo, hi;
-  bool lo_open;  // lo itself is not allowed
+  bool lo_open;                   // lo itself is not allowed
+  const char* only_lo = nullptr;  // set: lo is the one value available, for this reason
 };
 struct BoolField {
   bool& (*ref)(Config&);
+  const char* unavailable = nullptr;  // set: true is refused with this reason
 };
 struct StringField {
   std::string& (*ref)(Config&);
@@ -87,6 +92,8 @@ const std::vector<Field>& fields() {
        FloatField{[](Config& c) -> float& { return c.agent.radius_m; }, 0, 2, true}},
       {"agent.height_m",
        FloatField{[](Config& c) -> float& { return c.agent.height_m; }, 0, 5, true}},
+      {"agent.max_climb_m",
+       FloatField{[](Config& c) -> float& { return c.agent.max_climb_m; }, 0, 1, false}},
       {"agent.camera_height_m",
        FloatField{[](Config& c) -> float& { return c.agent.camera_height_m; }, 0, 5, true}},
       {"actions.forward_m",
@@ -96,6 +103,13 @@ const std::vector<Field>& fields() {
       {"max_steps", IntField{[](Config& c) -> int32_t& { return c.max_steps; }, 1, 10'000'000}},
       {"success_distance_m",
        FloatField{[](Config& c) -> float& { return c.success_distance_m; }, 0, 100, true}},
+      {"habitat_success_distance_m",
+       FloatField{[](Config& c) -> float& { return c.habitat_success_distance_m; }, 0, 100, true}},
+      {"headline_success",
+       EnumField{
+           [](const Config& c) { return static_cast<int32_t>(c.headline_success); },
+           [](Config& c, int32_t v) { c.headline_success = static_cast<SuccessDefinition>(v); },
+           kSuccessNames}},
       {"collision",
        EnumField{[](const Config& c) { return static_cast<int32_t>(c.collision); },
                  [](Config& c, int32_t v) { c.collision = static_cast<CollisionMode>(v); },
@@ -104,15 +118,16 @@ const std::vector<Field>& fields() {
        EnumField{[](const Config& c) { return static_cast<int32_t>(c.actuation_noise); },
                  [](Config& c, int32_t v) { c.actuation_noise = static_cast<ActuationNoise>(v); },
                  kActuationNames}},
-      {"sensor_noise.rgb", BoolField{[](Config& c) -> bool& { return c.sensor_noise.rgb; }}},
-      {"sensor_noise.depth", BoolField{[](Config& c) -> bool& { return c.sensor_noise.depth; }}},
+      {"sensor_noise.rgb",
+       BoolField{[](Config& c) -> bool& { return c.sensor_noise.rgb; }, kNoSensorNoise}},
+      {"sensor_noise.depth",
+       BoolField{[](Config& c) -> bool& { return c.sensor_noise.depth; }, kNoSensorNoise}},
       {"threads", IntField{[](Config& c) -> int32_t& { return c.threads; }, 0, 4096}},
       {"batch_size", IntField{[](Config& c) -> int32_t& { return c.batch_size; }, 1, 1 << 20}},
-      {"map_cell_m", FloatField{[](Config& c) -> float& { return c.map_cell_m; }, 0, 10, true}},
+      {"map_cell_m", FloatField{[](Config& c) -> float& { return c.map_cell_m; }, 0.125, 0.125,
+                                false, kFixedMapCell}},
       {"failure_threshold_m",
        FloatField{[](Config& c) -> float& { return c.failure_threshold_m; }, 0, 10, false}},
-      {"house_style",
-       StringField{[](Config& c) -> std::string& { return c.house_style; }, kHouseStyles}},
       {"categories",
        ListField{[](Config& c) -> std::vector<std::string>& { return c.categories; }}},
       {"localizer.method", StringField{[](Config& c) -> std::string& { return c.localizer.method; },
@@ -229,6 +244,7 @@ void setField(const Field& f, Config& c, const json& v) {
         } else if constexpr (std::is_same_v<K, FloatField>) {
           if (!v.is_number()) throw FieldError{"expected a number, got " + describe(v)};
           const double x = v.get<double>();
+          if (k.only_lo != nullptr && x != k.lo) throw FieldError{k.only_lo};
           const bool low = k.lo_open ? !(x > k.lo) : !(x >= k.lo);
           if (!std::isfinite(x) || low || x > k.hi) {
             std::ostringstream msg;
@@ -239,6 +255,7 @@ void setField(const Field& f, Config& c, const json& v) {
           k.ref(c) = static_cast<float>(x);
         } else if constexpr (std::is_same_v<K, BoolField>) {
           if (!v.is_boolean()) throw FieldError{"expected true or false, got " + describe(v)};
+          if (k.unavailable != nullptr && v.get<bool>()) throw FieldError{k.unavailable};
           k.ref(c) = v.get<bool>();
         } else if constexpr (std::is_same_v<K, StringField>) {
           if (!v.is_string()) throw FieldError{"expected a string, got " + describe(v)};
@@ -348,12 +365,12 @@ Config presetConfig(std::string_view name) {
     c.categories = kHabitatCategories;
     c.collision = CollisionMode::kSlide;
     c.actuation_noise = ActuationNoise::kNone;
-    c.house_style = "multi-room";
+    c.headline_success = SuccessDefinition::kHabitat;
   } else if (name == "robothor-like" || name == "challenge-2021") {
     c.categories = kRobothorCategories;
     c.collision = CollisionMode::kFail;
     c.actuation_noise = ActuationNoise::kRobothor;
-    c.house_style = "apartment";
+    c.headline_success = SuccessDefinition::kCow;  // CoW's and RoboTHOR's definition
     // CoW's RoboTHOR thresholds (its Habitat ones are the LocalizerConfig defaults).
     c.localizer.gradcam_threshold = 0.625f;
     c.localizer.patch_threshold = 0.875f;
@@ -441,5 +458,8 @@ void applyOverride(Config& config, std::string_view assignment) {
 
 std::string_view toString(CollisionMode mode) { return kCollisionNames[static_cast<int>(mode)]; }
 std::string_view toString(ActuationNoise noise) { return kActuationNames[static_cast<int>(noise)]; }
+std::string_view toString(SuccessDefinition definition) {
+  return kSuccessNames[static_cast<int>(definition)];
+}
 
 }  // namespace cow

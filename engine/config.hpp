@@ -17,6 +17,9 @@ namespace cow {
 enum class CollisionMode : int32_t { kSlide = 0, kFail = 1 };
 // Noise added to the executed action: none, or RoboTHOR's LoCoBot-like Gaussian noise.
 enum class ActuationNoise : int32_t { kNone = 0, kRobothor = 1 };
+// Which success definition a run reports as its headline "Success" (and uses for SPL): CoW's
+// (STOP near a visible goal instance, RoboTHOR's) or Habitat's (STOP near a goal view point).
+enum class SuccessDefinition : int32_t { kCow = 0, kHabitat = 1 };
 
 struct CameraConfig {
   int32_t width = 224;  // pixels
@@ -26,9 +29,11 @@ struct CameraConfig {
   bool operator==(const CameraConfig&) const = default;
 };
 
+// The body the navmesh is built for and the camera it carries.
 struct AgentConfig {
-  float radius_m = 0.18f;  // LoCoBot-like body, also the navmesh's agent radius
-  float height_m = 0.88f;
+  float radius_m = 0.18f;     // LoCoBot-like body: the navmesh's clearance and the map's inflation
+  float height_m = 0.88f;     // free height the navmesh needs above the floor
+  float max_climb_m = 0.10f;  // highest step the navmesh lets the agent climb
   float camera_height_m = 0.88f;  // above the floor
 
   bool operator==(const AgentConfig&) const = default;
@@ -41,6 +46,7 @@ struct ActionConfig {
   bool operator==(const ActionConfig&) const = default;
 };
 
+// Sensor noise: not yet available, so both must stay false (setting one is refused).
 struct SensorNoiseConfig {
   bool rgb = false;    // Gaussian noise on colour
   bool depth = false;  // depth noise
@@ -69,16 +75,17 @@ struct Config {
   AgentConfig agent;
   ActionConfig actions;
   int32_t max_steps = 500;          // steps before an episode ends without STOP
-  float success_distance_m = 1.0f;  // STOP within this distance of the goal succeeds
+  float success_distance_m = 1.0f;  // CoW success: STOP within this of a goal instance (inclusive)
+  float habitat_success_distance_m = 0.1f;  // Habitat success: geodesic to a view point, below this
+  SuccessDefinition headline_success = SuccessDefinition::kHabitat;  // what "Success" and SPL mean
   CollisionMode collision = CollisionMode::kSlide;
   ActuationNoise actuation_noise = ActuationNoise::kNone;
   SensorNoiseConfig sensor_noise;
-  int32_t threads = 0;                     // worker threads; 0: every hardware thread
-  int32_t batch_size = 64;                 // slots in the agent table
-  float map_cell_m = 0.125f;               // top-down map cell size
-  float failure_threshold_m = 0.1f;        // mean and std of |D_t - D_{t-1}| below: action failed
-  std::string house_style = "multi-room";  // "multi-room" (large houses) or "apartment"
-  std::vector<std::string> categories;     // goal categories of the benchmark, in its order
+  int32_t threads = 0;                  // worker threads; 0: every hardware thread
+  int32_t batch_size = 64;              // slots in the agent table
+  float map_cell_m = 0.125f;            // top-down map cell size (only 0.125 for now)
+  float failure_threshold_m = 0.1f;     // mean and std of |D_t - D_{t-1}| below: action failed
+  std::vector<std::string> categories;  // goal categories of the benchmark, in its order
   LocalizerConfig localizer;
 
   bool operator==(const Config&) const = default;
@@ -107,5 +114,6 @@ void applyOverride(Config& config, std::string_view assignment);
 
 std::string_view toString(CollisionMode mode);
 std::string_view toString(ActuationNoise noise);
+std::string_view toString(SuccessDefinition definition);  // "cow", "habitat"
 
 }  // namespace cow

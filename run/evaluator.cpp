@@ -47,7 +47,7 @@ int64_t Evaluator::tick() {
   steps_ += stepped;
   for (int32_t slot = 0; slot < world_.capacity(); ++slot) {
     if (!world_.ended(slot)) continue;
-    const EpisodeResult result = world_.finish(slot, world_.setup().headline);
+    const EpisodeResult result = world_.finish(slot);
     stream_.finish(slot);
     if (observer_.finished) observer_.finished(slot, result);
   }

@@ -23,21 +23,21 @@ Scene loadHouseScene(const std::filesystem::path& house_file, const Catalog& cat
   return buildScene(readHouse(house_file), catalog);
 }
 
-std::unique_ptr<LoadedHouse> prepareHouse(std::string scene_id, Scene scene) {
+std::unique_ptr<LoadedHouse> prepareHouse(std::string scene_id, Scene scene,
+                                          const NavMeshParams& body) {
   auto house = std::make_unique<LoadedHouse>();
   house->scene_id = std::move(scene_id);
   house->scene = std::move(scene);
   house->render = std::make_unique<RenderScene>(house->scene);
-  house->navmesh = std::make_unique<NavMesh>(NavMesh::build(house->scene));
+  house->navmesh = std::make_unique<NavMesh>(NavMesh::build(house->scene, body));
   return house;
 }
 
-HouseLoader houseLoaderFor(const std::filesystem::path& houses_dir, const Catalog& catalog) {
+std::function<Scene(const std::string& scene_id)> houseLoaderFor(
+    const std::filesystem::path& houses_dir, const Catalog& catalog) {
   return [houses_dir, &catalog](const std::string& scene_id) {
-    return prepareHouse(
-        scene_id,
-        loadHouseScene(houses_dir / (std::filesystem::path(scene_id).stem().string() + ".json"),
-                       catalog));
+    return loadHouseScene(houses_dir / (std::filesystem::path(scene_id).stem().string() + ".json"),
+                          catalog);
   };
 }
 

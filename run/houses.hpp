@@ -6,9 +6,13 @@
 #include <string>
 #include <vector>
 
-#include "run/world.hpp"
+#include <functional>
+#include <memory>
+
 #include "scenes/catalog.hpp"
+#include "scenes/navmesh.hpp"
 #include "scenes/scene.hpp"
+#include "systems/render.hpp"
 
 namespace cow {
 
@@ -18,11 +22,21 @@ std::vector<std::filesystem::path> houseFiles(const std::string& dir);
 // Reads a house spec and builds its scene; errors name the file.
 Scene loadHouseScene(const std::filesystem::path& house_file, const Catalog& catalog);
 
-// A house ready for episodes from its scene: the render BVH and the navmesh built on it.
-std::unique_ptr<LoadedHouse> prepareHouse(std::string scene_id, Scene scene);
+// A house ready for episodes: its scene, render BVH and navmesh.
+struct LoadedHouse {
+  std::string scene_id;
+  Scene scene;
+  std::unique_ptr<RenderScene> render;
+  std::unique_ptr<NavMesh> navmesh;
+};
 
-// Loads an episode's house from `houses_dir`/<scene id's file stem>.json: scene, render BVH and
-// navmesh. The catalog must outlive the loader.
-HouseLoader houseLoaderFor(const std::filesystem::path& houses_dir, const Catalog& catalog);
+// The render BVH and the navmesh (for the agent `body`) built on a scene.
+std::unique_ptr<LoadedHouse> prepareHouse(std::string scene_id, Scene scene,
+                                          const NavMeshParams& body);
+
+// The scene of an episode's house, from `houses_dir`/<scene id's file stem>.json (a world's
+// HouseLoader). The catalog must outlive the loader.
+std::function<Scene(const std::string& scene_id)> houseLoaderFor(
+    const std::filesystem::path& houses_dir, const Catalog& catalog);
 
 }  // namespace cow

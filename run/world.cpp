@@ -29,8 +29,16 @@ NavigationSetup navigationSetupFor(const Config& config) {
   setup.camera.height = config.camera.height;
   setup.camera.hfov_rad = degToRad(config.camera.hfov_deg);
   setup.camera.camera_height = config.agent.camera_height_m;
+  setup.navmesh.agent_radius = config.agent.radius_m;
+  setup.navmesh.agent_height = config.agent.height_m;
+  setup.navmesh.max_climb = config.agent.max_climb_m;
   setup.mapping.agent_radius = config.agent.radius_m;
-  setup.headline = headlineSuccessFor(config.preset);
+  setup.fbe.forward_m = config.actions.forward_m;
+  // A spin is a full turn: as many turns as 360 degrees needs (12 at 30 degrees).
+  setup.fbe.spin_turns = static_cast<int32_t>(std::ceil(360.0f / config.actions.turn_deg - 1e-3f));
+  setup.success.cow_distance_m = config.success_distance_m;
+  setup.success.habitat_distance_m = config.habitat_success_distance_m;
+  setup.headline = config.headline_success;
   return setup;
 }
 
@@ -85,8 +93,7 @@ int32_t NavigationWorld::acquireHouse(const std::string& scene_id) {
       return static_cast<int32_t>(i);
     }
   }
-  std::unique_ptr<LoadedHouse> loaded = loader_(scene_id);
-  COW_ASSERT(loaded != nullptr);
+  std::unique_ptr<LoadedHouse> loaded = prepareHouse(scene_id, loader_(scene_id), setup_.navmesh);
   int32_t loaded_count = 0;
   for (const HouseSlot& h : houses_) loaded_count += h.house != nullptr;
   int32_t target = -1;
@@ -158,7 +165,7 @@ float footprintDistance(const Aabb& box, float x, float z) {
 
 }  // namespace
 
-EpisodeResult NavigationWorld::finish(int32_t slot, SuccessDefinition headline) {
+EpisodeResult NavigationWorld::finish(int32_t slot) {
   COW_ASSERT(table_.get(kActive)[slot] != 0);
   const SlotEpisode& e = slot_episodes_[static_cast<size_t>(slot)];
   HouseSlot& house = houses_[static_cast<size_t>(table_.get(kSceneIndex)[slot])];
@@ -192,7 +199,7 @@ EpisodeResult NavigationWorld::finish(int32_t slot, SuccessDefinition headline) 
   }
   table_.get(kActive)[slot] = 0;
   --house.users;
-  return evaluateEpisode(m, headline);
+  return evaluateEpisode(m, setup_.headline, setup_.success);
 }
 
 int64_t NavigationWorld::episodeId(int32_t slot) const {

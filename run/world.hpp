@@ -16,6 +16,7 @@
 #include "engine/pipeline.hpp"
 #include "engine/resources.hpp"
 #include "engine/table.hpp"
+#include "run/houses.hpp"
 #include "scenes/episodes.hpp"
 #include "scenes/navmesh.hpp"
 #include "scenes/scene.hpp"
@@ -28,21 +29,18 @@
 
 namespace cow {
 
-// A house ready for episodes: its scene, render BVH and navmesh.
-struct LoadedHouse {
-  std::string scene_id;
-  Scene scene;
-  std::unique_ptr<RenderScene> render;
-  std::unique_ptr<NavMesh> navmesh;
-};
-// Loads the house an episode names; throws cow::Error for a missing or malformed house.
-using HouseLoader = std::function<std::unique_ptr<LoadedHouse>(const std::string& scene_id)>;
+// The scene of the house an episode names (its id); throws cow::Error for a missing or malformed
+// house. The world builds the render BVH and the navmesh for it (run/houses.hpp).
+using HouseLoader = std::function<Scene(const std::string& scene_id)>;
 
+// Every system's settings, derived from one Config by navigationSetupFor().
 struct NavigationSetup {
   Config config;
   Camera camera;
+  NavMeshParams navmesh;  // the agent's body
   FbeConfig fbe;
   MappingConfig mapping;
+  SuccessThresholds success;
   int32_t max_loaded_houses = 4;  // houses kept in memory (more while more are in use)
   // Off: no action is ever judged failed, so odometry integrates every intended action (the
   // exploration benchmark's ablation).
@@ -50,7 +48,9 @@ struct NavigationSetup {
   SuccessDefinition headline = SuccessDefinition::kCow;  // the success SPL and summaries use
 };
 
-// The setup a Config implies: its camera and agent radius, default FBE and mapping settings.
+// The one place a Config becomes the systems' settings: the camera, the navmesh's body (agent
+// radius, height, climb), the map's inflation (agent radius), FBE's step and spin (actions), the
+// success thresholds and the headline definition. Failure checking stays on.
 NavigationSetup navigationSetupFor(const Config& config);
 
 class NavigationWorld {
@@ -76,8 +76,8 @@ class NavigationWorld {
   void tick();
   // Whether the slot's episode ended on the last tick (STOP or the step limit).
   bool ended(int32_t slot) const;
-  // The ended episode's metrics; frees the slot.
-  EpisodeResult finish(int32_t slot, SuccessDefinition headline);
+  // The ended episode's metrics (setup().success thresholds, setup().headline); frees the slot.
+  EpisodeResult finish(int32_t slot);
 
   // The setup the world runs with (its camera, for readers of the image columns).
   const NavigationSetup& setup() const { return setup_; }

@@ -221,16 +221,6 @@ class LineDecoder {
 
 }  // namespace
 
-std::string_view toString(SuccessDefinition definition) {
-  return definition == SuccessDefinition::kCow ? "cow" : "habitat";
-}
-
-SuccessDefinition headlineSuccessFor(std::string_view preset) {
-  if (preset == "robothor-like" || preset == "challenge-2021") return SuccessDefinition::kCow;
-  if (preset == "habitat-like") return SuccessDefinition::kHabitat;
-  throw Error("preset", "no success definition for preset '" + std::string(preset) + "'");
-}
-
 std::string_view toString(FailureReason reason) {
   return kFailureNames[static_cast<int32_t>(reason)];
 }

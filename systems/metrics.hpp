@@ -25,19 +25,17 @@
 #include <vector>
 
 #include "components/metrics.hpp"
+#include "engine/config.hpp"
 #include "engine/table.hpp"
 
 namespace cow {
 
 inline constexpr float kInfiniteDistance = std::numeric_limits<float>::infinity();
 
-// Which success definition a run reports as its headline "Success" (and uses for SPL).
-enum class SuccessDefinition : int32_t { kCow = 0, kHabitat = 1 };
-std::string_view toString(SuccessDefinition definition);  // "cow", "habitat"
-// robothor-like and challenge-2021 (RoboTHOR, CoW's setting): kCow; habitat-like: kHabitat.
-// An unknown preset raises cow::Error("preset", ...).
-SuccessDefinition headlineSuccessFor(std::string_view preset);
+// The headline success definition (SuccessDefinition, toString) is a config field:
+// engine/config.hpp's headline_success.
 
+// Config's success_distance_m and habitat_success_distance_m (the defaults are the field's).
 struct SuccessThresholds {
   float cow_distance_m = 1.0f;      // to the nearest goal instance, inclusive
   float habitat_distance_m = 0.1f;  // geodesic to the nearest view point, exclusive

@@ -153,7 +153,7 @@ void run(const LocalizeBenchOptions& options) {
   std::vector<std::unique_ptr<LoadedHouse>> houses;
   std::vector<int32_t> frame_house;
   for (const std::string& scene_id : scene_ids) {
-    std::unique_ptr<LoadedHouse> house = loader(scene_id);
+    std::unique_ptr<LoadedHouse> house = prepareHouse(scene_id, loader(scene_id), setup.navmesh);
     std::vector<uint8_t> rgb(static_cast<size_t>(pixels) * 3);
     std::vector<float> depth(static_cast<size_t>(pixels));
     std::vector<int32_t> instance(static_cast<size_t>(pixels));

@@ -54,8 +54,8 @@ TEST(Config, PresetsDifferWhereTheyShould) {
   EXPECT_EQ(robothor.collision, CollisionMode::kFail);
   EXPECT_EQ(habitat.actuation_noise, ActuationNoise::kNone);
   EXPECT_EQ(robothor.actuation_noise, ActuationNoise::kRobothor);
-  EXPECT_EQ(habitat.house_style, "multi-room");
-  EXPECT_EQ(robothor.house_style, "apartment");
+  EXPECT_EQ(habitat.headline_success, SuccessDefinition::kHabitat);
+  EXPECT_EQ(robothor.headline_success, SuccessDefinition::kCow);
 
   for (const Config* c : {&habitat, &robothor}) {
     EXPECT_EQ(c->camera.width, 224);
@@ -100,7 +100,9 @@ TEST(Config, JsonRoundTripEqualsForEveryPreset) {
     Config c = presetConfig(n);
     c.seed = 0xFFFFFFFFFFFFFFFFull;  // the largest seed survives JSON
     c.threads = 2;
-    c.sensor_noise.depth = true;
+    c.agent.max_climb_m = 0.05f;
+    c.habitat_success_distance_m = 0.2f;
+    c.headline_success = SuccessDefinition::kCow;
     const json j = toJson(c);
     EXPECT_EQ(configFromJson(j), c) << n;
     // Through text too, as config.json is written.
@@ -154,6 +156,8 @@ TEST(Config, BadJsonNamesTheKey) {
   EXPECT_TRUE(contains(m, "camera.hfov_deg: must be")) << m;
   m = bad(R"({"collision": "bounce"})");
   EXPECT_TRUE(contains(m, "collision: unknown value 'bounce' (known: slide, fail)")) << m;
+  m = bad(R"({"sensor_noise": {"depth": true}})");
+  EXPECT_TRUE(contains(m, "sensor_noise.depth: not yet available")) << m;
   m = bad(R"({"sensor_noise": {"rgb": 1}})");
   EXPECT_TRUE(contains(m, "sensor_noise.rgb: expected true or false")) << m;
   m = bad(R"({"seed": -4})");
@@ -176,14 +180,16 @@ TEST(Config, OverridesSetTypedValues) {
   applyOverride(c, "camera.width=320");
   applyOverride(c, "camera.hfov_deg=79.5");
   applyOverride(c, "collision=fail");
-  applyOverride(c, "sensor_noise.rgb=true");
+  applyOverride(c, "headline_success=cow");
+  applyOverride(c, "agent.max_climb_m=0.2");
   applyOverride(c, "seed=18446744073709551615");
   applyOverride(c, "categories=chair, bed,sofa");
   applyOverride(c, "threads=0");
   EXPECT_EQ(c.camera.width, 320);
   EXPECT_FLOAT_EQ(c.camera.hfov_deg, 79.5f);
   EXPECT_EQ(c.collision, CollisionMode::kFail);
-  EXPECT_TRUE(c.sensor_noise.rgb);
+  EXPECT_EQ(c.headline_success, SuccessDefinition::kCow);
+  EXPECT_FLOAT_EQ(c.agent.max_climb_m, 0.2f);
   EXPECT_EQ(c.seed, 0xFFFFFFFFFFFFFFFFull);
   EXPECT_EQ(c.categories, (std::vector<std::string>{"chair", "bed", "sofa"}));
   EXPECT_EQ(c.threads, 0);
@@ -205,6 +211,15 @@ TEST(Config, BadOverridesErrorAndLeaveTheConfigAlone) {
   m = bad("camera.depth=3");
   EXPECT_TRUE(contains(m, "unknown key 'camera.depth'")) << m;
   EXPECT_TRUE(contains(m, "camera.hfov_deg")) << m;
+  // Sensor noise does not exist yet: turning it on is refused, not silently ignored.
+  m = bad("sensor_noise.rgb=true");
+  EXPECT_TRUE(contains(m, "override 'sensor_noise.rgb=true': not yet available")) << m;
+  m = bad("sensor_noise.depth=true");
+  EXPECT_TRUE(contains(m, "override 'sensor_noise.depth=true': not yet available")) << m;
+  m = bad("map_cell_m=0.05");
+  EXPECT_TRUE(contains(m, "override 'map_cell_m=0.05': only 0.125 is available")) << m;
+  m = bad("headline_success=spl");
+  EXPECT_TRUE(contains(m, "unknown value 'spl' (known: cow, habitat)")) << m;
   m = bad("sensor_noise.rgb=maybe");
   EXPECT_TRUE(contains(m, "expected true or false")) << m;
   m = bad("actions.forward_m=fast");

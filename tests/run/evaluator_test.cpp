@@ -11,39 +11,15 @@
 
 #include "components/episode.hpp"
 #include "run/houses.hpp"
-#include "scenes/categories.hpp"
-#include "scenes/house_generator.hpp"
-#include "scenes/scene_builder.hpp"
 #include "systems/localize/oracle.hpp"
-#include "tests/support/test_support.hpp"
+#include "tests/run/apartment.hpp"
 
 namespace cow {
 namespace {
 
 constexpr int32_t kEpisodes = 10;
 
-// A generated apartment and episodes sampled in it, shared by the tests (loading it takes a
-// second).
-struct Apartment {
-  Scene scene;
-  SampledEpisodes sampled;
-};
-const Apartment& apartment() {
-  static const Apartment a = [] {
-    const Catalog catalog = testing::testCatalog();
-    Apartment made;
-    made.scene = buildScene(
-        generateHouse(catalog, CategoryTable::load(), "robothor-like", "val", 2), catalog);
-    const std::unique_ptr<LoadedHouse> house = prepareHouse("apartment", made.scene);
-    const VisibilityFn visible = visibilityByRays([&](Vec3f o, Vec3f d, float t_max) {
-      return firstHitInstance(*house->render, o, d, t_max);
-    });
-    made.sampled = sampleEpisodes(made.scene, *house->navmesh, "apartment",
-                                  presetCategories("robothor-like"), visible, kEpisodes, 3);
-    return made;
-  }();
-  return a;
-}
+const testing::Apartment& apartment() { return testing::apartment(kEpisodes); }
 
 struct RunRecord {
   std::map<int64_t, std::string> lines;  // episode id -> result line
@@ -53,20 +29,18 @@ struct RunRecord {
 };
 
 RunRecord evaluate(int32_t batch, std::vector<int64_t> done_ids = {}) {
-  const Apartment& a = apartment();
+  const testing::Apartment& a = apartment();
   Config config = presetConfig("robothor-like");
   config.batch_size = batch;
   config.max_steps = 60;
   RunRecord run;
-  const HouseLoader loader = [&](const std::string& scene_id) {
+  const HouseLoader loader = [&](const std::string&) {
     ++run.house_loads;
-    return prepareHouse(scene_id, a.scene);
+    return a.scene;
   };
   OracleLocalizer oracle;
   NavigationWorld world(navigationSetupFor(config), loader, oracle, config.categories);
-  ObjectNavDataset dataset;
-  dataset.episodes = a.sampled.episodes;
-  dataset.goals_by_category = a.sampled.goals_by_category;
+  const ObjectNavDataset dataset = a.dataset();
   EvaluatorObserver observer;
   observer.started = [&](int32_t slot) {
     ++run.started;

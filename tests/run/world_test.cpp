@@ -58,11 +58,7 @@ std::vector<int32_t> roomDistances(const HouseSpec& spec, int32_t from) {
 TEST(NavigationWorld, OracleFbeFindsAGoalTwoRoomsAway) {
   const Catalog catalog = testing::testCatalog();
   const HouseSpec spec = generateHouse(catalog, CategoryTable::load(), "habitat-like", "val", 1);
-  auto house = std::make_unique<LoadedHouse>();
-  house->scene_id = "house";
-  house->scene = buildScene(spec, catalog);
-  house->render = std::make_unique<RenderScene>(house->scene);
-  house->navmesh = std::make_unique<NavMesh>(NavMesh::build(house->scene));
+  std::unique_ptr<LoadedHouse> house = prepareHouse("house", buildScene(spec, catalog), {});
   const Scene& scene = house->scene;
 
   const VisibilityFn visible = visibilityByRays(
@@ -85,13 +81,13 @@ TEST(NavigationWorld, OracleFbeFindsAGoalTwoRoomsAway) {
   }
   ASSERT_EQ(far.size(), 5u) << "too few episodes with their goal two rooms away";
 
-  NavigationSetup setup;
-  setup.config = presetConfig("habitat-like");
-  setup.config.batch_size = 5;
-  std::unique_ptr<LoadedHouse> only = std::move(house);
+  Config config = presetConfig("habitat-like");
+  config.batch_size = 5;
+  const NavigationSetup setup = navigationSetupFor(config);
+  int32_t loads = 0;
   const HouseLoader loader = [&](const std::string&) {
-    EXPECT_NE(only, nullptr) << "the house is loaded once";
-    return std::move(only);
+    ++loads;
+    return house->scene;
   };
   OracleLocalizer oracle;
   NavigationWorld world(setup, loader, oracle, setup.config.categories);
@@ -103,9 +99,10 @@ TEST(NavigationWorld, OracleFbeFindsAGoalTwoRoomsAway) {
   for (int32_t tick = 0; tick <= setup.config.max_steps && results.size() < 5; ++tick) {
     world.tick();
     for (int32_t slot = 0; slot < 5; ++slot)
-      if (world.ended(slot)) results.push_back(world.finish(slot, SuccessDefinition::kHabitat));
+      if (world.ended(slot)) results.push_back(world.finish(slot));
   }
   ASSERT_EQ(results.size(), 5u) << "every episode ends by STOP or the step limit";
+  EXPECT_EQ(loads, 1) << "the house is loaded once";
   // The oracle navigator succeeds on about 70% of the built-in benchmark's episodes: a majority
   // of these far ones must succeed.
   int32_t successes = 0;

@@ -45,10 +45,9 @@ TEST(MetricsSuccess, HabitatNeedsStopNearAViewPoint) {
 }
 
 TEST(MetricsSuccess, HeadlineFollowsThePreset) {
-  EXPECT_EQ(headlineSuccessFor("robothor-like"), SuccessDefinition::kCow);
-  EXPECT_EQ(headlineSuccessFor("challenge-2021"), SuccessDefinition::kCow);
-  EXPECT_EQ(headlineSuccessFor("habitat-like"), SuccessDefinition::kHabitat);
-  EXPECT_THROW(headlineSuccessFor("gibson"), Error);
+  EXPECT_EQ(presetConfig("robothor-like").headline_success, SuccessDefinition::kCow);
+  EXPECT_EQ(presetConfig("challenge-2021").headline_success, SuccessDefinition::kCow);
+  EXPECT_EQ(presetConfig("habitat-like").headline_success, SuccessDefinition::kHabitat);
   EXPECT_EQ(toString(SuccessDefinition::kCow), "cow");
   EXPECT_EQ(toString(SuccessDefinition::kHabitat), "habitat");
 }

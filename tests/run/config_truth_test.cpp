@@ -1,0 +1,137 @@
+// Every Config field the run layer derives settings from changes the behaviour it names
+// (navigationSetupFor is the one place that derives them).
+#include <gtest/gtest.h>
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "components/action.hpp"
+#include "components/episode.hpp"
+#include "components/explore.hpp"
+#include "run/evaluator.hpp"
+#include "run/houses.hpp"
+#include "run/world.hpp"
+#include "systems/localize/oracle.hpp"
+#include "tests/run/apartment.hpp"
+
+namespace cow {
+namespace {
+
+const testing::Apartment& apartment() { return testing::apartment(12); }
+
+Config baseConfig() {
+  Config config = presetConfig("robothor-like");
+  config.batch_size = 12;
+  config.max_steps = 300;
+  return config;
+}
+
+// Every episode of the apartment under `config`, by episode id.
+std::map<int64_t, EpisodeResult> evaluate(const Config& config) {
+  const testing::Apartment& a = apartment();
+  OracleLocalizer oracle;
+  NavigationWorld world(
+      navigationSetupFor(config), [&](const std::string&) { return a.scene; }, oracle,
+      config.categories);
+  const ObjectNavDataset dataset = a.dataset();
+  std::map<int64_t, EpisodeResult> results;
+  EvaluatorObserver observer;
+  observer.finished = [&](int32_t, const EpisodeResult& r) { results[r.episode_id] = r; };
+  Evaluator(world, datasetEpisodes(dataset), {}, observer).run();
+  return results;
+}
+
+int32_t count(const std::map<int64_t, EpisodeResult>& results, bool EpisodeResult::*flag) {
+  int32_t n = 0;
+  for (const auto& [id, r] : results) n += r.*flag;
+  return n;
+}
+
+TEST(ConfigTruth, SuccessDistancesAndHeadlineDecideSuccess) {
+  const std::map<int64_t, EpisodeResult> base = evaluate(baseConfig());
+  ASSERT_EQ(base.size(), 12u);
+  const int32_t stopped = count(base, &EpisodeResult::stopped);
+  const int32_t cow = count(base, &EpisodeResult::success_cow);
+  ASSERT_GT(cow, 0) << "the oracle navigator succeeds somewhere";
+
+  // success_distance_m: CoW's radius. Nothing is within 1 mm of a goal's footprint.
+  Config tight = baseConfig();
+  tight.success_distance_m = 0.001f;
+  const std::map<int64_t, EpisodeResult> none = evaluate(tight);
+  EXPECT_EQ(count(none, &EpisodeResult::success_cow), 0);
+
+  // habitat_success_distance_m: Habitat's radius. Within 100 m, every STOP succeeds.
+  Config loose = baseConfig();
+  loose.habitat_success_distance_m = 100.0f;
+  const std::map<int64_t, EpisodeResult> all = evaluate(loose);
+  EXPECT_EQ(count(all, &EpisodeResult::success_habitat), stopped);
+  EXPECT_GT(stopped, count(base, &EpisodeResult::success_habitat));
+
+  // headline_success: which success SPL is computed with (robothor-like's is CoW's).
+  Config habitat = baseConfig();
+  habitat.headline_success = SuccessDefinition::kHabitat;
+  habitat.habitat_success_distance_m = 100.0f;
+  const std::map<int64_t, EpisodeResult> by_habitat = evaluate(habitat);
+  int32_t differs = 0;
+  for (const auto& [id, r] : by_habitat) {
+    EXPECT_EQ(r.spl > 0, r.success_habitat) << id;
+    EXPECT_EQ(all.at(id).spl > 0, all.at(id).success_cow) << id;
+    differs += r.spl != all.at(id).spl;
+  }
+  EXPECT_GT(differs, 0);
+}
+
+TEST(ConfigTruth, TurnAngleSetsTheLengthOfTheOpeningSpin) {
+  const testing::Apartment& a = apartment();
+  for (const auto& [turn_deg, turns] : std::vector<std::pair<float, int32_t>>{{30, 12}, {45, 8}}) {
+    Config config = baseConfig();
+    config.batch_size = 1;
+    config.actions.turn_deg = turn_deg;
+    const NavigationSetup setup = navigationSetupFor(config);
+    EXPECT_EQ(setup.fbe.spin_turns, turns);
+    OracleLocalizer oracle;
+    NavigationWorld world(setup, [&](const std::string&) { return a.scene; }, oracle,
+                          {"(nothing)"});
+    ObjectNavEpisode episode = a.sampled.episodes[0];
+    episode.object_category = "(nothing)";  // never fires: the agent only explores
+    world.start(0, 0, episode, {});
+    int32_t spin_ticks = 0;  // ticks whose action was a TURN_LEFT of the opening spin
+    for (int32_t tick = 0; tick < 20; ++tick) {
+      world.tick();
+      if (world.table().get(kFbeMode)[0] != static_cast<int32_t>(FbeMode::kSpin)) break;
+      EXPECT_EQ(world.table().get(kAction)[0], static_cast<int32_t>(Action::kTurnLeft));
+      ++spin_ticks;
+    }
+    EXPECT_EQ(spin_ticks, turns) << turn_deg << " degrees a turn";
+  }
+}
+
+TEST(ConfigTruth, AgentBodyShapesTheNavmesh) {
+  const testing::Apartment& a = apartment();
+  const auto area = [&](const Config& config) {
+    return prepareHouse("apartment", a.scene, navigationSetupFor(config).navmesh)
+        ->navmesh->navigableArea();
+  };
+  const float base = area(baseConfig());
+  Config wide = baseConfig();
+  wide.agent.radius_m = 0.35f;
+  EXPECT_LT(area(wide), base * 0.9f) << "a wider body fits in less of the floor";
+  Config tall = baseConfig();
+  tall.agent.height_m = 2.0f;
+  EXPECT_LT(area(tall), base) << "a taller body no longer fits under tables";
+  Config climber = baseConfig();
+  climber.agent.max_climb_m = 0.0f;
+  const NavigationSetup setup = navigationSetupFor(climber);
+  EXPECT_EQ(setup.navmesh.max_climb, 0.0f);
+  EXPECT_FLOAT_EQ(navigationSetupFor(wide).mapping.agent_radius, 0.35f);
+}
+
+TEST(ConfigTruth, ForwardStepReachesThePolicy) {
+  Config config = baseConfig();
+  config.actions.forward_m = 0.4f;
+  EXPECT_FLOAT_EQ(navigationSetupFor(config).fbe.forward_m, 0.4f);
+}
+
+}  // namespace
+}  // namespace cow
