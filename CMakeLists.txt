@@ -47,8 +47,10 @@ endforeach()
 # from a build tree, next to the binary when installed.
 add_compile_definitions(COW_SOURCE_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
 
-add_subdirectory(components)
 add_subdirectory(engine)
+add_subdirectory(components)
+add_subdirectory(nn)
+add_subdirectory(video)
 add_subdirectory(scenes)
 add_subdirectory(systems)
 add_subdirectory(run)

@@ -17,9 +17,9 @@
 #include <vector>
 
 #include "bench/bench_util.hpp"
-#include "engine/nn/clip_model.hpp"
-#include "engine/nn/clip_weights.hpp"
-#include "engine/nn/gemm.hpp"
+#include "nn/clip_model.hpp"
+#include "nn/clip_weights.hpp"
+#include "nn/gemm.hpp"
 #include "engine/threads.hpp"
 
 namespace {

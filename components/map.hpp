@@ -24,5 +24,8 @@ inline constexpr ColumnKey<uint8_t> kMapBlocked{"map_blocked"};
 inline constexpr ColumnKey<float> kMapSaliency{"map_saliency"};
 // World (x, z) of cell (0, 0)'s low corner.
 inline constexpr ColumnKey<Vec2f> kMapOrigin{"map_origin"};
+// 1: the policy asks for the slot's map to be forgotten; mapping clears the map (and this)
+// before it folds in the next frame.
+inline constexpr ColumnKey<int32_t> kMapResetRequest{"map_reset_request"};
 
 }  // namespace cow

@@ -42,6 +42,7 @@ constexpr std::string_view kLocalizerMethods[] = {"oracle", "clip-gradcam", "cli
                                                   "clip-lang"};
 constexpr std::string_view kPromptSets[] = {"openai", "vg", "simple"};
 constexpr std::string_view kPrecisions[] = {"f32", "bf16"};
+constexpr std::string_view kExplorers[] = {"fbe"};
 
 // One field of Config, reached through a reference accessor so that one table drives
 // toJson, configFromJson and applyOverride alike.
@@ -130,6 +131,7 @@ const std::vector<Field>& fields() {
        FloatField{[](Config& c) -> float& { return c.failure_threshold_m; }, 0, 10, false}},
       {"categories",
        ListField{[](Config& c) -> std::vector<std::string>& { return c.categories; }}},
+      {"explorer", StringField{[](Config& c) -> std::string& { return c.explorer; }, kExplorers}},
       {"localizer.method", StringField{[](Config& c) -> std::string& { return c.localizer.method; },
                                        kLocalizerMethods}},
       {"localizer.prompts",

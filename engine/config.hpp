@@ -87,6 +87,7 @@ struct Config {
   float failure_threshold_m = 0.1f;     // mean and std of |D_t - D_{t-1}| below: action failed
   std::vector<std::string> categories;  // goal categories of the benchmark, in its order
   LocalizerConfig localizer;
+  std::string explorer = "fbe";  // the policy until the localizer fires: fbe (frontier-based)
 
   bool operator==(const Config&) const = default;
 };

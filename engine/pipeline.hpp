@@ -11,18 +11,15 @@
 
 #include <nlohmann/json_fwd.hpp>
 
-#include "engine/config.hpp"
-#include "engine/resources.hpp"
 #include "engine/table.hpp"
 
 namespace cow {
 
-// What a step sees. The table is the step's to read and write; resources and config are
-// shared by all slots and read-only during a tick (no emplace/erase inside a step).
+// What a step sees: the table, the step's to read and write. Settings and shared data (scenes,
+// models) are the pipeline owner's, captured by the step when the pipeline is declared, and
+// read-only during a tick.
 struct StepContext {
   Table& table;
-  Resources& resources;
-  const Config& config;
   int64_t tick = 0;  // index of the tick being run, 0 first
 };
 

@@ -24,7 +24,7 @@
 #include "components/pose.hpp"
 #include "components/saliency.hpp"
 #include "engine/error.hpp"
-#include "engine/video/mp4_writer.hpp"
+#include "video/mp4_writer.hpp"
 
 namespace cow {
 

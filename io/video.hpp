@@ -15,7 +15,7 @@
 #include <set>
 #include <vector>
 
-#include "engine/video/mp4_writer.hpp"
+#include "video/mp4_writer.hpp"
 #include "run/world.hpp"
 #include "systems/metrics.hpp"
 

@@ -3,7 +3,7 @@
 #include "engine/data_dir.hpp"
 #include "engine/error.hpp"
 #include "engine/log.hpp"
-#include "engine/nn/gemm.hpp"
+#include "nn/gemm.hpp"
 #include "scenes/catalog.hpp"
 #include "systems/localize/oracle.hpp"
 

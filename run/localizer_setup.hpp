@@ -8,9 +8,9 @@
 #include <string>
 
 #include "engine/config.hpp"
-#include "engine/nn/clip_model.hpp"
-#include "engine/nn/prompts.hpp"
-#include "engine/nn/tokenizer.hpp"
+#include "nn/clip_model.hpp"
+#include "nn/prompts.hpp"
+#include "nn/tokenizer.hpp"
 #include "systems/localize/clip.hpp"
 #include "systems/localize/localizer.hpp"
 

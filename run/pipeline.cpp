@@ -27,15 +27,15 @@ Pipeline makeNavigationPipeline(NavigationWorld& w) {
   p.add("failure_check", "reads depth, previous depth, executed action; writes action failed",
         [&w](const StepContext& c) {
           if (w.setup_.failure_check) {
-            failureCheckSystem(c.config, c.table);
+            failureCheckSystem(w.setup_.config, c.table);
           } else {
             for (int32_t& failed : c.table.get(kActionFailed)) failed = 0;
           }
           return activeSlots(c.table);
         });
   p.add("odometry", "reads executed action, action failed; writes estimated pose",
-        [](const StepContext& c) {
-          odometrySystem(c.config, c.table);
+        [&w](const StepContext& c) {
+          odometrySystem(w.setup_.config, c.table);
           return activeSlots(c.table);
         });
   p.add("localize", "reads rgb, instance, goal index; writes saliency, localizer fired",
@@ -49,16 +49,14 @@ Pipeline makeNavigationPipeline(NavigationWorld& w) {
           return activeSlots(c.table);
         });
   p.add("policy", "reads map, estimated pose, localizer fired; writes action, explore state",
-        [&w](const StepContext& c) {
-          return fbePolicySystem(w.setup_.fbe, *w.fbe_scratch_, c.table);
-        });
+        [&w](const StepContext& c) { return w.policy_->act(c.table); });
   p.add("act", "reads action, true pose; writes true pose, action success, collided",
         [&w](const StepContext& c) {
-          actSystem(c.config, w.navmeshes_, *w.act_scratch_, c.table);
+          actSystem(w.setup_.config, w.navmeshes_, *w.act_scratch_, c.table);
           return activeSlots(c.table);
         });
   p.add("metrics", "reads action, action success, true pose; writes path length, steps, end",
-        [](const StepContext& c) { return metricsSystem(c.config.max_steps, c.table); });
+        [&w](const StepContext& c) { return metricsSystem(w.setup_.config.max_steps, c.table); });
   return p;
 }
 

@@ -43,7 +43,8 @@ NavigationSetup navigationSetupFor(const Config& config) {
 }
 
 NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loader,
-                                 Localizer& localizer, std::vector<std::string> goals)
+                                 Localizer& localizer, std::vector<std::string> goals,
+                                 Policy* policy)
     : setup_(setup),
       loader_(std::move(loader)),
       localizer_(localizer),
@@ -61,9 +62,14 @@ NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loade
   addOdometryColumns(table_);
   addLocalizerColumns(setup_.camera.width, setup_.camera.height, table_);
   addMapColumns(table_);
-  addFbeColumns(table_);
+  if (policy == nullptr) {
+    COW_ASSERT(setup_.config.explorer == "fbe");  // configFromJson admits no other
+    owned_policy_ = std::make_unique<FbePolicy>(setup_.fbe, table_.capacity());
+    policy = owned_policy_.get();
+  }
+  policy_ = policy;
+  policy_->addColumns(table_);
   addMetricsColumns(table_);
-  fbe_scratch_ = std::make_unique<FbeScratch>(table_.capacity());
   rebuildSceneLists();
   pipeline_ = makeNavigationPipeline(*this);
 }
@@ -137,7 +143,7 @@ void NavigationWorld::start(int32_t slot, int64_t episode_id, const ObjectNavEpi
   resetFailureCheck(table_, slot);
   resetOdometry(table_, slot, start);
   resetMap(table_, slot, start);
-  resetFbe(table_, slot, setup_.fbe);
+  policy_->reset(table_, slot);
   resetEpisodeMetrics(table_, slot, episode.geodesic_distance);
   SlotEpisode& e = slot_episodes_[static_cast<size_t>(slot)];
   e.episode_id = episode_id;
@@ -147,7 +153,7 @@ void NavigationWorld::start(int32_t slot, int64_t episode_id, const ObjectNavEpi
   table_.get(kActive)[slot] = 1;
 }
 
-void NavigationWorld::tick() { pipeline_.run({table_, resources_, setup_.config, ticks_++}); }
+void NavigationWorld::tick() { pipeline_.run({table_, ticks_++}); }
 
 bool NavigationWorld::ended(int32_t slot) const {
   return table_.get(kActive)[slot] != 0 &&

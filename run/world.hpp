@@ -14,17 +14,17 @@
 #include "components/camera.hpp"
 #include "engine/config.hpp"
 #include "engine/pipeline.hpp"
-#include "engine/resources.hpp"
 #include "engine/table.hpp"
 #include "run/houses.hpp"
 #include "scenes/episodes.hpp"
 #include "scenes/navmesh.hpp"
 #include "scenes/scene.hpp"
 #include "systems/act.hpp"
-#include "systems/explore/fbe.hpp"
 #include "systems/localize/localizer.hpp"
 #include "systems/mapping.hpp"
 #include "systems/metrics.hpp"
+#include "systems/policy/fbe.hpp"
+#include "systems/policy/policy.hpp"
 #include "systems/render.hpp"
 
 namespace cow {
@@ -56,8 +56,9 @@ NavigationSetup navigationSetupFor(const Config& config);
 class NavigationWorld {
  public:
   // `goals` are the goal texts episodes may name (kGoalIndex indexes them).
+  // `policy`: the explorer to run; nullptr: the one setup.config.explorer names (FBE), owned.
   NavigationWorld(const NavigationSetup& setup, HouseLoader loader, Localizer& localizer,
-                  std::vector<std::string> goals);
+                  std::vector<std::string> goals, Policy* policy = nullptr);
   ~NavigationWorld();
   NavigationWorld(const NavigationWorld&) = delete;
   NavigationWorld& operator=(const NavigationWorld&) = delete;
@@ -101,7 +102,6 @@ class NavigationWorld {
   Localizer& localizer_;
   std::vector<std::string> goals_;
   Table table_;
-  Resources resources_;
   Pipeline pipeline_;
   int64_t ticks_ = 0;
   int64_t house_clock_ = 0;
@@ -110,7 +110,8 @@ class NavigationWorld {
   std::vector<const NavMesh*> navmeshes_;
   std::vector<const Scene*> scenes_;
   std::unique_ptr<ActScratch> act_scratch_;
-  std::unique_ptr<FbeScratch> fbe_scratch_;
+  std::unique_ptr<Policy> owned_policy_;
+  Policy* policy_ = nullptr;
   // Per slot, set at start: the episode's identity and its goal instances.
   struct SlotEpisode {
     int64_t episode_id = -1;

@@ -1,7 +1,7 @@
 # Systems: free functions over the agent table, one per file pair.
 add_library(cow_systems)
 target_include_directories(cow_systems PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(cow_systems PUBLIC cow_scenes cow_engine cow_nn PRIVATE embree TBB::tbb)
+target_link_libraries(cow_systems PUBLIC cow_scenes cow_components cow_engine cow_nn PRIVATE embree TBB::tbb)
 
 # Rendering.
 target_sources(cow_systems PRIVATE
@@ -25,8 +25,8 @@ target_sources(cow_systems PRIVATE
 
 # Exploration.
 target_sources(cow_systems PRIVATE
-  explore/astar.cpp
-  explore/fbe.cpp
+  policy/astar.cpp
+  policy/fbe.cpp
 )
 
 # Metrics.

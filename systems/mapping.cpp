@@ -208,6 +208,7 @@ void addMapColumns(Table& table) {
   table.add(kMapBlocked, {kMapSize, kMapSize});
   table.add(kMapSaliency, {kMapSize, kMapSize});
   table.add(kMapOrigin);
+  table.add(kMapResetRequest);
 }
 
 void resetMap(Table& table, int32_t slot, const Pose& start) {
@@ -220,6 +221,16 @@ void resetMap(Table& table, int32_t slot, const Pose& start) {
   const float to_centre = (static_cast<float>(kMapSize / 2) + 0.5f) * kMapCell;
   table.get(kMapOrigin)[static_cast<size_t>(slot)] =
       Vec2f{start.position.x - to_centre, start.position.z - to_centre};
+  table.get(kMapResetRequest)[static_cast<size_t>(slot)] = 0;
+}
+
+void resetSlotMap(Table& table, int32_t slot) {
+  auto occupancy = table.slot(kMapOccupancy, slot);
+  std::fill(occupancy.begin(), occupancy.end(), static_cast<uint8_t>(MapCell::kUnknown));
+  auto blocked = table.slot(kMapBlocked, slot);
+  std::fill(blocked.begin(), blocked.end(), uint8_t{0});
+  auto saliency = table.slot(kMapSaliency, slot);
+  std::fill(saliency.begin(), saliency.end(), 0.0f);
 }
 
 void mappingSystem(const Camera& camera, const MappingConfig& config, Table& table) {
@@ -243,12 +254,17 @@ void mappingSystem(const Camera& camera, const MappingConfig& config, Table& tab
   uint8_t* occupancy = table.get(kMapOccupancy).data();
   uint8_t* blocked = table.get(kMapBlocked).data();
   float* map_saliency = table.get(kMapSaliency).data();
+  int32_t* reset_requests = table.get(kMapResetRequest).data();
 
   // One slot per task: a slot is ~50k pixels, plenty to amortise the scheduling.
   tbb::parallel_for(tbb::blocked_range<int32_t>(0, table.capacity(), 1),
                     [&](const tbb::blocked_range<int32_t>& range) {
                       for (int32_t slot = range.begin(); slot < range.end(); ++slot) {
                         if (active != nullptr && active[slot] == 0) continue;
+                        if (reset_requests[slot] != 0) {
+                          resetSlotMap(table, slot);
+                          reset_requests[slot] = 0;
+                        }
                         const size_t image = static_cast<size_t>(slot) * pixels;
                         const size_t cells = static_cast<size_t>(slot) * kCells;
                         const SlotMap m{occupancy + cells, blocked + cells, map_saliency + cells};

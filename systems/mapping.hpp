@@ -57,7 +57,7 @@ inline int32_t mapCoordinate(float cells) {
 }
 // The cell holding world point (x, z), for a grid whose cell (0, 0) has its low corner at
 // `origin` (kMapOrigin). Rounds down, so a point on a cell boundary belongs to the higher cell.
-// The same cell as systems/explore's flat-index worldToCell, as a (row, column) pair that may
+// The same cell as systems/policy's flat-index worldToCell, as a (row, column) pair that may
 // lie off the grid.
 inline MapIndex worldToMapIndex(Vec2f origin, float x, float z) {
   return {mapCoordinate((z - origin.y) / kMapCell), mapCoordinate((x - origin.x) / kMapCell)};
@@ -68,8 +68,8 @@ inline Vec2f cellCentre(Vec2f origin, int32_t row, int32_t col) {
           origin.y + (static_cast<float>(row) + 0.5f) * kMapCell};
 }
 
-// Adds kMapOccupancy, kMapBlocked, kMapSaliency ([kMapSize, kMapSize] each) and kMapOrigin,
-// zero-initialised: every cell unknown, nothing blocked, saliency 0.
+// Adds kMapOccupancy, kMapBlocked, kMapSaliency ([kMapSize, kMapSize] each), kMapOrigin and
+// kMapResetRequest, zero-initialised: every cell unknown, nothing blocked, saliency 0.
 void addMapColumns(Table& table);
 
 // Starts a slot's map afresh for an episode starting at `start` (or a map reset): every cell
@@ -79,7 +79,13 @@ void addMapColumns(Table& table);
 // cell. The yaw is not used: the grid is axis-aligned.
 void resetMap(Table& table, int32_t slot, const Pose& start);
 
-// For every active slot (kActive; absent: all), folds the current kDepth image, seen from the
+// Forgets the slot's map: occupancy unknown, nothing blocked, and saliency 0 too, because a map
+// that leaves no frontier reachable no longer matches the world (drift, a phantom obstacle), and
+// saliency placed in it is as stale as its occupancy. kMapOrigin is kept.
+void resetSlotMap(Table& table, int32_t slot);
+
+// For every active slot (kActive; absent: all), first performs a pending kMapResetRequest
+// (resetSlotMap, and the request is cleared), then folds the current kDepth image, seen from the
 // slot's kEstimatedPose (the agent never sees its true pose), into its map; reads kSaliency
 // too when the table has it. Per pixel with 0 < depth <= max_depth, at height h above the floor:
 //  - |h| < floor_band: its cell is free; floor_band <= h <= ceiling: occupied; else ignored;

@@ -15,7 +15,7 @@
 
 #include "engine/config.hpp"
 #include "engine/error.hpp"
-#include "engine/nn/image_preprocess.hpp"
+#include "nn/image_preprocess.hpp"
 #include "run/localizer_setup.hpp"
 #include "tools/common.hpp"
 #include "tools/commands.hpp"

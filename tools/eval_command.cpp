@@ -18,7 +18,6 @@
 #include "engine/error.hpp"
 #include "engine/log.hpp"
 #include "engine/threads.hpp"
-#include "engine/video/mp4_writer.hpp"
 #include "io/video.hpp"
 #include "run/benchmark.hpp"
 #include "run/evaluator.hpp"
@@ -33,6 +32,7 @@
 #include "tools/commands.hpp"
 #include "tools/common.hpp"
 #include "tools/report.hpp"
+#include "video/mp4_writer.hpp"
 
 namespace cow::tools {
 namespace {
@@ -114,14 +114,13 @@ std::set<int64_t> videoEpisodes(const EvalOptions& options, int64_t episodes) {
 }
 
 void run(const EvalOptions& options) {
-  if (options.explorer != "fbe")
-    throw Error("--explorer", "'" + options.explorer + "' is not available (known: fbe)");
   if (options.batch < 1) throw Error("--batch", "must be at least 1");
   const VideoCodec video_codec = parseVideoCodec(options.video_codec, "--video-codec");
   Config config = presetConfig(options.preset);
   config.batch_size = options.batch;
   config.threads = options.threads;
   config.max_steps = options.max_steps;
+  applyOverride(config, "explorer=" + options.explorer);
   chooseLocalizer(options.localizer, options.clip, config.localizer);
   for (const std::string& assignment : options.overrides) applyOverride(config, assignment);
   const ThreadLimit thread_limit(config.threads);
@@ -156,7 +155,7 @@ void run(const EvalOptions& options) {
           (oracle ? " (ground-truth masks: the upper bound of localization; no CLIP weights "
                     "are used)"
                   : " (prompts " + config.localizer.prompts + ")") +
-          ", explorer " + options.explorer + ", batch " + std::to_string(config.batch_size));
+          ", explorer " + config.explorer + ", batch " + std::to_string(config.batch_size));
 
   std::vector<int64_t> done_ids;
   for (const EpisodeResult& r : results) done_ids.push_back(r.episode_id);

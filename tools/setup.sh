@@ -13,10 +13,10 @@ PACKAGES=(
   # the command line (nlohmann-json, CLI11).
   libeigen3-dev libembree-dev libopencv-dev libtbb-dev libsuitesparse-dev
   librecast-dev libtinyobjloader-dev nlohmann-json3-dev libcli11-dev libzip-dev zlib1g-dev
-  # CLIP (engine/nn): oneDNN, whose CMake config requires OpenCL's headers and loader even on
+  # CLIP (nn): oneDNN, whose CMake config requires OpenCL's headers and loader even on
   # the CPU (libdnnl-dev only recommends them); PCRE2 for the tokenizer.
   libdnnl-dev ocl-icd-opencl-dev opencl-headers libpcre2-dev
-  # Episode videos (engine/video): libavcodec (with x264), libavformat.
+  # Episode videos (video): libavcodec (with x264), libavformat.
   libavcodec-dev libavformat-dev libavutil-dev
   # Houses: the free furniture catalogs of Sweet Home 3D.
   sweethome3d-furniture

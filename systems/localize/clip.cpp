@@ -12,7 +12,7 @@
 #include "components/observation.hpp"
 #include "components/saliency.hpp"
 #include "engine/error.hpp"
-#include "engine/nn/image_preprocess.hpp"
+#include "nn/image_preprocess.hpp"
 
 namespace cow {
 namespace {

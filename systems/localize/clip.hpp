@@ -19,8 +19,8 @@
 #include <vector>
 
 #include "engine/config.hpp"
-#include "engine/nn/clip_model.hpp"
-#include "engine/nn/prompts.hpp"
+#include "nn/clip_model.hpp"
+#include "nn/prompts.hpp"
 #include "systems/localize/localizer.hpp"
 
 namespace cow {

@@ -2,7 +2,6 @@ cow_add_test_binary(cow_engine_tests
   config_test.cpp
   episode_stream_test.cpp
   pipeline_test.cpp
-  resources_test.cpp
   rng_test.cpp
   table_test.cpp
   threads_test.cpp

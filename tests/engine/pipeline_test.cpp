@@ -22,26 +22,24 @@ struct Trace {
 TEST(Pipeline, RunsStepsInOrderWithTheContext) {
   Table table(3);
   table.add(kCounter);
-  Resources resources;
-  Trace& trace = resources.emplace<Trace>();
-  const Config config = presetConfig("habitat-like");
+  Trace trace;
 
   Pipeline p;
-  p.add("first", "reads nothing, writes counter", [](const StepContext& c) -> int64_t {
-     c.resources.get<Trace>().calls.push_back("first@" + std::to_string(c.tick));
+  p.add("first", "reads nothing, writes counter", [&](const StepContext& c) -> int64_t {
+     trace.calls.push_back("first@" + std::to_string(c.tick));
      for (int32_t& x : c.table.get(kCounter)) x += 1;
      return c.table.capacity();
-   }).add("second", "reads counter, writes counter", [](const StepContext& c) -> int64_t {
-    c.resources.get<Trace>().calls.push_back("second@" + std::to_string(c.tick));
+   }).add("second", "reads counter, writes counter", [&](const StepContext& c) -> int64_t {
+    trace.calls.push_back("second@" + std::to_string(c.tick));
     for (int32_t& x : c.table.get(kCounter)) x *= 10;
-    return c.config.max_steps;
+    return 500;
   });
   ASSERT_EQ(p.steps().size(), 2u);
   EXPECT_EQ(p.steps()[0].name, "first");
   EXPECT_EQ(p.steps()[1].description, "reads counter, writes counter");
 
-  p.run({table, resources, config, 0});
-  p.run({table, resources, config, 1});
+  p.run({table, 0});
+  p.run({table, 1});
   EXPECT_EQ(trace.calls, (std::vector<std::string>{"first@0", "second@0", "first@1", "second@1"}));
   // (0 + 1) * 10 = 10, then (10 + 1) * 10 = 110: the order matters.
   for (int32_t x : table.get(kCounter)) EXPECT_EQ(x, 110);
@@ -58,15 +56,13 @@ TEST(Pipeline, RunsStepsInOrderWithTheContext) {
 
 TEST(Pipeline, TimesWallClockPerStep) {
   Table table(1);
-  Resources resources;
-  const Config config;
   Pipeline p({{"sleepy", "sleeps 3 ms",
                [](const StepContext&) -> int64_t {
                  std::this_thread::sleep_for(std::chrono::milliseconds(3));
                  return 1;
                }},
               {"quick", "does nothing", [](const StepContext&) -> int64_t { return 0; }}});
-  for (int i = 0; i < 3; ++i) p.run({table, resources, config, i});
+  for (int i = 0; i < 3; ++i) p.run({table, i});
   const std::vector<StepTiming> t = p.timings();
   EXPECT_GE(t[0].total_ns, 9'000'000);
   EXPECT_LT(t[0].total_ns, 2'000'000'000);  // generous: a loaded machine may oversleep

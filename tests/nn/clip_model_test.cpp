@@ -9,10 +9,10 @@
 #include <vector>
 
 #include "engine/error.hpp"
-#include "engine/nn/clip_model.hpp"
-#include "engine/nn/clip_weights.hpp"
-#include "engine/nn/gemm.hpp"
-#include "engine/nn/safetensors.hpp"
+#include "nn/clip_model.hpp"
+#include "nn/clip_weights.hpp"
+#include "nn/gemm.hpp"
+#include "nn/safetensors.hpp"
 #include "engine/threads.hpp"
 
 namespace cow::nn {

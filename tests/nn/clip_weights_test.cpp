@@ -1,6 +1,6 @@
 #include <gtest/gtest.h>
 
-#include "engine/nn/clip_weights.hpp"
+#include "nn/clip_weights.hpp"
 
 #include <gmock/gmock.h>
 

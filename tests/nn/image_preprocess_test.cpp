@@ -1,4 +1,4 @@
-#include "engine/nn/image_preprocess.hpp"
+#include "nn/image_preprocess.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "engine/nn/prompts.hpp"
+#include "nn/prompts.hpp"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -11,7 +11,7 @@
 
 #include "engine/data_dir.hpp"
 #include "engine/error.hpp"
-#include "engine/nn/clip_weights.hpp"
+#include "nn/clip_weights.hpp"
 
 namespace cow::nn {
 namespace {

@@ -1,6 +1,6 @@
 #include <gtest/gtest.h>
 
-#include "engine/nn/safetensors.hpp"
+#include "nn/safetensors.hpp"
 
 #include <gmock/gmock.h>
 

@@ -27,8 +27,8 @@ target_sources(cow_systems_tests PRIVATE
 
 # Exploration.
 target_sources(cow_systems_tests PRIVATE
-  explore/astar_test.cpp
-  explore/fbe_test.cpp
+  policy/astar_test.cpp
+  policy/fbe_test.cpp
 )
 
 # Metrics.

@@ -330,6 +330,32 @@ TEST(MappingTest, OccupiedCellsStayOccupiedWhenLaterSeenFree) {
   EXPECT_EQ(w.cell(0, lo.row - 1, (lo.col + hi.col) / 2), MapCell::kFree);
 }
 
+// A policy's reset request: mapping forgets the map (the box's cells too) before folding in the
+// next frame, keeps the origin, and clears the request; without one the box's cells stay.
+TEST(MappingTest, AResetRequestClearsTheMapBeforeTheNextFrame) {
+  const Box box{{0.6f, 0.0f, -2.1f}, {1.1f, 0.5f, -1.6f}};
+  const RenderScene with_box(boxRoom({box})), without_box(boxRoom());
+  World w(1);
+  resetMap(w.table, 0, Pose{kStart, 0});
+  const Pose view{kStart, degToRad(-10.0f)};
+  w.observe(with_box, view, view);
+  const Vec2f origin = w.origin(0);
+  const MapIndex centre = worldToMapIndex(origin, 0.85f, -1.85f);
+  ASSERT_EQ(w.cell(0, centre.row, centre.col), MapCell::kOccupied);
+  w.table.get(kMapResetRequest)[0] = 1;
+  w.observe(without_box, view, view);
+  EXPECT_EQ(w.table.get(kMapResetRequest)[0], 0);
+  EXPECT_EQ(w.origin(0).x, origin.x);
+  EXPECT_EQ(w.origin(0).y, origin.y);
+  EXPECT_EQ(w.cell(0, centre.row, centre.col), MapCell::kFree) << "the box is forgotten";
+  EXPECT_FALSE(w.blocked(0, centre.row, centre.col));
+  // The frame after the reset is folded in: the room's walls are there again.
+  int32_t occupied = 0;
+  for (const uint8_t v : w.table.slot(kMapOccupancy, 0))
+    occupied += v == static_cast<uint8_t>(MapCell::kOccupied);
+  EXPECT_GT(occupied, 20);
+}
+
 TEST(MappingTest, SaliencyIsTheLargestSeenPerCell) {
   const RenderScene room(boxRoom());
   World w(1);

@@ -125,6 +125,16 @@ TEST_F(EvalTest, BadInputIsOneClearLine) {
   EXPECT_NE(r.err.find("--localizer: unknown CLIP localizer 'clip-bogus'"), std::string::npos)
       << r.err;
 
+  // An explorer that does not exist, and a config value that is not available yet.
+  r = eval("no_explorer", "--explorer random");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("unknown value 'random' (known: fbe)"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "no_explorer"));
+  r = eval("noisy", "--set sensor_noise.rgb=true");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("sensor_noise.rgb=true': not yet available"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "noisy"));
+
   // A CLIP localizer with no weights in the cache says how to get them, before writing anything.
   r = cow("eval --preset robothor-like --episodes " + dataset().string() + " --out " +
               (dir_ / "no_weights").string() + " --localizer clip-gradcam",

@@ -1,7 +1,7 @@
 // Mp4Writer, H.264 and MPEG-4: what it writes decodes back with OpenCV's FFmpeg reader at the
 // size, frame count, frame rate and colours written, in the codec asked for; bad sizes, settings,
 // frames and paths are one-line errors naming the file.
-#include "engine/video/mp4_writer.hpp"
+#include "video/mp4_writer.hpp"
 
 #include <cstdint>
 #include <filesystem>

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Writes the tiny CLIP fixtures in tests/data/clip/ that the engine/nn tests load.
+"""Writes the tiny CLIP fixtures in tests/data/clip/ that the nn tests load.
 
 Regenerate (needs PyTorch; the files are committed, so this is only for changing them):
 

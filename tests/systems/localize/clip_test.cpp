@@ -19,7 +19,7 @@
 #include "components/saliency.hpp"
 #include "engine/data_dir.hpp"
 #include "engine/error.hpp"
-#include "engine/nn/image_preprocess.hpp"
+#include "nn/image_preprocess.hpp"
 #include "engine/threads.hpp"
 
 namespace cow {

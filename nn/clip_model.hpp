@@ -1,6 +1,6 @@
 // A frozen CLIP model: the image and text encoders, batched, and the hand-written Grad-CAM
 // backward of the final vision block. All matrix products go through the GEMM backend
-// (engine/nn/gemm.hpp) with weights packed once; the workspace grows to the largest batch seen
+// (nn/gemm.hpp) with weights packed once; the workspace grows to the largest batch seen
 // and is then reused (no allocation per call after warm-up). Results of one image or one text do
 // not depend on the batch it is in or on the thread count: byte-identical.
 // Not thread-safe: one caller at a time (calls are parallel inside).
@@ -10,7 +10,7 @@
 #include <memory>
 #include <span>
 
-#include "engine/nn/clip_weights.hpp"
+#include "nn/clip_weights.hpp"
 
 namespace cow::nn {
 
@@ -36,7 +36,7 @@ class ClipModel {
   float logitScale() const;  // exp(logit_scale), 100 for the released models
   Precision precision() const;
 
-  // pixels: n preprocessed images [n, 3, S, S] (engine/nn/image_preprocess.hpp); writes
+  // pixels: n preprocessed images [n, 3, S, S] (nn/image_preprocess.hpp); writes
   // features [n, embed_dim], L2-normalized.
   void encodeImages(std::span<const float> pixels, int64_t n, std::span<float> features);
 

@@ -1,4 +1,4 @@
-#include "engine/nn/clip_weights.hpp"
+#include "nn/clip_weights.hpp"
 
 #include <algorithm>
 #include <charconv>

@@ -1,4 +1,4 @@
-#include "engine/nn/tokenizer.hpp"
+#include "nn/tokenizer.hpp"
 
 #define PCRE2_CODE_UNIT_WIDTH 8
 #include <pcre2.h>

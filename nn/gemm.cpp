@@ -1,4 +1,4 @@
-#include "engine/nn/gemm.hpp"
+#include "nn/gemm.hpp"
 
 #include <omp.h>
 #include <tbb/parallel_for.h>

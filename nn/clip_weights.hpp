@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/nn/safetensors.hpp"
+#include "nn/safetensors.hpp"
 
 namespace cow::nn {
 

@@ -1,4 +1,4 @@
-#include "engine/nn/safetensors.hpp"
+#include "nn/safetensors.hpp"
 
 #include <fcntl.h>
 #include <sys/mman.h>

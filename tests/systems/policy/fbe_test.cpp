@@ -1,4 +1,4 @@
-#include "systems/explore/fbe.hpp"
+#include "systems/policy/fbe.hpp"
 
 #include <gtest/gtest.h>
 
@@ -34,6 +34,7 @@ struct Batch {
     table.add(kMapOccupancy, {kMapSize, kMapSize});
     table.add(kMapBlocked, {kMapSize, kMapSize});
     table.add(kMapSaliency, {kMapSize, kMapSize});
+    table.add(kMapResetRequest);
     table.add(kLocalizerFired);
     table.add(kAction);
     addFbeColumns(table);
@@ -337,9 +338,10 @@ TEST(FbePolicy, NoReachableFrontierResetsTheMapAndSpins) {
   EXPECT_EQ(b.mode(0), FbeMode::kSpin);
   EXPECT_EQ(b.table.slot(kFbeSpinLeft, 0)[0], 11);
   EXPECT_EQ(b.table.slot(kFbeMapResets, 0)[0], 1);
-  for (const uint8_t v : b.occupancy(0)) ASSERT_EQ(v, kUnknown);
-  for (const uint8_t v : b.blocked(0)) ASSERT_EQ(v, 0);
-  for (const float v : b.saliency(0)) ASSERT_EQ(v, 0.0f);
+  // The policy only asks: the map is mapping's to clear, before it folds in the next frame.
+  EXPECT_EQ(b.table.get(kMapResetRequest)[0], 1);
+  EXPECT_EQ(b.occupancy(0)[cellIndex(130, 130)], kFree);
+  EXPECT_EQ(b.saliency(0)[cellIndex(130, 130)], 0.1f);
   for (int i = 0; i < 11; ++i) {
     b.tick();
     EXPECT_EQ(b.action(0), Action::kTurnLeft);

@@ -1,4 +1,4 @@
-#include "engine/nn/clip_model.hpp"
+#include "nn/clip_model.hpp"
 
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "engine/error.hpp"
-#include "engine/nn/gemm.hpp"
+#include "nn/gemm.hpp"
 
 namespace cow::nn {
 namespace {

@@ -13,7 +13,8 @@
 #include "components/explore.hpp"
 #include "components/pose.hpp"
 #include "engine/table.hpp"
-#include "systems/explore/astar.hpp"
+#include "systems/policy/astar.hpp"
+#include "systems/policy/policy.hpp"
 
 namespace cow {
 
@@ -93,22 +94,17 @@ void addFbeColumns(Table& table);
 // Episode start: a full spin (config.spin_turns) comes first; no path, bumps or resets.
 void resetFbe(Table& table, int32_t slot, const FbeConfig& config = {});
 
-// Forgets the slot's map: occupancy unknown, nothing blocked, and saliency 0 too, because a map
-// that leaves no frontier reachable no longer matches the world (drift, a phantom obstacle), and
-// saliency placed in it is as stale as its occupancy. kMapOrigin is kept.
-void resetSlotMap(Table& table, int32_t slot);
-
-// Per active slot (kActive; absent: every slot), writes kAction and the explore columns from
-// kEstimatedPose, the slot's map (kMapOccupancy, kMapBlocked, kMapSaliency, kMapOrigin) and
-// kLocalizerFired (absent: 0):
+// Per active slot (kActive; absent: every slot), writes kAction, kMapResetRequest and the explore
+// columns from kEstimatedPose, the slot's map (kMapOccupancy, kMapBlocked, kMapSaliency,
+// kMapOrigin) and kLocalizerFired (absent: 0):
 // - spin: TURN_LEFT while kFbeSpinLeft > 0, before anything else;
 // - exploit when the map's saliency peak qualifies (FbeConfig::saliency_threshold; once in
 //   exploit, any saliency keeps it there): within stop_distance_m of the peak cell's centre,
 //   turn to face it, then STOP; else A* to the free cells within stop_distance_m - one cell
 //   of the peak and follow the path; STOP at once when none of them is reachable;
 // - explore: A* to the nearest frontier cell of the clusters of at least min_frontier_cells,
-//   farther than min_frontier_distance_m, and follow the path; none reachable: resetSlotMap
-//   and spin again (counted in kFbeMapResets);
+//   farther than min_frontier_distance_m, and follow the path; none reachable: request a map
+//   reset (kMapResetRequest, which mapping performs) and spin again (counted in kFbeMapResets);
 // - the pose off the map: STOP (nothing can be planned).
 // Following a path: steer toward its waypoint (waypointIndex); right after a bump (a
 // MOVE_FORWARD that moved under forward_m / 2, or kActionFailed) toward the next path cell,
@@ -116,5 +112,19 @@ void resetSlotMap(Table& table, int32_t slot);
 // Reads kActionFailed when present. Re-plans every tick; the result depends only on the slot's
 // own columns, whatever the thread count or the batch. Returns the number of slots processed.
 int64_t fbePolicySystem(const FbeConfig& config, FbeScratch& scratch, Table& table);
+
+// FBE behind the Policy interface, for `capacity` slots.
+class FbePolicy final : public Policy {
+ public:
+  FbePolicy(const FbeConfig& config, int32_t capacity);
+  const char* name() const override { return "fbe"; }
+  void addColumns(Table& table) override;
+  void reset(Table& table, int32_t slot) override;
+  int64_t act(Table& table) override;
+
+ private:
+  FbeConfig config_;
+  FbeScratch scratch_;
+};
 
 }  // namespace cow

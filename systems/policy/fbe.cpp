@@ -1,4 +1,4 @@
-#include "systems/explore/fbe.hpp"
+#include "systems/policy/fbe.hpp"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -154,7 +154,7 @@ struct Columns {
   std::span<const float> saliency;
   std::span<const int32_t> fired;   // empty: the localizer never fires
   std::span<const int32_t> failed;  // empty: no failure check runs
-  std::span<int32_t> action, mode, spin_left, goal, path, path_length, resets;
+  std::span<int32_t> action, mode, spin_left, goal, path, path_length, resets, reset_requests;
   std::span<int32_t> bumps, bump_count, prev_action;
   std::span<Pose> prev_pose;
 };
@@ -198,15 +198,6 @@ void resetFbe(Table& table, int32_t slot, const FbeConfig& config) {
   table.slot(kFbePrevAction, slot)[0] = -1;
 }
 
-void resetSlotMap(Table& table, int32_t slot) {
-  auto occupancy = table.slot(kMapOccupancy, slot);
-  std::fill(occupancy.begin(), occupancy.end(), static_cast<uint8_t>(MapCell::kUnknown));
-  auto blocked = table.slot(kMapBlocked, slot);
-  std::fill(blocked.begin(), blocked.end(), uint8_t{0});
-  auto saliency = table.slot(kMapSaliency, slot);
-  std::fill(saliency.begin(), saliency.end(), 0.0f);
-}
-
 namespace {
 
 // The first cell of the largest saliency, in index order. Saliency is >= 0, and the bits of
@@ -240,8 +231,7 @@ Action followPath(const FbeConfig& config, const PathResult& result, std::span<i
   return steerToward(pose, target, degToRad(config.turn_threshold_deg));
 }
 
-void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, Table& table,
-                int32_t slot) {
+void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, int32_t slot) {
   const size_t s = static_cast<size_t>(slot);
   const size_t map_offset = s * kMapCells;
   int32_t& mode = c.mode[s];
@@ -347,7 +337,7 @@ void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, Table&
   const PathResult result = planPath(
       grid, start, std::span<const int32_t>(ws.goals.data(), goal_count), ws.search, path, avoid);
   if (!result.found()) {
-    resetSlotMap(table, slot);
+    c.reset_requests[s] = 1;  // mapping clears the map before the next frame
     ++c.resets[s];
     c.bump_count[s] = 0;
     spin_left = std::max(config.spin_turns, 1) - 1;
@@ -362,6 +352,15 @@ void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, Table&
 }
 
 }  // namespace
+
+FbePolicy::FbePolicy(const FbeConfig& config, int32_t capacity)
+    : config_(config), scratch_(capacity) {}
+
+void FbePolicy::addColumns(Table& table) { addFbeColumns(table); }
+
+void FbePolicy::reset(Table& table, int32_t slot) { resetFbe(table, slot, config_); }
+
+int64_t FbePolicy::act(Table& table) { return fbePolicySystem(config_, scratch_, table); }
 
 int64_t fbePolicySystem(const FbeConfig& config, FbeScratch& scratch, Table& table) {
   FbeScratch::Impl& impl = scratch.impl();
@@ -388,6 +387,7 @@ int64_t fbePolicySystem(const FbeConfig& config, FbeScratch& scratch, Table& tab
   c.path = table.get(kFbePath);
   c.path_length = table.get(kFbePathLength);
   c.resets = table.get(kFbeMapResets);
+  c.reset_requests = table.get(kMapResetRequest);
   c.bumps = table.get(kFbeBumps);
   c.bump_count = table.get(kFbeBumpCount);
   c.prev_action = table.get(kFbePrevAction);
@@ -402,7 +402,7 @@ int64_t fbePolicySystem(const FbeConfig& config, FbeScratch& scratch, Table& tab
         Workspace& ws = *impl.workspaces[static_cast<size_t>(thread)];
         for (int32_t i = range.begin(); i != range.end(); ++i) {
           const size_t slot = static_cast<size_t>(impl.active[static_cast<size_t>(i)]);
-          policySlot(config, ws, c, table, static_cast<int32_t>(slot));
+          policySlot(config, ws, c, static_cast<int32_t>(slot));
           c.prev_pose[slot] = c.pose[slot];
           c.prev_action[slot] = c.action[slot];
         }

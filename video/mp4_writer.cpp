@@ -1,4 +1,4 @@
-#include "engine/video/mp4_writer.hpp"
+#include "video/mp4_writer.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "systems/explore/astar.hpp"
+#include "systems/policy/astar.hpp"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "engine/nn/prompts.hpp"
+#include "nn/prompts.hpp"
 
 #include <cmath>
 #include <fstream>

@@ -12,8 +12,8 @@
 #include <utility>
 #include <vector>
 
-#include "engine/nn/clip_model.hpp"
-#include "engine/nn/tokenizer.hpp"
+#include "nn/clip_model.hpp"
+#include "nn/tokenizer.hpp"
 
 namespace cow::nn {
 

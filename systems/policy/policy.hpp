@@ -1,0 +1,27 @@
+// The policy interface: from each active slot's map, estimated pose and localizer output, the
+// action to take (kAction). One virtual call per batch, never per slot; an implementation
+// handles every active slot in that call. FBE (systems/policy/fbe.hpp) is one; learned
+// explorers plug in the same way. A policy writes kAction and its own columns only: to have a
+// slot's map cleared it sets kMapResetRequest, and mapping clears the map before it folds in
+// the next frame.
+#pragma once
+
+#include <cstdint>
+
+#include "engine/table.hpp"
+
+namespace cow {
+
+class Policy {
+ public:
+  virtual ~Policy() = default;
+  virtual const char* name() const = 0;
+  // Adds the per-slot columns the policy keeps (once, when the world is built).
+  virtual void addColumns(Table& table) = 0;
+  // A new episode starts in `slot`.
+  virtual void reset(Table& table, int32_t slot) = 0;
+  // Writes kAction of every active slot; returns the number of slots processed.
+  virtual int64_t act(Table& table) = 0;
+};
+
+}  // namespace cow
