@@ -92,7 +92,7 @@ int main(int argc, char** argv) {
     Evaluator evaluator(world, std::move(runs), {}, observer);
     const auto tick = [&] { return evaluator.tick(); };
     tick();  // loads the house, warms the thread pool
-    world.pipeline().resetTimings();
+    world.resetTimings();
     int64_t steps = 0, ticks = 0;
     const double t0 = bench::now();
     while ((bench::now() - t0 < seconds || ticks < 10) && !evaluator.done()) {
@@ -106,7 +106,7 @@ int main(int argc, char** argv) {
       bytes_per_slot += info.elements_per_slot * static_cast<int64_t>(info.element_size);
     }
     nlohmann::json shares;
-    const std::vector<StepTiming> timings = world.pipeline().timings();
+    const std::vector<StepTiming> timings = world.timings();
     int64_t total_ns = 0;
     for (const StepTiming& t : timings) total_ns += t.total_ns;
     for (const StepTiming& t : timings)

@@ -118,9 +118,6 @@ int64_t episodeVideoFrames(const VideoConfig& config, int64_t steps) {
 struct EpisodeVideoRecorder::SlotVideo {
   int64_t episode_id = -1;
   std::unique_ptr<Mp4Writer> writer;
-  // The true pose the current frame was rendered at: after a tick kTruePose already holds the
-  // pose the act step moved to, while kRgb and kEstimatedPose belong to the pose before it.
-  Pose view_pose;
   cv::Mat frame;             // the last frame written, reused for the outcome
   cv::Mat caption_template;  // the caption strip without its first line (the episode, the legend)
   std::string caption;       // the first caption line of the last frame
@@ -199,7 +196,6 @@ void EpisodeVideoRecorder::begin(const NavigationWorld& world, int32_t slot) {
   video->writer = std::make_unique<Mp4Writer>(episodeVideoPath(config_, id), layout.size().width,
                                               layout.size().height, config_.encoding);
   video->caption_template = captionTemplate(layout, id, world.episodeCategory(slot));
-  video->view_pose = world.table().get(kTruePose)[slot];
   v = std::move(video);
 }
 
@@ -405,11 +401,12 @@ void EpisodeVideoRecorder::record(const NavigationWorld& world) {
     v.frame.create(layout.size(), CV_8UC3);
     imagePanel(table, slot, camera, v.image, v.fired_mask, v.frame(layout.rgb()));
     depthPanel(table, slot, camera, config_.max_depth_m, v.depth, v.frame(layout.depth()));
-    mapPanel(world, slot, v.view_pose, v.cells, v.frame(layout.map()));
+    mapPanel(world, slot, table.get(kTruePose)[slot], v.cells, v.frame(layout.map()));
     v.caption_template.copyTo(v.frame(layout.caption()));
     ++v.steps;
     char line[160];
-    std::snprintf(line, sizeof line, "step %d   %s   %s   action success %d", v.steps,
+    // The action chosen at this frame; the success of the one that led to it.
+    std::snprintf(line, sizeof line, "step %d   %s   %s   last action success %d", v.steps,
                   actionName(table.get(kAction)[slot]), modeName(table.get(kFbeMode)[slot]),
                   table.get(kActionSuccess)[slot]);
     v.caption = line;
@@ -420,8 +417,6 @@ void EpisodeVideoRecorder::record(const NavigationWorld& world) {
     v.timing.compose_s += std::chrono::duration<double>(composed - start).count();
     v.timing.encode_s +=
         std::chrono::duration<double>(std::chrono::steady_clock::now() - composed).count();
-    // The next frame is rendered where the act step just moved the agent.
-    v.view_pose = table.get(kTruePose)[slot];
   });
 }
 

@@ -15,9 +15,9 @@
 #include <set>
 #include <vector>
 
-#include "video/mp4_writer.hpp"
 #include "run/world.hpp"
 #include "systems/metrics.hpp"
+#include "video/mp4_writer.hpp"
 
 namespace cow {
 
@@ -48,7 +48,8 @@ class EpisodeVideoRecorder {
   // Right after world.start(slot, ...): opens the slot's video when its episode is selected.
   // Raises cow::Error naming the file when the writer cannot be opened.
   void begin(const NavigationWorld& world, int32_t slot);
-  // After each world.tick(): one frame for every active slot being recorded (composed and
+  // After each whole tick (EvaluatorObserver::ticked, when every column of a slot describes one
+  // instant): one frame for every active slot being recorded (composed and
   // encoded in parallel across slots).
   void record(const NavigationWorld& world);
   // After world.finish(slot, ...) returned `result`: the held outcome frames, then the file

@@ -1,5 +1,8 @@
 #include "run/evaluator.hpp"
 
+#include "components/action.hpp"
+#include "components/actuation.hpp"
+#include "components/episode.hpp"
 #include "engine/error.hpp"
 
 namespace cow {
@@ -41,9 +44,14 @@ int64_t Evaluator::tick() {
     world_.start(slot, e.id, *e.episode, e.goals);
     if (observer_.started) observer_.started(slot);
   }
-  world_.tick();
-  if (observer_.ticked) observer_.ticked();
-  const int64_t stepped = stream_.activeCount();
+  // The slots whose chosen action this tick executes (a new episode has none yet).
+  int64_t stepped = 0;
+  const std::span<const int32_t> active = world_.table().get(kActive);
+  const std::span<const int32_t> action = world_.table().get(kAction);
+  for (int32_t slot = 0; slot < world_.capacity(); ++slot)
+    stepped += active[slot] != 0 && action[slot] != kNoAction;
+  world_.simulate();
+  if (observer_.simulated) observer_.simulated();
   steps_ += stepped;
   for (int32_t slot = 0; slot < world_.capacity(); ++slot) {
     if (!world_.ended(slot)) continue;
@@ -51,6 +59,8 @@ int64_t Evaluator::tick() {
     stream_.finish(slot);
     if (observer_.finished) observer_.finished(slot, result);
   }
+  world_.decide();
+  if (observer_.ticked) observer_.ticked();
   return stepped;
 }
 

@@ -36,10 +36,14 @@ std::vector<EpisodeToRun> datasetEpisodes(const ObjectNavDataset& dataset);
 struct EvaluatorObserver {
   // Right after the world started an episode in `slot`.
   std::function<void(int32_t slot)> started;
-  // After each world tick, while the slots whose episode ended still hold its last state.
-  std::function<void()> ticked;
+  // After each simulation half (the chosen actions executed, the new frames rendered), while the
+  // slots whose episode just ended still hold its last state.
+  std::function<void()> simulated;
   // After an episode ended and was measured; its slot is free again.
   std::function<void(int32_t slot, const EpisodeResult& result)> finished;
+  // After each whole tick: every active slot's columns describe one instant (its frame, pose
+  // estimate, map and the action it chose next).
+  std::function<void()> ticked;
 };
 
 class Evaluator {
@@ -50,8 +54,9 @@ class Evaluator {
 
   // Nothing running and nothing left to start.
   bool done() const { return stream_.done(); }
-  // One round: start episodes in the free slots, tick the world, finish the episodes that
-  // ended (headline success from the world's setup). Returns the episodes stepped in the tick.
+  // One tick: start episodes in the free slots, simulate (execute the chosen actions), finish
+  // the episodes that ended, let the agents decide. Returns the actions executed (a new
+  // episode's first tick executes none: it renders its first frame and chooses).
   int64_t tick();
   // tick() until done().
   void run();

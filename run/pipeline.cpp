@@ -1,6 +1,11 @@
-// The tick of the batched ObjectNav world, in order. Each step names what it reads and writes;
-// every system processes all active slots in one call. Failure check and odometry judge the
-// action the act step executed at the end of the previous tick, from this tick's frame.
+// The tick of the batched ObjectNav world, in order, in two halves. Each step names what it
+// reads and writes; every system processes all active slots in one call.
+// - Simulation: act executes the action the policy chose, render draws the frame at the new
+//   true pose, metrics counts the step and ends the episode (STOP, step limit). The Evaluator
+//   finishes the ended episodes here, before the agents think again.
+// - Agents: failure check and odometry judge that action from the new frame, the localizer and
+//   mapping read it, and the policy chooses the next action.
+// Between ticks every column of an active slot describes one instant.
 #include "components/action.hpp"
 #include "components/episode.hpp"
 #include "run/world.hpp"
@@ -17,13 +22,25 @@ int64_t activeSlots(const Table& table) {
 }
 }  // namespace
 
-Pipeline makeNavigationPipeline(NavigationWorld& w) {
+Pipeline makeSimulationPipeline(NavigationWorld& w) {
   Pipeline p;
+  p.add("act", "reads action, true pose; writes true pose, executed action, action success",
+        [&w](const StepContext& c) {
+          actSystem(w.setup_.config, w.navmeshes_, *w.act_scratch_, c.table);
+          return activeSlots(c.table);
+        });
   p.add("render", "reads true pose, scene index; writes rgb, depth, instance",
         [&w](const StepContext& c) {
           renderSystem(w.setup_.camera, w.render_scenes_, c.table);
           return activeSlots(c.table) * w.setup_.camera.width * w.setup_.camera.height;
         });
+  p.add("metrics", "reads action, action success, true pose; writes path length, steps, end",
+        [&w](const StepContext& c) { return metricsSystem(w.setup_.config.max_steps, c.table); });
+  return p;
+}
+
+Pipeline makeAgentPipeline(NavigationWorld& w) {
+  Pipeline p;
   p.add("failure_check", "reads depth, previous depth, executed action; writes action failed",
         [&w](const StepContext& c) {
           if (w.setup_.failure_check) {
@@ -43,20 +60,13 @@ Pipeline makeNavigationPipeline(NavigationWorld& w) {
           w.localizer_.localize({w.scenes_, w.goals_}, c.table);
           return activeSlots(c.table);
         });
-  p.add("mapping", "reads depth, saliency, estimated pose; writes the slot's map",
+  p.add("mapping", "reads depth, saliency, estimated pose, reset request; writes the slot's map",
         [&w](const StepContext& c) {
           mappingSystem(w.setup_.camera, w.setup_.mapping, c.table);
           return activeSlots(c.table);
         });
-  p.add("policy", "reads map, estimated pose, localizer fired; writes action, explore state",
+  p.add("policy", "reads map, estimated pose, localizer fired; writes action, reset request",
         [&w](const StepContext& c) { return w.policy_->act(c.table); });
-  p.add("act", "reads action, true pose; writes true pose, action success, collided",
-        [&w](const StepContext& c) {
-          actSystem(w.setup_.config, w.navmeshes_, *w.act_scratch_, c.table);
-          return activeSlots(c.table);
-        });
-  p.add("metrics", "reads action, action success, true pose; writes path length, steps, end",
-        [&w](const StepContext& c) { return metricsSystem(w.setup_.config.max_steps, c.table); });
   return p;
 }
 

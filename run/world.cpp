@@ -71,7 +71,8 @@ NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loade
   policy_->addColumns(table_);
   addMetricsColumns(table_);
   rebuildSceneLists();
-  pipeline_ = makeNavigationPipeline(*this);
+  simulation_ = makeSimulationPipeline(*this);
+  agents_ = makeAgentPipeline(*this);
 }
 
 NavigationWorld::~NavigationWorld() = default;
@@ -139,6 +140,7 @@ void NavigationWorld::start(int32_t slot, int64_t episode_id, const ObjectNavEpi
   const Pose start{episode.start_position, episode.start_yaw};
   table_.get(kTruePose)[slot] = start;
   table_.get(kLocalizerFired)[slot] = 0;
+  table_.get(kAction)[slot] = kNoAction;
   resetActuationStream(table_, slot, setup_.config.seed, episode_id);
   resetFailureCheck(table_, slot);
   resetOdometry(table_, slot, start);
@@ -153,7 +155,20 @@ void NavigationWorld::start(int32_t slot, int64_t episode_id, const ObjectNavEpi
   table_.get(kActive)[slot] = 1;
 }
 
-void NavigationWorld::tick() { pipeline_.run({table_, ticks_++}); }
+void NavigationWorld::simulate() { simulation_.run({table_, ticks_}); }
+
+void NavigationWorld::decide() { agents_.run({table_, ticks_++}); }
+
+std::vector<StepTiming> NavigationWorld::timings() const {
+  std::vector<StepTiming> all = simulation_.timings();
+  for (const StepTiming& t : agents_.timings()) all.push_back(t);
+  return all;
+}
+
+void NavigationWorld::resetTimings() {
+  simulation_.resetTimings();
+  agents_.resetTimings();
+}
 
 bool NavigationWorld::ended(int32_t slot) const {
   return table_.get(kActive)[slot] != 0 &&

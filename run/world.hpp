@@ -66,16 +66,25 @@ class NavigationWorld {
   int32_t capacity() const { return table_.capacity(); }
   Table& table() { return table_; }
   const Table& table() const { return table_; }
-  Pipeline& pipeline() { return pipeline_; }
+  // The two halves' steps, timed (simulation first, then the agents), and a fresh start.
+  std::vector<StepTiming> timings() const;
+  void resetTimings();
 
   // Starts `episode` in the free `slot`: loads its house if needed, places the agent, resets
-  // every system's per-slot state. `goals` are the episode's goal instances (view points
-  // included). An unknown goal category raises cow::Error.
+  // every system's per-slot state; no action is chosen yet (kAction = kNoAction). `goals` are
+  // the episode's goal instances (view points included). An unknown goal category raises
+  // cow::Error.
   void start(int32_t slot, int64_t episode_id, const ObjectNavEpisode& episode,
              std::span<const ObjectGoal> goals);
-  // One tick for every active slot.
-  void tick();
-  // Whether the slot's episode ended on the last tick (STOP or the step limit).
+  // A tick is simulate() then decide() (run/pipeline.cpp); the Evaluator finishes the episodes
+  // that ended between the two, so between ticks every column of an active slot describes one
+  // instant: the frame rendered at the true pose, the estimate and map updated from it, and the
+  // action chosen from them.
+  // The simulation half for every active slot: act (the chosen action), render, metrics.
+  void simulate();
+  // The agent half for every active slot: failure check, odometry, localize, mapping, policy.
+  void decide();
+  // Whether the slot's episode ended in the last simulate() (STOP or the step limit).
   bool ended(int32_t slot) const;
   // The ended episode's metrics (setup().success thresholds, setup().headline); frees the slot.
   EpisodeResult finish(int32_t slot);
@@ -102,7 +111,7 @@ class NavigationWorld {
   Localizer& localizer_;
   std::vector<std::string> goals_;
   Table table_;
-  Pipeline pipeline_;
+  Pipeline simulation_, agents_;
   int64_t ticks_ = 0;
   int64_t house_clock_ = 0;
   std::vector<HouseSlot> houses_;
@@ -120,10 +129,13 @@ class NavigationWorld {
   };
   std::vector<SlotEpisode> slot_episodes_;
 
-  friend Pipeline makeNavigationPipeline(NavigationWorld& world);
+  friend Pipeline makeSimulationPipeline(NavigationWorld& world);
+  friend Pipeline makeAgentPipeline(NavigationWorld& world);
 };
 
-// The tick, in order, each step saying what it reads and writes (run/pipeline.cpp).
-Pipeline makeNavigationPipeline(NavigationWorld& world);
+// The two halves of the tick, in order, each step saying what it reads and writes
+// (run/pipeline.cpp).
+Pipeline makeSimulationPipeline(NavigationWorld& world);
+Pipeline makeAgentPipeline(NavigationWorld& world);
 
 }  // namespace cow

@@ -124,6 +124,7 @@ void actSystem(const Config& config, std::span<const NavMesh* const> navmeshes, 
       tbb::blocked_range<int32_t>(0, capacity, kGrain), [&](const tbb::blocked_range<int32_t>& r) {
         for (int32_t s = r.begin(); s != r.end(); ++s) {
           if (!active.empty() && active[s] == 0) continue;
+          if (action[s] == kNoAction) continue;  // a new episode: nothing chosen yet
           const auto a = static_cast<Action>(action[s]);
           const Pose before = pose[s];
           Pose after = before;

@@ -46,7 +46,8 @@ void addActColumns(Table& table);
 // kActionSuccess and kCollided.
 void resetActuationStream(Table& table, int32_t slot, uint64_t run_seed, int64_t episode_id);
 
-// For every active slot (kActive; absent: all), executes kAction on kTruePose in the navmesh
+// For every active slot (kActive; absent: all) whose kAction is not kNoAction (a new episode,
+// nothing chosen yet: the slot is left as it is), executes kAction on kTruePose in the navmesh
 // navmeshes[kSceneIndex] (absent: 0):
 // - MOVE_FORWARD: config.actions.forward_m along forwardOf(yaw) through moveAlongSurface; on a
 //   collision, kSlide keeps the slid position, kFail leaves the pose as it was.

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "components/action.hpp"
+#include "components/actuation.hpp"
 #include "components/episode.hpp"
 #include "components/pose.hpp"
 #include "engine/error.hpp"
@@ -433,6 +434,7 @@ int64_t metricsSystem(int32_t max_steps, Table& table) {
   for (size_t s = 0; s < static_cast<size_t>(table.capacity()); ++s) {
     if (!active.empty() && active[s] == 0) continue;
     if (end[s] != static_cast<int32_t>(EpisodeEnd::kRunning)) continue;  // awaiting its refill
+    if (action[s] == kNoAction) continue;  // a new episode: no action executed yet
     ++processed;
     ++steps[s];
     const bool stop = action[s] == static_cast<int32_t>(Action::kStop);

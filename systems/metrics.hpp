@@ -143,7 +143,8 @@ void addMetricsColumns(Table& table);
 // Starts `slot`'s episode: zero counters, previous position = the slot's current kTruePose
 // (set the start pose first), start geodesic l (metres, +inf when unreachable).
 void resetEpisodeMetrics(Table& table, int32_t slot, float geodesic_start_m);
-// Once per tick after act, for every active slot still running: steps += 1; for an action other
+// Once per tick after act, for every active slot still running whose kAction is an action (not
+// kNoAction, a new episode's first tick): steps += 1; for an action other
 // than STOP moves += 1 and moves_succeeded += kActionSuccess; path length += |true position -
 // previous|; then the episode ends (kMetricEpisodeEnd) by STOP, or by the step limit when steps
 // reaches max_steps. Reads kActive (absent: every slot), kAction, kActionSuccess, kTruePose.

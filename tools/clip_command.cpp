@@ -17,8 +17,8 @@
 #include "engine/error.hpp"
 #include "nn/image_preprocess.hpp"
 #include "run/localizer_setup.hpp"
-#include "tools/common.hpp"
 #include "tools/commands.hpp"
+#include "tools/common.hpp"
 
 namespace cow::tools {
 namespace {

@@ -198,7 +198,7 @@ void run(const EvalOptions& options) {
            true);
   logInfo("houses in memory at the end: " + std::to_string(world.loadedHouses()) + " (" +
           std::to_string(world.loadedHouseBytes() >> 20) + " MB of geometry and textures)");
-  logInfo(formatTimings(world.pipeline().timings()));
+  logInfo(formatTimings(world.timings()));
 
   const Summary summary = summarize(results, headline, config.categories);
   writeSummary(summary, run_dir);

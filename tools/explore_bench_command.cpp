@@ -76,7 +76,7 @@ std::map<std::string, Outcome> explore(const NavigationSetup& setup, const House
   std::map<std::string, Outcome> by_house;
   EvaluatorObserver observer;
   observer.started = [&](int32_t slot) { visited[static_cast<size_t>(slot)].clear(); };
-  observer.ticked = [&] {
+  observer.simulated = [&] {  // where each action took the agent
     const auto active = world.table().get(kActive);
     const auto poses = world.table().get(kTruePose);
     for (int32_t slot = 0; slot < world.capacity(); ++slot) {

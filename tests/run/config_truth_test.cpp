@@ -98,7 +98,8 @@ TEST(ConfigTruth, TurnAngleSetsTheLengthOfTheOpeningSpin) {
     world.start(0, 0, episode, {});
     int32_t spin_ticks = 0;  // ticks whose action was a TURN_LEFT of the opening spin
     for (int32_t tick = 0; tick < 20; ++tick) {
-      world.tick();
+      world.simulate();
+      world.decide();
       if (world.table().get(kFbeMode)[0] != static_cast<int32_t>(FbeMode::kSpin)) break;
       EXPECT_EQ(world.table().get(kAction)[0], static_cast<int32_t>(Action::kTurnLeft));
       ++spin_ticks;

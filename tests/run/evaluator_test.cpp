@@ -24,7 +24,8 @@ const testing::Apartment& apartment() { return testing::apartment(kEpisodes); }
 struct RunRecord {
   std::map<int64_t, std::string> lines;  // episode id -> result line
   int64_t started = 0, ticks = 0, finished = 0, steps = 0, house_loads = 0;
-  int64_t ended_seen_in_ticked = 0;  // slots ended when `ticked` ran, summed over ticks
+  int64_t ended_seen_in_simulated = 0;  // slots ended when `simulated` ran, over ticks
+  int64_t ended_seen_in_ticked = 0;     // the same when `ticked` ran: none, they are finished
   int64_t steps_of_results = 0;
 };
 
@@ -46,6 +47,10 @@ RunRecord evaluate(int32_t batch, std::vector<int64_t> done_ids = {}) {
     ++run.started;
     EXPECT_EQ(world.table().get(kActive)[slot], 1);
   };
+  observer.simulated = [&] {
+    for (int32_t slot = 0; slot < world.capacity(); ++slot)
+      run.ended_seen_in_simulated += world.ended(slot);
+  };
   observer.ticked = [&] {
     ++run.ticks;
     for (int32_t slot = 0; slot < world.capacity(); ++slot)
@@ -62,7 +67,7 @@ RunRecord evaluate(int32_t batch, std::vector<int64_t> done_ids = {}) {
   EXPECT_EQ(evaluator.total(), kEpisodes - static_cast<int64_t>(done_ids.size()));
   while (!evaluator.done()) {
     const int64_t stepped = evaluator.tick();
-    EXPECT_GE(stepped, 1);
+    EXPECT_GE(stepped, 0);
     EXPECT_LE(stepped, batch);
   }
   run.steps = evaluator.steps();
@@ -77,10 +82,13 @@ TEST(Evaluator, RunsEveryEpisodeOnceWithTheSameResultsWhateverTheBatch) {
   EXPECT_EQ(one.started, kEpisodes);
   EXPECT_EQ(one.finished, kEpisodes);
   EXPECT_EQ(one.house_loads, 1) << "one house, loaded once";
-  // Every step of every episode is counted once, and each ended slot is seen before it is freed.
+  // Every step of every episode is counted once, and each ended slot is seen after the
+  // simulation half, before it is freed; after the tick it is gone.
   EXPECT_EQ(one.steps, one.steps_of_results);
-  EXPECT_EQ(one.ended_seen_in_ticked, kEpisodes);
-  EXPECT_EQ(one.ticks, one.steps) << "batch 1: one episode stepped per tick";
+  EXPECT_EQ(one.ended_seen_in_simulated, kEpisodes);
+  EXPECT_EQ(one.ended_seen_in_ticked, 0);
+  // Batch 1: one action a tick, and a first tick per episode that renders and chooses only.
+  EXPECT_EQ(one.ticks, one.steps + kEpisodes);
   for (const int32_t batch : {4, 16}) {
     const RunRecord batched = evaluate(batch);
     EXPECT_EQ(batched.lines, one.lines) << "batch " << batch;

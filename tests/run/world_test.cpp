@@ -96,10 +96,11 @@ TEST(NavigationWorld, OracleFbeFindsAGoalTwoRoomsAway) {
     world.start(slot, slot, e, sampled.goals_by_category.at(goalsKey("house", e.object_category)));
   }
   std::vector<EpisodeResult> results;
-  for (int32_t tick = 0; tick <= setup.config.max_steps && results.size() < 5; ++tick) {
-    world.tick();
+  for (int32_t tick = 0; tick <= setup.config.max_steps + 1 && results.size() < 5; ++tick) {
+    world.simulate();
     for (int32_t slot = 0; slot < 5; ++slot)
       if (world.ended(slot)) results.push_back(world.finish(slot));
+    world.decide();
   }
   ASSERT_EQ(results.size(), 5u) << "every episode ends by STOP or the step limit";
   EXPECT_EQ(loads, 1) << "the house is loaded once";

@@ -149,6 +149,22 @@ TEST(Act, StopAndInactiveChangeNothing) {
   EXPECT_EQ(w.table.slot(kExecutedAction, 1)[0], kNoAction);
 }
 
+// A new episode's first tick: no action chosen yet, so nothing moves and no noise is drawn.
+TEST(Act, NoActionYetLeavesTheSlotAlone) {
+  World w(1, openMesh());
+  w.config.actuation_noise = ActuationNoise::kRobothor;
+  resetActuationStream(w.table, 0, 1, 11);
+  const Pose start{{2.0f, 0.0f, 1.5f}, 0.7f};
+  w.pose(0) = start;
+  w.table.slot(kAction, 0)[0] = kNoAction;
+  const Rng rng = w.table.slot(kActuationRng, 0)[0];
+  w.step();
+  EXPECT_EQ(std::memcmp(&w.pose(0), &start, sizeof(Pose)), 0);
+  EXPECT_EQ(w.table.slot(kActuationRng, 0)[0].state(), rng.state());
+  EXPECT_EQ(w.table.slot(kExecutedAction, 0)[0], kNoAction);
+  EXPECT_EQ(w.success(0), 0);
+}
+
 // The divider's near face is at x = 2.95; the navmesh keeps erosionRadius() (+ up to a cell)
 // clear of it, so its edge lies in [2.95 - e - cell, 2.95 - e].
 struct Edge {

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "components/action.hpp"
+#include "components/actuation.hpp"
 #include "components/episode.hpp"
 #include "components/metrics.hpp"
 #include "components/pose.hpp"
@@ -487,6 +488,19 @@ TEST_F(MetricsSystemTest, StepLimitAndInactiveSlots) {
   act(2, Action::kStop, false);
   metricsSystem(2, table);
   EXPECT_EQ(table.get(kMetricEpisodeEnd)[2], static_cast<int32_t>(EpisodeEnd::kStopped));
+}
+
+// A new episode's first tick executes nothing (kNoAction): no step is counted.
+TEST_F(MetricsSystemTest, NoActionYetIsNotAStep) {
+  table.get(kActive)[0] = 1;
+  resetEpisodeMetrics(table, 0, 3.0f);
+  table.get(kAction)[0] = kNoAction;
+  EXPECT_EQ(metricsSystem(1, table), 0);
+  EXPECT_EQ(table.get(kMetricSteps)[0], 0);
+  EXPECT_EQ(table.get(kMetricEpisodeEnd)[0], static_cast<int32_t>(EpisodeEnd::kRunning));
+  act(0, Action::kTurnLeft, true);
+  EXPECT_EQ(metricsSystem(1, table), 1);
+  EXPECT_EQ(table.get(kMetricEpisodeEnd)[0], static_cast<int32_t>(EpisodeEnd::kStepLimit));
 }
 
 TEST_F(MetricsSystemTest, NewColumnsStartUnreachableAndRunning) {
