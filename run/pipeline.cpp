@@ -1,13 +1,14 @@
 // The tick of the batched ObjectNav world, in order, in two halves. Each step names what it
 // reads and writes; every system processes all active slots in one call.
-// - Simulation: act executes the action the policy chose, render draws the frame at the new
-//   true pose, metrics counts the step and ends the episode (STOP, step limit). The Evaluator
-//   finishes the ended episodes here, before the agents think again.
+// - Simulation: act executes the action the policy chose, metrics counts the step and ends the
+//   episode (STOP, step limit), render draws the frame at the new true pose of every episode
+//   still running. The Evaluator finishes the ended episodes here, before the agents decide.
 // - Agents: failure check and odometry judge that action from the new frame, the localizer and
 //   mapping read it, and the policy chooses the next action.
 // Between ticks every column of an active slot describes one instant.
 #include "components/action.hpp"
 #include "components/episode.hpp"
+#include "components/metrics.hpp"
 #include "run/world.hpp"
 #include "systems/failure_check.hpp"
 #include "systems/odometry.hpp"
@@ -29,13 +30,23 @@ Pipeline makeSimulationPipeline(NavigationWorld& w) {
           actSystem(w.setup_.config, w.navmeshes_, *w.act_scratch_, c.table);
           return activeSlots(c.table);
         });
-  p.add("render", "reads true pose, scene index; writes rgb, depth, instance",
-        [&w](const StepContext& c) {
-          renderSystem(w.setup_.camera, w.render_scenes_, c.table);
-          return activeSlots(c.table) * w.setup_.camera.width * w.setup_.camera.height;
-        });
   p.add("metrics", "reads action, action success, true pose; writes path length, steps, end",
         [&w](const StepContext& c) { return metricsSystem(w.setup_.config.max_steps, c.table); });
+  // An episode that just ended is not drawn again: it is finished before the agents look, and
+  // its last frame (STOP does not move) is the one it stopped at.
+  p.add("render", "reads true pose, scene index, end; writes rgb, depth, instance",
+        [&w](const StepContext& c) {
+          const auto active = c.table.get(kActive);
+          const auto end = c.table.get(kMetricEpisodeEnd);
+          int64_t drawn = 0;
+          for (size_t s = 0; s < w.render_mask_.size(); ++s) {
+            w.render_mask_[s] =
+                active[s] != 0 && end[s] == static_cast<int32_t>(EpisodeEnd::kRunning) ? 1 : 0;
+            drawn += w.render_mask_[s];
+          }
+          renderSystem(w.setup_.camera, w.render_scenes_, c.table, w.render_mask_);
+          return drawn * w.setup_.camera.width * w.setup_.camera.height;
+        });
   return p;
 }
 

@@ -71,6 +71,7 @@ NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loade
   policy_->addColumns(table_);
   addMetricsColumns(table_);
   rebuildSceneLists();
+  render_mask_.assign(static_cast<size_t>(table_.capacity()), 0);
   simulation_ = makeSimulationPipeline(*this);
   agents_ = makeAgentPipeline(*this);
 }
@@ -175,16 +176,7 @@ bool NavigationWorld::ended(int32_t slot) const {
          table_.get(kMetricEpisodeEnd)[slot] != static_cast<int32_t>(EpisodeEnd::kRunning);
 }
 
-namespace {
-
-// Horizontal distance from (x, z) to a box's footprint; 0 inside it.
-float footprintDistance(const Aabb& box, float x, float z) {
-  const float dx = std::max({box.lo.x - x, 0.0f, x - box.hi.x});
-  const float dz = std::max({box.lo.z - z, 0.0f, z - box.hi.z});
-  return std::sqrt(dx * dx + dz * dz);
-}
-
-}  // namespace
+namespace {}  // namespace
 
 EpisodeResult NavigationWorld::finish(int32_t slot) {
   COW_ASSERT(table_.get(kActive)[slot] != 0);
@@ -194,30 +186,7 @@ EpisodeResult NavigationWorld::finish(int32_t slot) {
   m.episode_id = e.episode_id;
   m.scene = e.scene_id;
   m.category = e.category;
-  const Vec3f position = table_.get(kTruePose)[slot].position;
-  std::vector<Vec3f> view_points;
-  m.goal_distance_m = kInfiniteDistance;
-  for (const ObjectGoal& goal : e.goals) {
-    view_points.insert(view_points.end(), goal.view_points.begin(), goal.view_points.end());
-    if (goal.object_id >= 1 &&
-        goal.object_id <= static_cast<int32_t>(house.house->scene.instances.size())) {
-      const Aabb& box =
-          house.house->scene.instances[static_cast<size_t>(goal.object_id - 1)].bounds;
-      m.goal_distance_m =
-          std::min(m.goal_distance_m, footprintDistance(box, position.x, position.z));
-    }
-  }
-  NavQuery query(*house.house->navmesh);
-  m.geodesic_end_m =
-      view_points.empty() ? kInfiniteDistance : query.geodesicDistanceToAny(position, view_points);
-  // Visible: a goal instance in the last frame, which STOP (it does not move) was called at.
-  const std::span<const int32_t> seen = table_.slot(kInstance, slot);
-  for (const ObjectGoal& goal : e.goals) {
-    if (std::find(seen.begin(), seen.end(), goal.object_id) != seen.end()) {
-      m.goal_visible = true;
-      break;
-    }
-  }
+  measureEpisodeEnd(table_, slot, house.house->scene, *house.house->navmesh, e.goals, m);
   table_.get(kActive)[slot] = 0;
   --house.users;
   return evaluateEpisode(m, setup_.headline, setup_.success);

@@ -80,7 +80,8 @@ class NavigationWorld {
   // that ended between the two, so between ticks every column of an active slot describes one
   // instant: the frame rendered at the true pose, the estimate and map updated from it, and the
   // action chosen from them.
-  // The simulation half for every active slot: act (the chosen action), render, metrics.
+  // The simulation half for every active slot: act (the chosen action), metrics, render (the
+  // episodes still running).
   void simulate();
   // The agent half for every active slot: failure check, odometry, localize, mapping, policy.
   void decide();
@@ -112,6 +113,7 @@ class NavigationWorld {
   std::vector<std::string> goals_;
   Table table_;
   Pipeline simulation_, agents_;
+  std::vector<int32_t> render_mask_;  // per slot: drawn this tick (running), allocated once
   int64_t ticks_ = 0;
   int64_t house_clock_ = 0;
   std::vector<HouseSlot> houses_;

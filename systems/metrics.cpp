@@ -12,6 +12,7 @@
 #include "components/action.hpp"
 #include "components/actuation.hpp"
 #include "components/episode.hpp"
+#include "components/observation.hpp"
 #include "components/pose.hpp"
 #include "engine/error.hpp"
 
@@ -450,6 +451,43 @@ int64_t metricsSystem(int32_t max_steps, Table& table) {
       end[s] = static_cast<int32_t>(EpisodeEnd::kStepLimit);
   }
   return processed;
+}
+
+namespace {
+
+// Horizontal distance from (x, z) to a box's footprint; 0 inside it.
+float footprintDistance(const Aabb& box, float x, float z) {
+  const float dx = std::max({box.lo.x - x, 0.0f, x - box.hi.x});
+  const float dz = std::max({box.lo.z - z, 0.0f, z - box.hi.z});
+  return std::sqrt(dx * dx + dz * dz);
+}
+
+}  // namespace
+
+void measureEpisodeEnd(const Table& table, int32_t slot, const Scene& scene, const NavMesh& navmesh,
+                       std::span<const ObjectGoal> goals, EpisodeMeasurements& m) {
+  const Vec3f position = table.get(kTruePose)[static_cast<size_t>(slot)].position;
+  std::vector<Vec3f> view_points;
+  m.goal_distance_m = kInfiniteDistance;
+  for (const ObjectGoal& goal : goals) {
+    view_points.insert(view_points.end(), goal.view_points.begin(), goal.view_points.end());
+    if (goal.object_id >= 1 && goal.object_id <= static_cast<int32_t>(scene.instances.size())) {
+      const Aabb& box = scene.instances[static_cast<size_t>(goal.object_id - 1)].bounds;
+      m.goal_distance_m =
+          std::min(m.goal_distance_m, footprintDistance(box, position.x, position.z));
+    }
+  }
+  NavQuery query(navmesh);
+  m.geodesic_end_m =
+      view_points.empty() ? kInfiniteDistance : query.geodesicDistanceToAny(position, view_points);
+  const std::span<const int32_t> seen = table.slot(kInstance, slot);
+  m.goal_visible = false;
+  for (const ObjectGoal& goal : goals) {
+    if (std::find(seen.begin(), seen.end(), goal.object_id) != seen.end()) {
+      m.goal_visible = true;
+      break;
+    }
+  }
 }
 
 EpisodeMeasurements measurementsFromSlot(const Table& table, int32_t slot) {

@@ -20,6 +20,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -27,6 +28,9 @@
 #include "components/metrics.hpp"
 #include "engine/config.hpp"
 #include "engine/table.hpp"
+#include "scenes/episodes.hpp"
+#include "scenes/navmesh.hpp"
+#include "scenes/scene.hpp"
 
 namespace cow {
 
@@ -151,7 +155,15 @@ void resetEpisodeMetrics(Table& table, int32_t slot, float geodesic_start_m);
 // Allocation-free. Returns the slots processed.
 int64_t metricsSystem(int32_t max_steps, Table& table);
 // The slot's accumulators as measurements (stopped, steps, moves, path length, start geodesic);
-// the caller adds the ids, names and the end-of-episode goal queries.
+// the caller adds the ids and names, and measureEpisodeEnd the goal queries.
 EpisodeMeasurements measurementsFromSlot(const Table& table, int32_t slot);
+
+// Where the episode in `slot` ended, against its goals (instances of `scene`): the horizontal
+// distance from the true position to the nearest goal instance's footprint (0 inside it),
+// the geodesic distance on `navmesh` to the nearest goal view point (+inf without any), and
+// whether a goal instance is in the last frame (kInstance), which STOP, not moving, was called
+// at. Goal ids outside the scene's instances are ignored.
+void measureEpisodeEnd(const Table& table, int32_t slot, const Scene& scene, const NavMesh& navmesh,
+                       std::span<const ObjectGoal> goals, EpisodeMeasurements& m);
 
 }  // namespace cow

@@ -835,9 +835,11 @@ void addRenderColumns(const Camera& camera, Table& table) {
   table.add(kInstance, {camera.height, camera.width});
 }
 
-void renderSystem(const Camera& camera, std::span<const RenderScene* const> scenes, Table& table) {
+void renderSystem(const Camera& camera, std::span<const RenderScene* const> scenes, Table& table,
+                  std::span<const int32_t> only) {
   const RayGrid g = rayGrid(camera);
   const Batch b = batchOf(scenes, table);
+  COW_ASSERT(only.empty() || only.size() == static_cast<size_t>(b.capacity));
   const int64_t pixels = static_cast<int64_t>(g.width) * g.height;
   COW_ASSERT(table.info(kRgb.name).elements_per_slot == pixels * 3);
   COW_ASSERT(table.info(kDepth.name).elements_per_slot == pixels);
@@ -854,6 +856,7 @@ void renderSystem(const Camera& camera, std::span<const RenderScene* const> scen
         for (int32_t item = range.begin(); item < range.end(); ++item) {
           const int32_t slot = item / rows, ty = item % rows;
           if (b.active != nullptr && b.active[slot] == 0) continue;
+          if (!only.empty() && only[static_cast<size_t>(slot)] == 0) continue;
           const RenderScene* scene = scenes[b.scene_index != nullptr ? b.scene_index[slot] : 0];
           const size_t base = static_cast<size_t>(slot) * static_cast<size_t>(pixels);
           const SlotImages img{rgb + 3 * base, depth + base, instance + base};

@@ -54,8 +54,9 @@ void addRenderColumns(const Camera& camera, Table& table);
 // kTruePose, kActive (absent: every slot is active) and kSceneIndex (absent: scene 0), which must
 // index `scenes`. Inactive slots' images are left as they are. Each pixel depends only on its own
 // slot's pose, so the output does not change with the thread count or with which other slots are in
-// the batch.
-void renderSystem(const Camera& camera, std::span<const RenderScene* const> scenes, Table& table);
+// the batch. `only`, when given ([capacity]), renders just the slots where it is non-zero.
+void renderSystem(const Camera& camera, std::span<const RenderScene* const> scenes, Table& table,
+                  std::span<const int32_t> only = {});
 
 // The same rays as renderSystem, intersection only: nothing is shaded or written. Returns how
 // many rays hit something. For measuring the shading overhead.

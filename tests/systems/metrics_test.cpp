@@ -14,9 +14,11 @@
 #include "components/actuation.hpp"
 #include "components/episode.hpp"
 #include "components/metrics.hpp"
+#include "components/observation.hpp"
 #include "components/pose.hpp"
 #include "engine/error.hpp"
 #include "tests/support/test_support.hpp"
+#include "tests/systems/action_test_scenes.hpp"
 
 namespace cow {
 namespace {
@@ -488,6 +490,41 @@ TEST_F(MetricsSystemTest, StepLimitAndInactiveSlots) {
   act(2, Action::kStop, false);
   metricsSystem(2, table);
   EXPECT_EQ(table.get(kMetricEpisodeEnd)[2], static_cast<int32_t>(EpisodeEnd::kStopped));
+}
+
+// Where an episode ended, against its goals: distance to the goal's footprint, geodesic distance
+// to its view points around a divider, and whether it is in the last frame.
+TEST(MetricsEpisodeEnd, MeasuresTheGoalFromTheFinalPose) {
+  const Scene scene = testing::walledFloor(true);  // divider at x in [2.95, 3.05]
+  const NavMesh navmesh = NavMesh::build(scene);
+  // Instance 1 is the floor: as a goal its footprint holds the agent, distance 0.
+  const int32_t floor_id = 1;
+  Table table(1);
+  table.add(kTruePose);
+  table.add(kInstance, {2, 2});
+  table.get(kTruePose)[0] = Pose{{1.0f, 0.0f, 2.0f}, 0.0f};
+  ObjectGoal goal;
+  goal.object_id = floor_id;
+  goal.view_points = {{1.0f, 0.0f, 3.0f}};
+  ObjectGoal unknown;
+  unknown.object_id = 999;  // not an instance of the scene: ignored for the distance
+  const std::vector<ObjectGoal> goals = {goal, unknown};
+  EpisodeMeasurements m;
+  measureEpisodeEnd(table, 0, scene, navmesh, goals, m);
+  EXPECT_EQ(m.goal_distance_m, 0.0f);
+  EXPECT_NEAR(m.geodesic_end_m, 1.0f, 0.05f);
+  EXPECT_FALSE(m.goal_visible);
+  table.slot(kInstance, 0)[3] = floor_id;
+  measureEpisodeEnd(table, 0, scene, navmesh, goals, m);
+  EXPECT_TRUE(m.goal_visible);
+  // A view point on the other side of the divider: no path there (the divider spans the floor).
+  goal.view_points = {{5.0f, 0.0f, 2.0f}};
+  measureEpisodeEnd(table, 0, scene, navmesh, std::vector<ObjectGoal>{goal}, m);
+  EXPECT_FALSE(std::isfinite(m.geodesic_end_m));
+  // No goals at all: nothing is near, nothing is reachable.
+  measureEpisodeEnd(table, 0, scene, navmesh, {}, m);
+  EXPECT_FALSE(std::isfinite(m.goal_distance_m));
+  EXPECT_FALSE(std::isfinite(m.geodesic_end_m));
 }
 
 // A new episode's first tick executes nothing (kNoAction): no step is counted.
