@@ -502,7 +502,6 @@ std::string configTable(const Run& r) {
   add("actions", get("actions", "forward_m") + " m, " + get("actions", "turn_deg") + " deg");
   add("collision", get(nullptr, "collision"));
   add("actuation noise", get(nullptr, "actuation_noise"));
-  add("headline success", get(nullptr, "headline_success"));
   add("success distance", get(nullptr, "success_distance_m") + " m (CoW), " +
                               get(nullptr, "habitat_success_distance_m") + " m (Habitat)");
   add("map cell", get(nullptr, "map_cell_m") + " m");
