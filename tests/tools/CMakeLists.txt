@@ -4,10 +4,12 @@ cow_add_test_binary(cow_tools_tests
   eval_test.cpp
   report_test.cpp
   render_map_test.cpp
+  reference_test.cpp
 )
 target_include_directories(cow_tools_tests PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(cow_tools_tests PRIVATE opencv_core opencv_imgcodecs)
 target_compile_definitions(cow_tools_tests PRIVATE COW_BINARY="$<TARGET_FILE:cow>"
+                           COW_REFERENCE_DIR="${CMAKE_SOURCE_DIR}/tests/data/reference"
                            COW_CLIP_FIXTURES="${CMAKE_SOURCE_DIR}/tests/data/clip")
 add_dependencies(cow_tools_tests cow)
 # Files tests leave for people to look at (report_test.cpp's browser screenshot).
