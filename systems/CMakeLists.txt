@@ -32,7 +32,6 @@ target_sources(cow_systems PRIVATE
 # Metrics.
 target_sources(cow_systems PRIVATE
   metrics.cpp
-  summary.cpp
 )
 
 # Localization.

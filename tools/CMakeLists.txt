@@ -9,7 +9,6 @@ add_executable(cow
   episodes_command.cpp
   render_command.cpp
   render_map_command.cpp
-  report.cpp
   report_command.cpp
   scenes_command.cpp
 )

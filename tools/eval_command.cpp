@@ -28,10 +28,10 @@
 #include "scenes/scene_builder.hpp"
 #include "systems/localize/clip.hpp"
 #include "systems/localize/oracle.hpp"
-#include "systems/summary.hpp"
+#include "io/summary.hpp"
 #include "tools/commands.hpp"
 #include "tools/common.hpp"
-#include "tools/report.hpp"
+#include "io/report.hpp"
 #include "video/mp4_writer.hpp"
 
 namespace cow::tools {

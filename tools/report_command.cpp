@@ -1,4 +1,4 @@
-// cow report: one self-contained HTML page of one or more run folders (tools/report.hpp).
+// cow report: one self-contained HTML page of one or more run folders (io/report.hpp).
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "tools/commands.hpp"
-#include "tools/report.hpp"
+#include "io/report.hpp"
 
 namespace cow::tools {
 

@@ -34,7 +34,6 @@ target_sources(cow_systems_tests PRIVATE
 # Metrics.
 target_sources(cow_systems_tests PRIVATE
   metrics_test.cpp
-  summary_test.cpp
 )
 
 # Localization.

@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-namespace cow::tools {
+namespace cow {
 
 // The page for `runs` (RUN_DIRs as cow eval writes them: summary.json is required, config.json,
 // episodes.jsonl and videos/*.mp4 are used when present). Links to videos are relative to
@@ -24,4 +24,4 @@ std::string runReportHtml(const std::vector<std::filesystem::path>& runs,
 void writeRunReport(const std::vector<std::filesystem::path>& runs,
                     const std::filesystem::path& out);
 
-}  // namespace cow::tools
+}  // namespace cow

@@ -1,4 +1,4 @@
-#include "systems/summary.hpp"
+#include "io/summary.hpp"
 
 #include <algorithm>
 #include <charconv>

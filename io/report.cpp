@@ -1,4 +1,4 @@
-#include "tools/report.hpp"
+#include "io/report.hpp"
 
 #include <algorithm>
 #include <charconv>
@@ -15,10 +15,10 @@
 #include <nlohmann/json.hpp>
 
 #include "engine/error.hpp"
+#include "io/summary.hpp"
 #include "systems/metrics.hpp"
-#include "systems/summary.hpp"
 
-namespace cow::tools {
+namespace cow {
 namespace {
 
 namespace fs = std::filesystem;
@@ -642,4 +642,4 @@ void writeRunReport(const std::vector<fs::path>& runs, const fs::path& out) {
   if (!file) throw Error(out.string(), "write failed");
 }
 
-}  // namespace cow::tools
+}  // namespace cow

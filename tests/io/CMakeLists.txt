@@ -1,0 +1,4 @@
+cow_add_test_binary(cow_io_tests
+  summary_test.cpp
+)
+target_link_libraries(cow_io_tests PRIVATE cow_io)
