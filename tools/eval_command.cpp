@@ -18,6 +18,8 @@
 #include "engine/error.hpp"
 #include "engine/log.hpp"
 #include "engine/threads.hpp"
+#include "io/report.hpp"
+#include "io/summary.hpp"
 #include "io/video.hpp"
 #include "run/benchmark.hpp"
 #include "run/evaluator.hpp"
@@ -28,10 +30,8 @@
 #include "scenes/scene_builder.hpp"
 #include "systems/localize/clip.hpp"
 #include "systems/localize/oracle.hpp"
-#include "io/summary.hpp"
 #include "tools/commands.hpp"
 #include "tools/common.hpp"
-#include "io/report.hpp"
 #include "video/mp4_writer.hpp"
 
 namespace cow::tools {

@@ -5,8 +5,8 @@
 #include <string>
 #include <vector>
 
-#include "tools/commands.hpp"
 #include "io/report.hpp"
+#include "tools/commands.hpp"
 
 namespace cow::tools {
 
