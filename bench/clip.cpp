@@ -17,10 +17,10 @@
 #include <vector>
 
 #include "bench/bench_util.hpp"
+#include "engine/threads.hpp"
 #include "nn/clip_model.hpp"
 #include "nn/clip_weights.hpp"
 #include "nn/gemm.hpp"
-#include "engine/threads.hpp"
 
 namespace {
 

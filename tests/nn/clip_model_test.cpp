@@ -9,11 +9,11 @@
 #include <vector>
 
 #include "engine/error.hpp"
+#include "engine/threads.hpp"
 #include "nn/clip_model.hpp"
 #include "nn/clip_weights.hpp"
 #include "nn/gemm.hpp"
 #include "nn/safetensors.hpp"
-#include "engine/threads.hpp"
 
 namespace cow::nn {
 namespace {

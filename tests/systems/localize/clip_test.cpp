@@ -19,8 +19,8 @@
 #include "components/saliency.hpp"
 #include "engine/data_dir.hpp"
 #include "engine/error.hpp"
-#include "nn/image_preprocess.hpp"
 #include "engine/threads.hpp"
+#include "nn/image_preprocess.hpp"
 
 namespace cow {
 namespace {
