@@ -262,6 +262,9 @@ struct ClipModel::Impl {
   ClipArchitecture arch;
   Precision precision;
   GemmType act;
+  // Rows of a chunk's token and patch products: padded (with zero rows) to where an image's
+  // rows give the same bits at every position of the chunk (rowStableCount), fixed at load.
+  int64_t vision_rows = 0, patch_rows = 0;
   float logit_scale;
   // Vision.
   Tower vision;
@@ -348,11 +351,7 @@ struct ClipModel::Impl {
                    float* mid_cls, float* final_cls) {
     const int64_t s = arch.image_size, p = arch.patch_size, grid = arch.grid(),
                   tokens = arch.visionTokens(), w = arch.vision_width;
-    // Row counts padded (with zero rows) to where an image's rows give the same bits at every
-    // position of the chunk.
-    const int64_t rows = rowStableCount(kImagesPerChunk * tokens, act),
-                  patch_rows = rowStableCount(kImagesPerChunk * grid * grid, act),
-                  patch_in = 3 * p * p;
+    const int64_t rows = vision_rows, patch_in = 3 * p * p;
     const size_t ab = bytesOf(act);
     ws.grow(rows, std::max<int64_t>(w, arch.text_width), ab);
     if (ws.patches.size() < static_cast<size_t>(patch_rows * patch_in) * ab)
@@ -605,12 +604,13 @@ ClipModel::ClipModel(const ClipWeights& weights, ClipModelOptions options)
     throw Error(weights.source, "heads must have " + std::to_string(kHeadDim) + " channels");
   if (weights.vision.blocks.empty()) throw Error(weights.source, "the vision tower has no blocks");
   const int64_t tokens = a.visionTokens();
-  m.vision = m.buildTower(weights.vision.blocks, a.vision_width, a.vision_heads,
-                          {rowStableCount(kImagesPerChunk * tokens, m.act)});
+  m.vision_rows = rowStableCount(kImagesPerChunk * tokens, m.act);
+  m.patch_rows = rowStableCount(kImagesPerChunk * a.grid() * a.grid(), m.act);
+  m.vision = m.buildTower(weights.vision.blocks, a.vision_width, a.vision_heads, {m.vision_rows});
   const int32_t patch_in = 3 * a.patch_size * a.patch_size;
   m.patch_embed = PackedLinear(weights.vision.patch_embedding, {}, patch_in, a.vision_width,
                                LinearOptions{m.act, GemmType::kF32});
-  m.patch_embed.prepare(rowStableCount(kImagesPerChunk * a.grid() * a.grid(), m.act));
+  m.patch_embed.prepare(m.patch_rows);
   m.patch_embed.releaseSource();
   m.class_embedding = weights.vision.class_embedding;
   m.vision_positional = weights.vision.positional_embedding;

@@ -327,13 +327,10 @@ int64_t rowStableCount(int64_t rows, GemmType type) {
   const auto key = std::make_pair(rows, type);
   if (const auto it = known.find(key); it != known.end()) return it->second;
   // On AVX2 the next multiple of 12 rows has been stable; the search stops 48 rows further.
-  int64_t stable = rows;
-  while (!rowsAreStable(stable, type) && stable < rows + 48) ++stable;
-  if (!rowsAreStable(stable, type))
-    throw Error("oneDNN", "no row count from " + std::to_string(rows) +
-                              " gives row-independent products on this CPU");
-  known[key] = stable;
-  return stable;
+  for (int64_t stable = rows; stable <= rows + 48; ++stable)
+    if (rowsAreStable(stable, type)) return known[key] = stable;
+  throw Error("oneDNN", "no row count from " + std::to_string(rows) +
+                            " gives row-independent products on this CPU");
 }
 
 double measureGemmGflops(int64_t m, int64_t n, int64_t k, GemmType type, int32_t threads,

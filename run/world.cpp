@@ -176,8 +176,6 @@ bool NavigationWorld::ended(int32_t slot) const {
          table_.get(kMetricEpisodeEnd)[slot] != static_cast<int32_t>(EpisodeEnd::kRunning);
 }
 
-namespace {}  // namespace
-
 EpisodeResult NavigationWorld::finish(int32_t slot) {
   COW_ASSERT(table_.get(kActive)[slot] != 0);
   const SlotEpisode& e = slot_episodes_[static_cast<size_t>(slot)];

@@ -1,7 +1,8 @@
 // The batched ObjectNav world: the agent table with every column of the tick, the houses its
 // episodes run in (loaded on demand, least recently used evicted), and the tick itself (see
-// makeNavigationPipeline in run/pipeline.cpp). Episodes start in free slots and end by STOP or
-// the step limit; the Evaluator (run/evaluator.hpp) streams them in and hands out their results.
+// makeSimulationPipeline and makeAgentPipeline in run/pipeline.cpp). Episodes start in free slots
+// and end by STOP or the step limit; the Evaluator (run/evaluator.hpp) streams them in and hands
+// out their results.
 #pragma once
 
 #include <cstdint>
