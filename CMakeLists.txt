@@ -48,6 +48,7 @@ endforeach()
 add_compile_definitions(COW_SOURCE_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
 
 add_subdirectory(engine)
+add_subdirectory(json)
 add_subdirectory(components)
 add_subdirectory(nn)
 add_subdirectory(video)

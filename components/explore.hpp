@@ -26,7 +26,7 @@ inline constexpr int32_t kFbeBumpCapacity = 32;
 inline constexpr ColumnKey<int32_t> kFbeMode{"fbe_mode"};
 // TURN_LEFTs still to come in the current spin; 0 when not spinning.
 inline constexpr ColumnKey<int32_t> kFbeSpinLeft{"fbe_spin_left"};
-// Map cell index (row * kMapSize + column) the slot is heading for: the frontier target in
+// Map cell index (MapGrid::index) the slot is heading for: the frontier target in
 // explore, the saliency peak in exploit; -1 when none.
 inline constexpr ColumnKey<int32_t> kFbeGoal{"fbe_goal"};
 // [kFbePathCapacity] int32: the current A* path as map cell indices, the agent's cell first.

@@ -1,9 +1,10 @@
 // The agent's own top-down map, one per slot, built from depth at the *estimated* pose. A grid
-// of kMapSize x kMapSize cells of kMapCell metres: column = +X, row = +Z, cell (0, 0) at the
-// slot's kMapOrigin (world x, z of the cell's low corner). The origin is set when the episode
-// starts so that the start pose is the grid's centre.
+// of MapGrid::size x size cells of MapGrid::cell_m metres: column = +X, row = +Z, cell (0, 0) at
+// the slot's kMapOrigin (world x, z of the cell's low corner). The origin is set when the
+// episode starts so that the start pose is the grid's centre.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 
 #include "engine/math.hpp"
@@ -11,16 +12,38 @@
 
 namespace cow {
 
-inline constexpr int32_t kMapSize = 256;   // cells a side: 32 m at 0.125 m
-inline constexpr float kMapCell = 0.125f;  // metres
+// The side of the square every map covers, whatever its cell size: a house fits with the
+// start anywhere in it.
+inline constexpr float kMapExtentM = 32.0f;
+
+// The map's geometry. A cell's flat index is row * size + column.
+struct MapGrid {
+  float cell_m = 0.125f;  // metres
+  int32_t size = 256;     // cells a side: kMapExtentM / cell_m
+
+  int32_t cells() const { return size * size; }
+  int32_t index(int32_t col, int32_t row) const { return row * size + col; }
+  int32_t col(int32_t cell) const { return cell % size; }
+  int32_t row(int32_t cell) const { return cell / size; }
+  bool contains(int32_t col, int32_t row) const {
+    return col >= 0 && col < size && row >= 0 && row < size;
+  }
+};
+
+// The grid of `cell_m` cells covering kMapExtentM: the even cell count nearest 32 m / cell_m
+// (even, so that the start sits in the cell just past the middle). 0.125 m gives 256 cells.
+inline MapGrid mapGridFor(float cell_m) {
+  const auto half = static_cast<int32_t>(std::lround(kMapExtentM / cell_m / 2.0f));
+  return MapGrid{cell_m, 2 * (half > 1 ? half : 1)};
+}
 
 enum class MapCell : uint8_t { kUnknown = 0, kFree = 1, kOccupied = 2 };
 
-// [kMapSize, kMapSize] uint8 MapCell, row-major (row = z, column = x).
+// [size, size] uint8 MapCell, row-major (row = z, column = x).
 inline constexpr ColumnKey<uint8_t> kMapOccupancy{"map_occupancy"};
-// [kMapSize, kMapSize] uint8: occupancy inflated by the agent radius (c-space), 1 = blocked.
+// [size, size] uint8: occupancy inflated by the agent radius (c-space), 1 = blocked.
 inline constexpr ColumnKey<uint8_t> kMapBlocked{"map_blocked"};
-// [kMapSize, kMapSize] float32: the largest localizer saliency seen in the cell, 0..1.
+// [size, size] float32: the largest localizer saliency seen in the cell, 0..1.
 inline constexpr ColumnKey<float> kMapSaliency{"map_saliency"};
 // World (x, z) of cell (0, 0)'s low corner.
 inline constexpr ColumnKey<Vec2f> kMapOrigin{"map_origin"};

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "engine/error.hpp"
+#include "json/json.hpp"
 
 namespace cow {
 namespace {
@@ -35,8 +36,6 @@ const std::vector<std::string> kPresetNames = {"habitat-like", "robothor-like", 
 constexpr std::string_view kCollisionNames[] = {"slide", "fail"};
 constexpr std::string_view kActuationNames[] = {"none", "robothor"};
 constexpr std::string_view kSuccessNames[] = {"cow", "habitat"};
-constexpr const char* kFixedMapCell =
-    "only 0.125 is available (the map is 256 x 256 cells of 0.125 m)";
 constexpr const char* kNoSensorNoise = "not yet available (the engine has no sensor noise step)";
 constexpr std::string_view kLocalizerMethods[] = {"oracle", "clip-gradcam", "clip-patch",
                                                   "clip-lang"};
@@ -56,8 +55,7 @@ struct SeedField {
 struct FloatField {
   float& (*ref)(Config&);
   double lo, hi;
-  bool lo_open;                   // lo itself is not allowed
-  const char* only_lo = nullptr;  // set: lo is the one value available, for this reason
+  bool lo_open;  // lo itself is not allowed
 };
 struct BoolField {
   bool& (*ref)(Config&);
@@ -125,8 +123,8 @@ const std::vector<Field>& fields() {
        BoolField{[](Config& c) -> bool& { return c.sensor_noise.depth; }, kNoSensorNoise}},
       {"threads", IntField{[](Config& c) -> int32_t& { return c.threads; }, 0, 4096}},
       {"batch_size", IntField{[](Config& c) -> int32_t& { return c.batch_size; }, 1, 1 << 20}},
-      {"map_cell_m", FloatField{[](Config& c) -> float& { return c.map_cell_m; }, 0.125, 0.125,
-                                false, kFixedMapCell}},
+      {"map_cell_m",
+       FloatField{[](Config& c) -> float& { return c.map_cell_m; }, 0.05, 0.5, false}},
       {"failure_threshold_m",
        FloatField{[](Config& c) -> float& { return c.failure_threshold_m; }, 0, 10, false}},
       {"categories",
@@ -188,17 +186,6 @@ std::string knownKeys(std::string_view key) {
   return join(keys);
 }
 
-// A float as the shortest decimal that reads back to it, so config.json says 0.18, not
-// 0.18000000715255737.
-json floatJson(float v) {
-  char buf[32];
-  auto [end, ec] = std::to_chars(buf, buf + sizeof(buf), v);
-  COW_ASSERT(ec == std::errc());
-  double d = 0;
-  std::from_chars(buf, end, d);
-  return d;
-}
-
 // Thrown by setField with the problem only; callers add which file or override it came from.
 struct FieldError {
   std::string what;
@@ -216,7 +203,7 @@ json getField(const Field& f, const Config& config) {
       [&](const auto& k) -> json {
         using K = std::decay_t<decltype(k)>;
         if constexpr (std::is_same_v<K, FloatField>)
-          return floatJson(k.ref(c));
+          return shortestDouble(k.ref(c));  // config.json says 0.18, not 0.18000000715255737
         else if constexpr (std::is_same_v<K, EnumField>)
           return std::string(k.names[k.get(c)]);
         else
@@ -246,7 +233,6 @@ void setField(const Field& f, Config& c, const json& v) {
         } else if constexpr (std::is_same_v<K, FloatField>) {
           if (!v.is_number()) throw FieldError{"expected a number, got " + describe(v)};
           const double x = v.get<double>();
-          if (k.only_lo != nullptr && x != k.lo) throw FieldError{k.only_lo};
           const bool low = k.lo_open ? !(x > k.lo) : !(x >= k.lo);
           if (!std::isfinite(x) || low || x > k.hi) {
             std::ostringstream msg;

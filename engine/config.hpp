@@ -83,7 +83,7 @@ struct Config {
   SensorNoiseConfig sensor_noise;
   int32_t threads = 0;                  // worker threads; 0: every hardware thread
   int32_t batch_size = 64;              // slots in the agent table
-  float map_cell_m = 0.125f;            // top-down map cell size (only 0.125 for now)
+  float map_cell_m = 0.125f;            // top-down map cell, 0.05..0.5 m; the map spans 32 m
   float failure_threshold_m = 0.1f;     // mean and std of |D_t - D_{t-1}| below: action failed
   std::vector<std::string> categories;  // goal categories of the benchmark, in its order
   LocalizerConfig localizer;

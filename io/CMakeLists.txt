@@ -1,9 +1,11 @@
-# What a run writes: summaries (summary.json, summary.md), the HTML report, episode videos.
+# What a run writes: episode results (episodes.jsonl), summaries (summary.json, summary.md), the
+# HTML report, episode videos.
 add_library(cow_io
+  episodes.cpp
   report.cpp
   summary.cpp
   video.cpp
 )
 target_include_directories(cow_io PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(cow_io PUBLIC cow_run cow_video PRIVATE nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc
+target_link_libraries(cow_io PUBLIC cow_run cow_video PRIVATE cow_json nlohmann_json::nlohmann_json opencv_imgcodecs opencv_imgproc
                       opencv_core TBB::tbb)

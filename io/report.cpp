@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <optional>
 #include <sstream>
@@ -12,17 +13,15 @@
 #include <utility>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "engine/error.hpp"
+#include "io/episodes.hpp"
 #include "io/summary.hpp"
-#include "systems/metrics.hpp"
+#include "json/json.hpp"
 
 namespace cow {
 namespace {
 
 namespace fs = std::filesystem;
-using Json = nlohmann::ordered_json;
 
 // ---- Formatting, exactly as summary.md does it ------------------------------------------------
 
@@ -111,29 +110,24 @@ struct Run {
   std::vector<fs::path> videos;
 };
 
-Means parseMeans(const Json& j) {
+// The means of summary.json (io/summary.hpp); success null: no episode counted.
+Means parseMeans(const JsonFields& f) {
   Means m;
-  m.episodes = j.at("episodes").get<int64_t>();
-  if (j.at("success").is_null()) return m;
+  m.episodes = f.integer("episodes", 0, std::numeric_limits<int64_t>::max());
+  if (f.isNull("success")) return m;
   m.present = true;
-  m.success = j.at("success").get<double>();
-  m.success_cow = j.at("success_cow").get<double>();
-  m.success_habitat = j.at("success_habitat").get<double>();
-  m.spl = j.at("spl").get<double>();
-  m.soft_spl = j.at("soft_spl").get<double>();
-  m.distance_to_goal = j.at("distance_to_goal").get<double>();
-  m.steps = j.at("steps").get<double>();
-  m.action_success_rate = j.at("action_success_rate").get<double>();
+  m.success = f.num("success");
+  m.success_cow = f.num("success_cow");
+  m.success_habitat = f.num("success_habitat");
+  m.spl = f.num("spl");
+  m.soft_spl = f.num("soft_spl");
+  m.distance_to_goal = f.num("distance_to_goal");
+  m.steps = f.num("steps");
+  m.action_success_rate = f.num("action_success_rate");
   return m;
 }
 
-Json parseJsonFile(const fs::path& path) {
-  try {
-    return Json::parse(readText(path));
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(path.string(), std::string("malformed JSON: ") + e.what());
-  }
-}
+Json parseJsonFile(const fs::path& path) { return parseJson(readText(path), path.string()); }
 
 std::string configString(const Json& config, const char* section, const char* key,
                          const std::string& fallback) {
@@ -160,20 +154,22 @@ Run readRun(const fs::path& dir) {
   if (!fs::exists(summary_path))
     throw Error(summary_path.string(), "missing (not a cow eval run?)");
   const Json summary = parseJsonFile(summary_path);
-  try {
-    run.headline = summary.at("headline_success").get<std::string>();
-    run.episodes = summary.at("episodes").get<int64_t>();
-    run.unreachable = summary.at("unreachable").get<int64_t>();
-    run.overall = parseMeans(summary.at("overall"));
-    run.class_balanced = parseMeans(summary.at("class_balanced"));
-    for (const Json& c : summary.at("categories"))
-      run.categories.push_back(
-          {c.at("category").get<std::string>(), c.at("unreachable").get<int64_t>(), parseMeans(c)});
-    for (const auto& [name, count] : summary.at("failures").items())
-      run.outcomes.emplace_back(name, count.get<int64_t>());
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(summary_path.string(), std::string("not a cow summary: ") + e.what());
+  const JsonFields top(summary, "", summary_path.string());
+  constexpr int64_t kMost = std::numeric_limits<int64_t>::max();
+  run.headline = top.str("headline_success");
+  run.episodes = top.integer("episodes", 0, kMost);
+  run.unreachable = top.integer("unreachable", 0, kMost);
+  run.overall = parseMeans(top.object("overall"));
+  run.class_balanced = parseMeans(top.object("class_balanced"));
+  const Json& categories = top.array("categories");
+  for (size_t i = 0; i < categories.size(); ++i) {
+    const JsonFields c = top.element(categories[i], indexed("categories", i));
+    run.categories.push_back(
+        {c.str("category"), c.integer("unreachable", 0, kMost), parseMeans(c)});
   }
+  const JsonFields failures = top.object("failures");
+  for (const auto& [name, count] : failures.json().items())
+    run.outcomes.emplace_back(name, failures.integer(name, 0, kMost));
 
   const fs::path config_path = dir / "config.json";
   if (fs::exists(config_path)) {

@@ -258,16 +258,17 @@ void depthPanel(const Table& table, int32_t slot, const Camera& camera, float ma
 }
 
 // The square of the map shown: the known cells, the goals and both poses with a margin, its
-// side one of a few sizes (at 224 pixels, 2.3 or more per cell up to 96 cells, 12 m) so the zoom
-// changes seldom.
+// side one of a few lengths (6, 8, 12, 16, 24 or 32 m; at 0.125 m cells and 224 pixels, 2.3 or
+// more pixels a cell up to 12 m) so the zoom changes seldom.
 struct MapWindow {
-  int32_t row = 0, col = 0, size = kMapSize;
+  int32_t row = 0, col = 0, size = 0;
 };
-MapWindow mapWindow(std::span<const uint8_t> occupancy, Vec2f origin,
+MapWindow mapWindow(const MapGrid& grid, std::span<const uint8_t> occupancy, Vec2f origin,
                     std::span<const Vec2f> points) {
-  const cv::Mat known(kMapSize, kMapSize, CV_8UC1, const_cast<uint8_t*>(occupancy.data()));
+  const int32_t n = grid.size;
+  const cv::Mat known(n, n, CV_8UC1, const_cast<uint8_t*>(occupancy.data()));
   const cv::Rect box = cv::boundingRect(known);  // of the non-zero (known) cells
-  int32_t r0 = kMapSize, r1 = -1, c0 = kMapSize, c1 = -1;
+  int32_t r0 = n, r1 = -1, c0 = n, c1 = -1;
   const auto include = [&](int32_t r, int32_t c) {
     r0 = std::min(r0, r), r1 = std::max(r1, r), c0 = std::min(c0, c), c1 = std::max(c1, c);
   };
@@ -276,20 +277,24 @@ MapWindow mapWindow(std::span<const uint8_t> occupancy, Vec2f origin,
     include(box.y + box.height - 1, box.x + box.width - 1);
   }
   for (const Vec2f& p : points) {
-    const MapIndex i = worldToMapIndex(origin, p.x, p.y);
-    include(std::clamp(i.row, 0, kMapSize - 1), std::clamp(i.col, 0, kMapSize - 1));
+    const MapIndex i = worldToMapIndex(grid, origin, p.x, p.y);
+    include(std::clamp(i.row, 0, n - 1), std::clamp(i.col, 0, n - 1));
   }
-  constexpr int32_t kMargin = 6;
-  const int32_t need = std::max(r1 - r0, c1 - c0) + 1 + 2 * kMargin;
+  const auto cells = [&](float metres) {
+    return std::max(1, static_cast<int32_t>(std::lround(metres / grid.cell_m)));
+  };
+  const int32_t margin = cells(0.75f);
+  const int32_t need = std::max(r1 - r0, c1 - c0) + 1 + 2 * margin;
   MapWindow w;
-  for (int32_t size : {48, 64, 96, 128, 192, 256}) {
-    w.size = size;
-    if (size >= need) break;
+  for (const float metres : {6.0f, 8.0f, 12.0f, 16.0f, 24.0f, kMapExtentM}) {
+    w.size = std::min(cells(metres), n);
+    if (w.size >= need) break;
   }
-  // Centred on the box, on an 8-cell grid so the view does not creep cell by cell.
+  // Centred on the box, on a 1 m grid so the view does not creep cell by cell.
+  const int32_t snap = cells(1.0f);
   const auto place = [&](int32_t lo, int32_t hi) {
-    const int32_t start = ((lo + hi + 1) / 2 - w.size / 2 + 4) / 8 * 8;
-    return std::clamp(start, 0, kMapSize - w.size);
+    const int32_t start = ((lo + hi + 1) / 2 - w.size / 2 + snap / 2) / snap * snap;
+    return std::clamp(start, 0, n - w.size);
   };
   w.row = place(r0, r1);
   w.col = place(c0, c1);
@@ -304,14 +309,16 @@ void mapPanel(const NavigationWorld& world, int32_t slot, const Pose& true_pose,
   const std::span<const float> saliency = table.slot(kMapSaliency, slot);
   const Vec2f origin = table.get(kMapOrigin)[slot];
   const Pose estimated = table.get(kEstimatedPose)[slot];
+  const MapGrid& grid = world.setup().mapping.grid;
+  const int32_t n = grid.size;
   std::vector<Vec2f> points = {{true_pose.position.x, true_pose.position.z},
                                {estimated.position.x, estimated.position.z}};
   for (const ObjectGoal& goal : world.episodeGoals(slot))
     points.push_back({goal.position.x, goal.position.z});
-  const MapWindow view = mapWindow(occupancy, origin, points);
+  const MapWindow view = mapWindow(grid, occupancy, origin, points);
   const int32_t window = view.size;
   const auto at = [&](int32_t r, int32_t c) {
-    return static_cast<MapCell>(occupancy[static_cast<size_t>(r * kMapSize + c)]);
+    return static_cast<MapCell>(occupancy[static_cast<size_t>(grid.index(c, r))]);
   };
   cells.create(window, window, CV_8UC3);
   for (int32_t wr = 0; wr < window; ++wr) {
@@ -326,12 +333,12 @@ void mapPanel(const NavigationWorld& world, int32_t slot, const Pose& true_pose,
       } else if (cell == MapCell::kFree) {
         // A frontier cell: free with an unknown 4-neighbour (the grid's border is not unknown).
         const bool frontier = (r > 0 && at(r - 1, c) == MapCell::kUnknown) ||
-                              (r + 1 < kMapSize && at(r + 1, c) == MapCell::kUnknown) ||
+                              (r + 1 < n && at(r + 1, c) == MapCell::kUnknown) ||
                               (c > 0 && at(r, c - 1) == MapCell::kUnknown) ||
-                              (c + 1 < kMapSize && at(r, c + 1) == MapCell::kUnknown);
+                              (c + 1 < n && at(r, c + 1) == MapCell::kUnknown);
         colour = frontier ? kFrontierColour : kFreeColour;
       }
-      const float s = saliency[static_cast<size_t>(r * kMapSize + c)];
+      const float s = saliency[static_cast<size_t>(grid.index(c, r))];
       if (s > 0) {
         // Red, stronger with the value, so weak saliency still shows.
         const float a = 0.35f + 0.65f * std::min(s, 1.0f);
@@ -350,7 +357,7 @@ void mapPanel(const NavigationWorld& world, int32_t slot, const Pose& true_pose,
                      static_cast<int>(std::lround((row - view.row) * scale * (1 << kShift))));
   };
   const auto worldToPanel = [&](float x, float z) {
-    return toPanel((x - origin.x) / kMapCell, (z - origin.y) / kMapCell);
+    return toPanel((x - origin.x) / grid.cell_m, (z - origin.y) / grid.cell_m);
   };
   // The A* path, cell centres.
   const int32_t length = std::clamp(table.get(kFbePathLength)[slot], 0, kFbePathCapacity);
@@ -360,7 +367,7 @@ void mapPanel(const NavigationWorld& world, int32_t slot, const Pose& true_pose,
     points.reserve(static_cast<size_t>(length));
     for (int32_t i = 0; i < length; ++i) {
       const int32_t cell = path[static_cast<size_t>(i)];
-      points.push_back(toPanel(cell % kMapSize + 0.5, cell / kMapSize + 0.5));
+      points.push_back(toPanel(grid.col(cell) + 0.5, grid.row(cell) + 0.5));
     }
     cv::polylines(panel, points, false, kPathColour, 2, cv::LINE_AA, kShift);
   }

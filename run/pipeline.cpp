@@ -23,61 +23,61 @@ int64_t activeSlots(const Table& table) {
 }
 }  // namespace
 
-Pipeline makeSimulationPipeline(NavigationWorld& w) {
+Pipeline makeSimulationPipeline(const TickInputs& in) {
   Pipeline p;
   p.add("act", "reads action, true pose; writes true pose, executed action, action success",
-        [&w](const StepContext& c) {
-          actSystem(w.setup_.config, w.navmeshes_, *w.act_scratch_, c.table);
+        [in](const StepContext& c) {
+          actSystem(in.setup.config, in.navmeshes, in.act_scratch, c.table);
           return activeSlots(c.table);
         });
   p.add("metrics", "reads action, action success, true pose; writes path length, steps, end",
-        [&w](const StepContext& c) { return metricsSystem(w.setup_.config.max_steps, c.table); });
+        [in](const StepContext& c) { return metricsSystem(in.setup.config.max_steps, c.table); });
   // An episode that just ended is not drawn again: it is finished before the agents look, and
   // its last frame (STOP does not move) is the one it stopped at.
   p.add("render", "reads true pose, scene index, end; writes rgb, depth, instance",
-        [&w](const StepContext& c) {
+        [in](const StepContext& c) {
           const auto active = c.table.get(kActive);
           const auto end = c.table.get(kMetricEpisodeEnd);
           int64_t drawn = 0;
-          for (size_t s = 0; s < w.render_mask_.size(); ++s) {
-            w.render_mask_[s] =
+          for (size_t s = 0; s < in.render_mask.size(); ++s) {
+            in.render_mask[s] =
                 active[s] != 0 && end[s] == static_cast<int32_t>(EpisodeEnd::kRunning) ? 1 : 0;
-            drawn += w.render_mask_[s];
+            drawn += in.render_mask[s];
           }
-          renderSystem(w.setup_.camera, w.render_scenes_, c.table, w.render_mask_);
-          return drawn * w.setup_.camera.width * w.setup_.camera.height;
+          renderSystem(in.setup.camera, in.render_scenes, c.table, in.render_mask);
+          return drawn * in.setup.camera.width * in.setup.camera.height;
         });
   return p;
 }
 
-Pipeline makeAgentPipeline(NavigationWorld& w) {
+Pipeline makeAgentPipeline(const TickInputs& in) {
   Pipeline p;
   p.add("failure_check", "reads depth, previous depth, executed action; writes action failed",
-        [&w](const StepContext& c) {
-          if (w.setup_.failure_check) {
-            failureCheckSystem(w.setup_.config, c.table);
+        [in](const StepContext& c) {
+          if (in.setup.failure_check) {
+            failureCheckSystem(in.setup.config, c.table);
           } else {
             for (int32_t& failed : c.table.get(kActionFailed)) failed = 0;
           }
           return activeSlots(c.table);
         });
   p.add("odometry", "reads executed action, action failed; writes estimated pose",
-        [&w](const StepContext& c) {
-          odometrySystem(w.setup_.config, c.table);
+        [in](const StepContext& c) {
+          odometrySystem(in.setup.config, c.table);
           return activeSlots(c.table);
         });
   p.add("localize", "reads rgb, instance, goal index; writes saliency, localizer fired",
-        [&w](const StepContext& c) {
-          w.localizer_.localize({w.scenes_, w.goals_}, c.table);
+        [in](const StepContext& c) {
+          in.localizer.localize({in.scenes, in.goals}, c.table);
           return activeSlots(c.table);
         });
   p.add("mapping", "reads depth, saliency, estimated pose, reset request; writes the slot's map",
-        [&w](const StepContext& c) {
-          mappingSystem(w.setup_.camera, w.setup_.mapping, c.table);
+        [in](const StepContext& c) {
+          mappingSystem(in.setup.camera, in.setup.mapping, c.table);
           return activeSlots(c.table);
         });
   p.add("policy", "reads map, estimated pose, localizer fired; writes action, reset request",
-        [&w](const StepContext& c) { return w.policy_->act(c.table); });
+        [in](const StepContext& c) { return in.policy.act(c.table); });
   return p;
 }
 

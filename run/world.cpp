@@ -33,6 +33,8 @@ NavigationSetup navigationSetupFor(const Config& config) {
   setup.navmesh.agent_height = config.agent.height_m;
   setup.navmesh.max_climb = config.agent.max_climb_m;
   setup.mapping.agent_radius = config.agent.radius_m;
+  setup.mapping.grid = mapGridFor(config.map_cell_m);
+  setup.fbe.grid = setup.mapping.grid;
   setup.fbe.forward_m = config.actions.forward_m;
   // A spin is a full turn: as many turns as 360 degrees needs (12 at 30 degrees).
   setup.fbe.spin_turns = static_cast<int32_t>(std::ceil(360.0f / config.actions.turn_deg - 1e-3f));
@@ -61,7 +63,7 @@ NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loade
   addFailureCheckColumns(table_);
   addOdometryColumns(table_);
   addLocalizerColumns(setup_.camera.width, setup_.camera.height, table_);
-  addMapColumns(table_);
+  addMapColumns(table_, setup_.mapping.grid);
   if (policy == nullptr) {
     COW_ASSERT(setup_.config.explorer == "fbe");  // configFromJson admits no other
     owned_policy_ = std::make_unique<FbePolicy>(setup_.fbe, table_.capacity());
@@ -72,8 +74,10 @@ NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loade
   addMetricsColumns(table_);
   rebuildSceneLists();
   render_mask_.assign(static_cast<size_t>(table_.capacity()), 0);
-  simulation_ = makeSimulationPipeline(*this);
-  agents_ = makeAgentPipeline(*this);
+  const TickInputs inputs{setup_,       render_scenes_, navmeshes_, scenes_, goals_,
+                          act_scratch_, render_mask_,   localizer_, *policy_};
+  simulation_ = makeSimulationPipeline(inputs);
+  agents_ = makeAgentPipeline(inputs);
 }
 
 NavigationWorld::~NavigationWorld() = default;
@@ -88,7 +92,7 @@ void NavigationWorld::rebuildSceneLists() {
     scenes_.push_back(h.house ? &h.house->scene : nullptr);
   }
   // The act system keeps navmesh queries per (thread, house index): a changed list needs new ones.
-  act_scratch_ = std::make_unique<ActScratch>(navmeshes_);
+  act_scratch_.reset(navmeshes_);
 }
 
 int32_t NavigationWorld::acquireHouse(const std::string& scene_id) {
@@ -145,7 +149,7 @@ void NavigationWorld::start(int32_t slot, int64_t episode_id, const ObjectNavEpi
   resetActuationStream(table_, slot, setup_.config.seed, episode_id);
   resetFailureCheck(table_, slot);
   resetOdometry(table_, slot, start);
-  resetMap(table_, slot, start);
+  resetMap(table_, slot, start, setup_.mapping.grid);
   policy_->reset(table_, slot);
   resetEpisodeMetrics(table_, slot, episode.geodesic_distance);
   SlotEpisode& e = slot_episodes_[static_cast<size_t>(slot)];

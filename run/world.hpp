@@ -121,7 +121,7 @@ class NavigationWorld {
   std::vector<const RenderScene*> render_scenes_;
   std::vector<const NavMesh*> navmeshes_;
   std::vector<const Scene*> scenes_;
-  std::unique_ptr<ActScratch> act_scratch_;
+  ActScratch act_scratch_;
   std::unique_ptr<Policy> owned_policy_;
   Policy* policy_ = nullptr;
   // Per slot, set at start: the episode's identity and its goal instances.
@@ -131,14 +131,26 @@ class NavigationWorld {
     std::vector<ObjectGoal> goals;
   };
   std::vector<SlotEpisode> slot_episodes_;
+};
 
-  friend Pipeline makeSimulationPipeline(NavigationWorld& world);
-  friend Pipeline makeAgentPipeline(NavigationWorld& world);
+// Everything the tick's steps read besides the table: the settings, the loaded houses by scene
+// index, the goal texts, and the systems' own state. The world owns each; the steps hold these
+// references for its lifetime.
+struct TickInputs {
+  const NavigationSetup& setup;
+  const std::vector<const RenderScene*>& render_scenes;
+  const std::vector<const NavMesh*>& navmeshes;
+  const std::vector<const Scene*>& scenes;
+  const std::vector<std::string>& goals;
+  ActScratch& act_scratch;
+  std::vector<int32_t>& render_mask;  // per slot: drawn this tick
+  Localizer& localizer;
+  Policy& policy;
 };
 
 // The two halves of the tick, in order, each step saying what it reads and writes
 // (run/pipeline.cpp).
-Pipeline makeSimulationPipeline(NavigationWorld& world);
-Pipeline makeAgentPipeline(NavigationWorld& world);
+Pipeline makeSimulationPipeline(const TickInputs& in);
+Pipeline makeAgentPipeline(const TickInputs& in);
 
 }  // namespace cow

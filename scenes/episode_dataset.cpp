@@ -5,35 +5,25 @@
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
-#include <nlohmann/json.hpp>
 #include <set>
 #include <string>
 
 #include "engine/error.hpp"
+#include "json/json.hpp"
 #include "scenes/episodes.hpp"
 
 namespace cow {
 namespace {
 
-using Json = nlohmann::ordered_json;
-
-// A float as the double whose shortest decimal form is the float's own shortest form, so the
-// file says 0.1 (not 0.10000000149011612) and reading it back as a float gives the same bits.
-double shortest(float v) {
-  if (!std::isfinite(v)) return 0.0;
-  char buffer[32];
-  const auto result = std::to_chars(buffer, buffer + sizeof buffer - 1, v);
-  *result.ptr = '\0';
-  return std::strtod(buffer, nullptr);
+Json vec3(Vec3f v) {
+  return Json::array({shortestDouble(v.x), shortestDouble(v.y), shortestDouble(v.z)});
 }
-
-Json vec3(Vec3f v) { return Json::array({shortest(v.x), shortest(v.y), shortest(v.z)}); }
 
 // habitat-sim's rotation of an agent with yaw `yaw` about +Y: quaternion (x, y, z, w).
 Json yawQuaternion(float yaw) {
   const double half = 0.5 * static_cast<double>(yaw);
-  return Json::array({0.0, shortest(static_cast<float>(std::sin(half))), 0.0,
-                      shortest(static_cast<float>(std::cos(half)))});
+  return Json::array({0.0, shortestDouble(static_cast<float>(std::sin(half))), 0.0,
+                      shortestDouble(static_cast<float>(std::cos(half)))});
 }
 
 // Yaw of the heading -Z turns to under `q` (x, y, z, w): exact for rotations about +Y, and the
@@ -49,117 +39,34 @@ float yawOfQuaternion(double x, double y, double z, double w) {
   return out < 2.0f * kPi ? out : 0.0f;
 }
 
-// Reads the fields of one JSON object, naming the field's full path in every error.
-class Fields {
- public:
-  Fields(const Json& j, std::string path, const std::string& where)
-      : j_(j), path_(std::move(path)), where_(where) {
-    if (!j_.is_object()) fail("", "expected an object");
-  }
-
-  [[noreturn]] void fail(const std::string& key, const std::string& what) const {
-    const std::string field = child(key);
-    throw Error(where_, "field " + (field.empty() ? std::string("(root)") : field) + ": " + what);
-  }
-  std::string child(const std::string& key) const {
-    if (key.empty()) return path_;
-    return path_.empty() ? key : path_ + "." + key;
-  }
-
-  bool has(const std::string& key) const { return j_.contains(key); }
-  const Json& at(const std::string& key) const {
-    const auto it = j_.find(key);
-    if (it == j_.end()) fail(key, "missing");
-    return *it;
-  }
-  Fields object(const std::string& key) const { return Fields(at(key), child(key), where_); }
-  std::string str(const std::string& key) const {
-    const Json& v = at(key);
-    if (!v.is_string()) fail(key, "expected a string");
-    return v.get<std::string>();
-  }
-  // habitat-lab's ids are strings, but some tools write numbers: both are accepted.
-  std::string id(const std::string& key) const {
-    const Json& v = at(key);
-    if (v.is_string()) return v.get<std::string>();
-    if (v.is_number_integer()) return std::to_string(v.get<int64_t>());
-    fail(key, "expected a string or an integer");
-  }
-  float num(const std::string& key) const {
-    const Json& v = at(key);
-    if (!v.is_number()) fail(key, "expected a number");
-    const double d = v.get<double>();
-    if (!std::isfinite(d)) fail(key, "expected a finite number");
-    return static_cast<float>(d);
-  }
-  int32_t i32(const std::string& key) const {
-    const Json& v = at(key);
-    if (!v.is_number_integer()) fail(key, "expected an integer");
-    const int64_t i = v.get<int64_t>();
-    if (i < INT32_MIN || i > INT32_MAX) fail(key, "integer out of range");
-    return static_cast<int32_t>(i);
-  }
-  const Json& array(const std::string& key) const {
-    const Json& v = at(key);
-    if (!v.is_array()) fail(key, "expected an array");
-    return v;
-  }
-  std::vector<double> numbers(const std::string& key, size_t n) const {
-    const Json& v = array(key);
-    const std::string what = "expected " + std::to_string(n) + " finite numbers";
-    if (v.size() != n) fail(key, what);
-    std::vector<double> out;
-    for (const Json& x : v) {
-      if (!x.is_number() || !std::isfinite(x.get<double>())) fail(key, what);
-      out.push_back(x.get<double>());
-    }
-    return out;
-  }
-  Vec3f v3(const std::string& key) const {
-    const auto f = numbers(key, 3);
-    return {static_cast<float>(f[0]), static_cast<float>(f[1]), static_cast<float>(f[2])};
-  }
-  // An element of one of this object's arrays; `key` names it ("episodes[3]").
-  Fields element(const Json& j, const std::string& key) const {
-    return Fields(j, child(key), where_);
-  }
-  float yaw(const std::string& key) const {
-    const auto q = numbers(key, 4);
-    const double norm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
-    if (norm < 1e-6) fail(key, "expected a unit quaternion (x, y, z, w)");
-    return yawOfQuaternion(q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm);
-  }
-
- private:
-  const Json& j_;
-  std::string path_;
-  const std::string& where_;
-};
-
-std::string indexed(const std::string& path, size_t i) {
-  return path + "[" + std::to_string(i) + "]";
+// The yaw of a habitat-sim rotation quaternion (x, y, z, w), any norm but 0.
+float yawField(const JsonFields& f, const std::string& key) {
+  const auto q = f.numbers(key, 4);
+  const double norm = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+  if (norm < 1e-6) f.fail(key, "expected a unit quaternion (x, y, z, w)");
+  return yawOfQuaternion(q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm);
 }
 
-ObjectNavEpisode episodeFromJson(const Fields& f) {
+ObjectNavEpisode episodeFromJson(const JsonFields& f) {
   ObjectNavEpisode e;
   e.episode_id = f.id("episode_id");
   e.scene_id = f.str("scene_id");
   e.start_position = f.v3("start_position");
-  e.start_yaw = f.yaw("start_rotation");
+  e.start_yaw = yawField(f, "start_rotation");
   e.object_category = f.str("object_category");
-  e.geodesic_distance = f.object("info").num("geodesic_distance");
+  e.geodesic_distance = f.object("info").flt("geodesic_distance");
   if (e.geodesic_distance < 0) f.object("info").fail("geodesic_distance", "must not be negative");
   return e;
 }
 
-ObjectGoal goalFromJson(const Fields& f) {
+ObjectGoal goalFromJson(const JsonFields& f) {
   ObjectGoal g;
   g.object_id = f.i32("object_id");
   g.object_category = f.str("object_category");
   g.position = f.v3("position");
   const Json& views = f.array("view_points");
   for (size_t i = 0; i < views.size(); ++i) {
-    const Fields view = f.element(views[i], indexed("view_points", i));
+    const JsonFields view = f.element(views[i], indexed("view_points", i));
     // The rotation a view point was found with is not needed: the agent may face any way.
     g.view_points.push_back(view.object("agent_state").v3("position"));
   }
@@ -173,32 +80,6 @@ std::vector<std::string> datasetCategories(const ObjectNavDataset& dataset) {
   for (const auto& [key, goals] : dataset.goals_by_category)
     for (const ObjectGoal& g : goals) seen.insert(g.object_category);
   return {seen.begin(), seen.end()};
-}
-
-// Pretty-prints with one value per line, except that a value whose compact form is short (a
-// point, a view point) stays on one line: readable, diffable and deterministic.
-void emit(const Json& j, int depth, std::string& out) {
-  const std::string compact = j.dump();
-  if (!j.is_structured() || j.empty() || compact.size() <= 96) {
-    out += compact;
-    return;
-  }
-  out += j.is_object() ? '{' : '[';
-  out += '\n';
-  const std::string indent(static_cast<size_t>(2 * (depth + 1)), ' ');
-  size_t i = 0;
-  for (auto it = j.begin(); it != j.end(); ++it, ++i) {
-    out += indent;
-    if (j.is_object()) {
-      out += Json(it.key()).dump();
-      out += ": ";
-    }
-    emit(*it, depth + 1, out);
-    if (i + 1 < j.size()) out += ',';
-    out += '\n';
-  }
-  out += std::string(static_cast<size_t>(2 * depth), ' ');
-  out += j.is_object() ? '}' : ']';
 }
 
 std::string readAll(const std::filesystem::path& path) {
@@ -235,19 +116,14 @@ std::string goalsKey(std::string_view scene_id, std::string_view category) {
 }
 
 ObjectNavDataset objectNavDatasetFromJson(const std::string& text, const std::string& where) {
-  Json root;
-  try {
-    root = Json::parse(text);
-  } catch (const Json::parse_error& e) {
-    throw Error(where, std::string("malformed JSON: ") + e.what());
-  }
-  const Fields top(root, "", where);
+  const Json root = parseJson(text, where);
+  const JsonFields top(root, "", where);
   ObjectNavDataset dataset;
 
   if (top.has("category_to_task_category_id")) {
-    const Fields ids = top.object("category_to_task_category_id");
+    const JsonFields ids = top.object("category_to_task_category_id");
     std::map<int32_t, std::string> by_id;
-    for (const auto& [name, value] : root["category_to_task_category_id"].items()) {
+    for (const auto& [name, value] : ids.json().items()) {
       const int32_t id = ids.i32(name);
       if (id < 0) ids.fail(name, "must not be negative");
       if (!by_id.emplace(id, name).second)
@@ -268,8 +144,8 @@ ObjectNavDataset objectNavDatasetFromJson(const std::string& text, const std::st
 
   // habitat-lab's files without any episode (a split's index file) need no goals.
   if (!episodes.empty() || top.has("goals_by_category")) {
-    const Fields goals = top.object("goals_by_category");
-    for (const auto& [key, list] : root["goals_by_category"].items()) {
+    const JsonFields goals = top.object("goals_by_category");
+    for (const auto& [key, list] : goals.json().items()) {
       if (!list.is_array()) goals.fail(key, "expected an array");
       std::vector<ObjectGoal>& out = dataset.goals_by_category[key];
       for (size_t i = 0; i < list.size(); ++i)
@@ -297,7 +173,7 @@ std::string objectNavDatasetToJson(const ObjectNavDataset& dataset) {
     j["scene_id"] = e.scene_id;
     j["start_position"] = vec3(e.start_position);
     j["start_rotation"] = yawQuaternion(e.start_yaw);
-    j["info"] = Json{{"geodesic_distance", shortest(e.geodesic_distance)}};
+    j["info"] = Json{{"geodesic_distance", shortestDouble(e.geodesic_distance)}};
     // habitat-lab fills an episode's goals from goals_by_category; the list must be there.
     j["goals"] = Json::array();
     j["start_room"] = nullptr;
@@ -341,10 +217,7 @@ std::string objectNavDatasetToJson(const ObjectNavDataset& dataset) {
   root["category_to_task_category_id"] = ids;
   root["category_to_scene_annotation_category_id"] = ids;
 
-  std::string text;
-  emit(root, 0, text);
-  text += '\n';
-  return text;
+  return prettyJson(root, 96, 2) + "\n";
 }
 
 ObjectNavDataset readObjectNavDataset(const std::filesystem::path& path) {

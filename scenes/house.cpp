@@ -3,15 +3,13 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
-#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "engine/error.hpp"
+#include "json/json.hpp"
 
 namespace cow {
 namespace {
-
-using Json = nlohmann::ordered_json;
 
 // Metres are written to 0.1 mm, radians to 1e-6: the shortest round-trip form of the rounded
 // double is then short and the same on every machine.
@@ -20,120 +18,6 @@ double radians(float v) { return std::round(static_cast<double>(v) * 1e6) / 1e6;
 
 Json vec2(Vec2f v) { return Json::array({metres(v.x), metres(v.y)}); }
 Json vec3(Vec3f v) { return Json::array({metres(v.x), metres(v.y), metres(v.z)}); }
-
-// Reads fields of one JSON object, naming the field's full path in every error.
-class Reader {
- public:
-  Reader(const Json& j, std::string path, const std::string& where)
-      : j_(j), path_(std::move(path)), where_(where) {
-    if (!j_.is_object()) fail("", "expected an object");
-  }
-
-  [[noreturn]] void fail(const std::string& key, const std::string& what) const {
-    std::string field = path_;
-    if (!key.empty()) field += (field.empty() ? "" : ".") + key;
-    throw Error(where_, "field " + (field.empty() ? std::string("(root)") : field) + ": " + what);
-  }
-
-  const Json& at(const std::string& key) const {
-    const auto it = j_.find(key);
-    if (it == j_.end()) fail(key, "missing");
-    return *it;
-  }
-  std::string child(const std::string& key) const {
-    return path_.empty() ? key : path_ + "." + key;
-  }
-
-  std::string str(const std::string& key) const {
-    const Json& v = at(key);
-    if (!v.is_string()) fail(key, "expected a string");
-    return v.get<std::string>();
-  }
-  double num(const std::string& key) const {
-    const Json& v = at(key);
-    if (!v.is_number()) fail(key, "expected a number");
-    const double d = v.get<double>();
-    if (!std::isfinite(d)) fail(key, "expected a finite number");
-    return d;
-  }
-  float flt(const std::string& key) const { return static_cast<float>(num(key)); }
-  int32_t i32(const std::string& key) const {
-    const Json& v = at(key);
-    if (!v.is_number_integer()) fail(key, "expected an integer");
-    const int64_t i = v.get<int64_t>();
-    if (i < INT32_MIN || i > INT32_MAX) fail(key, "integer out of range");
-    return static_cast<int32_t>(i);
-  }
-  uint64_t u64(const std::string& key) const {
-    const Json& v = at(key);
-    if (!v.is_number_unsigned() && !(v.is_number_integer() && v.get<int64_t>() >= 0))
-      fail(key, "expected a non-negative integer");
-    return v.get<uint64_t>();
-  }
-  const Json& array(const std::string& key) const {
-    const Json& v = at(key);
-    if (!v.is_array()) fail(key, "expected an array");
-    return v;
-  }
-  std::vector<float> floats(const std::string& key, size_t n) const {
-    const Json& v = array(key);
-    if (v.size() != n) fail(key, "expected " + std::to_string(n) + " numbers");
-    std::vector<float> out;
-    for (const Json& x : v) {
-      if (!x.is_number()) fail(key, "expected " + std::to_string(n) + " numbers");
-      out.push_back(x.get<float>());
-    }
-    return out;
-  }
-  Vec2f v2(const std::string& key) const {
-    const auto f = floats(key, 2);
-    return {f[0], f[1]};
-  }
-  Vec3f v3(const std::string& key) const {
-    const auto f = floats(key, 3);
-    return {f[0], f[1], f[2]};
-  }
-  std::vector<std::string> strings(const std::string& key) const {
-    std::vector<std::string> out;
-    for (const Json& x : array(key)) {
-      if (!x.is_string()) fail(key, "expected an array of strings");
-      out.push_back(x.get<std::string>());
-    }
-    return out;
-  }
-
- private:
-  const Json& j_;
-  std::string path_;
-  const std::string& where_;
-};
-
-// Pretty-prints with one value per line, except that a value whose compact form is short (a
-// point, a door, a list of part names) stays on one line: readable and still deterministic.
-void emit(const Json& j, int depth, std::string& out) {
-  const std::string compact = j.dump();
-  if (!j.is_structured() || j.empty() || compact.size() <= 72) {
-    out += compact;
-    return;
-  }
-  out += j.is_object() ? '{' : '[';
-  out += '\n';
-  bool first = true;
-  for (auto it = j.begin(); it != j.end(); ++it) {
-    if (!first) out += ",\n";
-    first = false;
-    out.append(static_cast<size_t>(depth + 1), ' ');
-    if (j.is_object()) out += Json(it.key()).dump() + ": ";
-    emit(*it, depth + 1, out);
-  }
-  out += '\n';
-  out.append(static_cast<size_t>(depth), ' ');
-  out += j.is_object() ? '}' : ']';
-}
-
-std::string indexed(const std::string& path, size_t i) {
-  return path + "[" + std::to_string(i) + "]";
-}
 
 }  // namespace
 
@@ -248,19 +132,12 @@ std::string houseToJson(const HouseSpec& spec) {
     subs.push_back(std::move(o));
   }
   j["submeshes"] = std::move(subs);
-  std::string out;
-  emit(j, 0, out);
-  return out + "\n";
+  return prettyJson(j, 72, 1) + "\n";
 }
 
 HouseSpec houseFromJson(const std::string& text, const std::string& where) {
-  Json j;
-  try {
-    j = Json::parse(text);
-  } catch (const Json::parse_error& e) {
-    throw Error(where, std::string("malformed JSON: ") + e.what());
-  }
-  const Reader root(j, "", where);
+  const Json j = parseJson(text, where);
+  const JsonFields root(j, "", where);
   HouseSpec spec;
   spec.version = root.i32("version");
   if (spec.version != kHouseFormatVersion)
@@ -273,7 +150,7 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
   spec.ceiling_height = root.flt("ceiling_height");
   const Json& rooms = root.array("rooms");
   for (size_t i = 0; i < rooms.size(); ++i) {
-    const Reader r(rooms[i], indexed("rooms", i), where);
+    const JsonFields r = root.element(rooms[i], indexed("rooms", i));
     HouseRoom room;
     room.type = r.str("type");
     const Json& poly = r.array("polygon");
@@ -293,7 +170,7 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
   const int32_t room_count = static_cast<int32_t>(spec.rooms.size());
   const Json& walls = root.array("walls");
   for (size_t i = 0; i < walls.size(); ++i) {
-    const Reader r(walls[i], indexed("walls", i), where);
+    const JsonFields r = root.element(walls[i], indexed("walls", i));
     HouseWall w;
     w.instance = r.i32("instance");
     w.a = r.v2("a");
@@ -309,14 +186,14 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
     }
     const Json& doors = r.array("doors");
     for (size_t k = 0; k < doors.size(); ++k) {
-      const Reader d(doors[k], r.child(indexed("doors", k)), where);
+      const JsonFields d = r.element(doors[k], indexed("doors", k));
       w.doors.push_back({d.flt("offset"), d.flt("width"), d.flt("height")});
     }
     spec.walls.push_back(std::move(w));
   }
   const Json& items = root.array("items");
   for (size_t i = 0; i < items.size(); ++i) {
-    const Reader r(items[i], indexed("items", i), where);
+    const JsonFields r = root.element(items[i], indexed("items", i));
     PlacedItem p;
     p.instance = r.i32("instance");
     p.item_id = r.str("item_id");
@@ -332,7 +209,7 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
   }
   const Json& subs = root.array("submeshes");
   for (size_t i = 0; i < subs.size(); ++i) {
-    const Reader r(subs[i], indexed("submeshes", i), where);
+    const JsonFields r = root.element(subs[i], indexed("submeshes", i));
     SubmeshInstance s;
     s.instance = r.i32("instance");
     s.item_instance = r.i32("item_instance");

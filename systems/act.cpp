@@ -61,11 +61,13 @@ struct ActScratch::Impl {
   }
 };
 
-ActScratch::ActScratch(std::span<const NavMesh* const> navmeshes)
-    : impl_(std::make_unique<Impl>(navmeshes)) {
-  for (const NavMesh* mesh : navmeshes) COW_ASSERT(mesh != nullptr);
-}
+ActScratch::ActScratch(std::span<const NavMesh* const> navmeshes) { reset(navmeshes); }
 ActScratch::~ActScratch() = default;
+
+void ActScratch::reset(std::span<const NavMesh* const> navmeshes) {
+  for (const NavMesh* mesh : navmeshes) COW_ASSERT(mesh != nullptr);
+  impl_ = std::make_unique<Impl>(navmeshes);
+}
 
 void addExecutedActionColumn(Table& table) {
   if (table.has(kExecutedAction.name)) return;

@@ -17,12 +17,14 @@ float wrapYaw(float yaw);
 
 // Navmesh queries for the act system: one NavQuery per (worker thread, navmesh), each made the
 // first time that thread acts in that scene and kept for the scratch's lifetime (NavQuery is not
-// thread-safe and its construction allocates). Built once per list of navmeshes; the navmeshes
+// thread-safe and its construction allocates). Built for a list of navmeshes; the navmeshes
 // must outlive it and actSystem must be given the same list.
 class ActScratch {
  public:
-  explicit ActScratch(std::span<const NavMesh* const> navmeshes);
+  explicit ActScratch(std::span<const NavMesh* const> navmeshes = {});
   ~ActScratch();
+  // Forgets every query and takes a new list (a house was loaded or replaced).
+  void reset(std::span<const NavMesh* const> navmeshes);
   ActScratch(const ActScratch&) = delete;
   ActScratch& operator=(const ActScratch&) = delete;
 

@@ -18,8 +18,6 @@
 namespace cow {
 namespace {
 
-inline constexpr float kCellsPerMetre = 1.0f / kMapCell;  // 8: exact, a power of two
-
 // floor() as an integer, without the libm call that baseline x86-64 (no SSE4.1 round) makes of
 // std::floor. Clamped first, NaN included, so that the conversion is always defined; anything
 // that far out is off the grid either way.
@@ -37,20 +35,20 @@ struct Disc {
   float r2 = 0;       // radius squared, in cells^2
 };
 
-Disc discOf(float agent_radius) {
-  const float r = std::max(agent_radius, 0.0f) * kCellsPerMetre;
+Disc discOf(float agent_radius, const MapGrid& grid) {
+  const float r = std::max(agent_radius, 0.0f) * (1.0f / grid.cell_m);
   return Disc{static_cast<int32_t>(std::floor(r)), r * r};
 }
 
-void stampDisc(const Disc& disc, MapIndex centre, uint8_t* blocked) {
+void stampDisc(const MapGrid& grid, const Disc& disc, MapIndex centre, uint8_t* blocked) {
   for (int32_t dr = -disc.reach; dr <= disc.reach; ++dr) {
     const int32_t row = centre.row + dr;
-    if (row < 0 || row >= kMapSize) continue;
+    if (row < 0 || row >= grid.size) continue;
     for (int32_t dc = -disc.reach; dc <= disc.reach; ++dc) {
       const int32_t col = centre.col + dc;
-      if (col < 0 || col >= kMapSize) continue;
+      if (col < 0 || col >= grid.size) continue;
       if (static_cast<float>(dr * dr + dc * dc) > disc.r2) continue;
-      blocked[row * kMapSize + col] = 1;
+      blocked[grid.index(col, row)] = 1;
     }
   }
 }
@@ -74,8 +72,9 @@ Lens lensOf(const Camera& camera) {
   return l;
 }
 
-// One slot's map layers, [kMapSize * kMapSize] each.
+// One slot's map layers, [grid.cells()] each.
 struct SlotMap {
+  MapGrid grid;
   uint8_t* occupancy;
   uint8_t* blocked;
   float* saliency;
@@ -87,10 +86,10 @@ inline void markFree(const SlotMap& m, int32_t i) {
 }
 
 inline void markOccupied(const SlotMap& m, const Disc& disc, MapIndex c) {
-  uint8_t& cell = m.occupancy[cellOffset(c)];
+  uint8_t& cell = m.occupancy[cellOffset(m.grid, c)];
   if (cell == static_cast<uint8_t>(MapCell::kOccupied)) return;
   cell = static_cast<uint8_t>(MapCell::kOccupied);
-  stampDisc(disc, c, m.blocked);
+  stampDisc(m.grid, disc, c, m.blocked);
 }
 
 // Frees every cell the segment (u0, v0) -> (u1, v1) crosses, both ends included; coordinates in
@@ -112,7 +111,7 @@ void walkFree(const SlotMap& m, float u0, float v0, float u1, float v1) {
                             : inf;
   const int32_t steps = std::abs(col1 - col) + std::abs(row1 - row);
   for (int32_t k = 0;; ++k) {
-    if (inMap({row, col})) markFree(m, row * kMapSize + col);
+    if (m.grid.contains(col, row)) markFree(m, m.grid.index(col, row));
     if (k == steps) break;
     const bool along_col = row == row1 || (col != col1 && next_col < next_row);
     if (along_col) {
@@ -131,10 +130,11 @@ void mapSlot(const Lens& lens, const MappingConfig& config, const Disc& disc, co
   // forwardOf(yaw) = (-sin, 0, -cos); right = forward x up = (cos, 0, -sin).
   const float fx = -s, fz = -c, rx = c, rz = -s;
   // The agent in cell units; the camera is straight above it.
-  const float au = (pose.position.x - origin.x) * kCellsPerMetre;
-  const float av = (pose.position.z - origin.y) * kCellsPerMetre;
+  const float cells_per_metre = 1.0f / m.grid.cell_m;
+  const float au = (pose.position.x - origin.x) * cells_per_metre;
+  const float av = (pose.position.z - origin.y) * cells_per_metre;
   const MapIndex agent = cellAt(au, av);
-  if (inMap(agent)) markFree(m, cellOffset(agent));
+  if (inMap(m.grid, agent)) markFree(m, cellOffset(m.grid, agent));
 
   const int32_t ps = config.pixel_stride, rs = config.ray_stride;
   for (int32_t px = 0; px < lens.width; ++px) {
@@ -142,7 +142,7 @@ void mapSlot(const Lens& lens, const MappingConfig& config, const Disc& disc, co
     if (!points && !walk) continue;
     const float cx = lens.cx(px);
     // Top-down direction of the column's plane, per metre of z-depth, in cells.
-    const float du = (fx + rx * cx) * kCellsPerMetre, dv = (fz + rz * cx) * kCellsPerMetre;
+    const float du = (fx + rx * cx) * cells_per_metre, dv = (fz + rz * cx) * cells_per_metre;
     float farthest_floor = 0;
     // Consecutive pixels of a column mostly land in one cell (a wall's pixels all do), so the
     // map is written once per run of them: occupied if any was, the run's largest saliency.
@@ -150,8 +150,8 @@ void mapSlot(const Lens& lens, const MappingConfig& config, const Disc& disc, co
     bool run_occupied = false;
     float run_saliency = 0;
     const auto flush = [&] {
-      if (!inMap(run)) return;
-      const int32_t i = cellOffset(run);
+      if (!inMap(m.grid, run)) return;
+      const int32_t i = cellOffset(m.grid, run);
       if (run_occupied)
         markOccupied(m, disc, run);
       else
@@ -201,24 +201,29 @@ void checkMappingConfig(const MappingConfig& config) {
     fail("pixel stride " + std::to_string(config.pixel_stride) + " is not in 1..64");
   if (config.ray_stride < 1 || config.ray_stride > 64)
     fail("ray stride " + std::to_string(config.ray_stride) + " is not in 1..64");
+  if (!(config.grid.cell_m >= 0.02f && config.grid.cell_m <= 1.0f))
+    fail("map cell " + std::to_string(config.grid.cell_m) + " m is not in 0.02..1");
+  if (config.grid.size < 8 || config.grid.size > 4096)
+    fail("map side " + std::to_string(config.grid.size) + " cells is not in 8..4096");
 }
 
-void addMapColumns(Table& table) {
-  table.add(kMapOccupancy, {kMapSize, kMapSize});
-  table.add(kMapBlocked, {kMapSize, kMapSize});
-  table.add(kMapSaliency, {kMapSize, kMapSize});
+void addMapColumns(Table& table, const MapGrid& grid) {
+  table.add(kMapOccupancy, {grid.size, grid.size});
+  table.add(kMapBlocked, {grid.size, grid.size});
+  table.add(kMapSaliency, {grid.size, grid.size});
   table.add(kMapOrigin);
   table.add(kMapResetRequest);
 }
 
-void resetMap(Table& table, int32_t slot, const Pose& start) {
+void resetMap(Table& table, int32_t slot, const Pose& start, const MapGrid& grid) {
+  COW_ASSERT(table.info(kMapOccupancy.name).elements_per_slot == grid.cells());
   std::span<uint8_t> occupancy = table.slot(kMapOccupancy, slot);
   std::fill(occupancy.begin(), occupancy.end(), static_cast<uint8_t>(MapCell::kUnknown));
   std::span<uint8_t> blocked = table.slot(kMapBlocked, slot);
   std::fill(blocked.begin(), blocked.end(), uint8_t{0});
   std::span<float> saliency = table.slot(kMapSaliency, slot);
   std::fill(saliency.begin(), saliency.end(), 0.0f);
-  const float to_centre = (static_cast<float>(kMapSize / 2) + 0.5f) * kMapCell;
+  const float to_centre = (static_cast<float>(grid.size / 2) + 0.5f) * grid.cell_m;
   table.get(kMapOrigin)[static_cast<size_t>(slot)] =
       Vec2f{start.position.x - to_centre, start.position.z - to_centre};
   table.get(kMapResetRequest)[static_cast<size_t>(slot)] = 0;
@@ -235,14 +240,14 @@ void resetSlotMap(Table& table, int32_t slot) {
 
 void mappingSystem(const Camera& camera, const MappingConfig& config, Table& table) {
   const Lens lens = lensOf(camera);
-  const Disc disc = discOf(config.agent_radius);
+  const Disc disc = discOf(config.agent_radius, config.grid);
   const int64_t pixels = static_cast<int64_t>(camera.width) * camera.height;
-  constexpr int64_t kCells = static_cast<int64_t>(kMapSize) * kMapSize;
+  const int64_t cells_per_slot = config.grid.cells();
   COW_ASSERT(config.pixel_stride >= 1 && config.ray_stride >= 1);
   COW_ASSERT(table.info(kDepth.name).elements_per_slot == pixels);
-  COW_ASSERT(table.info(kMapOccupancy.name).elements_per_slot == kCells);
-  COW_ASSERT(table.info(kMapBlocked.name).elements_per_slot == kCells);
-  COW_ASSERT(table.info(kMapSaliency.name).elements_per_slot == kCells);
+  COW_ASSERT(table.info(kMapOccupancy.name).elements_per_slot == cells_per_slot);
+  COW_ASSERT(table.info(kMapBlocked.name).elements_per_slot == cells_per_slot);
+  COW_ASSERT(table.info(kMapSaliency.name).elements_per_slot == cells_per_slot);
   const bool has_saliency = table.has(kSaliency.name);
   if (has_saliency) COW_ASSERT(table.info(kSaliency.name).elements_per_slot == pixels);
 
@@ -257,34 +262,35 @@ void mappingSystem(const Camera& camera, const MappingConfig& config, Table& tab
   int32_t* reset_requests = table.get(kMapResetRequest).data();
 
   // One slot per task: a slot is ~50k pixels, plenty to amortise the scheduling.
-  tbb::parallel_for(tbb::blocked_range<int32_t>(0, table.capacity(), 1),
-                    [&](const tbb::blocked_range<int32_t>& range) {
-                      for (int32_t slot = range.begin(); slot < range.end(); ++slot) {
-                        if (active != nullptr && active[slot] == 0) continue;
-                        if (reset_requests[slot] != 0) {
-                          resetSlotMap(table, slot);
-                          reset_requests[slot] = 0;
-                        }
-                        const size_t image = static_cast<size_t>(slot) * pixels;
-                        const size_t cells = static_cast<size_t>(slot) * kCells;
-                        const SlotMap m{occupancy + cells, blocked + cells, map_saliency + cells};
-                        mapSlot(lens, config, disc, poses[slot], origins[slot], depth + image,
-                                saliency != nullptr ? saliency + image : nullptr, m);
-                      }
-                    });
+  tbb::parallel_for(
+      tbb::blocked_range<int32_t>(0, table.capacity(), 1),
+      [&](const tbb::blocked_range<int32_t>& range) {
+        for (int32_t slot = range.begin(); slot < range.end(); ++slot) {
+          if (active != nullptr && active[slot] == 0) continue;
+          if (reset_requests[slot] != 0) {
+            resetSlotMap(table, slot);
+            reset_requests[slot] = 0;
+          }
+          const size_t image = static_cast<size_t>(slot) * pixels;
+          const size_t cells = static_cast<size_t>(slot) * cells_per_slot;
+          const SlotMap m{config.grid, occupancy + cells, blocked + cells, map_saliency + cells};
+          mapSlot(lens, config, disc, poses[slot], origins[slot], depth + image,
+                  saliency != nullptr ? saliency + image : nullptr, m);
+        }
+      });
 }
 
-void inflateOccupancy(std::span<const uint8_t> occupancy, float agent_radius,
+void inflateOccupancy(const MapGrid& grid, std::span<const uint8_t> occupancy, float agent_radius,
                       std::span<uint8_t> blocked) {
-  constexpr size_t kCells = static_cast<size_t>(kMapSize) * kMapSize;
-  COW_ASSERT(occupancy.size() == kCells && blocked.size() == kCells);
+  const auto cells = static_cast<size_t>(grid.cells());
+  COW_ASSERT(occupancy.size() == cells && blocked.size() == cells);
   std::fill(blocked.begin(), blocked.end(), uint8_t{0});
-  const Disc disc = discOf(agent_radius);
-  for (int32_t row = 0; row < kMapSize; ++row)
-    for (int32_t col = 0; col < kMapSize; ++col)
-      if (occupancy[static_cast<size_t>(row * kMapSize + col)] ==
+  const Disc disc = discOf(agent_radius, grid);
+  for (int32_t row = 0; row < grid.size; ++row)
+    for (int32_t col = 0; col < grid.size; ++col)
+      if (occupancy[static_cast<size_t>(grid.index(col, row))] ==
           static_cast<uint8_t>(MapCell::kOccupied))
-        stampDisc(disc, {row, col}, blocked.data());
+        stampDisc(grid, disc, {row, col}, blocked.data());
 }
 
 }  // namespace cow

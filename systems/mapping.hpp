@@ -26,6 +26,7 @@ struct MappingConfig {
   float ceiling = 1.90f;
   float agent_radius = 0.18f;  // metres; kMapBlocked marks cells within it of an occupied cell
   float max_depth = 10.0f;     // metres along the optical axis; farther pixels are ignored
+  MapGrid grid;                // the cell size and the cells a side of every slot's map
   // Every pixel_stride-th row and column is back-projected (1: all of them).
   int32_t pixel_stride = 1;
   // A free-space ray is walked for every ray_stride-th image column (see mappingSystem). Rays
@@ -36,18 +37,17 @@ struct MappingConfig {
 };
 
 // Throws cow::Error("mapping", ...) unless 0 < floor_band < ceiling (finite), 0 <= agent_radius
-// <= 2, 0 < max_depth <= 100 and both strides are 1..64.
+// <= 2, 0 < max_depth <= 100, both strides are 1..64, and the grid has 0.02..1 m cells and
+// 8..4096 cells a side.
 void checkMappingConfig(const MappingConfig& config);
 
-// A cell of the kMapSize x kMapSize grid: row = +Z, column = +X. May lie outside the grid.
+// A cell of the grid: row = +Z, column = +X. May lie outside the grid.
 struct MapIndex {
   int32_t row = 0, col = 0;
 };
-inline bool inMap(MapIndex c) {
-  return c.row >= 0 && c.row < kMapSize && c.col >= 0 && c.col < kMapSize;
-}
-// Element of a [kMapSize, kMapSize] layer holding an in-grid cell.
-inline int32_t cellOffset(MapIndex c) { return c.row * kMapSize + c.col; }
+inline bool inMap(const MapGrid& grid, MapIndex c) { return grid.contains(c.col, c.row); }
+// Element of a [size, size] layer holding an in-grid cell.
+inline int32_t cellOffset(const MapGrid& grid, MapIndex c) { return grid.index(c.col, c.row); }
 
 // A row or column coordinate in cells, rounded down; NaN and anything beyond 1e8 cells is
 // clamped to +-1e8 (still off the grid) so that the conversion is always defined.
@@ -59,25 +59,25 @@ inline int32_t mapCoordinate(float cells) {
 // `origin` (kMapOrigin). Rounds down, so a point on a cell boundary belongs to the higher cell.
 // The same cell as systems/policy's flat-index worldToCell, as a (row, column) pair that may
 // lie off the grid.
-inline MapIndex worldToMapIndex(Vec2f origin, float x, float z) {
-  return {mapCoordinate((z - origin.y) / kMapCell), mapCoordinate((x - origin.x) / kMapCell)};
+inline MapIndex worldToMapIndex(const MapGrid& grid, Vec2f origin, float x, float z) {
+  return {mapCoordinate((z - origin.y) / grid.cell_m), mapCoordinate((x - origin.x) / grid.cell_m)};
 }
 // World (x, z) of a cell's centre, returned as Vec2f{x, z}.
-inline Vec2f cellCentre(Vec2f origin, int32_t row, int32_t col) {
-  return {origin.x + (static_cast<float>(col) + 0.5f) * kMapCell,
-          origin.y + (static_cast<float>(row) + 0.5f) * kMapCell};
+inline Vec2f cellCentre(const MapGrid& grid, Vec2f origin, int32_t row, int32_t col) {
+  return {origin.x + (static_cast<float>(col) + 0.5f) * grid.cell_m,
+          origin.y + (static_cast<float>(row) + 0.5f) * grid.cell_m};
 }
 
-// Adds kMapOccupancy, kMapBlocked, kMapSaliency ([kMapSize, kMapSize] each), kMapOrigin and
+// Adds kMapOccupancy, kMapBlocked, kMapSaliency ([grid.size, grid.size] each), kMapOrigin and
 // kMapResetRequest, zero-initialised: every cell unknown, nothing blocked, saliency 0.
-void addMapColumns(Table& table);
+void addMapColumns(Table& table, const MapGrid& grid);
 
 // Starts a slot's map afresh for an episode starting at `start` (or a map reset): every cell
 // unknown and unblocked, saliency 0, and the origin placed so that the start is the grid's
-// centre: the centre of cell (kMapSize / 2, kMapSize / 2) = (128, 128), half a cell from the
+// centre: the centre of cell (size / 2, size / 2) (128, 128 by default), half a cell from the
 // grid's exact middle (a corner), so that rounding can never put the start in a neighbouring
 // cell. The yaw is not used: the grid is axis-aligned.
-void resetMap(Table& table, int32_t slot, const Pose& start);
+void resetMap(Table& table, int32_t slot, const Pose& start, const MapGrid& grid);
 
 // Forgets the slot's map: occupancy unknown, nothing blocked, and saliency 0 too, because a map
 // that leaves no frontier reachable no longer matches the world (drift, a phantom obstacle), and
@@ -107,9 +107,9 @@ void resetSlotMap(Table& table, int32_t slot);
 // is the same for any thread count or batch. The config is expected to pass checkMappingConfig.
 void mappingSystem(const Camera& camera, const MappingConfig& config, Table& table);
 
-// Recomputes a whole blocked layer from an occupancy layer (both [kMapSize, kMapSize]) with
-// the same disc as mappingSystem, for callers that edit occupancy or want another radius.
-void inflateOccupancy(std::span<const uint8_t> occupancy, float agent_radius,
+// Recomputes a whole blocked layer from an occupancy layer (both [size, size]) with the same
+// disc as mappingSystem, for callers that edit occupancy or want another radius.
+void inflateOccupancy(const MapGrid& grid, std::span<const uint8_t> occupancy, float agent_radius,
                       std::span<uint8_t> blocked);
 
 }  // namespace cow

@@ -1,6 +1,6 @@
 // ObjectNav metrics of one episode: Success under CoW's and Habitat's definitions, SPL, SoftSPL,
 // distance to goal, steps, action success; the per-slot accumulation system that gathers them
-// tick by tick; and the per-episode result record with its episodes.jsonl line.
+// tick by tick; and the per-episode result record (its episodes.jsonl line: io/episodes.hpp).
 //
 // Definitions, as the field computes them:
 // - Success, CoW / RoboTHOR (Gadre et al. 2022; Deitke et al. 2020): STOP called with a goal
@@ -17,9 +17,8 @@
 #pragma once
 
 #include <cstdint>
-#include <filesystem>
-#include <fstream>
 #include <limits>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -54,6 +53,8 @@ enum class FailureReason : int32_t {
   kUnreachable = 4,        // no path from the start to any view point: excluded from means
 };
 std::string_view toString(FailureReason reason);  // "", "step_limit", "stopped_far", ...
+// The reason toString names; nullopt for any other name.
+std::optional<FailureReason> failureReasonFromString(std::string_view name);
 
 // The pure metric functions. Distances in metres; a non-finite distance means "no path".
 bool cowSuccess(bool stopped, float goal_distance_m, bool goal_visible,
@@ -110,36 +111,6 @@ struct EpisodeResult {
 // The metrics of one episode. NaN distances are treated as +inf (no path).
 EpisodeResult evaluateEpisode(const EpisodeMeasurements& m, SuccessDefinition headline,
                               const SuccessThresholds& thresholds = {});
-
-// One line of JSON, no newline, keys in this order: episode_id, scene, category, success_cow,
-// success_habitat, spl, soft_spl, distance_to_goal, steps, path_length, geodesic_start,
-// action_success_rate, stopped, failure_reason. Floats are the shortest decimal that reads back
-// to the same float; infinite distances are null.
-std::string toJsonLine(const EpisodeResult& result);
-// The inverse. Any key order; a missing, repeated or unknown key, a wrong type, an unknown
-// failure reason or anything but one flat object raises cow::Error(where, ...), `where` being
-// "file:line".
-EpisodeResult parseJsonLine(std::string_view line, const std::string& where);
-
-// Every result of an episodes.jsonl, in file order; blank lines are skipped. A malformed line
-// or a repeated episode id raises cow::Error("path:line", ...); a missing file raises too.
-std::vector<EpisodeResult> readEpisodes(const std::filesystem::path& path);
-// Writes results as episodes.jsonl lines (replacing the file).
-void writeEpisodes(const std::filesystem::path& path, const std::vector<EpisodeResult>& results);
-
-// An episodes.jsonl open for appending: each write() is one line, flushed at once so that an
-// interrupted run keeps every finished episode (--resume reads them back).
-class EpisodeLog {
- public:
-  // Creates the file if needed; cow::Error(path, ...) when it cannot be opened.
-  explicit EpisodeLog(const std::filesystem::path& path);
-  void write(const EpisodeResult& result);
-  const std::filesystem::path& path() const { return path_; }
-
- private:
-  std::filesystem::path path_;
-  std::ofstream out_;
-};
 
 // The accumulation system.
 // Adds the components/metrics.hpp columns (all zero, episodes "running").

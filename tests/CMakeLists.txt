@@ -9,6 +9,7 @@ function(cow_add_test_binary name)
 endfunction()
 
 add_subdirectory(engine)
+add_subdirectory(json)
 add_subdirectory(nn)
 add_subdirectory(scenes)
 add_subdirectory(systems)

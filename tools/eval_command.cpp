@@ -18,6 +18,7 @@
 #include "engine/error.hpp"
 #include "engine/log.hpp"
 #include "engine/threads.hpp"
+#include "io/episodes.hpp"
 #include "io/report.hpp"
 #include "io/summary.hpp"
 #include "io/video.hpp"

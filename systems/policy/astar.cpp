@@ -11,26 +11,20 @@
 namespace cow {
 
 struct AStarWorkspace::State {
-  // [kMapCells] each. A cell's g/f/parent/heap position are valid when seen[cell] == stamp;
+  // [cells] each. A cell's g/f/parent/heap position are valid when seen[cell] == stamp;
   // it is settled (final cost) when settled[cell] == stamp; a goal when goal[cell] == stamp.
   std::vector<int32_t> g, f, parent, heap_pos, heap, trace;
   std::vector<uint32_t> seen, settled, goal, avoid;
   uint32_t stamp = 0;
   int32_t heap_size = 0;
 
-  State()
-      : g(kMapCells),
-        f(kMapCells),
-        parent(kMapCells),
-        heap_pos(kMapCells),
-        heap(kMapCells),
-        trace(kMapCells),
-        seen(kMapCells, 0),
-        settled(kMapCells, 0),
-        goal(kMapCells, 0),
-        avoid(kMapCells, 0) {}
-
-  void nextSearch() {
+  void nextSearch(int32_t cells) {
+    if (g.size() != static_cast<size_t>(cells)) {
+      const auto n = static_cast<size_t>(cells);
+      for (auto* v : {&g, &f, &parent, &heap_pos, &heap, &trace}) v->assign(n, 0);
+      for (auto* v : {&seen, &settled, &goal, &avoid}) v->assign(n, 0u);
+      stamp = 0;
+    }
     if (++stamp == 0) {  // wrapped: old stamps would look current
       std::fill(seen.begin(), seen.end(), 0u);
       std::fill(settled.begin(), settled.end(), 0u);
@@ -92,21 +86,22 @@ AStarWorkspace::AStarWorkspace() : state_(std::make_unique<State>()) {}
 AStarWorkspace::~AStarWorkspace() = default;
 
 int32_t AStarWorkspace::settledCost(int32_t cell) const {
-  COW_ASSERT(cell >= 0 && cell < kMapCells);
+  COW_ASSERT(cell >= 0 && static_cast<size_t>(cell) < state_->g.size());
   return state_->settled[cell] == state_->stamp && state_->stamp != 0 ? state_->g[cell] : -1;
 }
 
-int32_t worldToCell(Vec2f origin, float x, float z) {
-  const float col = std::floor((x - origin.x) / kMapCell);
-  const float row = std::floor((z - origin.y) / kMapCell);
+int32_t worldToCell(const MapGrid& grid, Vec2f origin, float x, float z) {
+  const float col = std::floor((x - origin.x) / grid.cell_m);
+  const float row = std::floor((z - origin.y) / grid.cell_m);
+  const auto size = static_cast<float>(grid.size);
   // NaN fails both comparisons and lands off the grid too.
-  if (!(col >= 0 && col < kMapSize && row >= 0 && row < kMapSize)) return -1;
-  return cellIndex(static_cast<int32_t>(col), static_cast<int32_t>(row));
+  if (!(col >= 0 && col < size && row >= 0 && row < size)) return -1;
+  return grid.index(static_cast<int32_t>(col), static_cast<int32_t>(row));
 }
 
-Vec2f cellCentre(Vec2f origin, int32_t cell) {
-  return {origin.x + (static_cast<float>(cellCol(cell)) + 0.5f) * kMapCell,
-          origin.y + (static_cast<float>(cellRow(cell)) + 0.5f) * kMapCell};
+Vec2f cellCentre(const MapGrid& grid, Vec2f origin, int32_t cell) {
+  return {origin.x + (static_cast<float>(grid.col(cell)) + 0.5f) * grid.cell_m,
+          origin.y + (static_cast<float>(grid.row(cell)) + 0.5f) * grid.cell_m};
 }
 
 namespace {
@@ -119,8 +114,7 @@ int32_t octile(int32_t dx, int32_t dy) {
 // Bounding box of the goals in cells, inclusive; the heuristic is the octile distance to it.
 struct Box {
   int32_t col0 = 0, col1 = -1, row0 = 0, row1 = -1;
-  int32_t distance(int32_t cell) const {
-    const int32_t c = cellCol(cell), r = cellRow(cell);
+  int32_t distance(int32_t c, int32_t r) const {
     const int32_t dx = std::max({0, col0 - c, c - col1});
     const int32_t dy = std::max({0, row0 - r, r - row1});
     return octile(dx, dy);
@@ -135,10 +129,11 @@ constexpr int32_t kDy[8] = {0, 0, 1, -1, 1, 1, -1, -1};
 // Returns the goal popped first, or -1.
 int32_t search(const PlanGrid& grid, int32_t start, bool with_goals, const Box& box,
                AStarWorkspace::State& s) {
+  const MapGrid& layout = grid.layout;
   const bool start_blocked = !grid.passable(start);
-  const int32_t start_col = cellCol(start), start_row = cellRow(start);
+  const int32_t start_col = layout.col(start), start_row = layout.row(start);
   auto open = [&](int32_t col, int32_t row) {
-    const int32_t cell = cellIndex(col, row);
+    const int32_t cell = layout.index(col, row);
     if (s.avoid[cell] == s.stamp) return false;
     if (grid.passable(cell)) return true;
     return start_blocked && grid.occupancy[cell] == static_cast<uint8_t>(MapCell::kFree) &&
@@ -148,27 +143,28 @@ int32_t search(const PlanGrid& grid, int32_t start, bool with_goals, const Box& 
 
   s.seen[start] = s.stamp;
   s.g[start] = 0;
-  s.f[start] = with_goals ? box.distance(start) : 0;
+  s.f[start] = with_goals ? box.distance(start_col, start_row) : 0;
   s.parent[start] = -1;
   s.push(start);
   while (s.heap_size > 0) {
     const int32_t cell = s.pop();
     s.settled[cell] = s.stamp;
     if (with_goals && s.goal[cell] == s.stamp) return cell;
-    const int32_t col = cellCol(cell), row = cellRow(cell);
+    // One division for both coordinates.
+    const int32_t row = cell / layout.size, col = cell - row * layout.size;
     for (int k = 0; k < 8; ++k) {
       const int32_t nc = col + kDx[k], nr = row + kDy[k];
-      if (nc < 0 || nc >= kMapSize || nr < 0 || nr >= kMapSize) continue;
+      if (!layout.contains(nc, nr)) continue;
       if (!open(nc, nr)) continue;
       const bool diagonal = k >= 4;
       if (diagonal && (!open(nc, row) || !open(col, nr))) continue;
-      const int32_t next = cellIndex(nc, nr);
+      const int32_t next = layout.index(nc, nr);
       if (s.settled[next] == s.stamp) continue;
       const int32_t g = s.g[cell] + (diagonal ? kDiagonalCost : kStraightCost);
       if (s.seen[next] != s.stamp) {
         s.seen[next] = s.stamp;
         s.g[next] = g;
-        s.f[next] = g + (with_goals ? box.distance(next) : 0);
+        s.f[next] = g + (with_goals ? box.distance(nc, nr) : 0);
         s.parent[next] = cell;
         s.push(next);
       } else if (g < s.g[next]) {
@@ -184,30 +180,32 @@ int32_t search(const PlanGrid& grid, int32_t start, bool with_goals, const Box& 
 
 }  // namespace
 
-int32_t octileCost(int32_t a, int32_t b) {
-  return octile(std::abs(cellCol(a) - cellCol(b)), std::abs(cellRow(a) - cellRow(b)));
+int32_t octileCost(const MapGrid& grid, int32_t a, int32_t b) {
+  return octile(std::abs(grid.col(a) - grid.col(b)), std::abs(grid.row(a) - grid.row(b)));
 }
 
 PathResult planPath(const PlanGrid& grid, int32_t start, std::span<const int32_t> goals,
                     AStarWorkspace& workspace, std::span<int32_t> path,
                     std::span<const int32_t> avoid) {
-  COW_ASSERT(start >= 0 && start < kMapCells);
+  const MapGrid& layout = grid.layout;
+  const int32_t cells = layout.cells();
+  COW_ASSERT(start >= 0 && start < cells);
   AStarWorkspace::State& s = workspace.state();
-  s.nextSearch();
+  s.nextSearch(cells);
   PathResult result;
   if (goals.empty()) return result;
   for (const int32_t cell : avoid) {
-    COW_ASSERT(cell >= 0 && cell < kMapCells);
+    COW_ASSERT(cell >= 0 && cell < cells);
     s.avoid[cell] = s.stamp;
   }
-  Box box{kMapSize, -1, kMapSize, -1};
+  Box box{layout.size, -1, layout.size, -1};
   for (const int32_t goal : goals) {
-    COW_ASSERT(goal >= 0 && goal < kMapCells);
+    COW_ASSERT(goal >= 0 && goal < cells);
     s.goal[goal] = s.stamp;
-    box.col0 = std::min(box.col0, cellCol(goal));
-    box.col1 = std::max(box.col1, cellCol(goal));
-    box.row0 = std::min(box.row0, cellRow(goal));
-    box.row1 = std::max(box.row1, cellRow(goal));
+    box.col0 = std::min(box.col0, layout.col(goal));
+    box.col1 = std::max(box.col1, layout.col(goal));
+    box.row0 = std::min(box.row0, layout.row(goal));
+    box.row1 = std::max(box.row1, layout.row(goal));
   }
   const int32_t goal = search(grid, start, true, box, s);
   if (goal < 0) return result;
@@ -225,9 +223,9 @@ PathResult planPath(const PlanGrid& grid, int32_t start, std::span<const int32_t
 }
 
 void costField(const PlanGrid& grid, int32_t start, AStarWorkspace& workspace) {
-  COW_ASSERT(start >= 0 && start < kMapCells);
+  COW_ASSERT(start >= 0 && start < grid.layout.cells());
   AStarWorkspace::State& s = workspace.state();
-  s.nextSearch();
+  s.nextSearch(grid.layout.cells());
   search(grid, start, false, Box{}, s);
 }
 

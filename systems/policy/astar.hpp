@@ -12,8 +12,6 @@
 
 namespace cow {
 
-inline constexpr int32_t kMapCells = kMapSize * kMapSize;
-
 // Move costs in thousandths of a cell side (1 and sqrt(2) to 3e-4): integers, so that paths of
 // equal length tie exactly and the tie-breaking, not rounding, decides between them.
 inline constexpr int32_t kStraightCost = 1000;
@@ -24,22 +22,19 @@ inline constexpr int32_t kDiagonalCost = 1414;
 // covers can still step out of it.
 inline constexpr int32_t kStartEscapeCells = 2;
 
-// Cell index = row * kMapSize + column (row = +Z, column = +X).
-inline int32_t cellIndex(int32_t col, int32_t row) { return row * kMapSize + col; }
-inline int32_t cellCol(int32_t cell) { return cell % kMapSize; }
-inline int32_t cellRow(int32_t cell) { return cell / kMapSize; }
-
+// Cells are flat indices (MapGrid::index: row = +Z, column = +X).
 // The cell holding world point (x, z), -1 when it is off the grid; origin = kMapOrigin.
-int32_t worldToCell(Vec2f origin, float x, float z);
+int32_t worldToCell(const MapGrid& grid, Vec2f origin, float x, float z);
 // World (x, z) of a cell's centre.
-Vec2f cellCentre(Vec2f origin, int32_t cell);
+Vec2f cellCentre(const MapGrid& grid, Vec2f origin, int32_t cell);
 
 // Cost of the shortest 8-connected path between two cells on an empty grid (the octile
 // distance), in kStraightCost units.
-int32_t octileCost(int32_t a, int32_t b);
+int32_t octileCost(const MapGrid& grid, int32_t a, int32_t b);
 
-// Read-only view of one slot's map: occupancy (MapCell) and blocked, kMapCells each.
+// Read-only view of one slot's map: occupancy (MapCell) and blocked, layout.cells() each.
 struct PlanGrid {
+  MapGrid layout;
   const uint8_t* occupancy = nullptr;
   const uint8_t* blocked = nullptr;
 
@@ -53,12 +48,13 @@ struct PathResult {
   int32_t length = 0;  // cells on the path, start and goal included; 0 when none
   int32_t cost = 0;    // kStraightCost units
   bool found() const { return goal >= 0; }
-  float metres() const { return static_cast<float>(cost) * (kMapCell / kStraightCost); }
+  float metres(float cell_m) const { return static_cast<float>(cost) * (cell_m / kStraightCost); }
 };
 
-// Search state for one thread (about 2 MiB): costs, parents, the binary heap (a fixed array of
-// kMapCells entries with each cell's heap position for decrease-key) and generation stamps, so
-// that a new search clears nothing.
+// Search state for one thread (40 bytes a cell, 2.6 MB at 256 x 256): costs, parents, the binary
+// heap (a fixed array of a cell each with each cell's heap position for decrease-key) and
+// generation stamps, so that a new search clears nothing. Sized by the first search (and again
+// for a grid of another size).
 class AStarWorkspace {
  public:
   AStarWorkspace();

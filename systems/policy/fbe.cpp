@@ -17,35 +17,41 @@
 
 namespace cow {
 
-FrontierWorkspace::FrontierWorkspace()
-    : cells(kMapCells), clusters(kMapCells), mark(kMapCells), queue(kMapCells) {}
-
 int32_t findFrontiers(const PlanGrid& grid, int32_t min_cells, FrontierWorkspace& frontiers) {
   constexpr uint8_t kUnknown = static_cast<uint8_t>(MapCell::kUnknown);
   constexpr uint8_t kFree = static_cast<uint8_t>(MapCell::kFree);
+  const MapGrid& layout = grid.layout;
+  const int32_t size = layout.size, total = layout.cells();
+  if (frontiers.mark.size() != static_cast<size_t>(total)) {
+    const auto n = static_cast<size_t>(total);
+    frontiers.cells.resize(n);
+    frontiers.clusters.resize(n);
+    frontiers.mark.resize(n);
+    frontiers.queue.resize(n);
+  }
   // mark: 0 = not a frontier, 1 = a frontier not yet in a cluster, 2 = in one.
   uint8_t* mark = frontiers.mark.data();
-  std::memset(mark, 0, kMapCells);
-  for (int32_t row = 0; row < kMapSize; ++row) {
-    const uint8_t* occ = grid.occupancy + row * kMapSize;
+  std::memset(mark, 0, static_cast<size_t>(total));
+  for (int32_t row = 0; row < size; ++row) {
+    const uint8_t* occ = grid.occupancy + row * size;
     // Most rows of a young map hold no free cell at all: skip them in one vector pass.
     bool any_free = false;
-    for (int32_t col = 0; col < kMapSize; ++col) any_free |= occ[col] == kFree;
+    for (int32_t col = 0; col < size; ++col) any_free |= occ[col] == kFree;
     if (!any_free) continue;
-    uint8_t* m = mark + row * kMapSize;
-    for (int32_t col = 0; col < kMapSize; ++col) {
+    uint8_t* m = mark + row * size;
+    for (int32_t col = 0; col < size; ++col) {
       if (occ[col] != kFree) continue;
       m[col] = (col > 0 && occ[col - 1] == kUnknown) ||
-               (col + 1 < kMapSize && occ[col + 1] == kUnknown) ||
-               (row > 0 && occ[col - kMapSize] == kUnknown) ||
-               (row + 1 < kMapSize && occ[col + kMapSize] == kUnknown);
+               (col + 1 < size && occ[col + 1] == kUnknown) ||
+               (row > 0 && occ[col - size] == kUnknown) ||
+               (row + 1 < size && occ[col + size] == kUnknown);
     }
   }
 
   int32_t cell_count = 0, cluster_count = 0;
   int32_t* cells = frontiers.cells.data();
   int32_t* queue = frontiers.queue.data();
-  for (int32_t seed = 0; seed < kMapCells; ++seed) {
+  for (int32_t seed = 0; seed < total; ++seed) {
     if (mark[seed] != 1) continue;
     const int32_t first = cell_count;
     int32_t head = 0, tail = 0;
@@ -54,12 +60,12 @@ int32_t findFrontiers(const PlanGrid& grid, int32_t min_cells, FrontierWorkspace
     while (head < tail) {
       const int32_t cell = queue[head++];
       cells[cell_count++] = cell;
-      const int32_t col = cellCol(cell), row = cellRow(cell);
+      const int32_t col = layout.col(cell), row = layout.row(cell);
       for (int32_t dy = -1; dy <= 1; ++dy) {
         for (int32_t dx = -1; dx <= 1; ++dx) {
           const int32_t nc = col + dx, nr = row + dy;
-          if (nc < 0 || nc >= kMapSize || nr < 0 || nr >= kMapSize) continue;
-          const int32_t next = cellIndex(nc, nr);
+          if (!layout.contains(nc, nr)) continue;
+          const int32_t next = layout.index(nc, nr);
           if (mark[next] != 1) continue;
           mark[next] = 2;
           queue[tail++] = next;
@@ -74,8 +80,8 @@ int32_t findFrontiers(const PlanGrid& grid, int32_t min_cells, FrontierWorkspace
     std::sort(cells + first, cells + cell_count);
     float sum_col = 0, sum_row = 0;
     for (int32_t i = first; i < cell_count; ++i) {
-      sum_col += static_cast<float>(cellCol(cells[i]));
-      sum_row += static_cast<float>(cellRow(cells[i]));
+      sum_col += static_cast<float>(layout.col(cells[i]));
+      sum_row += static_cast<float>(layout.row(cells[i]));
     }
     FrontierCluster& c = frontiers.clusters[static_cast<size_t>(cluster_count++)];
     c.first = first;
@@ -129,11 +135,11 @@ Action steerToward(const Pose& pose, Vec2f target, float turn_threshold_rad) {
   return Action::kMoveForward;
 }
 
-int32_t waypointIndex(Vec2f origin, std::span<const int32_t> path, Vec2f position,
-                      float lookahead_m) {
+int32_t waypointIndex(const MapGrid& grid, Vec2f origin, std::span<const int32_t> path,
+                      Vec2f position, float lookahead_m) {
   COW_ASSERT(!path.empty());
   for (size_t i = 0; i < path.size(); ++i)
-    if (length(cellCentre(origin, path[i]) - position) > lookahead_m)
+    if (length(cellCentre(grid, origin, path[i]) - position) > lookahead_m)
       return static_cast<int32_t>(i);
   return static_cast<int32_t>(path.size()) - 1;
 }
@@ -143,7 +149,7 @@ namespace {
 struct Workspace {
   AStarWorkspace search;
   FrontierWorkspace frontiers;
-  std::vector<int32_t> goals = std::vector<int32_t>(kMapCells);
+  std::vector<int32_t> goals;  // a cell each, sized with the grid
 };
 
 // The columns the policy touches, looked up once per tick.
@@ -203,11 +209,10 @@ namespace {
 // The first cell of the largest saliency, in index order. Saliency is >= 0, and the bits of
 // non-negative floats order as the floats do, so the max is an integer max (vectorised), and
 // only a few cells are compared as floats; negative (bad) values never win over 0.
-int32_t saliencyPeak(const float* saliency) {
+int32_t saliencyPeak(const float* saliency, int32_t cells) {
   int32_t best = 0;
-  for (int32_t i = 0; i < kMapCells; ++i)
-    best = std::max(best, std::bit_cast<int32_t>(saliency[i]));
-  for (int32_t i = 0; i < kMapCells; ++i)
+  for (int32_t i = 0; i < cells; ++i) best = std::max(best, std::bit_cast<int32_t>(saliency[i]));
+  for (int32_t i = 0; i < cells; ++i)
     if (std::bit_cast<int32_t>(saliency[i]) == best) return i;
   return 0;
 }
@@ -221,19 +226,21 @@ Action followPath(const FbeConfig& config, const PathResult& result, std::span<i
   const Vec2f position{pose.position.x, pose.position.z};
   // After a bump: the next cell beyond the agent's own (whose centre is within half a
   // diagonal), following the corner-respecting grid path instead of cutting across.
-  const float lookahead = bumped ? 0.75f * kMapCell : config.lookahead_m;
+  const MapGrid& grid = config.grid;
+  const float lookahead = bumped ? 0.75f * grid.cell_m : config.lookahead_m;
   Vec2f target = fallback;
   if (path_length > 1) {
     const auto stored = path.first(static_cast<size_t>(path_length));
-    target = cellCentre(
-        origin, stored[static_cast<size_t>(waypointIndex(origin, stored, position, lookahead))]);
+    const int32_t waypoint = waypointIndex(grid, origin, stored, position, lookahead);
+    target = cellCentre(grid, origin, stored[static_cast<size_t>(waypoint)]);
   }
   return steerToward(pose, target, degToRad(config.turn_threshold_deg));
 }
 
 void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, int32_t slot) {
+  const MapGrid& layout = config.grid;
   const size_t s = static_cast<size_t>(slot);
-  const size_t map_offset = s * kMapCells;
+  const size_t map_offset = s * static_cast<size_t>(layout.cells());
   int32_t& mode = c.mode[s];
   int32_t& spin_left = c.spin_left[s];
   int32_t& goal = c.goal[s];
@@ -253,8 +260,8 @@ void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, int32_
   const Pose pose = c.pose[s];
   const Vec2f origin = c.origin[s];
   const Vec2f position{pose.position.x, pose.position.z};
-  const PlanGrid grid{c.occupancy.data() + map_offset, c.blocked.data() + map_offset};
-  const int32_t start = worldToCell(origin, position.x, position.y);
+  const PlanGrid grid{layout, c.occupancy.data() + map_offset, c.blocked.data() + map_offset};
+  const int32_t start = worldToCell(layout, origin, position.x, position.y);
   if (start < 0) {
     act(Action::kStop);
     return;
@@ -268,9 +275,9 @@ void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, int32_
     if (failed || length(position - before) < 0.5f * config.forward_m) {
       bumped = true;
       const Vec3f ahead = forwardOf(pose.yaw);
-      for (const float d : {kMapCell, 2.0f * kMapCell}) {
+      for (const float d : {layout.cell_m, 2.0f * layout.cell_m}) {
         const int32_t cell =
-            worldToCell(origin, position.x + ahead.x * d, position.y + ahead.z * d);
+            worldToCell(layout, origin, position.x + ahead.x * d, position.y + ahead.z * d);
         if (cell < 0 || cell == start) continue;
         c.bumps[s * kFbeBumpCapacity + static_cast<size_t>(c.bump_count[s] % kFbeBumpCapacity)] =
             cell;
@@ -283,7 +290,7 @@ void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, int32_
 
   // The saliency peak: the first cell of the largest value, in index order.
   const float* saliency = c.saliency.data() + map_offset;
-  const int32_t peak = saliencyPeak(saliency);
+  const int32_t peak = saliencyPeak(saliency, layout.cells());
   const float peak_value = saliency[peak];
   const bool fired = !c.fired.empty() && c.fired[s] != 0;
   const bool was_exploiting = mode == static_cast<int32_t>(FbeMode::kExploit);
@@ -293,7 +300,7 @@ void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, int32_
   if (exploit) {
     mode = static_cast<int32_t>(FbeMode::kExploit);
     goal = peak;
-    const Vec2f peak_xz = cellCentre(origin, peak);
+    const Vec2f peak_xz = cellCentre(layout, origin, peak);
     if (length(peak_xz - position) <= config.stop_distance_m) {
       const Action a = steerToward(pose, peak_xz, degToRad(config.turn_threshold_deg));
       act(a == Action::kMoveForward ? Action::kStop : a);
@@ -301,15 +308,15 @@ void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, int32_
     }
     // Goal cells: passable and near enough that standing in one (anywhere in the cell) is
     // within stop_distance_m of the peak's centre.
-    const float radius = config.stop_distance_m - kMapCell;
-    const int32_t reach = static_cast<int32_t>(std::ceil(radius / kMapCell));
-    const int32_t pc = cellCol(peak), pr = cellRow(peak);
+    const float radius = config.stop_distance_m - layout.cell_m;
+    const int32_t reach = static_cast<int32_t>(std::ceil(radius / layout.cell_m));
+    const int32_t pc = layout.col(peak), pr = layout.row(peak);
+    const int32_t last = layout.size - 1;
     int32_t goal_count = 0;
-    for (int32_t row = std::max(0, pr - reach); row <= std::min(kMapSize - 1, pr + reach); ++row) {
-      for (int32_t col = std::max(0, pc - reach); col <= std::min(kMapSize - 1, pc + reach);
-           ++col) {
-        const int32_t cell = cellIndex(col, row);
-        if (grid.passable(cell) && length(cellCentre(origin, cell) - peak_xz) <= radius)
+    for (int32_t row = std::max(0, pr - reach); row <= std::min(last, pr + reach); ++row) {
+      for (int32_t col = std::max(0, pc - reach); col <= std::min(last, pc + reach); ++col) {
+        const int32_t cell = layout.index(col, row);
+        if (grid.passable(cell) && length(cellCentre(layout, origin, cell) - peak_xz) <= radius)
           ws.goals[static_cast<size_t>(goal_count++)] = cell;
       }
     }
@@ -330,7 +337,7 @@ void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, int32_
     for (int32_t i = cluster.first; i < cluster.first + cluster.count; ++i) {
       const int32_t cell = ws.frontiers.cells[static_cast<size_t>(i)];
       if (grid.passable(cell) &&
-          length(cellCentre(origin, cell) - position) > config.min_frontier_distance_m)
+          length(cellCentre(layout, origin, cell) - position) > config.min_frontier_distance_m)
         ws.goals[static_cast<size_t>(goal_count++)] = cell;
     }
   }
@@ -347,7 +354,7 @@ void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, int32_
   }
   mode = static_cast<int32_t>(FbeMode::kExplore);
   goal = result.goal;
-  act(followPath(config, result, path, path_length, pose, origin, cellCentre(origin, goal),
+  act(followPath(config, result, path, path_length, pose, origin, cellCentre(layout, origin, goal),
                  bumped));
 }
 
@@ -393,13 +400,15 @@ int64_t fbePolicySystem(const FbeConfig& config, FbeScratch& scratch, Table& tab
   c.prev_action = table.get(kFbePrevAction);
   c.prev_pose = table.get(kFbePrevPose);
   if (table.has(kActionFailed.name)) c.failed = read.get(kActionFailed);
-  COW_ASSERT(c.occupancy.size() == static_cast<size_t>(table.capacity()) * kMapCells);
+  const auto cells = static_cast<size_t>(config.grid.cells());
+  COW_ASSERT(c.occupancy.size() == static_cast<size_t>(table.capacity()) * cells);
 
   tbb::parallel_for(
       tbb::blocked_range<int32_t>(0, count, 1), [&](const tbb::blocked_range<int32_t>& range) {
         const int thread = tbb::this_task_arena::current_thread_index();
         COW_ASSERT(thread >= 0 && static_cast<size_t>(thread) < impl.workspaces.size());
         Workspace& ws = *impl.workspaces[static_cast<size_t>(thread)];
+        if (ws.goals.size() != cells) ws.goals.resize(cells);
         for (int32_t i = range.begin(); i != range.end(); ++i) {
           const size_t slot = static_cast<size_t>(impl.active[static_cast<size_t>(i)]);
           policySlot(config, ws, c, static_cast<int32_t>(slot));

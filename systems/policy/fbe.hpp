@@ -29,6 +29,7 @@ struct FbeConfig {
   float saliency_threshold = 0.5f;
   float stop_distance_m = 1.0f;  // STOP within this distance of the saliency peak, facing it
   float forward_m = 0.25f;       // MOVE_FORWARD's step; moving under half of it is a bump
+  MapGrid grid;                  // the map's cell size and side (the mapping system's)
 };
 
 // A frontier cluster: an 8-connected set of frontier cells (free cells with an unknown
@@ -42,9 +43,9 @@ struct FrontierCluster {
   int32_t cost = -1;    // path cost to target in kStraightCost units, -1 when unreachable
 };
 
-// Frontier buffers for one thread, allocated once (kMapCells entries each).
+// Frontier buffers for one thread, a cell each, sized by the first search (and again for a grid
+// of another size).
 struct FrontierWorkspace {
-  FrontierWorkspace();
   std::vector<int32_t> cells;             // frontier cells grouped by cluster
   std::vector<FrontierCluster> clusters;  // clusters[0, cluster_count)
   std::vector<uint8_t> mark;              // per cell: frontier flags (work array)
@@ -69,8 +70,8 @@ float headingError(const Pose& pose, Vec2f target);
 Action steerToward(const Pose& pose, Vec2f target, float turn_threshold_rad);
 // The index in `path` of the waypoint: its first cell whose centre is farther than lookahead_m
 // from `position` (world x, z); the last cell when none is. `path` must not be empty.
-int32_t waypointIndex(Vec2f origin, std::span<const int32_t> path, Vec2f position,
-                      float lookahead_m);
+int32_t waypointIndex(const MapGrid& grid, Vec2f origin, std::span<const int32_t> path,
+                      Vec2f position, float lookahead_m);
 
 // Per-thread workspaces for the policy (one per TBB worker of the current arena) and the
 // active-slot list: allocated once, reused every tick.

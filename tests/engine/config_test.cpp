@@ -216,8 +216,10 @@ TEST(Config, BadOverridesErrorAndLeaveTheConfigAlone) {
   EXPECT_TRUE(contains(m, "override 'sensor_noise.rgb=true': not yet available")) << m;
   m = bad("sensor_noise.depth=true");
   EXPECT_TRUE(contains(m, "override 'sensor_noise.depth=true': not yet available")) << m;
-  m = bad("map_cell_m=0.05");
-  EXPECT_TRUE(contains(m, "override 'map_cell_m=0.05': only 0.125 is available")) << m;
+  m = bad("map_cell_m=0.02");
+  EXPECT_TRUE(contains(m, "override 'map_cell_m=0.02': must be >= 0.05 and <= 0.5")) << m;
+  m = bad("map_cell_m=1");
+  EXPECT_TRUE(contains(m, "must be >= 0.05 and <= 0.5, got 1")) << m;
   m = bad("headline_success=spl");
   EXPECT_TRUE(contains(m, "unknown value 'spl' (known: cow, habitat)")) << m;
   m = bad("sensor_noise.rgb=maybe");

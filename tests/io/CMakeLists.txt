@@ -1,4 +1,5 @@
 cow_add_test_binary(cow_io_tests
+  episodes_test.cpp
   summary_test.cpp
 )
 target_link_libraries(cow_io_tests PRIVATE cow_io)

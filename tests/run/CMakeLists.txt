@@ -3,4 +3,4 @@ cow_add_test_binary(cow_run_tests
   evaluator_test.cpp
   config_truth_test.cpp
 )
-target_link_libraries(cow_run_tests PRIVATE cow_run)
+target_link_libraries(cow_run_tests PRIVATE cow_run cow_io)

@@ -2,6 +2,7 @@
 // (navigationSetupFor is the one place that derives them).
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <map>
 #include <string>
 #include <vector>
@@ -9,6 +10,7 @@
 #include "components/action.hpp"
 #include "components/episode.hpp"
 #include "components/explore.hpp"
+#include "components/map.hpp"
 #include "run/evaluator.hpp"
 #include "run/houses.hpp"
 #include "run/world.hpp"
@@ -132,6 +134,56 @@ TEST(ConfigTruth, ForwardStepReachesThePolicy) {
   Config config = baseConfig();
   config.actions.forward_m = 0.4f;
   EXPECT_FLOAT_EQ(navigationSetupFor(config).fbe.forward_m, 0.4f);
+}
+
+TEST(ConfigTruth, MapCellSetsTheGridOfEveryMap) {
+  const testing::Apartment& a = apartment();
+  // Square metres of floor the map knows to be free after the opening spin.
+  const auto free_area_after_spin = [&](const Config& config) {
+    const NavigationSetup setup = navigationSetupFor(config);
+    OracleLocalizer oracle;
+    NavigationWorld world(setup, [&](const std::string&) { return a.scene; }, oracle,
+                          {"(nothing)"});
+    EXPECT_EQ(world.table().info(kMapOccupancy.name).elements_per_slot, setup.mapping.grid.cells());
+    ObjectNavEpisode episode = a.sampled.episodes[0];
+    episode.object_category = "(nothing)";
+    world.start(0, 0, episode, {});
+    for (int32_t tick = 0; tick <= setup.fbe.spin_turns; ++tick) {
+      world.simulate();
+      world.decide();
+    }
+    int32_t free = 0;
+    for (const uint8_t cell : world.table().slot(kMapOccupancy, 0))
+      free += cell == static_cast<uint8_t>(MapCell::kFree);
+    return static_cast<float>(free) * setup.mapping.grid.cell_m * setup.mapping.grid.cell_m;
+  };
+  Config fine = baseConfig();
+  fine.batch_size = 1;
+  Config coarse = fine;
+  coarse.map_cell_m = 0.25f;
+  const NavigationSetup setup = navigationSetupFor(coarse);
+  EXPECT_FLOAT_EQ(setup.mapping.grid.cell_m, 0.25f);
+  EXPECT_EQ(setup.mapping.grid.size, 128) << "the map still spans 32 m";
+  EXPECT_EQ(setup.fbe.grid.size, 128);
+  const float fine_area = free_area_after_spin(fine), coarse_area = free_area_after_spin(coarse);
+  EXPECT_GT(fine_area, 4.0f) << "of the 14.7 m2 navigable";
+  // The same floor seen at either resolution: about the same area, more at 0.25 m, where a cell
+  // only partly seen counts whole.
+  EXPECT_GT(coarse_area, fine_area * 0.9f);
+  EXPECT_LT(coarse_area, fine_area * 1.6f);
+  std::printf("free after the spin: %.2f m2 at 0.125 m, %.2f m2 at 0.25 m\n", fine_area,
+              coarse_area);
+
+  // Whole episodes: another map gives other paths, and the navigator still finds goals.
+  const std::map<int64_t, EpisodeResult> base = evaluate(baseConfig());
+  Config coarse_batch = baseConfig();
+  coarse_batch.map_cell_m = 0.25f;
+  const std::map<int64_t, EpisodeResult> other = evaluate(coarse_batch);
+  ASSERT_EQ(other.size(), base.size());
+  int32_t differs = 0;
+  for (const auto& [id, r] : other) differs += r.steps != base.at(id).steps;
+  EXPECT_GT(differs, 0);
+  EXPECT_GT(count(other, &EpisodeResult::success_cow), 0);
 }
 
 }  // namespace

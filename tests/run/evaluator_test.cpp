@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "components/episode.hpp"
+#include "io/episodes.hpp"
 #include "run/houses.hpp"
 #include "systems/localize/oracle.hpp"
 #include "tests/run/apartment.hpp"

@@ -10,6 +10,7 @@
 #include <optional>
 #include <vector>
 
+#include "io/episodes.hpp"
 #include "scenes/categories.hpp"
 #include "scenes/house_generator.hpp"
 #include "scenes/scene_builder.hpp"

@@ -191,7 +191,7 @@ TEST(EpisodeDataset, ErrorsNameTheFileAndTheField) {
     return t.replace(at, from.size(), to);
   };
   EXPECT_NE(errorOf("{\"episodes\": [").find("broken.json: malformed JSON"), std::string::npos);
-  EXPECT_EQ(errorOf("[]"), "broken.json: field (root): expected an object");
+  EXPECT_EQ(errorOf("[]"), "broken.json: field (root): expected an object, got array");
   EXPECT_EQ(errorOf("{}"), "broken.json: field episodes: missing");
   EXPECT_EQ(
       errorOf(replaced("\"start_position\": [0.5, 0.0720, 3.0]", "\"start_position\": [0.5, 3.0]")),

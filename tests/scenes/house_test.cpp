@@ -124,11 +124,11 @@ TEST(House, MistypedFieldIsNamed) {
   const std::string text = edited([](auto& j) { j["ceiling_height"] = "high"; });
   EXPECT_EQ(errorOf(text), "house.json: field ceiling_height: expected a number");
   const std::string pos = edited([](auto& j) { j["items"][0]["position"] = {1, 2}; });
-  EXPECT_EQ(errorOf(pos), "house.json: field items[0].position: expected 3 numbers");
+  EXPECT_EQ(errorOf(pos), "house.json: field items[0].position: expected 3 finite numbers");
   const std::string inst = edited([](auto& j) { j["items"][0]["instance"] = 7.5; });
   EXPECT_EQ(errorOf(inst), "house.json: field items[0].instance: expected an integer");
   const std::string root = "[1, 2]";
-  EXPECT_EQ(errorOf(root), "house.json: field (root): expected an object");
+  EXPECT_EQ(errorOf(root), "house.json: field (root): expected an object, got array");
 }
 
 TEST(House, InconsistentDocumentsAreRejected) {

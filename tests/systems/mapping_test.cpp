@@ -29,6 +29,8 @@
 namespace cow {
 namespace {
 
+const MapGrid kGrid;  // the default: 256 x 256 cells of 0.125 m
+
 // A box room, x in [-2, 2], z in [-3, 3], y in [0, 2.5] with a ceiling, and optional boxes.
 inline constexpr float kHalfX = 2.0f, kHalfZ = 3.0f, kTop = 2.5f;
 
@@ -87,12 +89,14 @@ struct World {
   Camera camera;
   MappingConfig config;
   Table table;
-  explicit World(int32_t capacity, Camera cam = {}) : camera(cam), table(capacity) {
+  explicit World(int32_t capacity, Camera cam = {}, MapGrid grid = kGrid)
+      : camera(cam), table(capacity) {
+    config.grid = grid;
     addRenderColumns(camera, table);
     table.add(kTruePose);
     table.add(kEstimatedPose);
     table.add(kActive);
-    addMapColumns(table);
+    addMapColumns(table, grid);
     for (int32_t s = 0; s < capacity; ++s) table.get(kActive)[s] = 1;
   }
   // Renders slot 0 at `truth` and maps it at `estimate`.
@@ -111,10 +115,10 @@ struct World {
     }
   }
   MapCell cell(int32_t slot, int32_t row, int32_t col) const {
-    return static_cast<MapCell>(table.slot(kMapOccupancy, slot)[row * kMapSize + col]);
+    return static_cast<MapCell>(table.slot(kMapOccupancy, slot)[config.grid.index(col, row)]);
   }
   bool blocked(int32_t slot, int32_t row, int32_t col) const {
-    return table.slot(kMapBlocked, slot)[row * kMapSize + col] != 0;
+    return table.slot(kMapBlocked, slot)[config.grid.index(col, row)] != 0;
   }
   Vec2f origin(int32_t slot) const { return table.get(kMapOrigin)[slot]; }
 };
@@ -123,8 +127,8 @@ struct World {
 // passes through it (within the room's span), it lies wholly inside, or wholly outside.
 enum class Place { kWall, kInside, kOutside };
 
-Place placeOf(Vec2f centre) {
-  const float half = 0.5f * kMapCell;
+Place placeOf(Vec2f centre, const MapGrid& grid = kGrid) {
+  const float half = 0.5f * grid.cell_m;
   const float lo_x = centre.x - half, hi_x = centre.x + half;
   const float lo_z = centre.y - half, hi_z = centre.y + half;
   const bool overlaps = hi_x > -kHalfX && lo_x < kHalfX && hi_z > -kHalfZ && lo_z < kHalfZ;
@@ -134,24 +138,25 @@ Place placeOf(Vec2f centre) {
 }
 
 bool overlapsFootprint(Vec2f centre, const Box& b) {
-  const float half = 0.5f * kMapCell;
+  const float half = 0.5f * kGrid.cell_m;
   return centre.x + half > b.lo.x && centre.x - half < b.hi.x && centre.y + half > b.lo.z &&
          centre.y - half < b.hi.z;
 }
 
 // The blocked layer as defined: some occupied cell's centre within `radius` of this one's.
-std::vector<uint8_t> bruteForceBlocked(std::span<const uint8_t> occupancy, float radius) {
+std::vector<uint8_t> bruteForceBlocked(std::span<const uint8_t> occupancy, float radius,
+                                       const MapGrid& g = kGrid) {
   std::vector<uint8_t> out(occupancy.size(), 0);
   const int reach = 4;
-  for (int r = 0; r < kMapSize; ++r)
-    for (int c = 0; c < kMapSize; ++c)
-      for (int dr = -reach; dr <= reach && !out[r * kMapSize + c]; ++dr)
+  for (int r = 0; r < g.size; ++r)
+    for (int c = 0; c < g.size; ++c)
+      for (int dr = -reach; dr <= reach && !out[g.index(c, r)]; ++dr)
         for (int dc = -reach; dc <= reach; ++dc) {
           const int rr = r + dr, cc = c + dc;
-          if (rr < 0 || rr >= kMapSize || cc < 0 || cc >= kMapSize) continue;
-          if (occupancy[rr * kMapSize + cc] != static_cast<uint8_t>(MapCell::kOccupied)) continue;
-          if (std::hypot(dr * kMapCell, dc * kMapCell) <= radius) {
-            out[r * kMapSize + c] = 1;
+          if (!g.contains(cc, rr)) continue;
+          if (occupancy[g.index(cc, rr)] != static_cast<uint8_t>(MapCell::kOccupied)) continue;
+          if (std::hypot(dr * g.cell_m, dc * g.cell_m) <= radius) {
+            out[g.index(c, r)] = 1;
             break;
           }
         }
@@ -164,7 +169,7 @@ TEST(MappingTest, ResetCentresTheGridOnTheStartAndCellHelpersInvertEachOther) {
   w.table.slot(kMapBlocked, 1)[77] = 1;
   w.table.slot(kMapSaliency, 1)[77] = 0.7f;
   const Pose start{{3.37f, 0.2f, -5.81f}, 1.0f};
-  resetMap(w.table, 1, start);
+  resetMap(w.table, 1, start, kGrid);
   for (uint8_t v : w.table.slot(kMapOccupancy, 1)) ASSERT_EQ(v, 0);
   for (uint8_t v : w.table.slot(kMapBlocked, 1)) ASSERT_EQ(v, 0);
   for (float v : w.table.slot(kMapSaliency, 1)) ASSERT_EQ(v, 0.0f);
@@ -173,81 +178,91 @@ TEST(MappingTest, ResetCentresTheGridOnTheStartAndCellHelpersInvertEachOther) {
   // 32 m a side around the start: the start sits half a cell past the grid's middle.
   EXPECT_NEAR(o.x, 3.37f - 16.0625f, 1e-5f);
   EXPECT_NEAR(o.y, -5.81f - 16.0625f, 1e-5f);
-  const MapIndex c = worldToMapIndex(o, start.position.x, start.position.z);
+  const MapIndex c = worldToMapIndex(kGrid, o, start.position.x, start.position.z);
   EXPECT_EQ(c.row, 128);
   EXPECT_EQ(c.col, 128);
-  const Vec2f centre = cellCentre(o, 128, 128);
+  const Vec2f centre = cellCentre(kGrid, o, 128, 128);
   EXPECT_NEAR(centre.x, start.position.x, 1e-5f);
   EXPECT_NEAR(centre.y, start.position.z, 1e-5f);
   // Column = +X, row = +Z.
-  const MapIndex east = worldToMapIndex(o, start.position.x + 1.0f, start.position.z);
+  const MapIndex east = worldToMapIndex(kGrid, o, start.position.x + 1.0f, start.position.z);
   EXPECT_EQ(east.col, 136);
   EXPECT_EQ(east.row, 128);
-  const MapIndex south = worldToMapIndex(o, start.position.x, start.position.z + 1.0f);
+  const MapIndex south = worldToMapIndex(kGrid, o, start.position.x, start.position.z + 1.0f);
   EXPECT_EQ(south.row, 136);
   for (int32_t r : {0, 5, 200, 255})
     for (int32_t col : {0, 17, 128, 255}) {
-      const Vec2f p = cellCentre(o, r, col);
-      const MapIndex back = worldToMapIndex(o, p.x, p.y);
+      const Vec2f p = cellCentre(kGrid, o, r, col);
+      const MapIndex back = worldToMapIndex(kGrid, o, p.x, p.y);
       EXPECT_EQ(back.row, r);
       EXPECT_EQ(back.col, col);
-      EXPECT_TRUE(inMap(back));
+      EXPECT_TRUE(inMap(kGrid, back));
     }
   // Rounds down, also left of the origin.
-  const MapIndex below = worldToMapIndex(Vec2f{0, 0}, -0.01f, -0.2f);
+  const MapIndex below = worldToMapIndex(kGrid, Vec2f{0, 0}, -0.01f, -0.2f);
   EXPECT_EQ(below.col, -1);
   EXPECT_EQ(below.row, -2);
-  EXPECT_FALSE(inMap(below));
-  EXPECT_FALSE(inMap({0, kMapSize}));
-  EXPECT_FALSE(inMap(worldToMapIndex(o, std::nanf(""), 1e30f)));
+  EXPECT_FALSE(inMap(kGrid, below));
+  EXPECT_FALSE(inMap(kGrid, {0, kGrid.size}));
+  EXPECT_FALSE(inMap(kGrid, worldToMapIndex(kGrid, o, std::nanf(""), 1e30f)));
 }
 
+// At the default 0.125 m cells and at two other sizes: the map's geometry is the grid's.
 TEST(MappingTest, SpinInABoxRoomMapsTheWallsOccupiedTheInsideFreeAndNothingBeyond) {
   const RenderScene room(boxRoom());
-  World w(1);
-  resetMap(w.table, 0, Pose{kStart, 0});
-  w.spin(room, kStart);
-  const Vec2f o = w.origin(0);
-  int wall_cells = 0, inside_cells = 0;
-  int wrong_wall = 0, wrong_inside = 0, wrong_outside = 0;
-  for (int32_t r = 0; r < kMapSize; ++r) {
-    for (int32_t c = 0; c < kMapSize; ++c) {
-      const MapCell got = w.cell(0, r, c);
-      // The ceiling (2.5 m) is above the 1.9 m limit: it must not show up as occupied.
-      switch (placeOf(cellCentre(o, r, c))) {
-        case Place::kWall:
-          ++wall_cells;
-          wrong_wall += got != MapCell::kOccupied;
-          break;
-        case Place::kInside:
-          ++inside_cells;
-          wrong_inside += got != MapCell::kFree;
-          break;
-        case Place::kOutside:
-          wrong_outside += got != MapCell::kUnknown;
-          break;
+  for (const float cell_m : {0.125f, 0.25f, 0.1f}) {
+    const MapGrid grid = mapGridFor(cell_m);
+    EXPECT_NEAR(static_cast<float>(grid.size) * cell_m, kMapExtentM, cell_m) << cell_m;
+    World w(1, Camera{}, grid);
+    resetMap(w.table, 0, Pose{kStart, 0}, grid);
+    w.spin(room, kStart);
+    const Vec2f o = w.origin(0);
+    EXPECT_EQ(worldToMapIndex(grid, o, kStart.x, kStart.z).row, grid.size / 2);
+    int wall_cells = 0, inside_cells = 0;
+    int wrong_wall = 0, wrong_inside = 0, wrong_outside = 0;
+    for (int32_t r = 0; r < grid.size; ++r) {
+      for (int32_t c = 0; c < grid.size; ++c) {
+        const MapCell got = w.cell(0, r, c);
+        // The ceiling (2.5 m) is above the 1.9 m limit: it must not show up as occupied.
+        switch (placeOf(cellCentre(grid, o, r, c), grid)) {
+          case Place::kWall:
+            ++wall_cells;
+            wrong_wall += got != MapCell::kOccupied;
+            break;
+          case Place::kInside:
+            ++inside_cells;
+            wrong_inside += got != MapCell::kFree;
+            break;
+          case Place::kOutside:
+            wrong_outside += got != MapCell::kUnknown;
+            break;
+        }
       }
     }
-  }
-  // 33 x 49 cells overlap the room: its outline crosses 2 * (33 + 49) - 4 of them.
-  EXPECT_EQ(wall_cells, 2 * (33 + 49) - 4);
-  EXPECT_EQ(inside_cells, 31 * 47);
-  EXPECT_EQ(wrong_wall, 0);
-  EXPECT_EQ(wrong_inside, 0);
-  EXPECT_EQ(wrong_outside, 0);
+    // The room's 4 x 6 m overlap (4 / cell + 1) x (6 / cell + 1) cells (33 x 49 at 0.125 m):
+    // its outline crosses the border ring of them.
+    const int across = static_cast<int>(std::lround(4.0f / cell_m)) + 1;
+    const int along = static_cast<int>(std::lround(6.0f / cell_m)) + 1;
+    EXPECT_EQ(wall_cells, 2 * (across + along) - 4) << cell_m;
+    EXPECT_EQ(inside_cells, (across - 2) * (along - 2)) << cell_m;
+    EXPECT_EQ(wrong_wall, 0) << cell_m;
+    EXPECT_EQ(wrong_inside, 0) << cell_m;
+    EXPECT_EQ(wrong_outside, 0) << cell_m;
 
-  // Blocked: every cell within the agent radius of an occupied one, incremental = definition.
-  const std::vector<uint8_t> expect =
-      bruteForceBlocked(w.table.slot(kMapOccupancy, 0), w.config.agent_radius);
-  const auto blocked = w.table.slot(kMapBlocked, 0);
-  EXPECT_TRUE(std::equal(blocked.begin(), blocked.end(), expect.begin()));
-  std::vector<uint8_t> recomputed(blocked.size());
-  inflateOccupancy(w.table.slot(kMapOccupancy, 0), w.config.agent_radius, recomputed);
-  EXPECT_EQ(recomputed, expect);
-  // At 0.18 m the disc is the 3x3 block: the cell diagonal to a wall corner is blocked.
-  const MapIndex corner = worldToMapIndex(o, -kHalfX, -kHalfZ);
-  EXPECT_TRUE(w.blocked(0, corner.row + 1, corner.col + 1));
-  EXPECT_FALSE(w.blocked(0, corner.row + 2, corner.col + 2));
+    // Blocked: every cell within the agent radius of an occupied one, incremental = definition.
+    const std::vector<uint8_t> expect =
+        bruteForceBlocked(w.table.slot(kMapOccupancy, 0), w.config.agent_radius, grid);
+    const auto blocked = w.table.slot(kMapBlocked, 0);
+    EXPECT_TRUE(std::equal(blocked.begin(), blocked.end(), expect.begin())) << cell_m;
+    std::vector<uint8_t> recomputed(blocked.size());
+    inflateOccupancy(grid, w.table.slot(kMapOccupancy, 0), w.config.agent_radius, recomputed);
+    EXPECT_EQ(recomputed, expect) << cell_m;
+    // The radius is metres: the cell inside the room's corner, one cell from both walls, is
+    // blocked at 0.125 m (0.18 m is the 3x3 block) and 0.1 m, not at 0.25 m (0.72 of a cell).
+    const MapIndex corner = worldToMapIndex(grid, o, -kHalfX, -kHalfZ);
+    EXPECT_EQ(w.blocked(0, corner.row + 1, corner.col + 1), cell_m < 0.18f) << cell_m;
+    EXPECT_FALSE(w.blocked(0, corner.row + 2, corner.col + 2)) << cell_m;
+  }
 }
 
 TEST(MappingTest, ABoxIsOccupiedWithABlockedRingAndHighThingsAreIgnored) {
@@ -256,13 +271,13 @@ TEST(MappingTest, ABoxIsOccupiedWithABlockedRingAndHighThingsAreIgnored) {
   const Box high{{-1.5f, 2.0f, -2.5f}, {-1.0f, 2.1f, -2.0f}};
   const RenderScene room(boxRoom({box, high}));
   World w(1);
-  resetMap(w.table, 0, Pose{kStart, 0});
+  resetMap(w.table, 0, Pose{kStart, 0}, kGrid);
   w.spin(room, kStart);
   const Vec2f o = w.origin(0);
   int box_cells = 0, under_high = 0;
-  for (int32_t r = 0; r < kMapSize; ++r) {
-    for (int32_t c = 0; c < kMapSize; ++c) {
-      const Vec2f centre = cellCentre(o, r, c);
+  for (int32_t r = 0; r < kGrid.size; ++r) {
+    for (int32_t c = 0; c < kGrid.size; ++c) {
+      const Vec2f centre = cellCentre(kGrid, o, r, c);
       const MapCell got = w.cell(0, r, c);
       if (overlapsFootprint(centre, box)) {
         ++box_cells;
@@ -285,8 +300,8 @@ TEST(MappingTest, ABoxIsOccupiedWithABlockedRingAndHighThingsAreIgnored) {
   EXPECT_TRUE(std::equal(blocked.begin(), blocked.end(), expect.begin()));
   // The ring one cell around the box's 5 x 5 cells is blocked; the floor in front of the box
   // (towards the agent, +z) is seen free yet blocked; two cells out nothing is blocked.
-  const MapIndex lo = worldToMapIndex(o, box.lo.x, box.lo.z),
-                 hi = worldToMapIndex(o, box.hi.x, box.hi.z);
+  const MapIndex lo = worldToMapIndex(kGrid, o, box.lo.x, box.lo.z),
+                 hi = worldToMapIndex(kGrid, o, box.hi.x, box.hi.z);
   ASSERT_EQ(hi.row - lo.row, 4);
   ASSERT_EQ(hi.col - lo.col, 4);
   for (int32_t r = lo.row - 2; r <= hi.row + 2; ++r) {
@@ -311,12 +326,12 @@ TEST(MappingTest, OccupiedCellsStayOccupiedWhenLaterSeenFree) {
   const Box box{{0.6f, 0.0f, -2.1f}, {1.1f, 0.5f, -1.6f}};
   const RenderScene with_box(boxRoom({box})), without_box(boxRoom());
   World w(1);
-  resetMap(w.table, 0, Pose{kStart, 0});
+  resetMap(w.table, 0, Pose{kStart, 0}, kGrid);
   const Pose view{kStart, degToRad(-10.0f)};  // the box is ahead, a little to the right
   w.observe(with_box, view, view);
   const Vec2f o = w.origin(0);
-  const MapIndex lo = worldToMapIndex(o, box.lo.x, box.lo.z);
-  const MapIndex hi = worldToMapIndex(o, box.hi.x, box.hi.z);
+  const MapIndex lo = worldToMapIndex(kGrid, o, box.lo.x, box.lo.z);
+  const MapIndex hi = worldToMapIndex(kGrid, o, box.hi.x, box.hi.z);
   std::vector<MapIndex> box_cells;
   for (int32_t r = lo.row; r <= hi.row; ++r)
     for (int32_t c = lo.col; c <= hi.col; ++c)
@@ -336,11 +351,11 @@ TEST(MappingTest, AResetRequestClearsTheMapBeforeTheNextFrame) {
   const Box box{{0.6f, 0.0f, -2.1f}, {1.1f, 0.5f, -1.6f}};
   const RenderScene with_box(boxRoom({box})), without_box(boxRoom());
   World w(1);
-  resetMap(w.table, 0, Pose{kStart, 0});
+  resetMap(w.table, 0, Pose{kStart, 0}, kGrid);
   const Pose view{kStart, degToRad(-10.0f)};
   w.observe(with_box, view, view);
   const Vec2f origin = w.origin(0);
-  const MapIndex centre = worldToMapIndex(origin, 0.85f, -1.85f);
+  const MapIndex centre = worldToMapIndex(kGrid, origin, 0.85f, -1.85f);
   ASSERT_EQ(w.cell(0, centre.row, centre.col), MapCell::kOccupied);
   w.table.get(kMapResetRequest)[0] = 1;
   w.observe(without_box, view, view);
@@ -365,7 +380,7 @@ TEST(MappingTest, SaliencyIsTheLargestSeenPerCell) {
   auto saliency = w.table.slot(kSaliency, 0);
   for (size_t i = 0; i < saliency.size(); ++i)
     saliency[i] = static_cast<int32_t>(i) % width < width / 2 ? 1.0f : 0.2f;
-  resetMap(w.table, 0, Pose{kStart, 0});
+  resetMap(w.table, 0, Pose{kStart, 0}, kGrid);
   const Pose view{kStart, 0};
   w.observe(room, view, view);
 
@@ -373,16 +388,16 @@ TEST(MappingTest, SaliencyIsTheLargestSeenPerCell) {
   auto count = [&](float left_value, float right_value) {
     int left = 0, right = 0;
     const auto map = w.table.slot(kMapSaliency, 0);
-    for (int32_t r = 0; r < kMapSize; ++r) {
-      for (int32_t c = 0; c < kMapSize; ++c) {
-        const float v = map[r * kMapSize + c];
+    for (int32_t r = 0; r < kGrid.size; ++r) {
+      for (int32_t c = 0; c < kGrid.size; ++c) {
+        const float v = map[r * kGrid.size + c];
         if (v == 0.0f) continue;
         EXPECT_NE(w.cell(0, r, c), MapCell::kUnknown);
-        const float x = cellCentre(o, r, c).x;
-        if (x < kStart.x - kMapCell) {
+        const float x = cellCentre(kGrid, o, r, c).x;
+        if (x < kStart.x - kGrid.cell_m) {
           EXPECT_EQ(v, left_value) << r << "," << c;
           ++left;
-        } else if (x > kStart.x + kMapCell) {
+        } else if (x > kStart.x + kGrid.cell_m) {
           EXPECT_EQ(v, right_value) << r << "," << c;
           ++right;
         }
@@ -404,8 +419,8 @@ TEST(MappingTest, AnEstimatedPoseOffByOneMetreShiftsTheMapByEightCells) {
   Pose off = truth;
   off.position = off.position + Vec3f{1.0f, 0.0f, -1.0f};  // 8 columns right, 8 rows up
   World exact(1), shifted(1);
-  resetMap(exact.table, 0, truth);
-  resetMap(shifted.table, 0, truth);  // same origin: only the estimate differs
+  resetMap(exact.table, 0, truth, kGrid);
+  resetMap(shifted.table, 0, truth, kGrid);  // same origin: only the estimate differs
   for (int k = 0; k < 3; ++k) {
     const Pose t{truth.position, truth.yaw + degToRad(30.0f * k)};
     Pose e = t;
@@ -414,8 +429,8 @@ TEST(MappingTest, AnEstimatedPoseOffByOneMetreShiftsTheMapByEightCells) {
     shifted.observe(room, t, e);
   }
   int known = 0, mismatched = 0, unshifted_mismatched = 0;
-  for (int32_t r = 8; r < kMapSize; ++r) {
-    for (int32_t c = 0; c + 8 < kMapSize; ++c) {
+  for (int32_t r = 8; r < kGrid.size; ++r) {
+    for (int32_t c = 0; c + 8 < kGrid.size; ++c) {
       const MapCell a = exact.cell(0, r, c);
       known += a != MapCell::kUnknown;
       mismatched += a != shifted.cell(0, r - 8, c + 8);
@@ -432,24 +447,24 @@ TEST(MappingTest, DepthBeyondTheRangeAndMissesAreIgnored) {
   const RenderScene room(boxRoom());
   World w(1);
   w.config.max_depth = 1.5f;
-  resetMap(w.table, 0, Pose{kStart, 0});
+  resetMap(w.table, 0, Pose{kStart, 0}, kGrid);
   w.spin(room, kStart);
   // Every known cell is within the range's reach along a ray at the image edge (cx = 1).
   const Vec2f o = w.origin(0);
   int known = 0;
-  for (int32_t r = 0; r < kMapSize; ++r)
-    for (int32_t c = 0; c < kMapSize; ++c) {
+  for (int32_t r = 0; r < kGrid.size; ++r)
+    for (int32_t c = 0; c < kGrid.size; ++c) {
       if (w.cell(0, r, c) == MapCell::kUnknown) continue;
       ++known;
-      const Vec2f p = cellCentre(o, r, c);
+      const Vec2f p = cellCentre(kGrid, o, r, c);
       const float dist = std::hypot(p.x - kStart.x, p.y - kStart.z);
-      EXPECT_LE(dist, 1.5f * std::sqrt(2.0f) + kMapCell) << r << "," << c;
+      EXPECT_LE(dist, 1.5f * std::sqrt(2.0f) + kGrid.cell_m) << r << "," << c;
     }
   EXPECT_GT(known, 100);
 
   // A frame that sees nothing: only the agent's own cell becomes free.
   World empty(1);
-  resetMap(empty.table, 0, Pose{kStart, 0});
+  resetMap(empty.table, 0, Pose{kStart, 0}, kGrid);
   auto depth = empty.table.slot(kDepth, 0);
   std::fill(depth.begin(), depth.end(), 0.0f);
   empty.table.get(kEstimatedPose)[0] = Pose{kStart, 0};
@@ -466,14 +481,14 @@ TEST(MappingTest, StridesStillFindTheWalls) {
   World w(1);
   w.config.pixel_stride = 2;
   w.config.ray_stride = 4;
-  resetMap(w.table, 0, Pose{kStart, 0});
+  resetMap(w.table, 0, Pose{kStart, 0}, kGrid);
   w.spin(room, kStart);
   const Vec2f o = w.origin(0);
   int wall = 0, wall_found = 0, inside = 0, inside_free = 0, wrong = 0;
-  for (int32_t r = 0; r < kMapSize; ++r)
-    for (int32_t c = 0; c < kMapSize; ++c) {
+  for (int32_t r = 0; r < kGrid.size; ++r)
+    for (int32_t c = 0; c < kGrid.size; ++c) {
       const MapCell got = w.cell(0, r, c);
-      const Place place = placeOf(cellCentre(o, r, c));
+      const Place place = placeOf(cellCentre(kGrid, o, r, c));
       if (place == Place::kWall) {
         ++wall;
         wall_found += got == MapCell::kOccupied;
@@ -498,7 +513,7 @@ TEST(MappingTest, SystemOutputDoesNotDependOnThreadsOrBatchAndSkipsInactiveSlots
   const RenderScene room(boxRoom({Box{{0.6f, 0.0f, -2.1f}, {1.1f, 0.5f, -1.6f}}}));
   const RenderScene* scenes[] = {&room};
   auto run = [&](World& w, int threads) {
-    for (int32_t s = 0; s < w.table.capacity(); ++s) resetMap(w.table, s, poseNumber(s));
+    for (int32_t s = 0; s < w.table.capacity(); ++s) resetMap(w.table, s, poseNumber(s), kGrid);
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
     for (int k = 0; k < 3; ++k) {
       for (int32_t s = 0; s < w.table.capacity(); ++s) {
@@ -523,7 +538,7 @@ TEST(MappingTest, SystemOutputDoesNotDependOnThreadsOrBatchAndSkipsInactiveSlots
 
   // Slot 5 mapped alone: its slot-0 layers equal slot 5 of the batch.
   World alone(1);
-  resetMap(alone.table, 0, poseNumber(5));
+  resetMap(alone.table, 0, poseNumber(5), kGrid);
   for (int k = 0; k < 3; ++k) {
     Pose p = poseNumber(5);
     p.yaw += degToRad(30.0f * k);
@@ -534,8 +549,8 @@ TEST(MappingTest, SystemOutputDoesNotDependOnThreadsOrBatchAndSkipsInactiveSlots
 
   // An inactive slot's map is left as it was.
   World w(2);
-  resetMap(w.table, 0, poseNumber(0));
-  resetMap(w.table, 1, poseNumber(1));
+  resetMap(w.table, 0, poseNumber(0), kGrid);
+  resetMap(w.table, 1, poseNumber(1), kGrid);
   w.table.get(kActive)[1] = 0;
   w.table.get(kTruePose)[1] = w.table.get(kEstimatedPose)[1] = poseNumber(1);
   w.observe(room, poseNumber(0), poseNumber(0));
@@ -565,6 +580,9 @@ TEST(MappingTest, BadConfigsRaiseOneError) {
   bad([](MappingConfig& c) { c.max_depth = 1000.0f; });
   bad([](MappingConfig& c) { c.pixel_stride = 0; });
   bad([](MappingConfig& c) { c.ray_stride = 100; });
+  bad([](MappingConfig& c) { c.grid.cell_m = 0.0f; });
+  bad([](MappingConfig& c) { c.grid.cell_m = std::nanf(""); });
+  bad([](MappingConfig& c) { c.grid.size = 4; });
 }
 
 // A generated house with its navmesh and BVH, built once for the tests below.
@@ -611,15 +629,15 @@ TEST(MappingHouse, A360SpinAgreesWithTheNavmesh) {
   for (size_t k = 0; k < starts.size(); ++k) {
     const Vec3f start = starts[k];
     World w(1);
-    resetMap(w.table, 0, Pose{start, 0});
+    resetMap(w.table, 0, Pose{start, 0}, kGrid);
     w.spin(house.render, start);
     const Vec2f o = w.origin(0);
     int free_cells = 0, free_right = 0, occupied = 0, occupied_right = 0;
-    for (int32_t r = 0; r < kMapSize; ++r) {
-      for (int32_t c = 0; c < kMapSize; ++c) {
+    for (int32_t r = 0; r < kGrid.size; ++r) {
+      for (int32_t c = 0; c < kGrid.size; ++c) {
         const MapCell got = w.cell(0, r, c);
         if (got == MapCell::kUnknown) continue;
-        const Vec2f p = cellCentre(o, r, c);
+        const Vec2f p = cellCentre(kGrid, o, r, c);
         const Vec3f at{p.x, start.y, p.y};
         if (got == MapCell::kFree) {
           ++free_cells;

@@ -169,8 +169,21 @@ TEST_F(ReportTest, BadInputIsOneClearLine) {
   std::ofstream(run() / "summary.json") << "{\"episodes\": 3}";
   r = cow("report " + run().string() + " --out " + (dir_ / "c.html").string());
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find((run() / "summary.json").string()), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find((run() / "summary.json").string() + ": field headline_success: missing"),
+            std::string::npos)
+      << r.err;
   EXPECT_FALSE(fs::exists(dir_ / "c.html"));
+
+  // A real summary with one value of the wrong type: the field is named by its path.
+  Json broken = summary_;
+  broken["categories"][0]["unreachable"] = "none";
+  std::ofstream(run() / "summary.json") << broken.dump();
+  r = cow("report " + run().string() + " --out " + (dir_ / "d.html").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("summary.json: field categories[0].unreachable: expected an integer"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(lineCount(r.err), 1) << r.err;
 }
 
 // The page as a browser sees it: headless Chromium's DOM holds the summary values, and its

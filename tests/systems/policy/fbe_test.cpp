@@ -17,6 +17,8 @@
 namespace cow {
 namespace {
 
+const MapGrid kGrid;  // the default: 256 x 256 cells of 0.125 m
+
 constexpr uint8_t kUnknown = static_cast<uint8_t>(MapCell::kUnknown);
 constexpr uint8_t kFree = static_cast<uint8_t>(MapCell::kFree);
 constexpr uint8_t kOccupied = static_cast<uint8_t>(MapCell::kOccupied);
@@ -31,9 +33,9 @@ struct Batch {
     auto active = table.add(kActive);
     table.add(kEstimatedPose);
     auto origin = table.add(kMapOrigin);
-    table.add(kMapOccupancy, {kMapSize, kMapSize});
-    table.add(kMapBlocked, {kMapSize, kMapSize});
-    table.add(kMapSaliency, {kMapSize, kMapSize});
+    table.add(kMapOccupancy, {kGrid.size, kGrid.size});
+    table.add(kMapBlocked, {kGrid.size, kGrid.size});
+    table.add(kMapSaliency, {kGrid.size, kGrid.size});
     table.add(kMapResetRequest);
     table.add(kLocalizerFired);
     table.add(kAction);
@@ -53,30 +55,30 @@ struct Batch {
   void skipSpin(int32_t s) { table.slot(kFbeSpinLeft, s)[0] = 0; }
   void fillRect(int32_t s, int32_t col0, int32_t row0, int32_t col1, int32_t row1, uint8_t v) {
     for (int32_t r = row0; r <= row1; ++r)
-      for (int32_t c = col0; c <= col1; ++c) occupancy(s)[cellIndex(c, r)] = v;
+      for (int32_t c = col0; c <= col1; ++c) occupancy(s)[kGrid.index(c, r)] = v;
   }
   // Blocked = occupied dilated by one cell (the 0.18 m agent radius at 0.125 m cells).
   void inflate(int32_t s) {
     auto occ = occupancy(s);
     auto blk = blocked(s);
-    for (int32_t r = 0; r < kMapSize; ++r)
-      for (int32_t c = 0; c < kMapSize; ++c) {
+    for (int32_t r = 0; r < kGrid.size; ++r)
+      for (int32_t c = 0; c < kGrid.size; ++c) {
         uint8_t b = 0;
         for (int32_t dr = -1; dr <= 1; ++dr)
           for (int32_t dc = -1; dc <= 1; ++dc) {
             const int32_t rr = r + dr, cc = c + dc;
-            if (rr >= 0 && rr < kMapSize && cc >= 0 && cc < kMapSize &&
-                occ[cellIndex(cc, rr)] == kOccupied)
+            if (rr >= 0 && rr < kGrid.size && cc >= 0 && cc < kGrid.size &&
+                occ[kGrid.index(cc, rr)] == kOccupied)
               b = 1;
           }
-        blk[cellIndex(c, r)] = b;
+        blk[kGrid.index(c, r)] = b;
       }
   }
   void tick() { fbePolicySystem(FbeConfig{}, scratch, table); }
 };
 
 Vec3f cellPoint(int32_t col, int32_t row) {
-  const Vec2f c = cellCentre(kOrigin, cellIndex(col, row));
+  const Vec2f c = cellCentre(kGrid, kOrigin, kGrid.index(col, row));
   return {c.x, 0.0f, c.y};
 }
 
@@ -99,34 +101,36 @@ TEST(Frontiers, DetectsAndClustersExactCells) {
   // Two free cells alone: a cluster of 2.
   b.fillRect(0, 100, 100, 101, 100, kFree);
   // Two diagonal free cells: 8-connected, one cluster of 2.
-  b.occupancy(0)[cellIndex(150, 150)] = kFree;
-  b.occupancy(0)[cellIndex(151, 151)] = kFree;
+  b.occupancy(0)[kGrid.index(150, 150)] = kFree;
+  b.occupancy(0)[kGrid.index(151, 151)] = kFree;
   // A free cell walled on its four sides, unknown only diagonally: not a frontier.
-  b.occupancy(0)[cellIndex(60, 60)] = kFree;
+  b.occupancy(0)[kGrid.index(60, 60)] = kFree;
   for (const int32_t cell :
-       {cellIndex(59, 60), cellIndex(61, 60), cellIndex(60, 59), cellIndex(60, 61)})
+       {kGrid.index(59, 60), kGrid.index(61, 60), kGrid.index(60, 59), kGrid.index(60, 61)})
     b.occupancy(0)[cell] = kOccupied;
   // Free cells on the map's edge facing only the edge: not frontiers.
   b.fillRect(0, 0, 200, 2, 202, kFree);
   b.fillRect(0, 0, 199, 3, 199, kOccupied);
   b.fillRect(0, 0, 203, 3, 203, kOccupied);
   b.fillRect(0, 3, 200, 3, 202, kOccupied);
-  const PlanGrid grid{b.occupancy(0).data(), b.blocked(0).data()};
+  const PlanGrid grid{kGrid, b.occupancy(0).data(), b.blocked(0).data()};
 
   FrontierWorkspace f;
   ASSERT_EQ(findFrontiers(grid, 3, f), 1);
   std::vector<int32_t> ring;
   for (int32_t r = 20; r <= 22; ++r)
     for (int32_t c = 10; c <= 14; ++c)
-      if (r != 21 || c == 10 || c == 14) ring.push_back(cellIndex(c, r));
+      if (r != 21 || c == 10 || c == 14) ring.push_back(kGrid.index(c, r));
   EXPECT_EQ(clusterCells(f, 0), ring);
   EXPECT_FLOAT_EQ(f.clusters[0].centroid.x, 12.0f);
   EXPECT_FLOAT_EQ(f.clusters[0].centroid.y, 21.0f);
 
   ASSERT_EQ(findFrontiers(grid, 1, f), 3);
   EXPECT_EQ(clusterCells(f, 0), ring);
-  EXPECT_EQ(clusterCells(f, 1), (std::vector<int32_t>{cellIndex(100, 100), cellIndex(101, 100)}));
-  EXPECT_EQ(clusterCells(f, 2), (std::vector<int32_t>{cellIndex(150, 150), cellIndex(151, 151)}));
+  EXPECT_EQ(clusterCells(f, 1),
+            (std::vector<int32_t>{kGrid.index(100, 100), kGrid.index(101, 100)}));
+  EXPECT_EQ(clusterCells(f, 2),
+            (std::vector<int32_t>{kGrid.index(150, 150), kGrid.index(151, 151)}));
 }
 
 // A 41x41-cell room (columns and rows 40..80) walled all round, with a 5-cell gap to unknown in
@@ -143,27 +147,27 @@ void twoGapRoom(Batch& b, int32_t s) {
 TEST(Frontiers, TargetsSortedByPathLength) {
   Batch b(1);
   twoGapRoom(b, 0);
-  const PlanGrid grid{b.occupancy(0).data(), b.blocked(0).data()};
+  const PlanGrid grid{kGrid, b.occupancy(0).data(), b.blocked(0).data()};
   FrontierWorkspace f;
   AStarWorkspace search;
   ASSERT_EQ(findFrontiers(grid, 3, f), 3);
-  rankFrontiers(grid, cellIndex(45, 60), f, search);
+  rankFrontiers(grid, kGrid.index(45, 60), f, search);
   // West gap: 5 cells straight west; north gap: (70, 40) is 25 across and 20 up.
   EXPECT_EQ(f.clusters[0].count, 5);
-  EXPECT_EQ(f.clusters[0].target, cellIndex(40, 60));
+  EXPECT_EQ(f.clusters[0].target, kGrid.index(40, 60));
   EXPECT_EQ(f.clusters[0].cost, 5 * kStraightCost);
   EXPECT_EQ(f.clusters[1].count, 4);
-  EXPECT_EQ(f.clusters[1].target, cellIndex(70, 40));
+  EXPECT_EQ(f.clusters[1].target, kGrid.index(70, 40));
   EXPECT_EQ(f.clusters[1].cost, 5 * kStraightCost + 20 * kDiagonalCost);
   EXPECT_EQ(f.clusters[2].count, 8);  // the island's ring, unreachable
   EXPECT_EQ(f.clusters[2].target, -1);
   EXPECT_EQ(f.clusters[2].cost, -1);
 
   // Nearer the north gap the order flips.
-  rankFrontiers(grid, cellIndex(71, 45), f, search);
-  EXPECT_EQ(f.clusters[0].target, cellIndex(71, 40));
+  rankFrontiers(grid, kGrid.index(71, 45), f, search);
+  EXPECT_EQ(f.clusters[0].target, kGrid.index(71, 40));
   EXPECT_EQ(f.clusters[0].cost, 5 * kStraightCost);
-  EXPECT_EQ(f.clusters[1].target, cellIndex(40, 58));  // the gap's row nearest row 45
+  EXPECT_EQ(f.clusters[1].target, kGrid.index(40, 58));  // the gap's row nearest row 45
   EXPECT_EQ(f.clusters[1].cost, 18 * kStraightCost + 13 * kDiagonalCost);
 }
 
@@ -187,18 +191,18 @@ TEST(SteerToward, TurnsTheShorterWayAndGoesForwardWhenAligned) {
 
 TEST(WaypointIndex, FirstCellBeyondTheLookahead) {
   std::vector<int32_t> path;
-  for (int32_t c = 128; c < 136; ++c) path.push_back(cellIndex(c, 128));
-  const Vec2f at = cellCentre(kOrigin, path[0]);
+  for (int32_t c = 128; c < 136; ++c) path.push_back(kGrid.index(c, 128));
+  const Vec2f at = cellCentre(kGrid, kOrigin, path[0]);
   // Cell k's centre is 0.125 k m away: the first farther than 0.25 m is k = 3.
-  EXPECT_EQ(waypointIndex(kOrigin, path, at, 0.25f), 3);
-  EXPECT_EQ(waypointIndex(kOrigin, path, at, 5.0f), 7);
+  EXPECT_EQ(waypointIndex(kGrid, kOrigin, path, at, 0.25f), 3);
+  EXPECT_EQ(waypointIndex(kGrid, kOrigin, path, at, 5.0f), 7);
 }
 
 TEST(FbePolicy, SpinsTwelveTurnsFirst) {
   Batch b(1);
   twoGapRoom(b, 0);
   b.pose(0).position = cellPoint(60, 60);
-  b.saliency(0)[cellIndex(60, 50)] = 1.0f;  // even with a salient cell in the map
+  b.saliency(0)[kGrid.index(60, 50)] = 1.0f;  // even with a salient cell in the map
   for (int i = 0; i < 12; ++i) {
     b.tick();
     EXPECT_EQ(b.action(0), Action::kTurnLeft) << i;
@@ -219,11 +223,11 @@ TEST(FbePolicy, TurnsTowardAFrontierOnItsLeft) {
   b.tick();
   EXPECT_EQ(b.mode(0), FbeMode::kExplore);
   EXPECT_EQ(b.action(0), Action::kTurnLeft);
-  EXPECT_EQ(cellCol(b.table.slot(kFbeGoal, 0)[0]), 40);
+  EXPECT_EQ(kGrid.col(b.table.slot(kFbeGoal, 0)[0]), 40);
   // The stored path runs from the agent's cell to the goal.
   const int32_t n = b.table.slot(kFbePathLength, 0)[0];
   ASSERT_GT(n, 1);
-  EXPECT_EQ(b.table.slot(kFbePath, 0)[0], cellIndex(55, 60));
+  EXPECT_EQ(b.table.slot(kFbePath, 0)[0], kGrid.index(55, 60));
   EXPECT_EQ(b.table.slot(kFbePath, 0)[static_cast<size_t>(n - 1)], b.table.slot(kFbeGoal, 0)[0]);
   // Facing the gap (yaw +90 looks along -X) it goes forward.
   b.pose(0).yaw = degToRad(90.0f);
@@ -264,9 +268,9 @@ TEST(FbePolicy, ExploitWalksToASalientBlobAndStopsFacingIt) {
     openRoom(b, 0);
     // A salient 3x3 object 2 m away along the bearing (positive = to the left).
     const Vec3f dir = forwardOf(degToRad(bearing_deg));
-    const int32_t peak = worldToCell(kOrigin, 2.0f * dir.x, 2.0f * dir.z);
-    b.fillRect(0, cellCol(peak) - 1, cellRow(peak) - 1, cellCol(peak) + 1, cellRow(peak) + 1,
-               kOccupied);
+    const int32_t peak = worldToCell(kGrid, kOrigin, 2.0f * dir.x, 2.0f * dir.z);
+    b.fillRect(0, kGrid.col(peak) - 1, kGrid.row(peak) - 1, kGrid.col(peak) + 1,
+               kGrid.row(peak) + 1, kOccupied);
     b.saliency(0)[peak] = 0.9f;
     b.inflate(0);
     b.skipSpin(0);
@@ -274,7 +278,7 @@ TEST(FbePolicy, ExploitWalksToASalientBlobAndStopsFacingIt) {
     ASSERT_EQ(actions.back(), Action::kStop);
     EXPECT_EQ(b.mode(0), FbeMode::kExploit);
     EXPECT_EQ(b.table.slot(kFbeGoal, 0)[0], peak);
-    const Vec2f target = cellCentre(kOrigin, peak);
+    const Vec2f target = cellCentre(kGrid, kOrigin, peak);
     const Vec2f at{b.pose(0).position.x, b.pose(0).position.z};
     EXPECT_LE(length(target - at), 1.0f);
     EXPECT_GE(length(target - at), 0.5f);  // it stopped as soon as it was near, not on top
@@ -296,7 +300,7 @@ TEST(FbePolicy, ExploitStopsAtOnceWhenTheBlobIsUnreachable) {
   // The salient cell inside a sealed box of walls 3 m ahead (its inside unknown).
   b.fillRect(0, 120, 90, 136, 106, kOccupied);
   b.fillRect(0, 121, 91, 135, 105, kUnknown);
-  b.saliency(0)[cellIndex(128, 98)] = 0.8f;
+  b.saliency(0)[kGrid.index(128, 98)] = 0.8f;
   b.inflate(0);
   b.skipSpin(0);
   b.tick();
@@ -307,13 +311,13 @@ TEST(FbePolicy, ExploitStopsAtOnceWhenTheBlobIsUnreachable) {
 TEST(FbePolicy, LocalizerFiringEntersExploitBelowTheThreshold) {
   Batch b(1);
   openRoom(b, 0);
-  b.saliency(0)[cellIndex(128, 100)] = 0.2f;  // below FbeConfig::saliency_threshold
+  b.saliency(0)[kGrid.index(128, 100)] = 0.2f;  // below FbeConfig::saliency_threshold
   b.inflate(0);
   b.skipSpin(0);
   b.tick();
   EXPECT_NE(b.mode(0), FbeMode::kExploit);  // no frontier: a map reset and a spin
   openRoom(b, 0);
-  b.saliency(0)[cellIndex(128, 100)] = 0.2f;
+  b.saliency(0)[kGrid.index(128, 100)] = 0.2f;
   b.inflate(0);
   b.skipSpin(0);
   b.table.slot(kLocalizerFired, 0)[0] = 1;
@@ -330,7 +334,7 @@ TEST(FbePolicy, NoReachableFrontierResetsTheMapAndSpins) {
   Batch b(1);
   openRoom(b, 0);
   b.fillRect(0, 0, 0, 5, 5, kFree);  // a frontier, but out of reach
-  b.saliency(0)[cellIndex(130, 130)] = 0.1f;
+  b.saliency(0)[kGrid.index(130, 130)] = 0.1f;
   b.inflate(0);
   b.skipSpin(0);
   b.tick();
@@ -340,8 +344,8 @@ TEST(FbePolicy, NoReachableFrontierResetsTheMapAndSpins) {
   EXPECT_EQ(b.table.slot(kFbeMapResets, 0)[0], 1);
   // The policy only asks: the map is mapping's to clear, before it folds in the next frame.
   EXPECT_EQ(b.table.get(kMapResetRequest)[0], 1);
-  EXPECT_EQ(b.occupancy(0)[cellIndex(130, 130)], kFree);
-  EXPECT_EQ(b.saliency(0)[cellIndex(130, 130)], 0.1f);
+  EXPECT_EQ(b.occupancy(0)[kGrid.index(130, 130)], kFree);
+  EXPECT_EQ(b.saliency(0)[kGrid.index(130, 130)], 0.1f);
   for (int i = 0; i < 11; ++i) {
     b.tick();
     EXPECT_EQ(b.action(0), Action::kTurnLeft);
@@ -364,14 +368,14 @@ TEST(FbePolicy, OffTheMapStops) {
 // 90-degree view cone (or within 0.3 m) with a clear line of sight; the object's cells become
 // salient once seen. Actions are exact; a forward step into an inflated wall does nothing.
 struct ThreeRooms {
-  std::vector<uint8_t> truth = std::vector<uint8_t>(kMapCells, kUnknown);
-  std::vector<uint8_t> truth_blocked = std::vector<uint8_t>(kMapCells, 0);
+  std::vector<uint8_t> truth = std::vector<uint8_t>(kGrid.cells(), kUnknown);
+  std::vector<uint8_t> truth_blocked = std::vector<uint8_t>(kGrid.cells(), 0);
   static constexpr int32_t kGoalCol = 170, kGoalRow = 135;
 
   ThreeRooms() {
     auto rect = [&](int32_t c0, int32_t r0, int32_t c1, int32_t r1, uint8_t v) {
       for (int32_t r = r0; r <= r1; ++r)
-        for (int32_t c = c0; c <= c1; ++c) truth[cellIndex(c, r)] = v;
+        for (int32_t c = c0; c <= c1; ++c) truth[kGrid.index(c, r)] = v;
     };
     rect(79, 111, 178, 144, kOccupied);
     rect(80, 112, 177, 143, kFree);
@@ -380,25 +384,26 @@ struct ThreeRooms {
     rect(145, 112, 145, 143, kOccupied);
     rect(145, 114, 145, 119, kFree);
     rect(kGoalCol, kGoalRow, kGoalCol + 1, kGoalRow + 1, kOccupied);
-    for (int32_t r = 1; r + 1 < kMapSize; ++r)
-      for (int32_t c = 1; c + 1 < kMapSize; ++c)
+    for (int32_t r = 1; r + 1 < kGrid.size; ++r)
+      for (int32_t c = 1; c + 1 < kGrid.size; ++c)
         for (int32_t dr = -1; dr <= 1; ++dr)
           for (int32_t dc = -1; dc <= 1; ++dc)
-            if (truth[cellIndex(c + dc, r + dr)] == kOccupied) truth_blocked[cellIndex(c, r)] = 1;
+            if (truth[kGrid.index(c + dc, r + dr)] == kOccupied)
+              truth_blocked[kGrid.index(c, r)] = 1;
   }
   static bool isGoal(int32_t cell) {
-    return cellCol(cell) >= kGoalCol && cellCol(cell) <= kGoalCol + 1 &&
-           cellRow(cell) >= kGoalRow && cellRow(cell) <= kGoalRow + 1;
+    return kGrid.col(cell) >= kGoalCol && kGrid.col(cell) <= kGoalCol + 1 &&
+           kGrid.row(cell) >= kGoalRow && kGrid.row(cell) <= kGoalRow + 1;
   }
 
   bool visible(Vec2f from, int32_t cell) const {
-    const Vec2f to = cellCentre(kOrigin, cell);
+    const Vec2f to = cellCentre(kGrid, kOrigin, cell);
     const float d = length(to - from);
     // Samples half a cell apart: a ray crossing a one-cell wall lands at least one in it.
-    const int steps = static_cast<int>(d / (0.5f * kMapCell)) + 1;
+    const int steps = static_cast<int>(d / (0.5f * kGrid.cell_m)) + 1;
     for (int i = 0; i < steps; ++i) {
       const Vec2f p = from + (to - from) * (static_cast<float>(i) / static_cast<float>(steps));
-      const int32_t at = worldToCell(kOrigin, p.x, p.y);
+      const int32_t at = worldToCell(kGrid, kOrigin, p.x, p.y);
       if (at != cell && truth[at] == kOccupied) return false;
     }
     return true;
@@ -407,18 +412,18 @@ struct ThreeRooms {
   void reveal(Batch& b, int32_t s) const {
     const Pose pose = b.pose(s);
     const Vec2f at{pose.position.x, pose.position.z};
-    const int32_t centre = worldToCell(kOrigin, at.x, at.y);
+    const int32_t centre = worldToCell(kGrid, kOrigin, at.x, at.y);
     const int32_t reach = 25;
     auto occ = b.occupancy(s);
     auto sal = b.saliency(s);
-    const int32_t c0 = std::max(1, cellCol(centre) - reach - 1);
-    const int32_t c1 = std::min(kMapSize - 2, cellCol(centre) + reach + 1);
-    const int32_t r0 = std::max(1, cellRow(centre) - reach - 1);
-    const int32_t r1 = std::min(kMapSize - 2, cellRow(centre) + reach + 1);
+    const int32_t c0 = std::max(1, kGrid.col(centre) - reach - 1);
+    const int32_t c1 = std::min(kGrid.size - 2, kGrid.col(centre) + reach + 1);
+    const int32_t r0 = std::max(1, kGrid.row(centre) - reach - 1);
+    const int32_t r1 = std::min(kGrid.size - 2, kGrid.row(centre) + reach + 1);
     for (int32_t r = r0; r <= r1; ++r)
       for (int32_t c = c0; c <= c1; ++c) {
-        const int32_t cell = cellIndex(c, r);
-        const Vec2f p = cellCentre(kOrigin, cell);
+        const int32_t cell = kGrid.index(c, r);
+        const Vec2f p = cellCentre(kGrid, kOrigin, cell);
         const float d = length(p - at);
         if (d > 3.0f) continue;
         if (d > 0.3f && std::abs(headingError(pose, p)) > degToRad(45.0f)) continue;
@@ -432,8 +437,8 @@ struct ThreeRooms {
         uint8_t v = 0;
         for (int32_t dr = -1; dr <= 1; ++dr)
           for (int32_t dc = -1; dc <= 1; ++dc)
-            if (occ[cellIndex(c + dc, r + dr)] == kOccupied) v = 1;
-        blk[cellIndex(c, r)] = v;
+            if (occ[kGrid.index(c + dc, r + dr)] == kOccupied) v = 1;
+        blk[kGrid.index(c, r)] = v;
       }
   }
 
@@ -442,7 +447,7 @@ struct ThreeRooms {
     const Vec3f step = forwardOf(pose.yaw) * 0.25f;
     for (int i = 1; i <= 4; ++i) {
       const Vec3f p = pose.position + step * (0.25f * static_cast<float>(i));
-      const int32_t cell = worldToCell(kOrigin, p.x, p.z);
+      const int32_t cell = worldToCell(kGrid, kOrigin, p.x, p.z);
       if (cell < 0 || truth_blocked[cell]) return;  // bumped: stays put
     }
     pose.position = pose.position + step;
@@ -485,11 +490,12 @@ TEST(FbeClosedLoop, ExploresTwoRoomsAwayAndStopsAtTheGoal) {
   runThreeRooms(world, b, 600);
   ASSERT_EQ(b.action(0), Action::kStop);
   EXPECT_EQ(b.mode(0), FbeMode::kExploit);
-  const Vec2f goal = cellCentre(kOrigin, cellIndex(ThreeRooms::kGoalCol, ThreeRooms::kGoalRow));
+  const Vec2f goal =
+      cellCentre(kGrid, kOrigin, kGrid.index(ThreeRooms::kGoalCol, ThreeRooms::kGoalRow));
   const Vec2f at{b.pose(0).position.x, b.pose(0).position.z};
   EXPECT_LE(length(goal - at), 1.0f);
   EXPECT_LE(std::abs(headingError(b.pose(0), goal)), degToRad(15.0f));
-  EXPECT_GT(worldToCell(kOrigin, at.x, at.y) % kMapSize, 145);  // in room C
+  EXPECT_GT(worldToCell(kGrid, kOrigin, at.x, at.y) % kGrid.size, 145);  // in room C
 }
 
 TEST(FbeClosedLoop, SameActionsWithOneOrTwoThreadsAndAnyBatch) {
@@ -534,14 +540,14 @@ TEST(FbePolicy, AForwardStepThatDoesNotMoveIsNotRepeated) {
   const int32_t bumps = b.table.slot(kFbeBumpCount, 0)[0];
   ASSERT_GE(bumps, 2);
   // The first two bumps are the cells one and two cells ahead (-X) of the agent.
-  EXPECT_EQ(b.table.slot(kFbeBumps, 0)[0], cellIndex(54, 60));
-  EXPECT_EQ(b.table.slot(kFbeBumps, 0)[1], cellIndex(53, 60));
+  EXPECT_EQ(b.table.slot(kFbeBumps, 0)[0], kGrid.index(54, 60));
+  EXPECT_EQ(b.table.slot(kFbeBumps, 0)[1], kGrid.index(53, 60));
   // The path now avoids them.
   const int32_t n = b.table.slot(kFbePathLength, 0)[0];
   ASSERT_GT(n, 1);
   for (int32_t i = 0; i < n; ++i) {
-    EXPECT_NE(b.table.slot(kFbePath, 0)[static_cast<size_t>(i)], cellIndex(54, 60));
-    EXPECT_NE(b.table.slot(kFbePath, 0)[static_cast<size_t>(i)], cellIndex(53, 60));
+    EXPECT_NE(b.table.slot(kFbePath, 0)[static_cast<size_t>(i)], kGrid.index(54, 60));
+    EXPECT_NE(b.table.slot(kFbePath, 0)[static_cast<size_t>(i)], kGrid.index(53, 60));
   }
 }
 
