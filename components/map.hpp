@@ -4,6 +4,7 @@
 // episode starts so that the start pose is the grid's centre.
 #pragma once
 
+#include <bit>
 #include <cmath>
 #include <cstdint>
 
@@ -23,8 +24,13 @@ struct MapGrid {
 
   int32_t cells() const { return size * size; }
   int32_t index(int32_t col, int32_t row) const { return row * size + col; }
-  int32_t col(int32_t cell) const { return cell % size; }
-  int32_t row(int32_t cell) const { return cell / size; }
+  // A power-of-two side (the default 256) divides by masking and shifting: the planner's inner
+  // loops turn cells into coordinates millions of times a tick.
+  int32_t col(int32_t cell) const { return pow2() ? cell & (size - 1) : cell % size; }
+  int32_t row(int32_t cell) const {
+    return pow2() ? cell >> std::countr_zero(static_cast<uint32_t>(size)) : cell / size;
+  }
+  bool pow2() const { return (size & (size - 1)) == 0; }
   bool contains(int32_t col, int32_t row) const {
     return col >= 0 && col < size && row >= 0 && row < size;
   }

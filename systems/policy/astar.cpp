@@ -150,8 +150,7 @@ int32_t search(const PlanGrid& grid, int32_t start, bool with_goals, const Box& 
     const int32_t cell = s.pop();
     s.settled[cell] = s.stamp;
     if (with_goals && s.goal[cell] == s.stamp) return cell;
-    // One division for both coordinates.
-    const int32_t row = cell / layout.size, col = cell - row * layout.size;
+    const int32_t row = layout.row(cell), col = layout.col(cell);
     for (int k = 0; k < 8; ++k) {
       const int32_t nc = col + kDx[k], nr = row + kDy[k];
       if (!layout.contains(nc, nr)) continue;

@@ -2,6 +2,7 @@
 // (navigationSetupFor is the one place that derives them).
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <map>
 #include <string>
@@ -11,9 +12,11 @@
 #include "components/episode.hpp"
 #include "components/explore.hpp"
 #include "components/map.hpp"
+#include "components/observation.hpp"
 #include "run/evaluator.hpp"
 #include "run/houses.hpp"
 #include "run/world.hpp"
+#include "systems/localize/clip.hpp"
 #include "systems/localize/oracle.hpp"
 #include "tests/run/apartment.hpp"
 
@@ -184,6 +187,108 @@ TEST(ConfigTruth, MapCellSetsTheGridOfEveryMap) {
   for (const auto& [id, r] : other) differs += r.steps != base.at(id).steps;
   EXPECT_GT(differs, 0);
   EXPECT_GT(count(other, &EpisodeResult::success_cow), 0);
+}
+
+TEST(ConfigTruth, CameraFieldsShapeTheImagesAndPlaceTheEye) {
+  const testing::Apartment& a = apartment();
+  // The depth of the bottom row's middle pixel right after starting at `yaw`.
+  const auto bottom_depth = [&](const Config& config, float yaw) {
+    const NavigationSetup setup = navigationSetupFor(config);
+    OracleLocalizer oracle;
+    NavigationWorld world(setup, [&](const std::string&) { return a.scene; }, oracle,
+                          {"(nothing)"});
+    EXPECT_EQ(world.table().info(kRgb.name).elements_per_slot,
+              int64_t{config.camera.width} * config.camera.height * 3);
+    ObjectNavEpisode episode = a.sampled.episodes[0];
+    episode.object_category = "(nothing)";
+    episode.start_yaw = yaw;
+    world.start(0, 0, episode, {});
+    world.simulate();
+    const auto depth = world.table().slot(kDepth, 0);
+    return depth[static_cast<size_t>((config.camera.height - 1) * config.camera.width +
+                                     config.camera.width / 2)];
+  };
+  Config config = baseConfig();
+  config.batch_size = 1;
+  config.camera.width = 96;
+  config.camera.height = 72;
+  // The heading with the most open floor ahead, where the pixel sees the floor.
+  float yaw = 0, eye = 0;
+  for (int k = 0; k < 12; ++k) {
+    const float y = degToRad(30.0f * static_cast<float>(k));
+    const float d = bottom_depth(config, y);
+    if (d > eye) yaw = y, eye = d;
+  }
+  // The floor seen by the bottom row's ray: eye height / tan(half the vertical field of view),
+  // for the row's centre (half a pixel up from the edge).
+  const auto floor_ahead = [](const Config& c) {
+    const float half_h = std::tan(degToRad(c.camera.hfov_deg) / 2.0f) *
+                         static_cast<float>(c.camera.height) / static_cast<float>(c.camera.width);
+    const float row = half_h * (1.0f - 1.0f / static_cast<float>(c.camera.height));
+    return c.agent.camera_height_m / row;
+  };
+  EXPECT_NEAR(eye, floor_ahead(config), 0.01f);
+  config.agent.camera_height_m *= 0.5f;
+  const float low = bottom_depth(config, yaw);
+  EXPECT_NEAR(low, floor_ahead(config), 0.01f) << "half the eye height, half the distance";
+  config.camera.hfov_deg = 60.0f;
+  const float narrow = bottom_depth(config, yaw);
+  EXPECT_NEAR(narrow, floor_ahead(config), 0.01f) << "a narrower view sees the floor farther";
+  EXPECT_GT(narrow, low * 1.3f);
+  EXPECT_FLOAT_EQ(navigationSetupFor(config).camera.hfov_rad, degToRad(60.0f));
+}
+
+// Whole-episode fields, on shorter episodes: each changes the results it should.
+TEST(ConfigTruth, StepLimitSeedCollisionAndFailureThresholdChangeTheResults) {
+  Config quick = baseConfig();
+  quick.max_steps = 60;
+  const std::map<int64_t, EpisodeResult> base = evaluate(quick);
+  ASSERT_EQ(base.size(), 12u);
+  for (const auto& [id, r] : base) {
+    EXPECT_LE(r.steps, 60) << id;
+    if (!r.stopped) {
+      EXPECT_EQ(r.steps, 60) << id;
+    }
+  }
+  const auto differing = [&](const std::map<int64_t, EpisodeResult>& other) {
+    int32_t n = 0;
+    for (const auto& [id, r] : other) n += !(r == base.at(id));
+    return n;
+  };
+  EXPECT_EQ(differing(evaluate(quick)), 0) << "the same config gives the same results";
+
+  // robothor-like has actuation noise: the seed draws it.
+  ASSERT_EQ(quick.actuation_noise, ActuationNoise::kRobothor);
+  Config reseeded = quick;
+  reseeded.seed += 1;
+  EXPECT_GT(differing(evaluate(reseeded)), 0);
+
+  Config sliding = quick;
+  ASSERT_EQ(sliding.collision, CollisionMode::kFail);
+  sliding.collision = CollisionMode::kSlide;
+  EXPECT_GT(differing(evaluate(sliding)), 0);
+
+  // Above any real change of depth, every forward step is judged failed: dead reckoning stops.
+  Config doubting = quick;
+  doubting.failure_threshold_m = 9.0f;
+  EXPECT_GT(differing(evaluate(doubting)), 0);
+}
+
+TEST(ConfigTruth, EachClipMethodUsesItsOwnThreshold) {
+  LocalizerConfig config;
+  config.gradcam_threshold = 0.2f;
+  config.patch_threshold = 0.3f;
+  config.lang_threshold = 0.4f;
+  const std::pair<const char*, float> methods[] = {
+      {"clip-gradcam", 0.2f}, {"clip-patch", 0.3f}, {"clip-lang", 0.4f}};
+  for (const auto& [method, threshold] : methods) {
+    config.method = method;
+    EXPECT_FLOAT_EQ(clipLocalizerSettings(config).threshold, threshold) << method;
+  }
+  config.method = "clip-patch";
+  config.prompts = "vg";
+  EXPECT_EQ(clipLocalizerSettings(config).method, ClipMethod::kPatch);
+  EXPECT_EQ(clipLocalizerSettings(config).prompts, nn::PromptSet::kVideoGame);
 }
 
 }  // namespace
