@@ -100,11 +100,7 @@ int main(int argc, char** argv) {
       ++ticks;
     }
     const double elapsed = bench::now() - t0;
-    int64_t bytes_per_slot = 0;
-    for (const std::string& name : world.table().columnNames()) {
-      const ColumnInfo& info = world.table().info(name);
-      bytes_per_slot += info.elements_per_slot * static_cast<int64_t>(info.element_size);
-    }
+    const int64_t bytes_per_slot = world.table().bytesPerSlot();
     nlohmann::json shares;
     const std::vector<StepTiming> timings = world.timings();
     int64_t total_ns = 0;

@@ -68,4 +68,13 @@ std::vector<std::string> Table::columnNames() const {
   return names;
 }
 
+int64_t Table::bytesPerSlot() const {
+  int64_t bytes = 0;
+  for (const std::string& name : columnNames()) {
+    const ColumnInfo& c = info(name);
+    bytes += c.elements_per_slot * static_cast<int64_t>(c.element_size);
+  }
+  return bytes;
+}
+
 }  // namespace cow

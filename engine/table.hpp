@@ -81,6 +81,8 @@ class Table {
 
   // Raw, untyped view of a column for exporters.
   const ColumnInfo& info(std::string_view name) const;
+  // Bytes one slot takes over every column (the table holds capacity() times this).
+  int64_t bytesPerSlot() const;
   const void* data(std::string_view name) const;
   std::vector<std::string> columnNames() const;  // in the order they were added
 

@@ -1,7 +1,10 @@
 #include "run/world.hpp"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 #include "components/actuation.hpp"
@@ -44,6 +47,47 @@ NavigationSetup navigationSetupFor(const Config& config) {
   return setup;
 }
 
+namespace {
+
+// Every column of the tick: the world's own, then each system's.
+void addTickColumns(const NavigationSetup& setup, Policy& policy, Table& table) {
+  table.add(kActive);
+  table.add(kSceneIndex);
+  table.add(kGoalIndex);
+  addActColumns(table);
+  addRenderColumns(setup.camera, table);
+  addFailureCheckColumns(table);
+  addOdometryColumns(table);
+  addLocalizerColumns(setup.camera.width, setup.camera.height, table);
+  addMapColumns(table, setup.mapping.grid);
+  policy.addColumns(table);
+  addMetricsColumns(table);
+}
+
+std::string gigabytes(double bytes) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.1f GB", bytes / 1e9);
+  return text;
+}
+
+// Refuses a batch whose table would not fit in this machine's memory (with room for the houses
+// and the rest of the process), before anything is allocated.
+void checkTableFits(int64_t bytes_per_slot, int32_t slots) {
+  const double physical =
+      static_cast<double>(::sysconf(_SC_PHYS_PAGES)) * static_cast<double>(::sysconf(_SC_PAGESIZE));
+  const double needed = static_cast<double>(bytes_per_slot) * slots;
+  if (physical > 0 && needed > 0.8 * physical) {
+    char per_slot[32];
+    std::snprintf(per_slot, sizeof per_slot, "%.2f MB", static_cast<double>(bytes_per_slot) / 1e6);
+    throw Error("batch_size", std::to_string(slots) + " slots need " + gigabytes(needed) +
+                                  " for the agent table (" + per_slot +
+                                  " a slot); this machine has " + gigabytes(physical) +
+                                  ": use a smaller batch");
+  }
+}
+
+}  // namespace
+
 NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loader,
                                  Localizer& localizer, std::vector<std::string> goals,
                                  Policy* policy)
@@ -55,23 +99,17 @@ NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loade
       slot_episodes_(static_cast<size_t>(setup.config.batch_size)) {
   checkCamera(setup_.camera);
   checkMappingConfig(setup_.mapping);
-  table_.add(kActive);
-  table_.add(kSceneIndex);
-  table_.add(kGoalIndex);
-  addActColumns(table_);
-  addRenderColumns(setup_.camera, table_);
-  addFailureCheckColumns(table_);
-  addOdometryColumns(table_);
-  addLocalizerColumns(setup_.camera.width, setup_.camera.height, table_);
-  addMapColumns(table_, setup_.mapping.grid);
   if (policy == nullptr) {
     COW_ASSERT(setup_.config.explorer == "fbe");  // configFromJson admits no other
     owned_policy_ = std::make_unique<FbePolicy>(setup_.fbe, table_.capacity());
     policy = owned_policy_.get();
   }
   policy_ = policy;
-  policy_->addColumns(table_);
-  addMetricsColumns(table_);
+  // A one-slot table first: its size times the batch is what the real one would take.
+  Table probe(1);
+  addTickColumns(setup_, *policy_, probe);
+  checkTableFits(probe.bytesPerSlot(), table_.capacity());
+  addTickColumns(setup_, *policy_, table_);
   rebuildSceneLists();
   render_mask_.assign(static_cast<size_t>(table_.capacity()), 0);
   const TickInputs inputs{setup_,       render_scenes_, navmeshes_, scenes_, goals_,

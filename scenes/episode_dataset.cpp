@@ -5,6 +5,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
+#include <map>
 #include <set>
 #include <string>
 
@@ -47,11 +48,21 @@ float yawField(const JsonFields& f, const std::string& key) {
   return yawOfQuaternion(q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm);
 }
 
+// A point of a house: finite, and within 10 km of the origin (farther is no house, and would
+// only lose precision in every float after it).
+Vec3f positionField(const JsonFields& f, const std::string& key) {
+  const Vec3f p = f.v3(key);
+  constexpr float kFarthest = 1e4f;
+  if (!(std::abs(p.x) <= kFarthest && std::abs(p.y) <= kFarthest && std::abs(p.z) <= kFarthest))
+    f.fail(key, "coordinates beyond 10 km");
+  return p;
+}
+
 ObjectNavEpisode episodeFromJson(const JsonFields& f) {
   ObjectNavEpisode e;
   e.episode_id = f.id("episode_id");
   e.scene_id = f.str("scene_id");
-  e.start_position = f.v3("start_position");
+  e.start_position = positionField(f, "start_position");
   e.start_yaw = yawField(f, "start_rotation");
   e.object_category = f.str("object_category");
   e.geodesic_distance = f.object("info").flt("geodesic_distance");
@@ -63,12 +74,14 @@ ObjectGoal goalFromJson(const JsonFields& f) {
   ObjectGoal g;
   g.object_id = f.i32("object_id");
   g.object_category = f.str("object_category");
-  g.position = f.v3("position");
+  g.position = positionField(f, "position");
   const Json& views = f.array("view_points");
+  // Success and SPL are measured to the view points: a goal without one can never be reached.
+  if (views.empty()) f.fail("view_points", "a goal needs at least one view point");
   for (size_t i = 0; i < views.size(); ++i) {
     const JsonFields view = f.element(views[i], indexed("view_points", i));
     // The rotation a view point was found with is not needed: the agent may face any way.
-    g.view_points.push_back(view.object("agent_state").v3("position"));
+    g.view_points.push_back(positionField(view.object("agent_state"), "position"));
   }
   return g;
 }
@@ -139,8 +152,15 @@ ObjectNavDataset objectNavDatasetFromJson(const std::string& text, const std::st
 
   const Json& episodes = top.array("episodes");
   dataset.episodes.reserve(episodes.size());
-  for (size_t i = 0; i < episodes.size(); ++i)
-    dataset.episodes.push_back(episodeFromJson(top.element(episodes[i], indexed("episodes", i))));
+  std::map<std::string, size_t> first_with_id;
+  for (size_t i = 0; i < episodes.size(); ++i) {
+    const JsonFields episode = top.element(episodes[i], indexed("episodes", i));
+    dataset.episodes.push_back(episodeFromJson(episode));
+    const auto [it, fresh] = first_with_id.emplace(dataset.episodes.back().episode_id, i);
+    if (!fresh)
+      episode.fail("episode_id",
+                   "'" + it->first + "' is also the id of " + indexed("episodes", it->second));
+  }
 
   // habitat-lab's files without any episode (a split's index file) need no goals.
   if (!episodes.empty() || top.has("goals_by_category")) {

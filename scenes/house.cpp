@@ -5,6 +5,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "engine/config.hpp"
 #include "engine/error.hpp"
 #include "json/json.hpp"
 
@@ -144,10 +145,16 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
     root.fail("version", "unsupported format version " + std::to_string(spec.version) +
                              " (this build reads " + std::to_string(kHouseFormatVersion) + ")");
   spec.preset = root.str("preset");
+  const std::vector<std::string>& presets = presetNames();
+  if (std::find(presets.begin(), presets.end(), spec.preset) == presets.end())
+    root.fail("preset", "unknown preset '" + spec.preset + "'");
   spec.split = root.str("split");
   spec.index = root.i32("index");
   spec.seed = root.u64("seed");
   spec.ceiling_height = root.flt("ceiling_height");
+  // Beyond 2..20 m no agent stands in it (the camera is at 0.88 m) or no house is that tall.
+  if (!(spec.ceiling_height >= 2.0f && spec.ceiling_height <= 20.0f))
+    root.fail("ceiling_height", "must be 2..20 m");
   const Json& rooms = root.array("rooms");
   for (size_t i = 0; i < rooms.size(); ++i) {
     const JsonFields r = root.element(rooms[i], indexed("rooms", i));
@@ -204,8 +211,21 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
     p.position = r.v3("position");
     p.yaw = r.flt("yaw");
     p.size = r.v3("size");
+    if (!(p.size.x > 0 && p.size.y > 0 && p.size.z > 0 && p.size.x <= 50 && p.size.y <= 50 &&
+          p.size.z <= 50))
+      r.fail("size", "each side must be more than 0 and at most 50 m");
     p.support = r.i32("support");
     spec.items.push_back(std::move(p));
+  }
+  // What an item stands on: the floor (0) or another placed item.
+  for (size_t i = 0; i < spec.items.size(); ++i) {
+    const int32_t support = spec.items[i].support;
+    const bool on_item = std::any_of(
+        spec.items.begin(), spec.items.end(),
+        [&](const PlacedItem& p) { return p.instance == support && &p != &spec.items[i]; });
+    if (support != 0 && !on_item)
+      throw Error(where, "field " + indexed("items", i) + ".support: no other placed item " +
+                             std::to_string(support));
   }
   const Json& subs = root.array("submeshes");
   for (size_t i = 0; i < subs.size(); ++i) {

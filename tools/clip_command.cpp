@@ -29,7 +29,7 @@ struct ClipOptions {
   std::string text;    // saliency
   std::string method = "gradcam";
   std::string preset = "habitat-like";  // its thresholds
-  float threshold = -1;                 // < 0: the preset's
+  float threshold = -1;                 // -1 (left out): the preset's
   std::string out;
   LocalizerConfig localizer;
 };
@@ -98,7 +98,12 @@ void saliency(const ClipOptions& options) {
   config.localizer.method = options.method;
   config.localizer.prompts = options.localizer.prompts;
   ClipLocalizerSettings settings = clipLocalizerSettings(config.localizer);
-  if (options.threshold >= 0) settings.threshold = options.threshold;
+  // Left out (-1): the preset's. NaN once fell through to the default silently.
+  if (options.threshold != -1.0f) {
+    if (!(options.threshold >= 0.0f && options.threshold <= 1e6f))
+      throw Error("--threshold", "must be a non-negative number (leave it out for the preset's)");
+    settings.threshold = options.threshold;
+  }
   std::unique_ptr<ClipStack> clip = loadClip(options.localizer);
   ClipLocalizer localizer(clip->model, clip->texts, settings);
 

@@ -1,6 +1,7 @@
 #include "tools/common.hpp"
 
 #include <algorithm>
+#include <fstream>
 
 #include "engine/error.hpp"
 
@@ -30,6 +31,35 @@ void addClipOptions(CLI::App& command, LocalizerConfig& config) {
       ->capture_default_str();
   command.add_option("--precision", config.precision, "CLIP matrix products: f32 or bf16")
       ->capture_default_str();
+}
+
+void setFromFlag(Config& config, const std::string& flag, const std::string& key,
+                 const std::string& value) {
+  try {
+    applyOverride(config, key + "=" + value);
+  } catch (const Error& e) {
+    // The message without applyOverride's "override 'key=value': ".
+    const std::string what = e.what();
+    throw Error(flag, what.substr(std::min(what.size(), e.where().size() + 2)));
+  }
+}
+
+void prepareOutputDir(const std::filesystem::path& dir, const std::string& flag) {
+  namespace fs = std::filesystem;
+  const std::string where = flag + " " + dir.string();
+  std::error_code ec;
+  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
+    throw Error(where, "is a file, not a folder");
+  fs::create_directories(dir, ec);
+  if (ec) throw Error(where, "cannot create the folder (" + ec.message() + ")");
+  // Writable: a probe file is created and removed (permissions alone do not tell, e.g. for root
+  // on a read-only mount).
+  const fs::path probe = dir / ".cow-write-probe";
+  {
+    std::ofstream out(probe);
+    if (!out) throw Error(where, "cannot write into the folder");
+  }
+  fs::remove(probe, ec);
 }
 
 }  // namespace cow::tools

@@ -1,5 +1,5 @@
-// Options several `cow` subcommands share: where the furniture catalogs are, and CLIP's weights,
-// prompts and precision.
+// Options several `cow` subcommands share: where the furniture catalogs are, CLIP's weights,
+// prompts and precision, and flags that set a config value.
 #pragma once
 
 #include <filesystem>
@@ -22,5 +22,14 @@ Catalog openCatalog(const CatalogOptions& options);
 
 // --clip-weights, --prompts and --precision, bound to a LocalizerConfig.
 void addClipOptions(CLI::App& command, LocalizerConfig& config);
+
+// Makes `dir` (and its parents) ready to write into, for the flag that named it: cow::Error(flag,
+// ...) in one line when it is a file, cannot be created or is not writable, before any work.
+void prepareOutputDir(const std::filesystem::path& dir, const std::string& flag);
+
+// Sets config `key` to a flag's `value` through the config's own check, so that a bad value is
+// refused as `--set` would refuse it, with the flag's name: "--max-steps: must be >= 1 ...".
+void setFromFlag(Config& config, const std::string& flag, const std::string& key,
+                 const std::string& value);
 
 }  // namespace cow::tools

@@ -40,6 +40,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
+inline constexpr int64_t kEveryEpisode = -1;  // --limit left out
+
 struct EvalOptions {
   std::string preset = "habitat-like";
   std::string episodes;  // empty: the default benchmark of the preset
@@ -49,7 +51,7 @@ struct EvalOptions {
   int32_t batch = 64;
   int32_t threads = 0;
   int32_t max_steps = 500;
-  int64_t limit = 0;
+  int64_t limit = kEveryEpisode;
   std::string out = "runs/eval";
   bool resume = false;
   bool report = true;     // RUN/report.html at the end
@@ -115,12 +117,13 @@ std::set<int64_t> videoEpisodes(const EvalOptions& options, int64_t episodes) {
 }
 
 void run(const EvalOptions& options) {
-  if (options.batch < 1) throw Error("--batch", "must be at least 1");
+  if (options.limit != kEveryEpisode && options.limit < 1)
+    throw Error("--limit", "must be at least 1 (leave it out to run every episode)");
   const VideoCodec video_codec = parseVideoCodec(options.video_codec, "--video-codec");
   Config config = presetConfig(options.preset);
-  config.batch_size = options.batch;
-  config.threads = options.threads;
-  config.max_steps = options.max_steps;
+  setFromFlag(config, "--batch", "batch_size", std::to_string(options.batch));
+  setFromFlag(config, "--threads", "threads", std::to_string(options.threads));
+  setFromFlag(config, "--max-steps", "max_steps", std::to_string(options.max_steps));
   applyOverride(config, "explorer=" + options.explorer);
   chooseLocalizer(options.localizer, options.clip, config.localizer);
   for (const std::string& assignment : options.overrides) applyOverride(config, assignment);
@@ -134,13 +137,17 @@ void run(const EvalOptions& options) {
   const fs::path& episodes_file = dataset_files.episodes;
   const fs::path& houses_dir = dataset_files.houses;
   ObjectNavDataset dataset = readObjectNavDataset(episodes_file);
-  if (options.limit > 0 && static_cast<int64_t>(dataset.episodes.size()) > options.limit)
+  if (options.limit != kEveryEpisode &&
+      static_cast<int64_t>(dataset.episodes.size()) > options.limit)
     dataset.episodes.resize(static_cast<size_t>(options.limit));
+  // No more slots than episodes: results do not depend on the batch, memory does.
+  config.batch_size = static_cast<int32_t>(
+      std::min<int64_t>(config.batch_size, std::max<size_t>(dataset.episodes.size(), 1)));
 
   const std::set<int64_t> video_ids =
       videoEpisodes(options, static_cast<int64_t>(dataset.episodes.size()));
   const fs::path run_dir = options.out;
-  fs::create_directories(run_dir);
+  prepareOutputDir(run_dir, "--out");
   const fs::path log_path = run_dir / "episodes.jsonl";
   std::vector<EpisodeResult> results;
   if (fs::exists(log_path)) {

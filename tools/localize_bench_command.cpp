@@ -121,10 +121,12 @@ void score(const BenchFrame& frame, int32_t k, bool fired, std::span<const float
 
 void run(const LocalizeBenchOptions& options) {
   Config config = presetConfig(options.preset);
-  config.threads = options.threads;
+  setFromFlag(config, "--threads", "threads", std::to_string(options.threads));
   chooseLocalizer(options.localizer, options.clip, config.localizer);
   for (const std::string& assignment : options.overrides) applyOverride(config, assignment);
   if (options.per_category < 1) throw Error("--per-category", "must be at least 1");
+  if (options.view_points < 1) throw Error("--view-points", "must be at least 1");
+  if (!options.out.empty()) prepareOutputDir(options.out, "--out");
   const ThreadLimit thread_limit(config.threads);
   const bool oracle = config.localizer.method == "oracle";
   // Here the oracle is the ground truth itself: any visible pixel counts.

@@ -47,15 +47,26 @@ Images renderAt(const Camera& camera, const RenderScene& scene, const Pose& pose
   return images;
 }
 
-Pose parsePose(const std::string& text, NavQuery& query) {
+// The pose --pose names; a position outside the house (by more than a metre) or a yaw that is not
+// a finite angle is refused, so the renderer only ever sees rays it can trace.
+// Checked before the navmesh is built, so that a bad flag is the only line printed.
+Pose parsePose(const std::string& text, const Scene& scene) {
   float x = 0, z = 0, yaw_deg = 0;
   char tail = 0;
   if (std::sscanf(text.c_str(), "%f,%f,%f%c", &x, &z, &yaw_deg, &tail) != 3)
     throw Error("--pose", "expected x,z,yaw_deg (metres, metres, degrees), got '" + text + "'");
-  // The floor height comes from the navmesh so that the camera height is above the floor.
-  const std::optional<Vec3f> snapped = query.snap({x, 0.0f, z});
-  const float y = snapped ? snapped->y : 0.0f;
-  return Pose{{x, y, z}, degToRad(yaw_deg)};
+  const Aabb& b = scene.bounds;
+  constexpr float kMargin = 1.0f;
+  const bool inside = x >= b.lo.x - kMargin && x <= b.hi.x + kMargin && z >= b.lo.z - kMargin &&
+                      z <= b.hi.z + kMargin;  // false for NaN
+  if (!inside) {
+    char box[160];
+    std::snprintf(box, sizeof box, "x %.2f..%.2f, z %.2f..%.2f", b.lo.x, b.hi.x, b.lo.z, b.hi.z);
+    throw Error("--pose", "position (" + text.substr(0, text.rfind(',')) +
+                              ") is outside the house (" + box + ")");
+  }
+  if (!(std::abs(yaw_deg) <= 1e6f)) throw Error("--pose", "yaw must be a finite angle in degrees");
+  return Pose{{x, 0.0f, z}, degToRad(yaw_deg)};
 }
 
 // How furnished a view looks: distinct benchmark categories in it, then furniture instances,
@@ -169,11 +180,17 @@ void run(const RenderOptions& options) {
   camera.height = options.height;
   camera.hfov_rad = degToRad(options.hfov_deg);
   checkCamera(camera);
+  std::optional<Pose> given;
+  if (!options.pose.empty()) given = parsePose(options.pose, scene);
   const RenderScene render(scene);
   const NavMesh navmesh = NavMesh::build(scene);
   NavQuery query(navmesh);
-  const Pose pose = options.pose.empty() ? chooseFurnishedPose(scene, navmesh, render)
-                                         : parsePose(options.pose, query);
+  Pose pose = given ? *given : chooseFurnishedPose(scene, navmesh, render);
+  if (given) {
+    // The floor height comes from the navmesh so that the camera height is above the floor.
+    const std::optional<Vec3f> snapped = query.snap(pose.position);
+    if (snapped) pose.position.y = snapped->y;
+  }
   std::printf("pose %.3f,%.3f,%.1f (x, z metres, yaw degrees)%s\n", pose.position.x,
               pose.position.z, radToDeg(pose.yaw),
               query.isNavigable(pose.position) ? "" : " (not navigable)");

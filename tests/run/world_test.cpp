@@ -10,6 +10,7 @@
 #include <optional>
 #include <vector>
 
+#include "engine/error.hpp"
 #include "io/episodes.hpp"
 #include "scenes/categories.hpp"
 #include "scenes/house_generator.hpp"
@@ -121,6 +122,32 @@ TEST(NavigationWorld, OracleFbeFindsAGoalTwoRoomsAway) {
   }
   EXPECT_GE(successes, 3);
   for (const EpisodeResult& r : results) std::printf("%s\n", toJsonLine(r).c_str());
+}
+
+// A batch whose table could not fit in this machine's memory is refused with the estimate before
+// any column is allocated (at 1.35 MB a slot, a million slots would need 1.4 TB).
+TEST(NavigationWorld, ABatchBeyondTheMachinesMemoryIsRefusedUpFront) {
+  Config config = presetConfig("robothor-like");
+  config.batch_size = 1 << 20;
+  OracleLocalizer oracle;
+  try {
+    NavigationWorld world(
+        navigationSetupFor(config), [](const std::string&) { return Scene{}; }, oracle,
+        config.categories);
+    ADD_FAILURE() << "a million slots were allocated";
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    EXPECT_EQ(what.rfind("batch_size: 1048576 slots need ", 0), 0u) << what;
+    EXPECT_NE(what.find(" GB for the agent table ("), std::string::npos) << what;
+    EXPECT_NE(what.find(" MB a slot); this machine has "), std::string::npos) << what;
+  }
+  // A batch that fits is built as before.
+  config.batch_size = 64;
+  NavigationWorld world(
+      navigationSetupFor(config), [](const std::string&) { return Scene{}; }, oracle,
+      config.categories);
+  EXPECT_EQ(world.capacity(), 64);
+  EXPECT_GT(world.table().bytesPerSlot(), 1'000'000);
 }
 
 }  // namespace

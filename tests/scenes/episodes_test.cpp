@@ -196,6 +196,21 @@ TEST(EpisodeDataset, ErrorsNameTheFileAndTheField) {
   EXPECT_EQ(
       errorOf(replaced("\"start_position\": [0.5, 0.0720, 3.0]", "\"start_position\": [0.5, 3.0]")),
       "broken.json: field episodes[1].start_position: expected 3 finite numbers");
+  // A start no house can hold (it would reach the renderer as an untraceable ray).
+  EXPECT_EQ(errorOf(replaced("\"start_position\": [0.5, 0.0720, 3.0]",
+                             "\"start_position\": [1e30, 0.0720, 3.0]")),
+            "broken.json: field episodes[1].start_position: coordinates beyond 10 km");
+  EXPECT_EQ(errorOf(replaced("\"episode_id\": \"1\"", "\"episode_id\": \"0\"")),
+            "broken.json: field episodes[1].episode_id: '0' is also the id of episodes[0]");
+  {
+    // The tv monitor's only view point removed.
+    const std::string view =
+        good.substr(good.find("\"view_points\": [", good.find("tv_monitor_7")));
+    const std::string list = view.substr(0, view.find(']', view.find("\"iou\"")) + 1);
+    EXPECT_EQ(errorOf(replaced(list, "\"view_points\": []")),
+              "broken.json: field goals_by_category.2azQ1b91cZZ.glb_tv_monitor[0].view_points: a "
+              "goal needs at least one view point");
+  }
   EXPECT_EQ(errorOf(replaced("\"scene_id\"", "\"scene\"")),
             "broken.json: field episodes[0].scene_id: missing");
   EXPECT_EQ(errorOf(replaced("\"geodesic_distance\": 3.5", "\"geodesic_distance\": \"far\"")),

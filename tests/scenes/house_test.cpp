@@ -145,5 +145,28 @@ TEST(House, InconsistentDocumentsAreRejected) {
   EXPECT_NE(errorOf(sel).find("submeshes[0].selector"), std::string::npos);
 }
 
+// Values of the right type that no house can have, once accepted without a word.
+TEST(House, OutOfRangeValuesAreRejected) {
+  for (const double height : {-1.0, 0.0, 1e38}) {
+    const std::string text = edited([&](auto& j) { j["ceiling_height"] = height; });
+    EXPECT_EQ(errorOf(text), "house.json: field ceiling_height: must be 2..20 m") << height;
+  }
+  for (const double side : {0.0, -0.5, 1e9}) {
+    const std::string text = edited([&](auto& j) { j["items"][0]["size"][2] = side; });
+    EXPECT_EQ(errorOf(text),
+              "house.json: field items[0].size: each side must be more than 0 and at most 50 m")
+        << side;
+  }
+  const std::string preset = edited([](auto& j) { j["preset"] = "gibson-like"; });
+  EXPECT_EQ(errorOf(preset), "house.json: field preset: unknown preset 'gibson-like'");
+  const std::string support = edited([](auto& j) { j["items"][0]["support"] = 9999; });
+  EXPECT_EQ(errorOf(support), "house.json: field items[0].support: no other placed item 9999");
+  const std::string itself =
+      edited([](auto& j) { j["items"][0]["support"] = j["items"][0]["instance"]; });
+  EXPECT_NE(errorOf(itself).find("items[0].support: no other placed item"), std::string::npos);
+  const std::string overflow = R"({"version": 1e400})";
+  EXPECT_EQ(errorOf(overflow), "house.json: malformed JSON: number overflow parsing '1e400'");
+}
+
 }  // namespace
 }  // namespace cow

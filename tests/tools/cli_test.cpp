@@ -97,6 +97,15 @@ TEST_F(CliTest, BadPoseIsClearError) {
       cow("render " + house.string() + " --pose 1,two,0 --out " + (dir_ / "x").string());
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("--pose"), std::string::npos) << r.err;
+  // Poses no ray can start from, once aborts inside the ray tracer: one line, exit 2, no image.
+  for (const std::string pose : {"nan,nan,nan", "1e30,1e30,0", "2,1,inf", "500,0,0"}) {
+    const Result bad =
+        cow("render " + house.string() + " --pose " + pose + " --out " + (dir_ / "y").string());
+    EXPECT_EQ(bad.exit_code, 2) << pose << ": " << bad.err;
+    EXPECT_EQ(lineCount(bad.err), 1) << bad.err;
+    EXPECT_NE(bad.err.find("--pose: "), std::string::npos) << bad.err;
+    EXPECT_FALSE(fs::exists(dir_ / "y_rgb.png")) << pose;
+  }
 }
 
 TEST_F(CliTest, GenerateStatsAndRender) {

@@ -149,6 +149,31 @@ TEST_F(EvalTest, BadInputIsOneClearLine) {
   r = eval("not_clip", "--localizer clip-lang --clip-weights " + broken.string());
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find(broken.string()), std::string::npos) << r.err;
+
+  // Counts out of range, once accepted (--limit 0 ran everything, --max-steps 0 ran no step).
+  const std::pair<const char*, const char*> flags[] = {
+      {"--limit 0", "--limit: must be at least 1"},
+      {"--limit -5", "--limit: must be at least 1"},
+      {"--max-steps 0", "--max-steps: must be between 1 and 10000000, got 0"},
+      {"--max-steps -3", "--max-steps: must be between 1 and 10000000, got -3"},
+      {"--batch 0", "--batch: must be between 1 and 1048576, got 0"},
+      {"--threads -1", "--threads: must be between 0 and 4096, got -1"}};
+  for (const auto& [flag, message] : flags) {
+    r = eval("bad_flag", flag);
+    EXPECT_EQ(r.exit_code, 2) << flag;
+    EXPECT_NE(r.err.find(message), std::string::npos) << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_FALSE(fs::exists(dir_ / "bad_flag")) << flag;
+  }
+}
+
+// A batch far beyond the episodes is capped at them: it once allocated 24 GB for 4 episodes.
+TEST_F(EvalTest, BatchIsCappedAtTheEpisodes) {
+  Result r = eval("capped", "--limit 4 --batch 100000");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(readFile(dir_ / "capped" / "config.json").find("\"batch_size\": 4,"),
+            std::string::npos);
+  EXPECT_EQ(sortedResults("capped").size(), 4u);
 }
 
 // The tiny reference CLIP model (random weights) drives the CLIP localizers in a real run: the
@@ -189,6 +214,25 @@ TEST_F(EvalTest, LocalizeBenchOracleScoresOne) {
                           COW_CLIP_FIXTURES + "/tiny-openclip.safetensors");
   ASSERT_EQ(clip.exit_code, 0) << clip.err;
   EXPECT_NE(clip.out.find("clip-patch on robothor-like: macro F1 "), std::string::npos) << clip.out;
+
+  // Refused before any frame is rendered: no view point to try, and an --out that is a file.
+  const std::string bench = "localize-bench --preset robothor-like --episodes " +
+                            dataset().string() + " --localizer oracle";
+  Result bad = cow(bench + " --view-points 0");
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.err.find("--view-points: must be at least 1"), std::string::npos) << bad.err;
+  std::ofstream(dir_ / "a_file") << "x";
+  bad = cow(bench + " --out " + (dir_ / "a_file").string());
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.err.find("--out " + (dir_ / "a_file").string() + ": is a file, not a folder"),
+            std::string::npos)
+      << bad.err;
+  EXPECT_EQ(std::count(bad.err.begin(), bad.err.end(), '\n'), 1) << bad.err;
+  EXPECT_EQ(bad.out.find("macro F1"), std::string::npos) << "no work was done";
+  // The same for cow eval, where it was a raw filesystem error with exit code 1.
+  bad = eval("a_file", "");
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.err.find(": is a file, not a folder"), std::string::npos) << bad.err;
 }
 
 TEST_F(EvalTest, ClipCommandsClassifyAndDrawSaliency) {
@@ -223,6 +267,19 @@ TEST_F(EvalTest, ClipCommandsClassifyAndDrawSaliency) {
     EXPECT_EQ(png.cols, 2 * 224);  // the frame, then the map over it
     EXPECT_EQ(png.rows, 224);
   }
+
+  // A threshold that is not a number was silently replaced by the preset's.
+  for (const char* threshold : {"nan", "-0.5"}) {
+    const Result r = cow("clip saliency " + image.string() + " --text plant --threshold " +
+                         threshold + " --out " + (dir_ / "t.png").string() + weights);
+    EXPECT_EQ(r.exit_code, 2) << threshold;
+    EXPECT_NE(r.err.find("--threshold: must be a non-negative number"), std::string::npos) << r.err;
+  }
+  const Result with_threshold =
+      cow("clip saliency " + image.string() + " --text plant --threshold 0.25 --out " +
+          (dir_ / "t.png").string() + weights);
+  ASSERT_EQ(with_threshold.exit_code, 0) << with_threshold.err;
+  EXPECT_NE(with_threshold.out.find("(threshold 0.2500)"), std::string::npos) << with_threshold.out;
 
   const Result missing =
       cow("clip classify " + (dir_ / "nothing.png").string() + " --labels plant" + weights);
