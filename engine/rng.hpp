@@ -9,6 +9,7 @@
 #include <string_view>
 
 #include "engine/error.hpp"
+#include "engine/hash.hpp"
 
 namespace cow {
 
@@ -22,14 +23,7 @@ inline uint64_t splitMix64(uint64_t& state) {
 
 // A stable 64-bit name for a stream's purpose (FNV-1a), so "actuation" means the same stream
 // in every build.
-constexpr uint64_t rngPurpose(std::string_view name) {
-  uint64_t h = 0xCBF29CE484222325ull;
-  for (char ch : name) {
-    h ^= static_cast<uint8_t>(ch);
-    h *= 0x100000001B3ull;
-  }
-  return h;
-}
+constexpr uint64_t rngPurpose(std::string_view name) { return fnv1a(name); }
 
 // The purposes used across the engine; a system with a new kind of draw adds its own here.
 namespace rng_streams {

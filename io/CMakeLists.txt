@@ -3,6 +3,7 @@
 add_library(cow_io
   episodes.cpp
   report.cpp
+  run_folder.cpp
   summary.cpp
   video.cpp
 )

@@ -33,11 +33,15 @@ std::unique_ptr<LoadedHouse> prepareHouse(std::string scene_id, Scene scene,
   return house;
 }
 
+std::filesystem::path houseFileFor(const std::filesystem::path& houses_dir,
+                                   const std::string& scene_id) {
+  return houses_dir / (std::filesystem::path(scene_id).stem().string() + ".json");
+}
+
 std::function<Scene(const std::string& scene_id)> houseLoaderFor(
     const std::filesystem::path& houses_dir, const Catalog& catalog) {
   return [houses_dir, &catalog](const std::string& scene_id) {
-    return loadHouseScene(houses_dir / (std::filesystem::path(scene_id).stem().string() + ".json"),
-                          catalog);
+    return loadHouseScene(houseFileFor(houses_dir, scene_id), catalog);
   };
 }
 

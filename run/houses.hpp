@@ -34,8 +34,12 @@ struct LoadedHouse {
 std::unique_ptr<LoadedHouse> prepareHouse(std::string scene_id, Scene scene,
                                           const NavMeshParams& body);
 
-// The scene of an episode's house, from `houses_dir`/<scene id's file stem>.json (a world's
-// HouseLoader). The catalog must outlive the loader.
+// The house spec an episode's scene id names: `houses_dir`/<scene id's file stem>.json.
+std::filesystem::path houseFileFor(const std::filesystem::path& houses_dir,
+                                   const std::string& scene_id);
+
+// The scene of an episode's house, from its houseFileFor (a world's HouseLoader). The catalog
+// must outlive the loader.
 std::function<Scene(const std::string& scene_id)> houseLoaderFor(
     const std::filesystem::path& houses_dir, const Catalog& catalog);
 

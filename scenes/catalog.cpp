@@ -10,6 +10,7 @@
 #include <unordered_map>
 
 #include "engine/error.hpp"
+#include "engine/hash.hpp"
 #include "engine/log.hpp"
 #include "scenes/java_properties.hpp"
 #include "scenes/model_cache.hpp"
@@ -64,15 +65,6 @@ std::vector<int> itemNumbers(const JavaProperties& props) {
 std::string stripSlash(std::string s) {
   if (!s.empty() && s.front() == '/') s.erase(0, 1);
   return s;
-}
-
-// 64-bit FNV-1a, to name the cache folder after the package identity.
-uint64_t fnv1a(std::string_view s, uint64_t h = 1469598103934665603ull) {
-  for (const char c : s) {
-    h ^= static_cast<unsigned char>(c);
-    h *= 1099511628211ull;
-  }
-  return h;
 }
 
 std::string fileIdentity(const fs::path& path) {

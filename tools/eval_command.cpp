@@ -20,6 +20,7 @@
 #include "engine/threads.hpp"
 #include "io/episodes.hpp"
 #include "io/report.hpp"
+#include "io/run_folder.hpp"
 #include "io/summary.hpp"
 #include "io/video.hpp"
 #include "run/benchmark.hpp"
@@ -137,6 +138,7 @@ void run(const EvalOptions& options) {
   const fs::path& episodes_file = dataset_files.episodes;
   const fs::path& houses_dir = dataset_files.houses;
   ObjectNavDataset dataset = readObjectNavDataset(episodes_file);
+  const RunSource source = runSourceOf(episodes_file, houses_dir, dataset);
   if (options.limit != kEveryEpisode &&
       static_cast<int64_t>(dataset.episodes.size()) > options.limit)
     dataset.episodes.resize(static_cast<size_t>(options.limit));
@@ -148,16 +150,21 @@ void run(const EvalOptions& options) {
       videoEpisodes(options, static_cast<int64_t>(dataset.episodes.size()));
   const fs::path run_dir = options.out;
   prepareOutputDir(run_dir, "--out");
+  const RunFolderLock lock(run_dir);  // before reading or appending anything
   const fs::path log_path = run_dir / "episodes.jsonl";
   std::vector<EpisodeResult> results;
   if (fs::exists(log_path)) {
     if (!options.resume)
       throw Error(log_path.string(),
                   "already holds results: pass --resume to go on, or another --out");
+    checkResumable(run_dir, config, source);
     dropTornLastLine(log_path);
-    results = readEpisodes(log_path);
+    // Results of episodes past this run's --limit stay in the file, out of this summary.
+    for (EpisodeResult& r : readEpisodes(log_path))
+      if (r.episode_id < static_cast<int64_t>(dataset.episodes.size()))
+        results.push_back(std::move(r));
   }
-  saveConfig(config, run_dir / "config.json");
+  recordRun(run_dir, config, source);
   logInfo("cow eval: preset " + config.preset + ", " + std::to_string(dataset.episodes.size()) +
           " episodes from " + episodes_file.string() + ", localizer " + loaded.localizer->name() +
           (oracle ? " (ground-truth masks: the upper bound of localization; no CLIP weights "

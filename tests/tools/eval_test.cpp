@@ -1,7 +1,10 @@
 // cow eval end to end on a small generated dataset: the results do not depend on threads or
 // batch size, a run killed with SIGKILL resumes to the same results, and bad input is one clear
 // line with exit code 2.
+#include <fcntl.h>
 #include <signal.h>
+#include <sys/file.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
@@ -165,6 +168,76 @@ TEST_F(EvalTest, BadInputIsOneClearLine) {
     EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
     EXPECT_FALSE(fs::exists(dir_ / "bad_flag")) << flag;
   }
+}
+
+// --resume continues only the run it finds: the same config (threads and batch may differ) and
+// the same episodes and houses; --limit counts only its episodes.
+TEST_F(EvalTest, ResumeRefusesAnotherConfigOrDataset) {
+  ASSERT_EQ(eval("run", "--limit 4 --no-report").exit_code, 0);
+  const std::string results = readFile(dir_ / "run" / "episodes.jsonl");
+  const std::string config = readFile(dir_ / "run" / "config.json");
+
+  Result r = eval("run", "--limit 6 --resume --max-steps 300");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("config.json: --resume with another config (max_steps 500 -> 300)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  r = eval("run", "--limit 6 --resume --set agent.radius_m=0.2");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("agent.radius_m 0.18 -> 0.2"), std::string::npos) << r.err;
+
+  // The same episodes with one byte more: another dataset as far as the run can tell.
+  const fs::path other = dir_ / "other.json.gz";
+  fs::copy_file(dataset(), other);
+  std::ofstream(other, std::ios::app) << " ";
+  r = cow("eval --preset robothor-like --episodes " + other.string() + " --houses " +
+          houses().string() + " --out " + (dir_ / "run").string() + " --limit 6 --resume");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("run.json: --resume with other episodes or houses"), std::string::npos)
+      << r.err;
+  EXPECT_EQ(readFile(dir_ / "run" / "episodes.jsonl"), results) << "nothing was added";
+  EXPECT_EQ(readFile(dir_ / "run" / "config.json"), config) << "nor overwritten";
+
+  // Threads and batch change no result: the run goes on.
+  r = eval("run", "--limit 6 --resume --threads 1 --batch 2 --no-report");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(sortedResults("run").size(), 6u);
+  // A smaller --limit summarizes only its own episodes; the others stay recorded.
+  r = eval("run", "--limit 3 --resume --no-report");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(readFile(dir_ / "run" / "summary.json").find("\"episodes\": 3,"), std::string::npos);
+  EXPECT_EQ(sortedResults("run").size(), 6u);
+}
+
+// One process writes a run folder: a second is refused while the first holds the lock, and a
+// lock left by a process that died is taken over.
+TEST_F(EvalTest, OneProcessPerRunFolder) {
+  const fs::path run = dir_ / "locked";
+  fs::create_directories(run);
+  {
+    // A live holder: this test process, as another cow eval would be.
+    const int fd = ::open((run / ".lock").c_str(), O_RDWR | O_CREAT, 0644);
+    ASSERT_GE(fd, 0);
+    const std::string holder = "pid 4242 on elsewhere\n";
+    ASSERT_EQ(::write(fd, holder.data(), holder.size()), static_cast<ssize_t>(holder.size()));
+    ASSERT_EQ(::flock(fd, LOCK_EX | LOCK_NB), 0);
+    const Result r = eval("locked", "--limit 2");
+    EXPECT_EQ(r.exit_code, 2);
+    EXPECT_NE(r.err.find(".lock: another cow eval (pid 4242 on elsewhere) is writing this run "
+                         "folder"),
+              std::string::npos)
+        << r.err;
+    EXPECT_FALSE(fs::exists(run / "episodes.jsonl"));
+    ::close(fd);  // as if it died: the file still names it
+  }
+  const Result r = eval("locked", "--limit 2 --no-report");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("taking over"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("pid 4242 on elsewhere, which is no longer running"), std::string::npos)
+      << r.err;
+  EXPECT_EQ(sortedResults("locked").size(), 2u);
+  EXPECT_EQ(readFile(run / ".lock"), "") << "released at the end";
 }
 
 // A batch far beyond the episodes is capped at them: it once allocated 24 GB for 4 episodes.
