@@ -196,12 +196,20 @@ std::string summaryJson(const Summary& s) {
     failures[name.empty() ? std::string("success") : std::string(name)] = s.failures[i];
   }
   j["failures"] = std::move(failures);
+  if (s.interrupted) {
+    j["interrupted"] = true;
+    j["planned"] = s.planned;
+  }
   return j.dump(2, ' ', false, Json::error_handler_t::replace) + "\n";
 }
 
 std::string summaryMarkdown(const Summary& s) {
   std::string md;
   md += "# ObjectNav evaluation\n\n";
+  if (s.interrupted)
+    md += "**Interrupted** after " + std::to_string(s.episodes) + " of " +
+          std::to_string(s.planned) +
+          " episodes: the numbers below are of those; `--resume` runs the rest.\n\n";
   md += "Headline success: " + headlineText(s.headline) + ".\n";
   md += "Episodes: " + std::to_string(s.episodes) + ", of which " + std::to_string(s.unreachable) +
         " unreachable (recorded, left out of every mean).\n";

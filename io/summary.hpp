@@ -51,6 +51,10 @@ struct Summary {
   std::vector<CategorySummary> categories;
   // Results per FailureReason (index = its value), unreachable included; [0] counts successes.
   std::array<int64_t, kFailureReasonCount> failures{};
+  // Set when the run stopped early (a signal) with `planned` episodes to finish: the summary is
+  // of those done, and --resume goes on.
+  bool interrupted = false;
+  int64_t planned = 0;
 };
 
 // Categories come in `category_order` first (the benchmark's order, e.g. Config::categories),
@@ -63,7 +67,8 @@ Summary summarize(std::span<const EpisodeResult> results, SuccessDefinition head
 // "categories": [{"category", "unreachable", <means>}...], "failures": {"success": n, "step_limit":
 // n...}}, means as {"episodes", "success", "success_cow", "success_habitat", "spl", "soft_spl",
 // "distance_to_goal", "distance_episodes", "steps", "action_success_rate"}; fractions in 0..1,
-// metres, shortest round-trip doubles; a category's means are null when it has no episode.
+// metres, shortest round-trip doubles; a category's means are null when it has no episode. An
+// interrupted run's has "interrupted": true and "planned": <episodes it was to finish> too.
 std::string summaryJson(const Summary& summary);
 // summary.md: a headline table (overall and class-balanced rows), a per-category table and the
 // failure counts. Success, SPL, SoftSPL and action success in percent with one decimal;

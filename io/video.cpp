@@ -117,6 +117,9 @@ int64_t episodeVideoFrames(const VideoConfig& config, int64_t steps) {
 
 struct EpisodeVideoRecorder::SlotVideo {
   int64_t episode_id = -1;
+  // Written as <final>.part and renamed when complete, so that no run that ends early (a
+  // signal, kill -9, a full disk) leaves a video that cannot be played under the final name.
+  std::filesystem::path final_path;
   std::unique_ptr<Mp4Writer> writer;
   cv::Mat frame;             // the last frame written, reused for the outcome
   cv::Mat caption_template;  // the caption strip without its first line (the episode, the legend)
@@ -180,7 +183,16 @@ EpisodeVideoRecorder::EpisodeVideoRecorder(VideoConfig config, std::set<int64_t>
   slots_.resize(static_cast<size_t>(capacity));
 }
 
-EpisodeVideoRecorder::~EpisodeVideoRecorder() = default;
+EpisodeVideoRecorder::~EpisodeVideoRecorder() {
+  // Videos of episodes still running are dropped with them (a resumed run records them anew).
+  for (std::unique_ptr<SlotVideo>& v : slots_) {
+    if (!v) continue;
+    const std::filesystem::path part = v->writer->path();
+    v.reset();
+    std::error_code ec;
+    std::filesystem::remove(part, ec);
+  }
+}
 
 void EpisodeVideoRecorder::begin(const NavigationWorld& world, int32_t slot) {
   std::unique_ptr<SlotVideo>& v = slots_[static_cast<size_t>(slot)];
@@ -193,8 +205,11 @@ void EpisodeVideoRecorder::begin(const NavigationWorld& world, int32_t slot) {
   std::error_code ec;
   std::filesystem::create_directories(config_.dir, ec);
   if (ec) throw Error(config_.dir.string(), "cannot create the folder: " + ec.message());
-  video->writer = std::make_unique<Mp4Writer>(episodeVideoPath(config_, id), layout.size().width,
-                                              layout.size().height, config_.encoding);
+  video->final_path = episodeVideoPath(config_, id);
+  std::filesystem::path part = video->final_path;
+  part += ".part";
+  video->writer = std::make_unique<Mp4Writer>(part, layout.size().width, layout.size().height,
+                                              config_.encoding);
   video->caption_template = captionTemplate(layout, id, world.episodeCategory(slot));
   v = std::move(video);
 }
@@ -460,10 +475,13 @@ void EpisodeVideoRecorder::finish(int32_t slot, const EpisodeResult& result) {
     // The outcome frame, half size, next to the video: the run report's thumbnail.
     cv::Mat thumbnail;
     cv::resize(v->frame, thumbnail, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-    std::filesystem::path png = v->writer->path();
+    std::filesystem::path png = v->final_path;
     cv::imwrite(png.replace_extension(".png").string(), thumbnail);
   }
   v->writer->finish();
+  std::error_code ec;
+  std::filesystem::rename(v->writer->path(), v->final_path, ec);
+  if (ec) throw Error(v->final_path.string(), "cannot be written: " + ec.message());
   finished_timing_ += v->timing;
   ++written_;
   v.reset();

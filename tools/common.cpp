@@ -1,6 +1,8 @@
 #include "tools/common.hpp"
 
 #include <algorithm>
+#include <atomic>
+#include <csignal>
 #include <fstream>
 
 #include "engine/error.hpp"
@@ -61,5 +63,32 @@ void prepareOutputDir(const std::filesystem::path& dir, const std::string& flag)
   }
   fs::remove(probe, ec);
 }
+
+namespace {
+
+std::atomic<int> g_signal{0};
+
+extern "C" void onInterrupt(int signal) {
+  if (g_signal.exchange(signal) != 0) {
+    // The second one: what the signal does by default (signal() and raise() are safe here).
+    std::signal(signal, SIG_DFL);
+    std::raise(signal);
+  }
+}
+
+}  // namespace
+
+InterruptGuard::InterruptGuard() {
+  g_signal = 0;
+  std::signal(SIGINT, onInterrupt);
+  std::signal(SIGTERM, onInterrupt);
+}
+
+InterruptGuard::~InterruptGuard() {
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+}
+
+int InterruptGuard::signal() const { return g_signal.load(); }
 
 }  // namespace cow::tools

@@ -27,6 +27,24 @@ void addClipOptions(CLI::App& command, LocalizerConfig& config);
 // ...) in one line when it is a file, cannot be created or is not writable, before any work.
 void prepareOutputDir(const std::filesystem::path& dir, const std::string& flag);
 
+// While it lives, the first SIGINT or SIGTERM only raises a flag (signal()), so that a long
+// command can stop at a clean point and write what it has; a second one ends the process at
+// once, as the signal would have without it.
+class InterruptGuard {
+ public:
+  InterruptGuard();
+  ~InterruptGuard();
+  InterruptGuard(const InterruptGuard&) = delete;
+  InterruptGuard& operator=(const InterruptGuard&) = delete;
+  int signal() const;  // the signal received, 0 while none has been
+};
+
+// Thrown by a command that stopped for a signal once it has written what it finished; the
+// command ends with 128 + signal (130 for SIGINT, 143 for SIGTERM), as a shell reports it.
+struct Interrupted {
+  int signal = 0;
+};
+
 // Sets config `key` to a flag's `value` through the config's own check, so that a bad value is
 // refused as `--set` would refuse it, with the flag's name: "--max-steps: must be >= 1 ...".
 void setFromFlag(Config& config, const std::string& flag, const std::string& key,

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -200,7 +201,10 @@ void run(const EvalOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
   double last_report = -1;
   const bool tty = ::isatty(STDERR_FILENO) != 0;
-  while (!evaluator.done()) {
+  // Ctrl-C or a TERM stops filling slots: the episodes in flight are dropped (a resumed run
+  // reruns them) and the summary of those done is written.
+  const InterruptGuard interrupt;
+  while (!evaluator.done() && interrupt.signal() == 0) {
     evaluator.tick();
     const double elapsed = seconds(t0);
     if (elapsed - last_report >= (tty ? 0.5 : 10.0)) {
@@ -215,12 +219,24 @@ void run(const EvalOptions& options) {
           std::to_string(world.loadedHouseBytes() >> 20) + " MB of geometry and textures)");
   logInfo(formatTimings(world.timings()));
 
-  const Summary summary = summarize(results, headline, config.categories);
+  Summary summary = summarize(results, headline, config.categories);
+  const int signal = interrupt.signal();
+  if (signal != 0) {
+    summary.interrupted = true;
+    summary.planned = static_cast<int64_t>(dataset.episodes.size());
+  }
   writeSummary(summary, run_dir);
   if (options.report) writeRunReport({run_dir}, run_dir / "report.html");
   std::printf("%s", summaryMarkdown(summary).c_str());
   std::printf("\nresults in %s (episodes.jsonl, summary.json, summary.md, config.json%s)\n",
               run_dir.string().c_str(), options.report ? ", report.html" : "");
+  if (signal != 0) {
+    logWarning(std::string("interrupted by ") + (signal == SIGINT ? "SIGINT" : "SIGTERM") +
+               " after " + std::to_string(results.size()) + " of " +
+               std::to_string(dataset.episodes.size()) +
+               " episodes (those in flight dropped): --resume goes on");
+    throw Interrupted{signal};
+  }
 }
 
 }  // namespace

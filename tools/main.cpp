@@ -7,6 +7,7 @@
 
 #include "engine/error.hpp"
 #include "tools/commands.hpp"
+#include "tools/common.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"cow: CLIP on Wheels, a batched engine for zero-shot object navigation", "cow"};
@@ -26,6 +27,8 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     const int code = app.exit(e);
     return code == 0 ? 0 : cow::kUserErrorExitCode;
+  } catch (const cow::tools::Interrupted& e) {
+    return 128 + e.signal;
   } catch (const cow::Error& e) {
     std::fprintf(stderr, "cow: %s\n", e.what());
     return cow::kUserErrorExitCode;

@@ -4,6 +4,7 @@
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/file.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -97,6 +98,66 @@ TEST_F(EvalTest, KilledRunResumesToTheSameResults) {
   const Result resumed = eval("killed", "--batch 2 --resume");
   ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
   EXPECT_EQ(sortedResults("killed"), whole);
+}
+
+// SIGINT or SIGTERM: the run stops filling slots, drops the episodes in flight, writes the summary
+// of those done marked interrupted, and exits 130 or 143; no video is left half written, and
+// --resume finishes with the results of an uninterrupted run.
+TEST_F(EvalTest, ASignalStopsTheRunWithTheSummaryOfWhatIsDone) {
+  ASSERT_EQ(eval("whole", "--batch 2 --threads 1 --no-report").exit_code, 0);
+  const std::vector<std::string> whole = sortedResults("whole");
+  for (const int signal : {SIGINT, SIGTERM}) {
+    const std::string name = "signalled_" + std::to_string(signal);
+    const fs::path run = dir_ / name;
+    const std::string command =
+        "exec " +
+        cowCommand("eval --preset robothor-like --episodes " + dataset().string() + " --out " +
+                   run.string() + " --batch 2 --threads 1 --video 10 --no-report") +
+        " >" + (dir_ / "out.txt").string() + " 2>" + (dir_ / "err.txt").string();
+    const pid_t pid = ::fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+      ::execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    size_t written = 0;
+    while (std::chrono::steady_clock::now() < deadline && written < 3) {
+      const std::string log =
+          fs::exists(run / "episodes.jsonl") ? readFile(run / "episodes.jsonl") : std::string();
+      written = static_cast<size_t>(std::count(log.begin(), log.end(), '\n'));
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    ASSERT_EQ(::kill(pid, signal), 0);
+    int status = 0;
+    ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+    ASSERT_TRUE(WIFEXITED(status)) << "ended by the signal itself";
+    EXPECT_EQ(WEXITSTATUS(status), 128 + signal);
+    const std::string err = readFile(dir_ / "err.txt");
+    EXPECT_NE(err.find("--resume goes on"), std::string::npos) << err;
+
+    const size_t done = sortedResults(name).size();
+    ASSERT_GE(done, 3u);
+    ASSERT_LT(done, 10u) << "the run finished before the signal";
+    const std::string summary = readFile(run / "summary.json");
+    EXPECT_NE(summary.find("\"interrupted\": true"), std::string::npos) << summary;
+    EXPECT_NE(summary.find("\"planned\": 10"), std::string::npos) << summary;
+    EXPECT_NE(summary.find("\"episodes\": " + std::to_string(done) + ","), std::string::npos);
+    EXPECT_NE(readFile(run / "summary.md").find("**Interrupted** after"), std::string::npos);
+    // Videos: one complete file for each episode done, nothing under a temporary name.
+    size_t videos = 0;
+    for (const fs::directory_entry& e : fs::directory_iterator(run / "videos")) {
+      EXPECT_NE(e.path().extension(), ".part") << e.path();
+      videos += e.path().extension() == ".mp4";
+    }
+    EXPECT_EQ(videos, done);
+    EXPECT_EQ(readFile(run / ".lock"), "");
+
+    const Result resumed = eval(name, "--batch 2 --resume --no-report");
+    ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
+    EXPECT_EQ(sortedResults(name), whole);
+    EXPECT_EQ(readFile(run / "summary.json").find("interrupted"), std::string::npos);
+  }
 }
 
 TEST_F(EvalTest, BadInputIsOneClearLine) {
