@@ -10,7 +10,9 @@
 namespace cow {
 
 // How the slot's episode stands; set by metricsSystem on the tick the episode ends.
-enum class EpisodeEnd : int32_t { kRunning = 0, kStopped = 1, kStepLimit = 2 };
+// kInvalidStart: the start is not in the house or not on its floor; the episode ends before its
+// first step, recorded (FailureReason::kInvalidStart) and never simulated.
+enum class EpisodeEnd : int32_t { kRunning = 0, kStopped = 1, kStepLimit = 2, kInvalidStart = 3 };
 
 // Metres walked: the sum of true-pose displacements (3-D, tick to tick), habitat's path length p.
 inline constexpr ColumnKey<float> kMetricPathLength{"metric_path_length"};

@@ -38,7 +38,7 @@ struct CategorySummary {
   MetricMeans means;        // means.episodes = 0 when every episode was unreachable
 };
 
-inline constexpr int32_t kFailureReasonCount = 5;
+inline constexpr int32_t kFailureReasonCount = 6;
 
 struct Summary {
   SuccessDefinition headline = SuccessDefinition::kHabitat;

@@ -452,6 +452,14 @@ EpisodeVideoRecorder::Timing EpisodeVideoRecorder::timing() const {
 void EpisodeVideoRecorder::finish(int32_t slot, const EpisodeResult& result) {
   std::unique_ptr<SlotVideo>& v = slots_[static_cast<size_t>(slot)];
   if (!v) return;
+  if (v->frame.empty()) {
+    // Never simulated (an invalid start): no frame to show, so no video.
+    const std::filesystem::path part = v->writer->path();
+    v.reset();
+    std::error_code ec;
+    std::filesystem::remove(part, ec);
+    return;
+  }
   if (!v->frame.empty()) {
     const int32_t p = v->frame.rows - kCaptionPx;
     v->frame(cv::Rect(0, p, v->frame.cols, kCaptionPx)).setTo(cv::Scalar(0, 0, 0));

@@ -14,6 +14,7 @@
 #include "components/observation.hpp"
 #include "components/saliency.hpp"
 #include "engine/error.hpp"
+#include "engine/log.hpp"
 #include "systems/failure_check.hpp"
 #include "systems/odometry.hpp"
 
@@ -68,6 +69,23 @@ std::string gigabytes(double bytes) {
   char text[32];
   std::snprintf(text, sizeof text, "%.1f GB", bytes / 1e9);
   return text;
+}
+
+// Why an agent cannot start at `start` in `house` ("" when it can): more than half a metre
+// outside the house's bounds, or more than a metre from its navmesh (so no step could be taken).
+std::string startProblem(const LoadedHouse& house, const Pose& start) {
+  const Aabb& b = house.scene.bounds;
+  const Vec3f p = start.position;
+  constexpr float kMargin = 0.5f;
+  char where[200];
+  std::snprintf(where, sizeof where, "(%.2f, %.2f, %.2f)", p.x, p.y, p.z);
+  const bool inside = p.x >= b.lo.x - kMargin && p.x <= b.hi.x + kMargin &&
+                      p.y >= b.lo.y - kMargin && p.y <= b.hi.y + kMargin &&
+                      p.z >= b.lo.z - kMargin && p.z <= b.hi.z + kMargin;
+  if (!inside) return std::string(where) + " is outside the house";
+  NavQuery query(*house.navmesh);
+  if (!query.snap(p, {1.0f, 1.0f, 1.0f})) return std::string(where) + " is not on its floor";
+  return "";
 }
 
 // Refuses a batch whose table would not fit in this machine's memory (with room for the houses
@@ -190,6 +208,13 @@ void NavigationWorld::start(int32_t slot, int64_t episode_id, const ObjectNavEpi
   resetMap(table_, slot, start, setup_.mapping.grid);
   policy_->reset(table_, slot);
   resetEpisodeMetrics(table_, slot, episode.geodesic_distance);
+  const std::string problem = startProblem(*houses_[static_cast<size_t>(house)].house, start);
+  if (!problem.empty()) {
+    // Recorded as failed before its first step; no system ever sees the pose.
+    logWarning("episode " + episode.episode_id + " (" + episode.scene_id + "): the start " +
+               problem + "; recorded as invalid_start");
+    table_.get(kMetricEpisodeEnd)[slot] = static_cast<int32_t>(EpisodeEnd::kInvalidStart);
+  }
   SlotEpisode& e = slot_episodes_[static_cast<size_t>(slot)];
   e.episode_id = episode_id;
   e.scene_id = episode.scene_id;
@@ -226,7 +251,8 @@ EpisodeResult NavigationWorld::finish(int32_t slot) {
   m.episode_id = e.episode_id;
   m.scene = e.scene_id;
   m.category = e.category;
-  measureEpisodeEnd(table_, slot, house.house->scene, *house.house->navmesh, e.goals, m);
+  if (!m.invalid_start)
+    measureEpisodeEnd(table_, slot, house.house->scene, *house.house->navmesh, e.goals, m);
   table_.get(kActive)[slot] = 0;
   --house.users;
   return evaluateEpisode(m, setup_.headline, setup_.success);

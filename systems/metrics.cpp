@@ -14,8 +14,8 @@
 namespace cow {
 namespace {
 
-constexpr std::string_view kFailureNames[] = {"", "step_limit", "stopped_far",
-                                              "stopped_not_visible", "unreachable"};
+constexpr std::string_view kFailureNames[] = {
+    "", "step_limit", "stopped_far", "stopped_not_visible", "unreachable", "invalid_start"};
 
 float noNan(float d) { return std::isnan(d) ? kInfiniteDistance : d; }
 
@@ -71,6 +71,10 @@ EpisodeResult evaluateEpisode(const EpisodeMeasurements& m, SuccessDefinition he
   r.stopped = m.stopped;
   r.action_success_rate =
       m.moves > 0 ? static_cast<float>(m.moves_succeeded) / static_cast<float>(m.moves) : 1.0f;
+  if (m.invalid_start) {
+    r.failure_reason = FailureReason::kInvalidStart;
+    return r;
+  }
   if (!std::isfinite(r.geodesic_start)) {
     // habitat-lab never samples such an episode; here it is kept, recorded and left out of
     // every mean (summarize()), so that a broken dataset shows instead of vanishing.
@@ -195,6 +199,8 @@ EpisodeMeasurements measurementsFromSlot(const Table& table, int32_t slot) {
   const auto s = static_cast<size_t>(slot);
   EpisodeMeasurements m;
   m.stopped = table.get(kMetricEpisodeEnd)[s] == static_cast<int32_t>(EpisodeEnd::kStopped);
+  m.invalid_start =
+      table.get(kMetricEpisodeEnd)[s] == static_cast<int32_t>(EpisodeEnd::kInvalidStart);
   m.steps = table.get(kMetricSteps)[s];
   m.moves = table.get(kMetricMoves)[s];
   m.moves_succeeded = table.get(kMetricMovesSucceeded)[s];

@@ -51,6 +51,7 @@ enum class FailureReason : int32_t {
   kStoppedFar = 2,         // STOP too far from the goal
   kStoppedNotVisible = 3,  // STOP close enough, but no goal instance in view (CoW only)
   kUnreachable = 4,        // no path from the start to any view point: excluded from means
+  kInvalidStart = 5,       // the start is outside the house or off its floor: excluded too
 };
 std::string_view toString(FailureReason reason);  // "", "step_limit", "stopped_far", ...
 // The reason toString names; nullopt for any other name.
@@ -85,6 +86,7 @@ struct EpisodeMeasurements {
   float geodesic_end_m = kInfiniteDistance;    // d_T, from the final position
   float goal_distance_m = kInfiniteDistance;   // final position to the nearest goal instance
   bool goal_visible = false;                   // a goal instance in the final view
+  bool invalid_start = false;                  // EpisodeEnd::kInvalidStart: nothing was run
 };
 
 // One finished episode, as episodes.jsonl records it.
@@ -104,7 +106,11 @@ struct EpisodeResult {
   bool stopped = false;
   FailureReason failure_reason = FailureReason::kNone;
 
-  bool unreachable() const { return failure_reason == FailureReason::kUnreachable; }
+  // No path from the start (unreachable, or an invalid start): recorded, left out of every mean.
+  bool unreachable() const {
+    return failure_reason == FailureReason::kUnreachable ||
+           failure_reason == FailureReason::kInvalidStart;
+  }
   bool operator==(const EpisodeResult&) const = default;
 };
 

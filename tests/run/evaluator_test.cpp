@@ -107,5 +107,42 @@ TEST(Evaluator, SkipsTheEpisodesDoneBefore) {
   EXPECT_EQ(rest.lines, expected);
 }
 
+// A start outside the house (once evaluated as a normal episode) or far above its floor is
+// recorded as failed with its reason before any step, never simulated, left out of the means,
+// and the other episodes run as before.
+TEST(Evaluator, AStartOutsideTheHouseOrOffItsFloorIsRecordedAsInvalid) {
+  const testing::Apartment& a = apartment();
+  Config config = presetConfig("robothor-like");
+  config.batch_size = 4;
+  config.max_steps = 60;
+  const RunRecord whole = evaluate(4);
+  ObjectNavDataset dataset = a.dataset();
+  dataset.episodes[2].start_position.x += 1000.0f;  // 1 km away
+  dataset.episodes[5].start_position.y += 2.0f;     // in the house, 2 m above the floor
+  OracleLocalizer oracle;
+  NavigationWorld world(
+      navigationSetupFor(config), [&](const std::string&) { return a.scene; }, oracle,
+      config.categories);
+  std::map<int64_t, EpisodeResult> results;
+  EvaluatorObserver observer;
+  observer.finished = [&](int32_t, const EpisodeResult& r) { results[r.episode_id] = r; };
+  Evaluator(world, datasetEpisodes(dataset), {}, observer).run();
+  ASSERT_EQ(results.size(), static_cast<size_t>(kEpisodes));
+  for (const int64_t id : {2, 5}) {
+    const EpisodeResult& r = results.at(id);
+    EXPECT_EQ(r.failure_reason, FailureReason::kInvalidStart) << id;
+    EXPECT_TRUE(r.unreachable()) << "left out of the means";
+    EXPECT_EQ(r.steps, 0);
+    EXPECT_EQ(r.path_length, 0.0f);
+    EXPECT_FALSE(r.success_cow || r.success_habitat);
+    EXPECT_NE(toJsonLine(r).find("\"failure_reason\":\"invalid_start\""), std::string::npos);
+    EXPECT_EQ(parseJsonLine(toJsonLine(r), "x"), r);
+  }
+  for (const auto& [id, r] : results) {
+    if (id == 2 || id == 5) continue;
+    EXPECT_EQ(toJsonLine(r), whole.lines.at(id)) << id;
+  }
+}
+
 }  // namespace
 }  // namespace cow
