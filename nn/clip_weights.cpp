@@ -390,6 +390,15 @@ ClipWeights loadClipWeights(const fs::path& path) {
   }
   checkFloat(*scale);
 
+  // A NaN or an infinity in a weight would make every similarity NaN, and the localizer would
+  // silently never fire: refused, naming the tensor.
+  const auto checkFinite = [&](const std::string& name, std::span<const float> values) {
+    for (size_t i = 0; i < values.size(); ++i)
+      if (!std::isfinite(values[i]))
+        throw Error(where, "tensor '" + name + "' holds " +
+                               (std::isnan(values[i]) ? "NaN" : "an infinity") + " (element " +
+                               std::to_string(i) + ")");
+  };
   std::vector<float> scratch;
   for (const Planned& p : plan) {
     const Slot<std::vector<float>>& s = slots[p.slot];
@@ -398,11 +407,13 @@ ClipWeights loadClipWeights(const fs::path& path) {
     float* dest = s.values->data() + s.offset;
     if (!s.transposed) {
       file.readF32(*p.stored, std::span<float>(dest, count));
+      checkFinite(p.stored->name, std::span<const float>(dest, count));
       continue;
     }
     // Stored [rows, cols] = [width, embed]; canonical [embed, width].
     scratch.resize(count);
     file.readF32(*p.stored, scratch);
+    checkFinite(p.stored->name, scratch);
     const int64_t rows = s.shape[0], cols = s.shape[1];
     for (int64_t r = 0; r < rows; ++r) {
       for (int64_t c = 0; c < cols; ++c) dest[c * rows + r] = scratch[r * cols + c];
@@ -410,6 +421,7 @@ ClipWeights loadClipWeights(const fs::path& path) {
   }
   float logit = 0.0f;
   file.readF32(*scale, std::span<float>(&logit, 1));
+  checkFinite(kLogitScale, std::span<const float>(&logit, 1));
   w.logit_scale_log = logit;
   w.layout = layout;
   w.source = where;

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <numeric>
 #include <string>
@@ -40,7 +41,15 @@ struct RgbImage {
 };
 
 RgbImage readImage(const std::string& path) {
-  const cv::Mat bgr = cv::imread(path, cv::IMREAD_COLOR);
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) throw Error(path, "no such file");
+  cv::Mat bgr;
+  try {
+    bgr = cv::imread(path, cv::IMREAD_COLOR);
+  } catch (const cv::Exception&) {
+    // OpenCV refuses what it cannot hold, e.g. a header claiming 100000 x 100000 pixels.
+    bgr.release();
+  }
   if (bgr.empty()) throw Error(path, "cannot be read as an image (PNG, JPEG...)");
   cv::Mat rgb;
   cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);

@@ -4,12 +4,16 @@
 #include <exception>
 
 #include <CLI/CLI.hpp>
+#include <opencv2/core/utils/logger.hpp>
 
 #include "engine/error.hpp"
 #include "tools/commands.hpp"
 #include "tools/common.hpp"
 
 int main(int argc, char** argv) {
+  // Library chatter (OpenCV's warnings about a file it could not read) never reaches the user:
+  // every problem is reported once, by us.
+  cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
   CLI::App app{"cow: CLIP on Wheels, a batched engine for zero-shot object navigation", "cow"};
   app.require_subcommand(1);
   app.set_help_all_flag("--help-all", "Print help for every subcommand");

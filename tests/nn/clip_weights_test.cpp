@@ -362,6 +362,30 @@ TEST_F(ClipWeightsErrorTest, WrongShapeNamesTheTensorAndBothShapes) {
                         "[64, 65], expected [64, 64]"));
 }
 
+// Weights holding NaN or an infinity once loaded, and every similarity came out NaN.
+TEST_F(ClipWeightsErrorTest, NonFiniteWeightsAreNamed) {
+  std::vector<float> poisoned;
+  const std::string nan = loadEdited(ClipLayout::kOpenClip, [&](TensorToWrite& t) {
+    if (t.name == "visual.proj") {
+      poisoned.assign(t.values.begin(), t.values.end());
+      poisoned[77] = std::nanf("");
+      t.values = poisoned;
+    }
+    return true;
+  });
+  EXPECT_THAT(nan, HasSubstr(path_.string() + ": tensor 'visual.proj' holds NaN (element "));
+  const std::string inf = loadEdited(ClipLayout::kHuggingFace, [&](TensorToWrite& t) {
+    if (t.name == "text_model.final_layer_norm.weight") {
+      poisoned.assign(t.values.begin(), t.values.end());
+      poisoned[3] = -INFINITY;
+      t.values = poisoned;
+    }
+    return true;
+  });
+  EXPECT_THAT(inf, HasSubstr("tensor 'text_model.final_layer_norm.weight' holds an infinity "
+                             "(element 3)"));
+}
+
 TEST_F(ClipWeightsErrorTest, MissingTensorIsNamed) {
   EXPECT_THAT(loadEdited(ClipLayout::kOpenClip,
                          [](TensorToWrite& t) { return t.name != "ln_final.weight"; }),

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <zlib.h>
 #include <opencv2/imgcodecs.hpp>
 
 #include "tests/tools/cli_runner.hpp"
@@ -418,8 +419,36 @@ TEST_F(EvalTest, ClipCommandsClassifyAndDrawSaliency) {
   const Result missing =
       cow("clip classify " + (dir_ / "nothing.png").string() + " --labels plant" + weights);
   EXPECT_EQ(missing.exit_code, 2);
-  EXPECT_NE(missing.err.find("nothing.png: cannot be read as an image"), std::string::npos)
-      << missing.err;
+  EXPECT_NE(missing.err.find("nothing.png: no such file"), std::string::npos) << missing.err;
+  EXPECT_EQ(std::count(missing.err.begin(), missing.err.end(), '\n'), 1)
+      << "no OpenCV warning before our line: " << missing.err;
+
+  // A PNG whose header claims 100000 x 100000 pixels: once a raw OpenCV assertion.
+  const auto chunk = [](const std::string& type, const std::string& data) {
+    std::string c;
+    for (const uint32_t v : {static_cast<uint32_t>(data.size())})
+      for (int shift = 24; shift >= 0; shift -= 8) c += static_cast<char>((v >> shift) & 0xff);
+    const std::string body = type + data;
+    c += body;
+    const uint32_t crc = static_cast<uint32_t>(
+        ::crc32(0, reinterpret_cast<const Bytef*>(body.data()), static_cast<uInt>(body.size())));
+    for (int shift = 24; shift >= 0; shift -= 8) c += static_cast<char>((crc >> shift) & 0xff);
+    return c;
+  };
+  std::string header;
+  for (const uint32_t side : {100000u, 100000u})
+    for (int shift = 24; shift >= 0; shift -= 8)
+      header += static_cast<char>((side >> shift) & 0xff);
+  header += std::string("\x08\x02\x00\x00\x00", 5);  // 8-bit RGB
+  const fs::path huge = dir_ / "huge.png";
+  std::ofstream(huge, std::ios::binary)
+      << "\x89PNG\r\n\x1a\n"
+      << chunk("IHDR", header) << chunk("IDAT", std::string(16, '\0')) << chunk("IEND", "");
+  const Result claimed = cow("clip classify " + huge.string() + " --labels plant" + weights);
+  EXPECT_EQ(claimed.exit_code, 2);
+  EXPECT_NE(claimed.err.find("huge.png: cannot be read as an image"), std::string::npos)
+      << claimed.err;
+  EXPECT_EQ(std::count(claimed.err.begin(), claimed.err.end(), '\n'), 1) << claimed.err;
 }
 
 }  // namespace
