@@ -71,8 +71,15 @@ ObjectNavDataset generateEpisodes(const Catalog& catalog, const std::vector<fs::
     const uint64_t seed = splitMix64(state);
     const std::string scene_id = file.stem().string();
     const auto t1 = std::chrono::steady_clock::now();
+    EpisodeSamplerParams params;
+    ProgressClock clock;
+    params.progress = [&](int32_t drawn) {
+      if (!clock.due()) return;
+      std::fprintf(stderr, "%s: %d of %d episodes drawn\n", file.filename().string().c_str(), drawn,
+                   per_house);
+    };
     SampledEpisodes sampled =
-        sampleEpisodes(scene, navmesh, scene_id, categories, visible, per_house, seed);
+        sampleEpisodes(scene, navmesh, scene_id, categories, visible, per_house, seed, params);
     for (ObjectNavEpisode& e : sampled.episodes) {
       e.episode_id = std::to_string(dataset.episodes.size());
       dataset.episodes.push_back(std::move(e));

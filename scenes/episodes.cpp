@@ -142,6 +142,7 @@ SampledEpisodes sampleEpisodes(const Scene& scene, const NavMesh& navmesh,
 
   out.episodes.reserve(static_cast<size_t>(count));
   for (int32_t i = 0; i < count; ++i) {
+    if (params.progress && i > 0 && i % 256 == 0) params.progress(i);
     const int64_t id = params.first_episode_id + i;
     Rng rng(seed, id, rng_streams::kEpisode);
     const CategoryGoals& c =

@@ -81,6 +81,8 @@ struct EpisodeSamplerParams {
   float max_geodesic = 30.0f;    // and those farther than this (habitat's ObjectNav range)
   int32_t max_attempts = 200;    // start draws per episode before it is given up
   int64_t first_episode_id = 0;  // episode i gets id first_episode_id + i
+  // Called with the episodes drawn so far, every 256 of them (long runs show progress).
+  std::function<void(int32_t drawn)> progress;
 };
 
 // Why start draws were thrown away, and how many episodes ran out of attempts.

@@ -227,7 +227,11 @@ void run(const LocalizeBenchOptions& options) {
   std::vector<int32_t> fired(kChunk);
   std::vector<std::string> goal_texts;
   for (const std::string& c : categories) goal_texts.push_back(clipGoalText(c));
+  ProgressClock clock;
   for (size_t q0 = 0; q0 < questions.size(); q0 += kChunk) {
+    if (clock.due())
+      logInfo("localize-bench: " + std::to_string(q0) + " of " + std::to_string(questions.size()) +
+              " questions asked");
     const size_t n = std::min(kChunk, questions.size() - q0);
     if (oracle) {
       // Through the agent table, as in a run: one slot per question.

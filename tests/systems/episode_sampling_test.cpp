@@ -60,11 +60,12 @@ class GeneratedHouseEpisodes : public ::testing::Test {
     delete scene_;
     delete catalog_;
   }
-  static SampledEpisodes sample(int32_t count, uint64_t seed) {
+  static SampledEpisodes sample(int32_t count, uint64_t seed,
+                                const EpisodeSamplerParams& params = {}) {
     const VisibilityFn visible = visibilityByRays(
         [](Vec3f o, Vec3f d, float t_max) { return firstHitInstance(*render_, o, d, t_max); });
     return sampleEpisodes(*scene_, *navmesh_, "habitat-like_val_0000",
-                          presetCategories("habitat-like"), visible, count, seed);
+                          presetCategories("habitat-like"), visible, count, seed, params);
   }
 
   static Catalog* catalog_;
@@ -143,6 +144,19 @@ TEST_F(GeneratedHouseEpisodes, SameSeedSameEpisodes) {
   db.episodes = b.episodes;
   db.goals_by_category = b.goals_by_category;
   EXPECT_EQ(objectNavDatasetToJson(da), objectNavDatasetToJson(db));
+}
+
+// Long samplings report how far they are (episodes gen once printed nothing for minutes), and
+// reporting changes no episode.
+TEST_F(GeneratedHouseEpisodes, ProgressIsReportedEvery256Episodes) {
+  std::vector<int32_t> reported;
+  EpisodeSamplerParams params;
+  params.progress = [&](int32_t drawn) { reported.push_back(drawn); };
+  const SampledEpisodes with = sample(600, 5, params), without = sample(600, 5);
+  EXPECT_EQ(reported, (std::vector<int32_t>{256, 512}));
+  ASSERT_EQ(with.episodes.size(), without.episodes.size());
+  for (size_t i = 0; i < with.episodes.size(); ++i)
+    EXPECT_EQ(with.episodes[i].start_position.x, without.episodes[i].start_position.x) << i;
 }
 
 }  // namespace
