@@ -429,8 +429,11 @@ void applyOverride(Config& config, std::string_view assignment) {
   const std::string where = "override '" + std::string(assignment) + "'";
   const size_t eq = assignment.find('=');
   if (eq == std::string_view::npos || eq == 0) throw Error(where, "expected key=value");
-  const std::string_view key = assignment.substr(0, eq);
-  const std::string_view text = assignment.substr(eq + 1);
+  setConfigValue(config, assignment.substr(0, eq), assignment.substr(eq + 1), where);
+}
+
+void setConfigValue(Config& config, std::string_view key, std::string_view text,
+                    const std::string& where) {
   if (key == "preset") throw Error(where, "the preset is chosen with --preset, not overridden");
   const Field* f = findField(key);
   if (f == nullptr)

@@ -112,6 +112,9 @@ void saveConfig(const Config& config, const std::filesystem::path& path);
 // "sensor_noise.rgb=true"). The value is parsed as the key's type; lists are comma-separated.
 // The preset is not an override (choose it with --preset). Errors name the assignment.
 void applyOverride(Config& config, std::string_view assignment);
+// Sets `key` to `value` the same way, errors naming `where` (a flag: "--max-steps").
+void setConfigValue(Config& config, std::string_view key, std::string_view value,
+                    const std::string& where);
 
 std::string_view toString(CollisionMode mode);
 std::string_view toString(ActuationNoise noise);

@@ -72,14 +72,6 @@ std::string base64(const std::string& bytes) {
   return out;
 }
 
-std::string readText(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path.string(), "cannot be read");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
 // ---- A run, as read from its folder -----------------------------------------------------------
 
 struct Means {
@@ -127,8 +119,6 @@ Means parseMeans(const JsonFields& f) {
   return m;
 }
 
-Json parseJsonFile(const fs::path& path) { return parseJson(readText(path), path.string()); }
-
 std::string configString(const Json& config, const char* section, const char* key,
                          const std::string& fallback) {
   if (!config.is_object()) return fallback;
@@ -153,7 +143,7 @@ Run readRun(const fs::path& dir) {
   const fs::path summary_path = dir / "summary.json";
   if (!fs::exists(summary_path))
     throw Error(summary_path.string(), "missing (not a cow eval run?)");
-  const Json summary = parseJsonFile(summary_path);
+  const Json summary = readJsonFile(summary_path);
   const JsonFields top(summary, "", summary_path.string());
   constexpr int64_t kMost = std::numeric_limits<int64_t>::max();
   run.headline = top.str("headline_success");
@@ -173,7 +163,7 @@ Run readRun(const fs::path& dir) {
 
   const fs::path config_path = dir / "config.json";
   if (fs::exists(config_path)) {
-    run.config = parseJsonFile(config_path);
+    run.config = readJsonFile(config_path);
     if (!run.config.is_object()) throw Error(config_path.string(), "not a JSON object");
   }
   run.preset = configString(run.config, nullptr, "preset", "unknown");
@@ -598,7 +588,7 @@ std::string runSection(const Run& r, const fs::path& page_dir) {
       h += "<a href=\"" + escape(href) + "\">";
       if (fs::is_regular_file(thumb))
         h += "<img alt=\"" + escape(video.filename().string()) + "\" src=\"data:image/png;base64," +
-             base64(readText(thumb)) + "\">";
+             base64(readFileBytes(thumb)) + "\">";
       h += escape(video.filename().string()) + "</a>";
     }
     h += "</div>";

@@ -10,7 +10,6 @@
 #include <fstream>
 #include <map>
 #include <set>
-#include <sstream>
 
 #include "engine/error.hpp"
 #include "engine/hash.hpp"
@@ -21,14 +20,6 @@
 namespace cow {
 namespace fs = std::filesystem;
 namespace {
-
-std::string readBytes(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path.string(), "cannot be read");
-  std::ostringstream bytes;
-  bytes << in.rdbuf();
-  return bytes.str();
-}
 
 std::string hex(uint64_t h) {
   char text[17];
@@ -64,12 +55,12 @@ RunSource runSourceOf(const fs::path& dataset_file, const fs::path& houses_dir,
   RunSource source;
   source.dataset = dataset_file.string();
   source.episodes = static_cast<int64_t>(dataset.episodes.size());
-  uint64_t h = fnv1a(readBytes(dataset_file));
+  uint64_t h = fnv1a(readFileBytes(dataset_file));
   std::set<std::string> scenes;
   for (const ObjectNavEpisode& e : dataset.episodes) scenes.insert(e.scene_id);
   for (const std::string& scene : scenes) {
     h = fnv1a(scene, h);
-    h = fnv1a(readBytes(houseFileFor(houses_dir, scene)), h);
+    h = fnv1a(readFileBytes(houseFileFor(houses_dir, scene)), h);
   }
   source.fingerprint = hex(h);
   return source;
@@ -129,7 +120,7 @@ void checkResumable(const fs::path& dir, const Config& config, const RunSource& 
   }
   const fs::path run_path = dir / "run.json";
   if (fs::exists(run_path)) {
-    const Json run = parseJson(readBytes(run_path), run_path.string());
+    const Json run = readJsonFile(run_path);
     const JsonFields f(run, "", run_path.string());
     const std::string dataset = f.str("dataset"), fingerprint = f.str("fingerprint");
     if (fingerprint != source.fingerprint)

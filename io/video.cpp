@@ -183,15 +183,17 @@ EpisodeVideoRecorder::EpisodeVideoRecorder(VideoConfig config, std::set<int64_t>
   slots_.resize(static_cast<size_t>(capacity));
 }
 
+void EpisodeVideoRecorder::drop(std::unique_ptr<SlotVideo>& video) {
+  const std::filesystem::path part = video->writer->path();
+  video.reset();
+  std::error_code ec;
+  std::filesystem::remove(part, ec);
+}
+
 EpisodeVideoRecorder::~EpisodeVideoRecorder() {
   // Videos of episodes still running are dropped with them (a resumed run records them anew).
-  for (std::unique_ptr<SlotVideo>& v : slots_) {
-    if (!v) continue;
-    const std::filesystem::path part = v->writer->path();
-    v.reset();
-    std::error_code ec;
-    std::filesystem::remove(part, ec);
-  }
+  for (std::unique_ptr<SlotVideo>& v : slots_)
+    if (v) drop(v);
 }
 
 void EpisodeVideoRecorder::begin(const NavigationWorld& world, int32_t slot) {
@@ -453,11 +455,7 @@ void EpisodeVideoRecorder::finish(int32_t slot, const EpisodeResult& result) {
   std::unique_ptr<SlotVideo>& v = slots_[static_cast<size_t>(slot)];
   if (!v) return;
   if (v->frame.empty()) {
-    // Never simulated (an invalid start): no frame to show, so no video.
-    const std::filesystem::path part = v->writer->path();
-    v.reset();
-    std::error_code ec;
-    std::filesystem::remove(part, ec);
+    drop(v);  // never simulated (an invalid start): no frame to show, so no video
     return;
   }
   if (!v->frame.empty()) {

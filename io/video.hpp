@@ -74,6 +74,8 @@ class EpisodeVideoRecorder {
 
  private:
   struct SlotVideo;
+  // Closes a video that will not be completed and removes its .part file.
+  static void drop(std::unique_ptr<SlotVideo>& video);
   VideoConfig config_;
   std::set<int64_t> episodes_;
   std::vector<std::unique_ptr<SlotVideo>> slots_;

@@ -2,6 +2,8 @@
 
 #include <charconv>
 #include <cmath>
+#include <fstream>
+#include <sstream>
 
 namespace cow {
 namespace {
@@ -87,6 +89,18 @@ class DocumentBuilder : public nlohmann::json_sax<Json> {
 };
 
 }  // namespace
+
+std::string readFileBytes(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(path.string(), "cannot be read");
+  std::ostringstream bytes;
+  bytes << in.rdbuf();
+  return bytes.str();
+}
+
+Json readJsonFile(const std::filesystem::path& path) {
+  return parseJson(readFileBytes(path), path.string());
+}
 
 Json parseJson(std::string_view text, const std::string& where, JsonFloats floats) {
   DocumentBuilder builder(floats);

@@ -5,6 +5,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <span>
 #include <string>
@@ -26,11 +27,16 @@ enum class JsonFloats {
              // is one float that would come back one bit off)
 };
 
+// A whole file's bytes; cow::Error(path, "cannot be read") when it cannot be opened.
+std::string readFileBytes(const std::filesystem::path& path);
+
 // Parses one JSON text. Malformed JSON raises cow::Error(where, "malformed JSON: parse error at
 // line L, column C: ..."); an object with a key twice raises "key 'k' appears twice" (the
 // usual readers silently keep one of them).
 Json parseJson(std::string_view text, const std::string& where,
                JsonFloats floats = JsonFloats::kDouble);
+// parseJson of a whole file, its errors naming the file.
+Json readJsonFile(const std::filesystem::path& path);
 
 // Reads the fields of one JSON object; every error is cow::Error(where, "field <path>: <what>"),
 // the path running from the file's root ("rooms[2].name"; "(root)" for the root itself).

@@ -35,17 +35,6 @@ void addClipOptions(CLI::App& command, LocalizerConfig& config) {
       ->capture_default_str();
 }
 
-void setFromFlag(Config& config, const std::string& flag, const std::string& key,
-                 const std::string& value) {
-  try {
-    applyOverride(config, key + "=" + value);
-  } catch (const Error& e) {
-    // The message without applyOverride's "override 'key=value': ".
-    const std::string what = e.what();
-    throw Error(flag, what.substr(std::min(what.size(), e.where().size() + 2)));
-  }
-}
-
 void prepareOutputDir(const std::filesystem::path& dir, const std::string& flag) {
   namespace fs = std::filesystem;
   const std::string where = flag + " " + dir.string();

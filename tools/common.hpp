@@ -1,5 +1,5 @@
 // Options several `cow` subcommands share: where the furniture catalogs are, CLIP's weights,
-// prompts and precision, and flags that set a config value.
+// prompts and precision, output folders, and stopping at a signal.
 #pragma once
 
 #include <filesystem>
@@ -44,10 +44,5 @@ class InterruptGuard {
 struct Interrupted {
   int signal = 0;
 };
-
-// Sets config `key` to a flag's `value` through the config's own check, so that a bad value is
-// refused as `--set` would refuse it, with the flag's name: "--max-steps: must be >= 1 ...".
-void setFromFlag(Config& config, const std::string& flag, const std::string& key,
-                 const std::string& value);
 
 }  // namespace cow::tools

@@ -123,9 +123,9 @@ void run(const EvalOptions& options) {
     throw Error("--limit", "must be at least 1 (leave it out to run every episode)");
   const VideoCodec video_codec = parseVideoCodec(options.video_codec, "--video-codec");
   Config config = presetConfig(options.preset);
-  setFromFlag(config, "--batch", "batch_size", std::to_string(options.batch));
-  setFromFlag(config, "--threads", "threads", std::to_string(options.threads));
-  setFromFlag(config, "--max-steps", "max_steps", std::to_string(options.max_steps));
+  setConfigValue(config, "batch_size", std::to_string(options.batch), "--batch");
+  setConfigValue(config, "threads", std::to_string(options.threads), "--threads");
+  setConfigValue(config, "max_steps", std::to_string(options.max_steps), "--max-steps");
   applyOverride(config, "explorer=" + options.explorer);
   chooseLocalizer(options.localizer, options.clip, config.localizer);
   for (const std::string& assignment : options.overrides) applyOverride(config, assignment);

@@ -121,7 +121,7 @@ void score(const BenchFrame& frame, int32_t k, bool fired, std::span<const float
 
 void run(const LocalizeBenchOptions& options) {
   Config config = presetConfig(options.preset);
-  setFromFlag(config, "--threads", "threads", std::to_string(options.threads));
+  setConfigValue(config, "threads", std::to_string(options.threads), "--threads");
   chooseLocalizer(options.localizer, options.clip, config.localizer);
   for (const std::string& assignment : options.overrides) applyOverride(config, assignment);
   if (options.per_category < 1) throw Error("--per-category", "must be at least 1");
