@@ -3,10 +3,12 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <span>
 #include <sstream>
 
 #include "engine/config.hpp"
 #include "engine/error.hpp"
+#include "scenes/categories.hpp"
 #include "json/json.hpp"
 
 namespace cow {
@@ -19,6 +21,12 @@ double radians(float v) { return std::round(static_cast<double>(v) * 1e6) / 1e6;
 
 Json vec2(Vec2f v) { return Json::array({metres(v.x), metres(v.y)}); }
 Json vec3(Vec3f v) { return Json::array({metres(v.x), metres(v.y), metres(v.z)}); }
+
+void checkCategory(const JsonFields& fields, std::span<const std::string_view> categories,
+                   const std::string& category) {
+  if (std::find(categories.begin(), categories.end(), category) == categories.end())
+    fields.fail("category", "'" + category + "' is not a category of the house's preset");
+}
 
 }  // namespace
 
@@ -198,6 +206,7 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
     }
     spec.walls.push_back(std::move(w));
   }
+  const std::span<const std::string_view> categories = presetCategories(spec.preset);
   const Json& items = root.array("items");
   for (size_t i = 0; i < items.size(); ++i) {
     const JsonFields r = root.element(items[i], indexed("items", i));
@@ -205,6 +214,7 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
     p.instance = r.i32("instance");
     p.item_id = r.str("item_id");
     p.category = r.str("category");
+    if (!p.category.empty()) checkCategory(r, categories, p.category);
     p.role = r.str("role");
     p.room = r.i32("room");
     if (p.room < -1 || p.room >= room_count) r.fail("room", "room index out of range");
@@ -217,16 +227,6 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
     p.support = r.i32("support");
     spec.items.push_back(std::move(p));
   }
-  // What an item stands on: the floor (0) or another placed item.
-  for (size_t i = 0; i < spec.items.size(); ++i) {
-    const int32_t support = spec.items[i].support;
-    const bool on_item = std::any_of(
-        spec.items.begin(), spec.items.end(),
-        [&](const PlacedItem& p) { return p.instance == support && &p != &spec.items[i]; });
-    if (support != 0 && !on_item)
-      throw Error(where, "field " + indexed("items", i) + ".support: no other placed item " +
-                             std::to_string(support));
-  }
   const Json& subs = root.array("submeshes");
   for (size_t i = 0; i < subs.size(); ++i) {
     const JsonFields r = root.element(subs[i], indexed("submeshes", i));
@@ -234,35 +234,50 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
     s.instance = r.i32("instance");
     s.item_instance = r.i32("item_instance");
     s.category = r.str("category");
+    checkCategory(r, categories, s.category);
     s.selector = r.str("selector");
     if (s.selector != "og" && s.selector != "mtl") r.fail("selector", "expected \"og\" or \"mtl\"");
     s.parts = r.strings("parts");
     spec.submeshes.push_back(std::move(s));
   }
-  // Instance ids must be exactly 1..N so that Scene::instances[id - 1].id == id.
-  const int32_t n = spec.maxInstance();
-  std::vector<int32_t> seen(static_cast<size_t>(n) + 1, 0);
-  auto claim = [&](int32_t id, const std::string& field) {
-    if (id < 1 || id > n) throw Error(where, "field " + field + ": instance id out of range");
-    if (seen[id]++)
+  // Instance ids must be exactly 1..N (N the number of instances) so that
+  // Scene::instances[id - 1].id == id; bounding them by N first keeps a hostile id from sizing
+  // the tables below.
+  const size_t n = 2 * spec.rooms.size() + spec.walls.size() + spec.items.size() +
+                   spec.submeshes.size();
+  enum class Kind : uint8_t { kUnused, kOther, kItem };
+  std::vector<Kind> kinds(n + 1, Kind::kUnused);
+  auto claim = [&](int32_t id, Kind kind, const std::string& field) {
+    if (id < 1 || static_cast<size_t>(id) > n)
+      throw Error(where, "field " + field + ": instance id " + std::to_string(id) +
+                             " out of range 1.." + std::to_string(n));
+    if (kinds[id] != Kind::kUnused)
       throw Error(where, "field " + field + ": instance id " + std::to_string(id) + " used twice");
+    kinds[id] = kind;
   };
   for (size_t i = 0; i < spec.rooms.size(); ++i) {
-    claim(spec.rooms[i].floor_instance, indexed("rooms", i) + ".floor_instance");
-    claim(spec.rooms[i].ceiling_instance, indexed("rooms", i) + ".ceiling_instance");
+    claim(spec.rooms[i].floor_instance, Kind::kOther, indexed("rooms", i) + ".floor_instance");
+    claim(spec.rooms[i].ceiling_instance, Kind::kOther, indexed("rooms", i) + ".ceiling_instance");
   }
   for (size_t i = 0; i < spec.walls.size(); ++i)
-    claim(spec.walls[i].instance, indexed("walls", i) + ".instance");
+    claim(spec.walls[i].instance, Kind::kOther, indexed("walls", i) + ".instance");
   for (size_t i = 0; i < spec.items.size(); ++i)
-    claim(spec.items[i].instance, indexed("items", i) + ".instance");
+    claim(spec.items[i].instance, Kind::kItem, indexed("items", i) + ".instance");
   for (size_t i = 0; i < spec.submeshes.size(); ++i)
-    claim(spec.submeshes[i].instance, indexed("submeshes", i) + ".instance");
-  for (int32_t id = 1; id <= n; ++id)
-    if (!seen[id]) throw Error(where, "instance id " + std::to_string(id) + " is not used");
+    claim(spec.submeshes[i].instance, Kind::kOther, indexed("submeshes", i) + ".instance");
+  auto isItem = [&](int32_t id) {
+    return id >= 1 && static_cast<size_t>(id) <= n && kinds[id] == Kind::kItem;
+  };
+  // What an item stands on: the floor (0) or another placed item.
+  for (size_t i = 0; i < spec.items.size(); ++i) {
+    const int32_t support = spec.items[i].support;
+    if (support != 0 && (support == spec.items[i].instance || !isItem(support)))
+      throw Error(where, "field " + indexed("items", i) + ".support: no other placed item " +
+                             std::to_string(support));
+  }
   for (size_t i = 0; i < spec.submeshes.size(); ++i) {
     const int32_t host = spec.submeshes[i].item_instance;
-    if (std::none_of(spec.items.begin(), spec.items.end(),
-                     [&](const PlacedItem& p) { return p.instance == host; }))
+    if (!isItem(host))
       throw Error(where, "field " + indexed("submeshes", i) + ".item_instance: no placed item " +
                              std::to_string(host));
   }

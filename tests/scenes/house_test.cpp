@@ -164,6 +164,17 @@ TEST(House, OutOfRangeValuesAreRejected) {
   const std::string itself =
       edited([](auto& j) { j["items"][0]["support"] = j["items"][0]["instance"]; });
   EXPECT_NE(errorOf(itself).find("items[0].support: no other placed item"), std::string::npos);
+  const std::string category = edited([](auto& j) { j["items"][0]["category"] = "dragon"; });
+  EXPECT_EQ(errorOf(category),
+            "house.json: field items[0].category: 'dragon' is not a category of the house's "
+            "preset");
+  const std::string part = edited([](auto& j) { j["submeshes"][0]["category"] = ""; });
+  EXPECT_EQ(errorOf(part),
+            "house.json: field submeshes[0].category: '' is not a category of the house's preset");
+  // An id far beyond the instances there are is refused before anything is sized by it.
+  const std::string huge = edited([](auto& j) { j["submeshes"][0]["instance"] = 2147483647; });
+  EXPECT_EQ(errorOf(huge),
+            "house.json: field submeshes[0].instance: instance id 2147483647 out of range 1..8");
   const std::string overflow = R"({"version": 1e400})";
   EXPECT_EQ(errorOf(overflow), "house.json: malformed JSON: number overflow parsing '1e400'");
 }
