@@ -406,16 +406,15 @@ Config configFromJson(const nlohmann::json& json, std::string_view source) {
   return c;
 }
 
+Config configFromText(std::string_view text, const std::string& where) {
+  return configFromJson(nlohmann::json(parseJson(text, where)), where);
+}
+
 Config loadConfig(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) throw Error(path.string(), "cannot open the config file");
-  nlohmann::json j;
-  try {
-    in >> j;
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(path.string(), std::string("malformed JSON: ") + e.what());
-  }
-  return configFromJson(j, path.string());
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec))
+    throw Error(path.string(), "cannot open the config file");
+  return configFromText(readFileBytes(path), path.string());
 }
 
 void saveConfig(const Config& config, const std::filesystem::path& path) {

@@ -104,6 +104,8 @@ nlohmann::json toJson(const Config& config);
 // raise cow::Error(source, "<key>: what is wrong").
 Config configFromJson(const nlohmann::json& json, std::string_view source = "config");
 
+// A config file's text: configFromJson of the parsed document (a repeated key is refused).
+Config configFromText(std::string_view text, const std::string& where);
 // Reads / writes a config.json; errors name the file.
 Config loadConfig(const std::filesystem::path& path);
 void saveConfig(const Config& config, const std::filesystem::path& path);

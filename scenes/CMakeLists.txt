@@ -3,7 +3,7 @@ add_library(cow_scenes)
 target_include_directories(cow_scenes PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(cow_scenes
   PUBLIC cow_engine
-  PRIVATE cow_json PkgConfig::LIBZIP tinyobjloader::tinyobjloader opencv_core opencv_imgcodecs opencv_imgproc
+  PRIVATE cow_json cow_image PkgConfig::LIBZIP tinyobjloader::tinyobjloader
           recast::Recast recast::Detour)
 
 # Catalog reader and model cache.

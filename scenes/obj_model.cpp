@@ -1,9 +1,5 @@
 #include "scenes/obj_model.hpp"
 
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <cctype>
 #include <charconv>
@@ -14,6 +10,7 @@
 
 #include "engine/error.hpp"
 #include "engine/log.hpp"
+#include "image/image.hpp"
 
 namespace cow {
 namespace {
@@ -192,38 +189,9 @@ std::unordered_map<std::string, MtlEntry> parseMtl(std::string_view text) {
 }  // namespace
 
 Texture decodeTexture(const std::string& name, const std::string& bytes) {
-  if (bytes.empty() || bytes.size() > static_cast<size_t>(std::numeric_limits<int>::max())) {
-    return {};
-  }
-  const cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
-  cv::Mat bgr;
-  try {
-    bgr = cv::imdecode(raw, cv::IMREAD_COLOR);
-  } catch (const cv::Exception&) {
-    return {};  // a damaged image is reported by the caller like a missing one
-  }
-  if (bgr.empty()) return {};
-  if (bgr.cols > kMaxTextureSize || bgr.rows > kMaxTextureSize) {
-    const double s = static_cast<double>(kMaxTextureSize) / std::max(bgr.cols, bgr.rows);
-    cv::Mat small;
-    cv::resize(bgr, small,
-               cv::Size(std::max(1, static_cast<int>(std::lround(bgr.cols * s))),
-                        std::max(1, static_cast<int>(std::lround(bgr.rows * s)))),
-               0, 0, cv::INTER_AREA);
-    bgr = small;
-  }
-  cv::Mat rgb;
-  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-  Texture texture;
-  texture.name = name;
-  texture.width = rgb.cols;
-  texture.height = rgb.rows;
-  texture.rgb.resize(static_cast<size_t>(rgb.cols) * rgb.rows * 3);
-  for (int r = 0; r < rgb.rows; ++r) {
-    std::copy_n(rgb.ptr<uint8_t>(r), static_cast<size_t>(rgb.cols) * 3,
-                texture.rgb.data() + static_cast<size_t>(r) * rgb.cols * 3);
-  }
-  return texture;
+  RgbImage image = decodeImage(bytes, kMaxTextureSize);
+  if (image.empty()) return {};  // a damaged image is reported by the caller like a missing one
+  return {name, image.width, image.height, std::move(image.rgb)};
 }
 
 namespace {

@@ -13,5 +13,5 @@ add_executable(cow
   scenes_command.cpp
 )
 target_include_directories(cow PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(cow PRIVATE cow_io cow_run cow_systems cow_scenes cow_engine CLI11::CLI11
+target_link_libraries(cow PRIVATE cow_io cow_run cow_systems cow_scenes cow_image cow_engine CLI11::CLI11
                       opencv_core opencv_imgproc opencv_imgcodecs)

@@ -16,6 +16,7 @@
 
 #include "engine/config.hpp"
 #include "engine/error.hpp"
+#include "image/image.hpp"
 #include "nn/image_preprocess.hpp"
 #include "run/localizer_setup.hpp"
 #include "tools/commands.hpp"
@@ -34,29 +35,6 @@ struct ClipOptions {
   std::string out;
   LocalizerConfig localizer;
 };
-
-struct RgbImage {
-  std::vector<uint8_t> rgb;
-  int32_t width = 0, height = 0;
-};
-
-RgbImage readImage(const std::string& path) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) throw Error(path, "no such file");
-  cv::Mat bgr;
-  try {
-    bgr = cv::imread(path, cv::IMREAD_COLOR);
-  } catch (const cv::Exception&) {
-    // OpenCV refuses what it cannot hold, e.g. a header claiming 100000 x 100000 pixels.
-    bgr.release();
-  }
-  if (bgr.empty()) throw Error(path, "cannot be read as an image (PNG, JPEG...)");
-  cv::Mat rgb;
-  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-  RgbImage image{std::vector<uint8_t>(rgb.total() * 3), rgb.cols, rgb.rows};
-  std::copy(rgb.data, rgb.data + image.rgb.size(), image.rgb.begin());
-  return image;
-}
 
 std::vector<std::string> splitLabels(const std::string& text) {
   std::vector<std::string> labels;

@@ -249,6 +249,11 @@ TEST(Config, SaveAndLoadAFile) {
   { std::ofstream(dir / "broken.json") << "{\"camera\": "; }
   std::string m = errorOf([&] { loadConfig(dir / "broken.json"); });
   EXPECT_TRUE(contains(m, "broken.json: malformed JSON")) << m;
+  // Two values for one key: the usual readers keep one silently.
+  { std::ofstream(dir / "twice.json") << R"({"batch_size": 8, "batch_size": 64})"; }
+  m = errorOf([&] { loadConfig(dir / "twice.json"); });
+  EXPECT_TRUE(contains(m, "twice.json: ")) << m;
+  EXPECT_TRUE(contains(m, "'batch_size' appears twice")) << m;
   m = errorOf([&] { loadConfig(dir / "absent.json"); });
   EXPECT_TRUE(contains(m, "absent.json: cannot open")) << m;
   std::filesystem::remove_all(dir);
