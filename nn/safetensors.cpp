@@ -253,6 +253,7 @@ const StoredTensor* SafetensorsFile::find(std::string_view name) const {
 
 void SafetensorsFile::readF32(const StoredTensor& tensor, std::span<float> out) const {
   COW_ASSERT(static_cast<int64_t>(out.size()) == tensor.elements());
+  if (out.empty()) return;  // an empty tensor's bytes may have no address
   const std::byte* p = tensor.bytes.data();
   // memcpy per element: the data of a tensor need not be aligned inside the file.
   switch (tensor.dtype) {

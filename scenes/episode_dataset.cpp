@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <map>
+#include <numbers>
 #include <set>
 #include <string>
 
@@ -20,11 +21,12 @@ Json vec3(Vec3f v) {
   return Json::array({shortestDouble(v.x), shortestDouble(v.y), shortestDouble(v.z)});
 }
 
-// habitat-sim's rotation of an agent with yaw `yaw` about +Y: quaternion (x, y, z, w).
+// habitat-sim's rotation of an agent with yaw `yaw` about +Y: quaternion (x, y, z, w). In
+// doubles: yawOfQuaternion then gives the very float back (a float quaternion would lose a bit
+// now and then, and a dataset written again would differ).
 Json yawQuaternion(float yaw) {
   const double half = 0.5 * static_cast<double>(yaw);
-  return Json::array({0.0, shortestDouble(static_cast<float>(std::sin(half))), 0.0,
-                      shortestDouble(static_cast<float>(std::cos(half)))});
+  return Json::array({0.0, std::sin(half), 0.0, std::cos(half)});
 }
 
 // Yaw of the heading -Z turns to under `q` (x, y, z, w): exact for rotations about +Y, and the
@@ -35,7 +37,7 @@ float yawOfQuaternion(double x, double y, double z, double w) {
   const double fz = -(1.0 - 2.0 * (x * x + y * y));
   // forward = (-sin yaw, 0, -cos yaw); the yaw is given in [0, 2 pi) as the sampler draws it.
   double yaw = std::atan2(-fx, -fz);
-  if (yaw < 0) yaw += 2.0 * static_cast<double>(kPi);
+  if (yaw < 0) yaw += 2.0 * std::numbers::pi;  // not the float kPi: a written yaw reads back
   const float out = static_cast<float>(yaw);
   return out < 2.0f * kPi ? out : 0.0f;
 }

@@ -8,8 +8,8 @@
 
 #include "engine/config.hpp"
 #include "engine/error.hpp"
-#include "scenes/categories.hpp"
 #include "json/json.hpp"
+#include "scenes/categories.hpp"
 
 namespace cow {
 namespace {
@@ -243,8 +243,8 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
   // Instance ids must be exactly 1..N (N the number of instances) so that
   // Scene::instances[id - 1].id == id; bounding them by N first keeps a hostile id from sizing
   // the tables below.
-  const size_t n = 2 * spec.rooms.size() + spec.walls.size() + spec.items.size() +
-                   spec.submeshes.size();
+  const size_t n =
+      2 * spec.rooms.size() + spec.walls.size() + spec.items.size() + spec.submeshes.size();
   enum class Kind : uint8_t { kUnused, kOther, kItem };
   std::vector<Kind> kinds(n + 1, Kind::kUnused);
   auto claim = [&](int32_t id, Kind kind, const std::string& field) {

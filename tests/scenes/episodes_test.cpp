@@ -31,12 +31,6 @@ std::string readText(const std::filesystem::path& path) {
   return ss.str();
 }
 
-// The smallest difference between two headings, radians.
-float angleBetween(float a, float b) {
-  const float d = std::fmod(std::abs(a - b), 2.0f * kPi);
-  return std::min(d, 2.0f * kPi - d);
-}
-
 ObjectNavDataset smallDataset() {
   ObjectNavDataset d;
   d.episodes.push_back({"0", "house_a", {1.25f, 0.0f, -2.5f}, 0.3f, "chair", 4.125f});
@@ -61,8 +55,8 @@ void expectEqual(const ObjectNavDataset& a, const ObjectNavDataset& b) {
     EXPECT_EQ(x.start_position.x, y.start_position.x);
     EXPECT_EQ(x.start_position.y, y.start_position.y);
     EXPECT_EQ(x.start_position.z, y.start_position.z);
-    // The yaw goes through a quaternion of floats.
-    EXPECT_LT(angleBetween(x.start_yaw, y.start_yaw), 1e-5f) << i;
+    // The yaw goes through a quaternion of doubles, and comes back bit for bit too.
+    EXPECT_EQ(x.start_yaw, y.start_yaw) << i;
     EXPECT_EQ(x.object_category, y.object_category);
     EXPECT_EQ(x.geodesic_distance, y.geodesic_distance);
   }
@@ -112,6 +106,24 @@ TEST(EpisodeDataset, WriteThenReadGivesTheSameDataset) {
   // Equal datasets, equal bytes.
   writeObjectNavDataset(dir.path() / "again.json", d);
   EXPECT_EQ(readText(dir.path() / "d.json"), readText(dir.path() / "again.json"));
+}
+
+// Yaws all around the circle (past pi the quaternion's angle wraps) read back exactly, and a
+// dataset read from a file writes the same text again (once a yaw drifted a bit per pass).
+TEST(EpisodeDataset, YawsReadBackExactlyAndRewritingIsStable) {
+  ObjectNavDataset d = smallDataset();
+  d.episodes.resize(1);
+  const float largest = std::nextafter(2.0f * kPi, 0.0f);
+  std::vector<float> yaws = {0.0f, 1e-30f, kPi, std::nextafter(kPi, 0.0f), largest};
+  for (int i = 0; i < 20000; ++i) yaws.push_back(2.0f * kPi * static_cast<float>(i) / 20000.0f);
+  for (const float yaw : yaws) {
+    d.episodes[0].start_yaw = yaw;
+    const ObjectNavDataset back = objectNavDatasetFromJson(objectNavDatasetToJson(d), "d.json");
+    ASSERT_EQ(back.episodes[0].start_yaw, yaw);
+  }
+  const ObjectNavDataset fixture = readObjectNavDataset(kFixture);
+  const std::string once = objectNavDatasetToJson(fixture);
+  EXPECT_EQ(objectNavDatasetToJson(objectNavDatasetFromJson(once, "once.json")), once);
 }
 
 TEST(EpisodeDataset, GzipRoundTrip) {
