@@ -8,7 +8,7 @@ set(house_libs cow_scenes)
 set(episodes_libs cow_scenes)
 set(config_libs cow_engine)
 set(safetensors_libs cow_nn)
-set(image_libs cow_image)
+set(image_libs cow_image opencv_core)
 
 foreach(name ${COW_FUZZERS})
   add_executable(${name}_fuzzer ${name}_fuzzer.cpp)

@@ -1,7 +1,15 @@
 // Images (PNG, JPEG, BMP, PNM... as the CLIP commands and catalog textures read them). A
 // decoded image has the size it says, within the side it was allowed.
+#include <opencv2/core/utils/logger.hpp>
+
 #include "fuzz/fuzz_input.hpp"
 #include "image/image.hpp"
+
+// As `cow` does: the codecs' own complaints about broken files do not print.
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
+  return 0;
+}
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace cow;

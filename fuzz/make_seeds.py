@@ -28,11 +28,12 @@ def png(width, height, color_type, pixels, claimed=None):
 
 
 def bmp(width, height, pixels):
-    """A 24-bit bottom-up BMP."""
+    """A 24-bit bottom-up BMP of RGB `pixels` (BMP stores them as BGR)."""
     stride = (width * 3 + 3) & ~3
     rows = b""
     for y in reversed(range(height)):
-        row = bytes(pixels[y * width * 3:(y + 1) * width * 3])
+        rgb = pixels[y * width * 3:(y + 1) * width * 3]
+        row = bytes(v for x in range(width) for v in reversed(rgb[3 * x:3 * x + 3]))
         rows += row + b"\x00" * (stride - len(row))
     header = struct.pack("<IiiHHIIiiII", 40, width, height, 1, 24, 0, len(rows), 2835, 2835, 0, 0)
     return b"BM" + struct.pack("<IHHI", 14 + len(header) + len(rows), 0, 0, 14 + len(header)) + header + rows

@@ -4,6 +4,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <stdlib.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -13,6 +15,18 @@
 
 namespace cow {
 namespace {
+
+// The most pixels an image may claim: 64 MP (a 8192 x 8192 photo), 192 MB decoded. OpenCV's
+// own default, 2^30, would let a 70-byte PNG ask for 3 GB. OpenCV reads the limit once, at its
+// first decode; a value set in the environment stays the user's.
+constexpr const char* kMaxPixels = "67108864";
+
+void limitImageSize() {
+  static const bool once = [] {
+    return ::setenv("OPENCV_IO_MAX_IMAGE_PIXELS", kMaxPixels, 0) == 0;
+  }();
+  (void)once;
+}
 
 RgbImage fromBgr(cv::Mat bgr, int32_t max_side) {
   if (bgr.empty()) return {};
@@ -39,6 +53,7 @@ RgbImage fromBgr(cv::Mat bgr, int32_t max_side) {
 RgbImage decodeImage(std::string_view bytes, int32_t max_side) {
   if (bytes.empty() || bytes.size() > static_cast<size_t>(std::numeric_limits<int>::max()))
     return {};
+  limitImageSize();
   const cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
   cv::Mat bgr;
   try {
@@ -52,6 +67,7 @@ RgbImage decodeImage(std::string_view bytes, int32_t max_side) {
 RgbImage readImage(const std::filesystem::path& path) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) throw Error(path.string(), "no such file");
+  limitImageSize();
   cv::Mat bgr;
   try {
     bgr = cv::imread(path.string(), cv::IMREAD_COLOR);

@@ -15,12 +15,13 @@ struct RgbImage {
   bool empty() const { return rgb.empty(); }
 };
 
-// Decodes PNG, JPEG... bytes. An empty image when no codec reads them, OpenCV's own limits
-// included (a header claiming 100000 x 100000 pixels). An image with a side longer than
+// Decodes PNG, JPEG... bytes. An empty image when no codec reads them or they claim more than
+// 64 MP (a header claiming 100000 x 100000 pixels). An image with a side longer than
 // `max_side` (0: no limit) is scaled down, area-averaged, to fit.
 RgbImage decodeImage(std::string_view bytes, int32_t max_side = 0);
 
-// An image file. Throws cow::Error(path, ...) for a missing file or one no codec reads.
+// An image file. Throws cow::Error(path, ...) for a missing file, one no codec reads or one
+// of more than 64 MP.
 RgbImage readImage(const std::filesystem::path& path);
 
 }  // namespace cow

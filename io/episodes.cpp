@@ -32,10 +32,10 @@ void appendKey(std::string& out, std::string_view key) {
 
 // The keys of a result line, in the order toJsonLine writes them.
 constexpr std::string_view kKeys[] = {
-    "episode_id",      "scene",         "category",       "success_cow",
-    "success_habitat", "spl",           "soft_spl",       "distance_to_goal",
-    "steps",           "path_length",   "geodesic_start", "action_success_rate",
-    "stopped",         "failure_reason"};
+    "episode_id",          "index",           "scene",         "category",
+    "success_cow",         "success_habitat", "spl",           "soft_spl",
+    "distance_to_goal",    "steps",           "path_length",   "geodesic_start",
+    "action_success_rate", "stopped",         "failure_reason"};
 
 // A float of a result: finite and non-negative, or null for +inf where `null_is_infinite`.
 float nonNegative(const JsonFields& f, const std::string& key, bool null_is_infinite) {
@@ -52,9 +52,11 @@ float nonNegative(const JsonFields& f, const std::string& key, bool null_is_infi
 
 std::string toJsonLine(const EpisodeResult& r) {
   std::string out = "{";
-  appendKey(out, "episode_id");
-  out += std::to_string(r.episode_id);
   // dump() escapes quotes, backslashes and control characters; names are UTF-8.
+  appendKey(out, "episode_id");
+  out += Json(r.episode_id).dump();
+  appendKey(out, "index");
+  out += std::to_string(r.index);
   appendKey(out, "scene");
   out += Json(r.scene).dump();
   appendKey(out, "category");
@@ -96,7 +98,8 @@ EpisodeResult parseJsonLine(std::string_view line, const std::string& where) {
     if (value.is_structured())
       f.fail(key, std::string("nested ") + value.type_name() + " (a line is one flat object)");
   EpisodeResult r;
-  r.episode_id = f.integer("episode_id", 0, std::numeric_limits<int64_t>::max());
+  r.episode_id = f.str("episode_id");
+  r.index = f.integer("index", 0, std::numeric_limits<int64_t>::max());
   r.scene = f.str("scene");
   r.category = f.str("category");
   r.success_cow = f.boolean("success_cow");
@@ -130,8 +133,9 @@ std::vector<EpisodeResult> readEpisodes(const std::filesystem::path& path) {
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
     const std::string where = path.string() + ":" + std::to_string(number);
     EpisodeResult r = parseJsonLine(line, where);
-    if (!seen.insert(r.episode_id).second)
-      throw Error(where, "episode " + std::to_string(r.episode_id) + " appears twice");
+    if (!seen.insert(r.index).second)
+      throw Error(where, "episode " + r.episode_id + " (index " + std::to_string(r.index) +
+                             ") appears twice");
     results.push_back(std::move(r));
   }
   if (in.bad()) throw Error(path.string(), "read failed");

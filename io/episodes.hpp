@@ -12,10 +12,10 @@
 
 namespace cow {
 
-// One line of JSON, no newline, keys in this order: episode_id, scene, category, success_cow,
-// success_habitat, spl, soft_spl, distance_to_goal, steps, path_length, geodesic_start,
-// action_success_rate, stopped, failure_reason. Floats are the shortest decimal that reads back
-// to the same float; infinite distances are null.
+// One line of JSON, no newline, keys in this order: episode_id, index, scene, category,
+// success_cow, success_habitat, spl, soft_spl, distance_to_goal, steps, path_length,
+// geodesic_start, action_success_rate, stopped, failure_reason. Floats are the shortest decimal
+// that reads back to the same float; infinite distances are null.
 std::string toJsonLine(const EpisodeResult& result);
 // The inverse. Any key order; a missing, repeated or unknown key, a wrong type, an unknown
 // failure reason or anything but one flat object raises cow::Error(where, ...), `where` being
@@ -23,7 +23,7 @@ std::string toJsonLine(const EpisodeResult& result);
 EpisodeResult parseJsonLine(std::string_view line, const std::string& where);
 
 // Every result of an episodes.jsonl, in file order; blank lines are skipped. A malformed line
-// or a repeated episode id raises cow::Error("path:line", ...); a missing file raises too.
+// or a repeated episode index raises cow::Error("path:line", ...); a missing file raises too.
 std::vector<EpisodeResult> readEpisodes(const std::filesystem::path& path);
 // Writes results as episodes.jsonl lines (replacing the file).
 void writeEpisodes(const std::filesystem::path& path, const std::vector<EpisodeResult>& results);

@@ -96,12 +96,11 @@ Summary summarize(std::span<const EpisodeResult> results, SuccessDefinition head
   std::vector<const EpisodeResult*> sorted;
   sorted.reserve(results.size());
   for (const EpisodeResult& r : results) sorted.push_back(&r);
-  std::sort(sorted.begin(), sorted.end(), [](const EpisodeResult* a, const EpisodeResult* b) {
-    return a->episode_id < b->episode_id;
-  });
+  std::sort(sorted.begin(), sorted.end(),
+            [](const EpisodeResult* a, const EpisodeResult* b) { return a->index < b->index; });
   for (size_t i = 1; i < sorted.size(); ++i)
-    if (sorted[i]->episode_id == sorted[i - 1]->episode_id)
-      throw Error("episode " + std::to_string(sorted[i]->episode_id), "has more than one result");
+    if (sorted[i]->index == sorted[i - 1]->index)
+      throw Error("episode " + sorted[i]->episode_id, "has more than one result");
 
   Summary s;
   s.headline = headline;

@@ -107,8 +107,8 @@ void finishPicture(const cv::Mat& canvas, cv::Mat panel, int interpolation) {
 
 }  // namespace
 
-std::filesystem::path episodeVideoPath(const VideoConfig& config, int64_t episode_id) {
-  return config.dir / ("episode_" + std::to_string(episode_id) + ".mp4");
+std::filesystem::path episodeVideoPath(const VideoConfig& config, int64_t index) {
+  return config.dir / ("episode_" + std::to_string(index) + ".mp4");
 }
 
 int64_t episodeVideoFrames(const VideoConfig& config, int64_t steps) {
@@ -116,7 +116,6 @@ int64_t episodeVideoFrames(const VideoConfig& config, int64_t steps) {
 }
 
 struct EpisodeVideoRecorder::SlotVideo {
-  int64_t episode_id = -1;
   // Written as <final>.part and renamed when complete, so that no run that ends early (a
   // signal, kill -9, a full disk) leaves a video that cannot be played under the final name.
   std::filesystem::path final_path;
@@ -152,12 +151,11 @@ FrameLayout frameLayout(const VideoConfig& config, const Camera& camera) {
 
 // The caption strip's fixed part: the episode and its goal on the second line, and under the
 // map the legend of its colours.
-cv::Mat captionTemplate(const FrameLayout& layout, int64_t episode_id,
+cv::Mat captionTemplate(const FrameLayout& layout, const std::string& episode_id,
                         const std::string& category) {
   cv::Mat strip(kCaptionPx, layout.size().width, CV_8UC3, cv::Scalar(0, 0, 0));
   char line[160];
-  std::snprintf(line, sizeof line, "episode %lld   goal: %s", static_cast<long long>(episode_id),
-                category.c_str());
+  std::snprintf(line, sizeof line, "episode %s   goal: %s", episode_id.c_str(), category.c_str());
   putLine(strip, line, 38, {180, 180, 180});
   int x = layout.map().x + 4;
   const int y = 38;
@@ -199,20 +197,20 @@ EpisodeVideoRecorder::~EpisodeVideoRecorder() {
 void EpisodeVideoRecorder::begin(const NavigationWorld& world, int32_t slot) {
   std::unique_ptr<SlotVideo>& v = slots_[static_cast<size_t>(slot)];
   v.reset();
-  const int64_t id = world.episodeId(slot);
-  if (!episodes_.contains(id)) return;
+  const int64_t index = world.episodeIndex(slot);
+  if (!episodes_.contains(index)) return;
   const FrameLayout layout = frameLayout(config_, world.setup().camera);
   auto video = std::make_unique<SlotVideo>();
-  video->episode_id = id;
   std::error_code ec;
   std::filesystem::create_directories(config_.dir, ec);
   if (ec) throw Error(config_.dir.string(), "cannot create the folder: " + ec.message());
-  video->final_path = episodeVideoPath(config_, id);
+  video->final_path = episodeVideoPath(config_, index);
   std::filesystem::path part = video->final_path;
   part += ".part";
   video->writer = std::make_unique<Mp4Writer>(part, layout.size().width, layout.size().height,
                                               config_.encoding);
-  video->caption_template = captionTemplate(layout, id, world.episodeCategory(slot));
+  video->caption_template =
+      captionTemplate(layout, world.episodeId(slot), world.episodeCategory(slot));
   v = std::move(video);
 }
 

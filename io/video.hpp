@@ -30,8 +30,9 @@ struct VideoConfig {
   SuccessDefinition headline = SuccessDefinition::kCow;  // the outcome's SUCCESS / FAILURE
 };
 
-// The file an episode's video is written to: dir/episode_<id>.mp4.
-std::filesystem::path episodeVideoPath(const VideoConfig& config, int64_t episode_id);
+// The file an episode's video is written to: dir/episode_<index>.mp4, by its position in the
+// dataset (a dataset's own ids may hold any character).
+std::filesystem::path episodeVideoPath(const VideoConfig& config, int64_t index);
 
 // A video of `steps` steps has steps + outcome_frames frames (one per tick the episode was
 // active, STOP included, then the held outcome).

@@ -188,7 +188,7 @@ int32_t NavigationWorld::acquireHouse(const std::string& scene_id) {
   return target;
 }
 
-void NavigationWorld::start(int32_t slot, int64_t episode_id, const ObjectNavEpisode& episode,
+void NavigationWorld::start(int32_t slot, int64_t index, const ObjectNavEpisode& episode,
                             std::span<const ObjectGoal> goals) {
   COW_ASSERT(table_.get(kActive)[slot] == 0);
   const auto goal = std::find(goals_.begin(), goals_.end(), episode.object_category);
@@ -202,7 +202,7 @@ void NavigationWorld::start(int32_t slot, int64_t episode_id, const ObjectNavEpi
   table_.get(kTruePose)[slot] = start;
   table_.get(kLocalizerFired)[slot] = 0;
   table_.get(kAction)[slot] = kNoAction;
-  resetActuationStream(table_, slot, setup_.config.seed, episode_id);
+  resetActuationStream(table_, slot, setup_.config.seed, index);
   resetFailureCheck(table_, slot);
   resetOdometry(table_, slot, start);
   resetMap(table_, slot, start, setup_.mapping.grid);
@@ -216,7 +216,8 @@ void NavigationWorld::start(int32_t slot, int64_t episode_id, const ObjectNavEpi
     table_.get(kMetricEpisodeEnd)[slot] = static_cast<int32_t>(EpisodeEnd::kInvalidStart);
   }
   SlotEpisode& e = slot_episodes_[static_cast<size_t>(slot)];
-  e.episode_id = episode_id;
+  e.index = index;
+  e.episode_id = episode.episode_id;
   e.scene_id = episode.scene_id;
   e.category = episode.object_category;
   e.goals.assign(goals.begin(), goals.end());
@@ -248,6 +249,7 @@ EpisodeResult NavigationWorld::finish(int32_t slot) {
   const SlotEpisode& e = slot_episodes_[static_cast<size_t>(slot)];
   HouseSlot& house = houses_[static_cast<size_t>(table_.get(kSceneIndex)[slot])];
   EpisodeMeasurements m = measurementsFromSlot(table_, slot);
+  m.index = e.index;
   m.episode_id = e.episode_id;
   m.scene = e.scene_id;
   m.category = e.category;
@@ -258,7 +260,10 @@ EpisodeResult NavigationWorld::finish(int32_t slot) {
   return evaluateEpisode(m, setup_.headline, setup_.success);
 }
 
-int64_t NavigationWorld::episodeId(int32_t slot) const {
+int64_t NavigationWorld::episodeIndex(int32_t slot) const {
+  return slot_episodes_[static_cast<size_t>(slot)].index;
+}
+const std::string& NavigationWorld::episodeId(int32_t slot) const {
   return slot_episodes_[static_cast<size_t>(slot)].episode_id;
 }
 const std::string& NavigationWorld::episodeCategory(int32_t slot) const {

@@ -75,7 +75,7 @@ class NavigationWorld {
   // every system's per-slot state; no action is chosen yet (kAction = kNoAction). `goals` are
   // the episode's goal instances (view points included). An unknown goal category raises
   // cow::Error.
-  void start(int32_t slot, int64_t episode_id, const ObjectNavEpisode& episode,
+  void start(int32_t slot, int64_t index, const ObjectNavEpisode& episode,
              std::span<const ObjectGoal> goals);
   // A tick is simulate() then decide() (run/pipeline.cpp); the Evaluator finishes the episodes
   // that ended between the two, so between ticks every column of an active slot describes one
@@ -93,9 +93,11 @@ class NavigationWorld {
 
   // The setup the world runs with (its camera, for readers of the image columns).
   const NavigationSetup& setup() const { return setup_; }
-  // The episode started in `slot` (its id, goal category and goal instances); kept after
-  // finish until the slot starts another, so an ended episode can still be described.
-  int64_t episodeId(int32_t slot) const;
+  // The episode started in `slot` (its index in the dataset, the dataset's id for it, goal
+  // category and goal instances); kept after finish until the slot starts another, so an ended
+  // episode can still be described.
+  int64_t episodeIndex(int32_t slot) const;
+  const std::string& episodeId(int32_t slot) const;
   const std::string& episodeCategory(int32_t slot) const;
   const std::vector<ObjectGoal>& episodeGoals(int32_t slot) const;
 
@@ -126,8 +128,8 @@ class NavigationWorld {
   Policy* policy_ = nullptr;
   // Per slot, set at start: the episode's identity and its goal instances.
   struct SlotEpisode {
-    int64_t episode_id = -1;
-    std::string scene_id, category;
+    int64_t index = -1;
+    std::string episode_id, scene_id, category;
     std::vector<ObjectGoal> goals;
   };
   std::vector<SlotEpisode> slot_episodes_;

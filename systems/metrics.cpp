@@ -62,6 +62,7 @@ EpisodeResult evaluateEpisode(const EpisodeMeasurements& m, SuccessDefinition he
                               const SuccessThresholds& thresholds) {
   EpisodeResult r;
   r.episode_id = m.episode_id;
+  r.index = m.index;
   r.scene = m.scene;
   r.category = m.category;
   r.steps = m.steps;

@@ -74,7 +74,8 @@ float softSpl(float geodesic_end_m, float geodesic_start_m, float path_length_m)
 // What the caller measured when an episode ended: the slot's accumulators
 // (measurementsFromSlot) plus the goal queries it alone can make (navmesh, instance image).
 struct EpisodeMeasurements {
-  int64_t episode_id = -1;
+  int64_t index = -1;      // the episode's position in its dataset (EpisodeResult::index)
+  std::string episode_id;  // the dataset's own id
   std::string scene;
   std::string category;
   bool stopped = false;                        // the episode ended by STOP
@@ -91,7 +92,8 @@ struct EpisodeMeasurements {
 
 // One finished episode, as episodes.jsonl records it.
 struct EpisodeResult {
-  int64_t episode_id = -1;
+  std::string episode_id;  // the dataset's own id (habitat-lab's episode_id), to join results on
+  int64_t index = -1;      // position in the dataset: keys the random streams and --resume
   std::string scene;
   std::string category;
   bool success_cow = false;

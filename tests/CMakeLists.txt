@@ -10,6 +10,7 @@ endfunction()
 
 add_subdirectory(engine)
 add_subdirectory(json)
+add_subdirectory(image)
 add_subdirectory(nn)
 add_subdirectory(scenes)
 add_subdirectory(systems)

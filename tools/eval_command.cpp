@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <memory>
 #include <set>
 #include <string>
@@ -96,26 +97,28 @@ void dropTornLastLine(const fs::path& log_path) {
   fs::resize_file(log_path, keep);
 }
 
-// The episode ids --video / --video-ids select; an id the dataset does not hold is an error.
-std::set<int64_t> videoEpisodes(const EvalOptions& options, int64_t episodes) {
-  std::set<int64_t> ids;
+// The episodes (by index) --video / --video-ids select; --video-ids names the dataset's own
+// episode ids, and one the dataset (or this run's --limit) does not hold is an error.
+std::set<int64_t> videoEpisodes(const EvalOptions& options, const ObjectNavDataset& dataset) {
+  const int64_t episodes = static_cast<int64_t>(dataset.episodes.size());
+  std::set<int64_t> indices;
   if (options.video < 0) throw Error("--video", "must be at least 0");
-  for (int64_t i = 0; i < std::min(options.video, episodes); ++i) ids.insert(i);
+  for (int64_t i = 0; i < std::min(options.video, episodes); ++i) indices.insert(i);
+  std::map<std::string_view, int64_t> index_of;
+  for (int64_t i = 0; i < episodes; ++i)
+    index_of.emplace(dataset.episodes[static_cast<size_t>(i)].episode_id, i);
   std::string_view rest = options.video_ids;
   while (!rest.empty()) {
     const size_t comma = std::min(rest.find(','), rest.size());
     const std::string item(rest.substr(0, comma));
     rest.remove_prefix(std::min(comma + 1, rest.size()));
-    const bool digits = !item.empty() && item.size() <= 18 &&
-                        item.find_first_not_of("0123456789") == std::string::npos;
-    if (!digits) throw Error("--video-ids", "'" + item + "' is not an episode id");
-    const int64_t id = std::stoll(item);
-    if (id >= episodes)
-      throw Error("--video-ids",
-                  "no episode " + item + " (the run has " + std::to_string(episodes) + ")");
-    ids.insert(id);
+    const auto found = index_of.find(item);
+    if (found == index_of.end())
+      throw Error("--video-ids", "no episode '" + item + "' among the run's " +
+                                     std::to_string(episodes) + " episodes");
+    indices.insert(found->second);
   }
-  return ids;
+  return indices;
 }
 
 void run(const EvalOptions& options) {
@@ -147,8 +150,7 @@ void run(const EvalOptions& options) {
   config.batch_size = static_cast<int32_t>(
       std::min<int64_t>(config.batch_size, std::max<size_t>(dataset.episodes.size(), 1)));
 
-  const std::set<int64_t> video_ids =
-      videoEpisodes(options, static_cast<int64_t>(dataset.episodes.size()));
+  const std::set<int64_t> video_ids = videoEpisodes(options, dataset);
   const fs::path run_dir = options.out;
   prepareOutputDir(run_dir, "--out");
   const RunFolderLock lock(run_dir);  // before reading or appending anything
@@ -161,9 +163,15 @@ void run(const EvalOptions& options) {
     checkResumable(run_dir, config, source);
     dropTornLastLine(log_path);
     // Results of episodes past this run's --limit stay in the file, out of this summary.
-    for (EpisodeResult& r : readEpisodes(log_path))
-      if (r.episode_id < static_cast<int64_t>(dataset.episodes.size()))
-        results.push_back(std::move(r));
+    for (EpisodeResult& r : readEpisodes(log_path)) {
+      if (r.index >= static_cast<int64_t>(dataset.episodes.size())) continue;
+      const std::string& id = dataset.episodes[static_cast<size_t>(r.index)].episode_id;
+      if (r.episode_id != id)
+        throw Error(log_path.string(), "the result of index " + std::to_string(r.index) +
+                                           " is episode '" + r.episode_id +
+                                           "', the dataset's is '" + id + "'");
+      results.push_back(std::move(r));
+    }
   }
   recordRun(run_dir, config, source);
   logInfo("cow eval: preset " + config.preset + ", " + std::to_string(dataset.episodes.size()) +
@@ -174,7 +182,7 @@ void run(const EvalOptions& options) {
           ", explorer " + config.explorer + ", batch " + std::to_string(config.batch_size));
 
   std::vector<int64_t> done_ids;
-  for (const EpisodeResult& r : results) done_ids.push_back(r.episode_id);
+  for (const EpisodeResult& r : results) done_ids.push_back(r.index);
 
   HouseLoader loader = houseLoaderFor(houses_dir, catalog);
   NavigationSetup setup = navigationSetupFor(config);
@@ -266,9 +274,9 @@ void registerEvalCommand(CLI::App& app) {
   cmd->add_flag("--resume", options->resume, "Skip the episodes already in RUN/episodes.jsonl");
   cmd->add_flag("!--no-report", options->report, "Do not write RUN/report.html at the end");
   cmd->add_option("--video", options->video,
-                  "Write RUN/videos/episode_<id>.mp4 for the first N episodes");
+                  "Write RUN/videos/episode_<index>.mp4 for the first N episodes");
   cmd->add_option("--video-ids", options->video_ids,
-                  "Write videos of these episode ids (comma-separated)");
+                  "Write videos of these episodes (the dataset's episode_id, comma-separated)");
   cmd->add_option("--video-codec", options->video_codec,
                   "h264 (plays in browsers) or mpeg4 (faster to encode)")
       ->capture_default_str();

@@ -88,7 +88,7 @@ std::map<std::string, Outcome> explore(const NavigationSetup& setup, const House
     }
   };
   observer.finished = [&](int32_t slot, const EpisodeResult& result) {
-    Outcome& o = by_house[starts[static_cast<size_t>(result.episode_id)].scene_id];
+    Outcome& o = by_house[starts[static_cast<size_t>(result.index)].scene_id];
     o.visited += static_cast<double>(visited[static_cast<size_t>(slot)].size());
     o.action_success += result.action_success_rate;
     ++o.runs;

@@ -21,7 +21,8 @@ constexpr float kInf = kInfiniteDistance;
 
 EpisodeResult sampleResult() {
   EpisodeResult r;
-  r.episode_id = 42;
+  r.episode_id = "ep \"42\"";
+  r.index = 42;
   r.scene = "robothor-like/val/0003";
   r.category = "AlarmClock";
   r.success_cow = true;
@@ -40,11 +41,13 @@ EpisodeResult sampleResult() {
 
 TEST(EpisodesJsonLine, FixedKeyOrderAndShortestFloats) {
   // The documented format, written out by hand.
-  EXPECT_EQ(toJsonLine(sampleResult()),
-            "{\"episode_id\":42,\"scene\":\"robothor-like/val/0003\",\"category\":\"AlarmClock\","
-            "\"success_cow\":true,\"success_habitat\":false,\"spl\":0.5,\"soft_spl\":0.1,"
-            "\"distance_to_goal\":1.25,\"steps\":37,\"path_length\":6,\"geodesic_start\":3,"
-            "\"action_success_rate\":0.75,\"stopped\":true,\"failure_reason\":\"\"}");
+  EXPECT_EQ(
+      toJsonLine(sampleResult()),
+      "{\"episode_id\":\"ep "
+      "\\\"42\\\"\",\"index\":42,\"scene\":\"robothor-like/val/0003\",\"category\":\"AlarmClock\","
+      "\"success_cow\":true,\"success_habitat\":false,\"spl\":0.5,\"soft_spl\":0.1,"
+      "\"distance_to_goal\":1.25,\"steps\":37,\"path_length\":6,\"geodesic_start\":3,"
+      "\"action_success_rate\":0.75,\"stopped\":true,\"failure_reason\":\"\"}");
 }
 
 TEST(EpisodesJsonLine, RoundTrip) {
@@ -98,9 +101,10 @@ TEST(EpisodesJsonLine, AcceptsAnyKeyOrderAndIntegersForFloats) {
       "{\"failure_reason\":\"step_limit\",\"stopped\":false,\"action_success_rate\":1,"
       "\"geodesic_start\":2.5,\"path_length\":10,\"steps\":500,\"distance_to_goal\":2e0,"
       "\"soft_spl\":0.2,\"spl\":0,\"success_habitat\":false,\"success_cow\":false,"
-      "\"category\":\"bed\",\"scene\":\"h\",\"episode_id\":3}",
+      "\"category\":\"bed\",\"scene\":\"h\",\"index\":3,\"episode_id\":\"3\"}",
       "x:1");
-  EXPECT_EQ(r.episode_id, 3);
+  EXPECT_EQ(r.index, 3);
+  EXPECT_EQ(r.episode_id, "3");
   EXPECT_EQ(r.steps, 500);
   EXPECT_EQ(r.path_length, 10.0f);
   EXPECT_EQ(r.distance_to_goal, 2.0f);
@@ -127,7 +131,7 @@ TEST(EpisodesJsonLine, MalformedLinesAreErrors) {
   expectLineError("", "parse error");
   expectLineError("[1,2]", "array");
   expectLineError("17", "expected an object");
-  expectLineError("{\"episode_id\":42}", "scene: missing");
+  expectLineError("{\"episode_id\":\"42\",\"index\":42}", "scene: missing");
   std::string s = good;
   s.replace(s.find("\"steps\":37"), 10, "\"steps\":\"37\"");
   expectLineError(s, "steps: expected an integer");
@@ -153,8 +157,14 @@ TEST(EpisodesJsonLine, MalformedLinesAreErrors) {
   s.replace(s.find("\"spl\":0.5"), 9, "\"spl\":null");
   expectLineError(s, "spl: expected a number");
   s = good;
-  s.replace(s.find("\"episode_id\":42"), 15, "\"episode_id\":-4");
-  expectLineError(s, "episode_id: out of range");
+  s.replace(s.find("\"index\":42"), 10, "\"index\":-4");
+  expectLineError(s, "index: out of range");
+  s = good;
+  s.replace(s.find("\"index\":42"), 10, "\"index\":\"42\"");
+  expectLineError(s, "index: expected an integer");
+  s = good;
+  s = "{\"episode_id\":7" + s.substr(s.find(",\"index\""));
+  expectLineError(s, "episode_id: expected a string");
   s = good;
   s.replace(s.find("\"stopped\":true"), 14, "\"stopped\":1");
   expectLineError(s, "stopped: expected true or false");
@@ -167,7 +177,8 @@ TEST(EpisodesFile, WriteReadAndNameTheBadLine) {
   std::vector<EpisodeResult> results;
   for (int i = 0; i < 3; ++i) {
     EpisodeResult r = sampleResult();
-    r.episode_id = 10 + i;
+    r.index = 10 + i;
+    r.episode_id = "e" + std::to_string(10 + i);
     r.steps = 5 * i;
     results.push_back(r);
   }
@@ -177,17 +188,17 @@ TEST(EpisodesFile, WriteReadAndNameTheBadLine) {
   {
     EpisodeLog log(path);  // appends
     EpisodeResult r = sampleResult();
-    r.episode_id = 99;
+    r.index = 99;
     log.write(r);
   }
   const auto four = readEpisodes(path);
   ASSERT_EQ(four.size(), 4u);
-  EXPECT_EQ(four[3].episode_id, 99);
+  EXPECT_EQ(four[3].index, 99);
 
   {
     std::ofstream out(path, std::ios::app);
-    out << "\n";                                     // line 5: blank, skipped
-    out << "{\"episode_id\":100,\"scene\":\"h\"\n";  // line 6: torn
+    out << "\n";                                         // line 5: blank, skipped
+    out << "{\"episode_id\":\"100\",\"scene\":\"h\"\n";  // line 6: torn
   }
   try {
     readEpisodes(path);
@@ -202,7 +213,8 @@ TEST(EpisodesFile, WriteReadAndNameTheBadLine) {
     ADD_FAILURE() << "no error";
   } catch (const Error& e) {
     EXPECT_EQ(e.where(), path.string() + ":3");
-    EXPECT_NE(std::string(e.what()).find("episode 10 appears twice"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("episode e10 (index 10) appears twice"),
+              std::string::npos);
   }
   EXPECT_THROW(readEpisodes(dir.path() / "missing.jsonl"), Error);
 }

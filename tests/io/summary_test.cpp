@@ -21,7 +21,8 @@ namespace {
 EpisodeResult make(int64_t id, const std::string& category, bool cow, bool habitat, float spl,
                    float soft_spl, float dtg, int32_t steps, float asr, FailureReason reason) {
   EpisodeResult r;
-  r.episode_id = id;
+  r.index = id;
+  r.episode_id = std::to_string(id);
   r.scene = "house-" + std::to_string(id % 2);
   r.category = category;
   r.success_cow = cow;

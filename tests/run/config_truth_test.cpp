@@ -42,7 +42,7 @@ std::map<int64_t, EpisodeResult> evaluate(const Config& config) {
   const ObjectNavDataset dataset = a.dataset();
   std::map<int64_t, EpisodeResult> results;
   EvaluatorObserver observer;
-  observer.finished = [&](int32_t, const EpisodeResult& r) { results[r.episode_id] = r; };
+  observer.finished = [&](int32_t, const EpisodeResult& r) { results[r.index] = r; };
   Evaluator(world, datasetEpisodes(dataset), {}, observer).run();
   return results;
 }

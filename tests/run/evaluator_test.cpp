@@ -60,8 +60,8 @@ RunRecord evaluate(int32_t batch, std::vector<int64_t> done_ids = {}) {
   observer.finished = [&](int32_t slot, const EpisodeResult& result) {
     ++run.finished;
     EXPECT_EQ(world.table().get(kActive)[slot], 0) << "the slot is free again";
-    EXPECT_TRUE(run.lines.emplace(result.episode_id, toJsonLine(result)).second)
-        << "episode " << result.episode_id << " finished twice";
+    EXPECT_TRUE(run.lines.emplace(result.index, toJsonLine(result)).second)
+        << "episode " << result.index << " finished twice";
     run.steps_of_results += result.steps;
   };
   Evaluator evaluator(world, datasetEpisodes(dataset), done_ids, observer);
@@ -125,7 +125,7 @@ TEST(Evaluator, AStartOutsideTheHouseOrOffItsFloorIsRecordedAsInvalid) {
       config.categories);
   std::map<int64_t, EpisodeResult> results;
   EvaluatorObserver observer;
-  observer.finished = [&](int32_t, const EpisodeResult& r) { results[r.episode_id] = r; };
+  observer.finished = [&](int32_t, const EpisodeResult& r) { results[r.index] = r; };
   Evaluator(world, datasetEpisodes(dataset), {}, observer).run();
   ASSERT_EQ(results.size(), static_cast<size_t>(kEpisodes));
   for (const int64_t id : {2, 5}) {

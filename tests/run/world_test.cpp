@@ -110,7 +110,7 @@ TEST(NavigationWorld, OracleFbeFindsAGoalTwoRoomsAway) {
   // of these far ones must succeed.
   int32_t successes = 0;
   for (const EpisodeResult& r : results) {
-    const ObjectNavEpisode& e = far[static_cast<size_t>(r.episode_id)];
+    const ObjectNavEpisode& e = far[static_cast<size_t>(r.index)];
     // No shortcut through walls: the walk plus what is left of the way covers the start
     // distance (the triangle inequality of geodesics; 5 cm for the navmesh's corners).
     EXPECT_GE(r.path_length + r.distance_to_goal, e.geodesic_distance - 0.05f) << toJsonLine(r);

@@ -99,7 +99,8 @@ TEST(MetricsSoftSpl, HandComputedCases) {
 
 EpisodeMeasurements stoppedAtGoal() {
   EpisodeMeasurements m;
-  m.episode_id = 7;
+  m.index = 7;
+  m.episode_id = "ep-7";
   m.scene = "house-3";
   m.category = "chair";
   m.stopped = true;
@@ -116,7 +117,8 @@ EpisodeMeasurements stoppedAtGoal() {
 
 TEST(MetricsEvaluateEpisode, SuccessUnderBothDefinitions) {
   const EpisodeResult r = evaluateEpisode(stoppedAtGoal(), SuccessDefinition::kHabitat);
-  EXPECT_EQ(r.episode_id, 7);
+  EXPECT_EQ(r.index, 7);
+  EXPECT_EQ(r.episode_id, "ep-7");
   EXPECT_EQ(r.scene, "house-3");
   EXPECT_EQ(r.category, "chair");
   EXPECT_TRUE(r.success_cow);
@@ -255,7 +257,7 @@ TEST_F(MetricsSystemTest, AccumulatesAnEpisodeUntilStop) {
   EXPECT_EQ(table.get(kMetricSteps)[0], 7);
 
   // The caller's end-of-episode queries: 0.05 m from a view point, the chair 0.7 m away, seen.
-  m.episode_id = 1;
+  m.index = 1;
   m.geodesic_end_m = 0.05f;
   m.goal_distance_m = 0.7f;
   m.goal_visible = true;

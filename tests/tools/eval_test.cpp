@@ -18,6 +18,7 @@
 
 #include <gtest/gtest.h>
 #include <zlib.h>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "tests/tools/cli_runner.hpp"
@@ -40,9 +41,11 @@ class EvalTest : public cow::testing::SmallDatasetTest {
     std::vector<std::string> lines;
     for (std::string line; std::getline(in, line);)
       if (!line.empty()) lines.push_back(line);
-    std::sort(lines.begin(), lines.end(), [](const std::string& a, const std::string& b) {
-      return std::stoll(a.substr(a.find(':') + 1)) < std::stoll(b.substr(b.find(':') + 1));
-    });
+    const auto index = [](const std::string& line) {
+      return std::stoll(line.substr(line.find("\"index\":") + 8));
+    };
+    std::sort(lines.begin(), lines.end(),
+              [&](const std::string& a, const std::string& b) { return index(a) < index(b); });
     return lines;
   }
 };
@@ -270,6 +273,53 @@ TEST_F(EvalTest, ResumeRefusesAnotherConfigOrDataset) {
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(readFile(dir_ / "run" / "summary.json").find("\"episodes\": 3,"), std::string::npos);
   EXPECT_EQ(sortedResults("run").size(), 6u);
+}
+
+// A dataset's own episode ids (habitat-lab's are any strings) are what the results carry and
+// what --video-ids selects; a result line whose id is not the dataset's at its index is refused
+// on --resume.
+TEST_F(EvalTest, ResultsCarryTheDatasetsOwnEpisodeIds) {
+  const fs::path renamed = dir_ / "renamed.json";
+  ASSERT_EQ(cow("episodes gen --preset robothor-like --split val --houses " + houses().string() +
+                " --per-house 2 --out " + renamed.string())
+                .exit_code,
+            0);
+  nlohmann::json dataset = nlohmann::json::parse(readFile(renamed));
+  for (size_t i = 0; i < dataset["episodes"].size(); ++i)
+    dataset["episodes"][i]["episode_id"] = "val/ep \"" + std::to_string(100 - i) + "\"";
+  std::ofstream(renamed) << dataset.dump();
+  const auto run = [&](const std::string& extra) {
+    return cow("eval --preset robothor-like --episodes " + renamed.string() + " --houses " +
+               houses().string() + " --out " + (dir_ / "ids").string() + " --no-report " + extra);
+  };
+  Result r = run("--limit 3 --video-ids 'val/ep \"99\"'");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::vector<std::string> lines = sortedResults("ids");
+  ASSERT_EQ(lines.size(), 3u);
+  for (size_t i = 0; i < lines.size(); ++i) {
+    const nlohmann::json line = nlohmann::json::parse(lines[i]);
+    EXPECT_EQ(line["episode_id"], "val/ep \"" + std::to_string(100 - i) + "\"") << lines[i];
+    EXPECT_EQ(line["index"], i) << lines[i];
+  }
+  EXPECT_TRUE(fs::exists(dir_ / "ids" / "videos" / "episode_1.mp4"));  // named by index
+  EXPECT_FALSE(fs::exists(dir_ / "ids" / "videos" / "episode_0.mp4"));
+
+  r = run("--limit 3 --video-ids 7");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--video-ids: no episode '7' among the run's 3 episodes"), std::string::npos)
+      << r.err;
+
+  // An edited result line: its id is not the one the dataset has at its index.
+  std::string results = readFile(dir_ / "ids" / "episodes.jsonl");
+  results.replace(results.find("ep \\\"98\\\""), 9, "ep \\\"12\\\"");
+  std::ofstream(dir_ / "ids" / "episodes.jsonl") << results;
+  r = run("--limit 4 --resume");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("episodes.jsonl: the result of index 2 is episode 'val/ep \"12\"', the "
+                       "dataset's is 'val/ep \"98\"'"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
 }
 
 // One process writes a run folder: a second is refused while the first holds the lock, and a

@@ -41,7 +41,7 @@ class VideoTest : public cow::testing::SmallDatasetTest {
   int stepsOf(const std::string& run, int id) {
     std::istringstream in(readFile(dir_ / run / "episodes.jsonl"));
     for (std::string line; std::getline(in, line);) {
-      if (line.rfind("{\"episode_id\":" + std::to_string(id) + ",", 0) != 0) continue;
+      if (line.find(",\"index\":" + std::to_string(id) + ",") == std::string::npos) continue;
       const size_t at = line.find("\"steps\":");
       return at == std::string::npos ? -1 : std::stoi(line.substr(at + 8));
     }
