@@ -6,6 +6,7 @@
 
 #include <bit>
 #include <cstdint>
+#include <cstring>
 #include <fstream>
 #include <random>
 #include <string>
@@ -132,42 +133,32 @@ TEST(EpisodesJsonLine, MalformedLinesAreErrors) {
   expectLineError("[1,2]", "array");
   expectLineError("17", "expected an object");
   expectLineError("{\"episode_id\":\"42\",\"index\":42}", "scene: missing");
-  std::string s = good;
-  s.replace(s.find("\"steps\":37"), 10, "\"steps\":\"37\"");
-  expectLineError(s, "steps: expected an integer");
-  s = good;
-  s.replace(s.find("\"spl\":0.5"), 9, "\"spl\":{}");
-  expectLineError(s, "nested object");
-  s = good;
-  s.replace(s.find("\"failure_reason\":\"\""), 19, "\"failure_reason\":\"lost\"");
-  expectLineError(s, "unknown reason 'lost'");
-  s = good;
-  s.insert(1, "\"colour\":1,");
-  expectLineError(s, "unknown key 'colour'");
-  s = good;
-  s.insert(1, "\"steps\":1,");
-  expectLineError(s, "'steps' appears twice");
-  s = good;
-  s.replace(s.find("\"spl\":0.5"), 9, "\"spl\":-0.5");
-  expectLineError(s, "spl: must be finite and non-negative");
-  s = good;
-  s.replace(s.find("\"spl\":0.5"), 9, "\"spl\":1.5");
-  expectLineError(s, "at most 1");
-  s = good;
-  s.replace(s.find("\"spl\":0.5"), 9, "\"spl\":null");
-  expectLineError(s, "spl: expected a number");
-  s = good;
-  s.replace(s.find("\"index\":42"), 10, "\"index\":-4");
-  expectLineError(s, "index: out of range");
-  s = good;
-  s.replace(s.find("\"index\":42"), 10, "\"index\":\"42\"");
-  expectLineError(s, "index: expected an integer");
-  s = good;
-  s = "{\"episode_id\":7" + s.substr(s.find(",\"index\""));
-  expectLineError(s, "episode_id: expected a string");
-  s = good;
-  s.replace(s.find("\"stopped\":true"), 14, "\"stopped\":1");
-  expectLineError(s, "stopped: expected true or false");
+  // The good line with one field's text replaced: {field as written, replacement, error}.
+  const struct {
+    const char* from;
+    const char* to;
+    const char* error;
+  } edits[] = {
+      {"\"steps\":37", "\"steps\":\"37\"", "steps: expected an integer"},
+      {"\"spl\":0.5", "\"spl\":{}", "nested object"},
+      {"\"failure_reason\":\"\"", "\"failure_reason\":\"lost\"", "unknown reason 'lost'"},
+      {"{", "{\"colour\":1,", "unknown key 'colour'"},
+      {"{", "{\"steps\":1,", "'steps' appears twice"},
+      {"\"spl\":0.5", "\"spl\":-0.5", "spl: must be finite and non-negative"},
+      {"\"spl\":0.5", "\"spl\":1.5", "at most 1"},
+      {"\"spl\":0.5", "\"spl\":null", "spl: expected a number"},
+      {"\"index\":42", "\"index\":-4", "index: out of range"},
+      {"\"index\":42", "\"index\":\"42\"", "index: expected an integer"},
+      {"\"episode_id\":\"ep \\\"42\\\"\"", "\"episode_id\":7", "episode_id: expected a string"},
+      {"\"stopped\":true", "\"stopped\":1", "stopped: expected true or false"},
+  };
+  for (const auto& edit : edits) {
+    std::string s = good;
+    const size_t at = s.find(edit.from);
+    ASSERT_NE(at, std::string::npos) << edit.from;
+    s.replace(at, std::strlen(edit.from), edit.to);
+    expectLineError(s, edit.error);
+  }
   expectLineError(good + " x", "parse error");
 }
 
