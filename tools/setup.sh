@@ -23,8 +23,8 @@ PACKAGES=(
   # Tests and benchmarks: GoogleTest, GoogleMock, Google Benchmark.
   libgtest-dev libgmock-dev libbenchmark-dev
   # Fuzzing the input readers: clang with libFuzzer and the sanitizer runtimes (compiler-rt),
-  # llvm-symbolizer for readable reports.
-  clang-14 libclang-rt-14-dev llvm-14
+  # clang's OpenMP runtime (the CLIP library uses OpenMP), llvm-symbolizer for readable reports.
+  clang-14 libclang-rt-14-dev libomp-14-dev llvm-14
   # Browser tests of the report and the videos: headless Chromium, with a font to draw text.
   chromium fonts-dejavu-core
   # tools/get-clip-weights downloads over HTTPS.
