@@ -53,6 +53,13 @@ void prepareOutputDir(const std::filesystem::path& dir, const std::string& flag)
   fs::remove(probe, ec);
 }
 
+void prepareOutputFile(const std::filesystem::path& file, const std::string& flag) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(file, ec))
+    throw Error(flag + " " + file.string(), "is a folder, not a file");
+  if (file.has_parent_path()) prepareOutputDir(file.parent_path(), flag);
+}
+
 namespace {
 
 std::atomic<int> g_signal{0};

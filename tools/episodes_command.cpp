@@ -44,6 +44,7 @@ struct GenOptions {
 
 void runGen(const GenOptions& options) {
   if (options.per_house < 1) throw Error("--per-house", "must be at least 1");
+  prepareOutputFile(options.out, "--out");
   const std::vector<fs::path> files = houseFiles(options.houses);
   const Catalog catalog = openCatalog(options.catalog);
   const ObjectNavDataset dataset = generateEpisodes(catalog, files, options.preset, options.split,

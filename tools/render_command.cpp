@@ -135,8 +135,6 @@ cv::Vec3b instanceColour(int32_t id) {
 void writeImages(const Camera& camera, const Scene& scene, const Images& images,
                  const std::string& prefix) {
   const int w = camera.width, h = camera.height;
-  std::filesystem::path parent = std::filesystem::path(prefix).parent_path();
-  if (!parent.empty()) std::filesystem::create_directories(parent);
 
   cv::Mat rgb(h, w, CV_8UC3, const_cast<uint8_t*>(images.rgb.data())), bgr;
   cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
@@ -173,6 +171,7 @@ void writeImages(const Camera& camera, const Scene& scene, const Images& images,
 }
 
 void run(const RenderOptions& options) {
+  prepareOutputFile(options.out + "_rgb.png", "--out");
   const Catalog catalog = openCatalog(options.catalog);
   const Scene scene = loadHouseScene(options.house, catalog);
   Camera camera;

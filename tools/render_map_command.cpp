@@ -251,6 +251,7 @@ std::optional<EpisodeView> findEpisode(const RenderMapOptions& options,
 }
 
 void run(const RenderMapOptions& options) {
+  prepareOutputFile(options.out, "--out");
   if (!(options.scale >= 5 && options.scale <= 400))
     throw Error("--scale", "expected 5 .. 400 pixels per metre");
   if (!std::filesystem::exists(options.house)) throw Error(options.house, "no such house file");
@@ -386,7 +387,6 @@ void run(const RenderMapOptions& options) {
   cv::vconcat(map, legendStrip(legend, frame, width), image);
 
   const std::filesystem::path out(options.out);
-  if (!out.parent_path().empty()) std::filesystem::create_directories(out.parent_path());
   if (!cv::imwrite(out.string(), image)) throw Error(out.string(), "cannot write the image");
   std::printf("wrote %s (%dx%d, map %dx%d px at %g px/m, origin x %.3f z %.3f)\n",
               out.string().c_str(), image.cols, image.rows, width, height,

@@ -42,7 +42,7 @@ void runGen(const GenOptions& options) {
   if (options.count < 1) throw Error("--count", "must be at least 1");
   const Catalog catalog = openCatalog(options.catalog);
   const CategoryTable table = CategoryTable::load();
-  fs::create_directories(options.out);
+  prepareOutputDir(options.out, "--out");
   for (int32_t i = options.start; i < options.start + options.count; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
     const HouseSpec spec = generateHouse(catalog, table, options.preset, options.split, i);

@@ -108,6 +108,32 @@ TEST_F(CliTest, BadPoseIsClearError) {
   }
 }
 
+// An --out that cannot be written is refused before any work, in one line, by every command
+// that writes files (once scenes gen and render raised the raw filesystem error, exit 1).
+TEST_F(CliTest, UnwritableOutIsOneClearLine) {
+  const fs::path file = dir_ / "a_file";
+  std::ofstream(file) << "x";
+  const fs::path house = dir_ / "house.json";
+  std::ofstream(house) << "{}";  // never read: the --out check comes first
+  const std::string under = (file / "x").string();
+  const std::pair<std::string, std::string> commands[] = {
+      {"scenes gen --count 1 --out " + file.string(), file.string() + ": is a file, not a folder"},
+      {"render " + house.string() + " --out " + under, file.string() + ": is a file, not a folder"},
+      {"render-map " + house.string() + " --out " + under + ".png",
+       file.string() + ": is a file, not a folder"},
+      {"episodes gen --houses " + dir_.string() + " --out " + under + ".json",
+       file.string() + ": is a file, not a folder"},
+      {"episodes gen --houses " + dir_.string() + " --out " + dir_.string(),
+       dir_.string() + ": is a folder, not a file"},
+  };
+  for (const auto& [command, message] : commands) {
+    const Result r = cow(command);
+    EXPECT_EQ(r.exit_code, 2) << command << "\n" << r.err;
+    EXPECT_NE(r.err.find("--out " + message), std::string::npos) << command << "\n" << r.err;
+    EXPECT_EQ(lineCount(r.err), 1) << r.err;
+  }
+}
+
 TEST_F(CliTest, GenerateStatsAndRender) {
   const fs::path houses = dir_ / "houses";
   const Result gen =
