@@ -15,13 +15,14 @@ struct RgbImage {
   bool empty() const { return rgb.empty(); }
 };
 
-// Decodes PNG, JPEG... bytes. An empty image when no codec reads them or they claim more than
-// 64 MP (a header claiming 100000 x 100000 pixels). An image with a side longer than
+// Decodes PNG, JPEG, BMP or PNM bytes. An empty image for any other format, for bytes the
+// decoder cannot read, and for a header claiming more than 64 MP (checked before decoding: a
+// header claiming 100000 x 100000 pixels allocates nothing). An image with a side longer than
 // `max_side` (0: no limit) is scaled down, area-averaged, to fit.
 RgbImage decodeImage(std::string_view bytes, int32_t max_side = 0);
 
-// An image file. Throws cow::Error(path, ...) for a missing file, one no codec reads or one
-// of more than 64 MP.
+// An image file, decoded by decodeImage. Throws cow::Error(path, ...) for a missing file or
+// one it refuses.
 RgbImage readImage(const std::filesystem::path& path);
 
 }  // namespace cow

@@ -10,6 +10,7 @@
 #include <string>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include "engine/error.hpp"
 
@@ -46,6 +47,20 @@ TEST(Image, PngAndBmpDecodeToTheWrittenPixels) {
   EXPECT_EQ(gray.rgb[3 * 7 + 2], 7 * 17);
 }
 
+// JPEG is lossy (and this 8 x 6 gradient wraps around): its pixels are checked against OpenCV's
+// own reading of the file, channel for channel, which catches a swapped channel order.
+TEST(Image, JpegDecodesAsOpenCvReadsItInRgbOrder) {
+  const RgbImage image = readImage(kSeeds / "rgb-8x6.jpg");
+  const cv::Mat bgr = cv::imread((kSeeds / "rgb-8x6.jpg").string(), cv::IMREAD_COLOR);
+  ASSERT_EQ(image.width, 8);
+  ASSERT_EQ(image.height, 6);
+  ASSERT_EQ(bgr.cols, 8);
+  for (int y = 0; y < 6; ++y)
+    for (int x = 0; x < 8; ++x)
+      for (int c = 0; c < 3; ++c)
+        ASSERT_EQ(image.rgb[(y * 8 + x) * 3 + c], bgr.at<cv::Vec3b>(y, x)[2 - c]) << x << "," << y;
+}
+
 TEST(Image, ALargerImageIsScaledToTheLargestSideAllowed) {
   const RgbImage image = decodeImage(bytesOf("rgb-8x6.png"), 4);
   ASSERT_EQ(image.width, 4);
@@ -69,9 +84,20 @@ TEST(Image, HeadersClaimingTooManyPixelsAreRefused) {
       ADD_FAILURE() << name << ": no error";
     } catch (const Error& e) {
       EXPECT_EQ(std::string(e.what()),
-                (kSeeds / name).string() + ": cannot be read as an image (PNG, JPEG...)");
+                (kSeeds / name).string() +
+                    ": cannot be read as an image (PNG, JPEG, BMP or PNM of at most 64 "
+                    "megapixels)");
     }
   }
+  // The same refusal from each format's own header: a JPEG's frame, a PNM's text.
+  std::string jpeg = bytesOf("rgb-8x6.jpg");
+  const size_t frame = jpeg.find("\xFF\xC0");
+  ASSERT_NE(frame, std::string::npos);
+  ASSERT_FALSE(decodeImage(jpeg).empty());
+  jpeg.replace(frame + 5, 4, "\x9C\x40\x9C\x40");  // 40000 x 40000
+  EXPECT_TRUE(decodeImage(jpeg).empty());
+  EXPECT_TRUE(decodeImage(std::string("P6\n# big\n9000 9000\n255\n") + "abc").empty());
+  EXPECT_FALSE(decodeImage(std::string("P6 # small\n2 1\n255\n") + "abcdef").empty());
   EXPECT_TRUE(decodeImage("").empty());
   EXPECT_TRUE(decodeImage("not an image").empty());
   try {
