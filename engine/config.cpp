@@ -425,7 +425,7 @@ void saveConfig(const Config& config, const std::filesystem::path& path) {
 }
 
 void applyOverride(Config& config, std::string_view assignment) {
-  const std::string where = "override '" + std::string(assignment) + "'";
+  const std::string where = "override '" + printableText(assignment) + "'";
   const size_t eq = assignment.find('=');
   if (eq == std::string_view::npos || eq == 0) throw Error(where, "expected key=value");
   setConfigValue(config, assignment.substr(0, eq), assignment.substr(eq + 1), where);
@@ -434,9 +434,11 @@ void applyOverride(Config& config, std::string_view assignment) {
 void setConfigValue(Config& config, std::string_view key, std::string_view text,
                     const std::string& where) {
   if (key == "preset") throw Error(where, "the preset is chosen with --preset, not overridden");
+  if (!isPlainText(text))
+    throw Error(where, "the value is not UTF-8 text, or holds a control character");
   const Field* f = findField(key);
   if (f == nullptr)
-    throw Error(where, "unknown key '" + std::string(key) + "' (known: " + knownKeys(key) + ")");
+    throw Error(where, "unknown key '" + printableText(key) + "' (known: " + knownKeys(key) + ")");
   Config updated = config;  // all or nothing
   try {
     setField(*f, updated, parseValue(*f, text));

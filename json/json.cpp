@@ -2,6 +2,7 @@
 
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 
@@ -293,6 +294,64 @@ double shortestDouble(float v) {
   double d = 0;
   std::from_chars(buffer, end, d);
   return d;
+}
+
+namespace {
+
+// The length of the valid UTF-8 sequence (no control character) at text[at], 0 when invalid.
+size_t plainSequence(std::string_view text, size_t at) {
+  const auto byte = [&](size_t i) { return static_cast<uint8_t>(text[i]); };
+  const uint8_t b = byte(at);
+  if (b < 0x80) return b >= 0x20 && b != 0x7F ? 1 : 0;
+  // Lead byte -> sequence length and the range of its first continuation byte (RFC 3629).
+  size_t n = 0;
+  uint8_t lo = 0x80, hi = 0xBF;
+  if (b >= 0xC2 && b <= 0xDF) {
+    n = 2;
+  } else if (b >= 0xE0 && b <= 0xEF) {
+    n = 3;
+    if (b == 0xE0) lo = 0xA0;
+    if (b == 0xED) hi = 0x9F;  // no surrogates
+  } else if (b >= 0xF0 && b <= 0xF4) {
+    n = 4;
+    if (b == 0xF0) lo = 0x90;
+    if (b == 0xF4) hi = 0x8F;
+  } else {
+    return 0;
+  }
+  if (at + n > text.size() || byte(at + 1) < lo || byte(at + 1) > hi) return 0;
+  for (size_t i = 2; i < n; ++i)
+    if (byte(at + i) < 0x80 || byte(at + i) > 0xBF) return 0;
+  return n;
+}
+
+}  // namespace
+
+bool isPlainText(std::string_view text) {
+  for (size_t at = 0; at < text.size();) {
+    const size_t n = plainSequence(text, at);
+    if (n == 0) return false;
+    at += n;
+  }
+  return true;
+}
+
+std::string printableText(std::string_view text) {
+  std::string out;
+  for (size_t at = 0; at < text.size();) {
+    const size_t n = plainSequence(text, at);
+    if (n > 0) {
+      out.append(text.substr(at, n));
+      at += n;
+      continue;
+    }
+    char hex[8];
+    std::snprintf(hex, sizeof hex, "\\x%02X",
+                  static_cast<unsigned>(static_cast<uint8_t>(text[at])));
+    out += hex;
+    ++at;
+  }
+  return out;
 }
 
 }  // namespace cow

@@ -97,4 +97,10 @@ std::string prettyJson(const Json& j, size_t one_line, int indent);
 // 0.10000000149011612) and reads back as the same float; non-finite values give 0.
 double shortestDouble(float v);
 
+// Text a JSON string can hold as given: valid UTF-8 without control characters (a command line
+// or a file can hold any bytes; nlohmann's writer throws on invalid UTF-8).
+bool isPlainText(std::string_view text);
+// `text` for a message: each byte of an invalid sequence or control character as \xNN.
+std::string printableText(std::string_view text);
+
 }  // namespace cow

@@ -210,6 +210,17 @@ TEST(Config, BadOverridesErrorAndLeaveTheConfigAlone) {
   EXPECT_TRUE(contains(m, "must be between 1 and 8192")) << m;
   m = bad("camera.depth=3");
   EXPECT_TRUE(contains(m, "unknown key 'camera.depth'")) << m;
+  // Bytes that are no text (once the config was accepted, and writing config.json threw).
+  m = bad("localizer.weights=w\x1d.safetensors");
+  EXPECT_EQ(m,
+            "override 'localizer.weights=w\\x1D.safetensors': the value is not UTF-8 text, "
+            "or holds a control character");
+  m = bad("categories=chair,\xff\xfe");
+  EXPECT_TRUE(contains(m, "'categories=chair,\\xFF\\xFE'")) << m;
+  EXPECT_TRUE(contains(m, "not UTF-8 text")) << m;
+  m = bad("camera.\xc3=1");
+  EXPECT_TRUE(contains(m, "unknown key 'camera.\\xC3'")) << m;
+  EXPECT_EQ(c, original) << "nothing of a refused override is kept";
   EXPECT_TRUE(contains(m, "camera.hfov_deg")) << m;
   // Sensor noise does not exist yet: turning it on is refused, not silently ignored.
   m = bad("sensor_noise.rgb=true");

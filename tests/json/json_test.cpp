@@ -144,6 +144,27 @@ TEST(PrettyJson, ShortValuesStayOnOneLineAndTheTextParsesBack) {
   EXPECT_EQ(prettyJson(j, 1000, 2), j.dump());  // everything fits on one line
 }
 
+// RFC 3629's well-formed sequences, and the C0 controls and DEL, which no config value holds.
+TEST(PlainText, AcceptsWellFormedUtf8WithoutControlCharacters) {
+  for (const char* ok : {"", "abc", "caf\xC3\xA9", "\xE2\x82\xAC 5", "\xF0\x9F\x98\x80",
+                         "\xED\x9F\xBF", "\xF4\x8F\xBF\xBF", "path/to weights.safetensors"})
+    EXPECT_TRUE(isPlainText(ok)) << printableText(ok);
+  for (const char* bad :
+       {"\x1D", "a\tb", "\x7F", "\xC0\xAF", "\xC1\xBF", "\xE0\x80\xAF", "\xED\xA0\x80",
+        "\xF4\x90\x80\x80", "\xF5\x80\x80\x80", "\xE2\x82", "\x80", "\xFF", "ok\xC3"})
+    EXPECT_FALSE(isPlainText(bad)) << printableText(bad);
+  EXPECT_EQ(printableText("caf\xC3\xA9\x1D\xFF!"), "caf\xC3\xA9\\x1D\\xFF!");
+  // Each 2-byte sequence against the rule: lead C2..DF, then a continuation byte 80..BF.
+  for (int a = 0; a < 256; ++a)
+    for (int b = 0; b < 256; ++b) {
+      const char text[2] = {static_cast<char>(a), static_cast<char>(b)};
+      const bool one = [](int x) { return x >= 0x20 && x < 0x7F; }(a) &&
+                       [](int x) { return x >= 0x20 && x < 0x7F; }(b);
+      const bool two = a >= 0xC2 && a <= 0xDF && b >= 0x80 && b <= 0xBF;
+      ASSERT_EQ(isPlainText(std::string_view(text, 2)), one || two) << a << " " << b;
+    }
+}
+
 TEST(ShortestDouble, WritesTheFloatsOwnShortestDecimal) {
   EXPECT_EQ(Json(shortestDouble(0.1f)).dump(), "0.1");
   EXPECT_EQ(Json(static_cast<double>(0.1f)).dump(), "0.10000000149011612");
