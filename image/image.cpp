@@ -101,12 +101,16 @@ std::optional<Size> jpegSize(std::string_view b) {
 }
 
 // The size an image's header claims, for the formats cow reads (PNG, JPEG, BMP, PNM); nullopt
-// for any other format or a header too short to tell.
+// for any other format or a header too short to tell. Each signature is the one OpenCV picks
+// its decoder by, so these bytes reach that decoder and no other (a "P55" file once went on to
+// the DICOM reader, which aborts the process on a malformed file).
 std::optional<Size> claimedSize(std::string_view b) {
   if (b.size() >= 8 && b.substr(0, 8) == "\x89PNG\r\n\x1a\n") return pngSize(b);
   if (b.size() >= 3 && b.substr(0, 3) == "\xFF\xD8\xFF") return jpegSize(b);
   if (b.size() >= 2 && b.substr(0, 2) == "BM") return bmpSize(b);
-  if (b.size() >= 2 && b[0] == 'P' && b[1] >= '1' && b[1] <= '6') return pnmSize(b);
+  if (b.size() >= 3 && b[0] == 'P' && b[1] >= '1' && b[1] <= '6' &&
+      std::isspace(static_cast<unsigned char>(b[2])))
+    return pnmSize(b);
   return std::nullopt;
 }
 

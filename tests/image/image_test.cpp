@@ -99,6 +99,9 @@ TEST(Image, HeadersClaimingTooManyPixelsAreRefused) {
   EXPECT_TRUE(decodeImage(std::string("P6\n# big\n9000 9000\n255\n") + "abc").empty());
   EXPECT_FALSE(decodeImage(std::string("P6 # small\n2 1\n255\n") + "abcdef").empty());
   EXPECT_TRUE(decodeImage("").empty());
+  // "P5" without the whitespace OpenCV's PNM signature needs: OpenCV would hand these bytes to
+  // another decoder (here the DICOM reader, by "DICM" at byte 128, which aborts).
+  EXPECT_TRUE(decodeImage(bytesOf("not-pnm-but-dicom.bin")).empty());
   EXPECT_TRUE(decodeImage("not an image").empty());
   try {
     readImage(kSeeds / "absent.png");
