@@ -188,22 +188,21 @@ float JsonFields::flt(const std::string& key) const {
 }
 
 int32_t JsonFields::i32(const std::string& key) const {
-  const Json& v = at(key);
-  if (!v.is_number_integer()) fail(key, "expected an integer");
-  if (v.is_number_unsigned() && v.get<uint64_t>() > static_cast<uint64_t>(INT32_MAX))
-    fail(key, "integer out of range");
-  const int64_t i = v.get<int64_t>();
-  if (i < INT32_MIN || i > INT32_MAX) fail(key, "integer out of range");
-  return static_cast<int32_t>(i);
+  return static_cast<int32_t>(inRange(key, INT32_MIN, INT32_MAX, "integer out of range"));
 }
 
 int64_t JsonFields::integer(const std::string& key, int64_t lo, int64_t hi) const {
+  return inRange(key, lo, hi, "out of range");
+}
+
+int64_t JsonFields::inRange(const std::string& key, int64_t lo, int64_t hi,
+                            const char* out_of_range) const {
   const Json& v = at(key);
   if (!v.is_number_integer()) fail(key, "expected an integer");
   if (v.is_number_unsigned() && v.get<uint64_t>() > static_cast<uint64_t>(hi))
-    fail(key, "out of range");
+    fail(key, out_of_range);
   const int64_t i = v.get<int64_t>();
-  if (i < lo || i > hi) fail(key, "out of range");
+  if (i < lo || i > hi) fail(key, out_of_range);
   return i;
 }
 

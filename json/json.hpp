@@ -80,6 +80,8 @@ class JsonFields {
   std::vector<std::string> strings(const std::string& key) const;
 
  private:
+  // An integer in [lo, hi]; `out_of_range` is the message otherwise.
+  int64_t inRange(const std::string& key, int64_t lo, int64_t hi, const char* out_of_range) const;
   const Json& j_;
   std::string path_;
   std::string where_;

@@ -3,9 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <charconv>
-#include <cmath>
 #include <filesystem>
-#include <limits>
 #include <unordered_map>
 
 #include "engine/error.hpp"

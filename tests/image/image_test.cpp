@@ -94,7 +94,8 @@ TEST(Image, HeadersClaimingTooManyPixelsAreRefused) {
   const size_t frame = jpeg.find("\xFF\xC0");
   ASSERT_NE(frame, std::string::npos);
   ASSERT_FALSE(decodeImage(jpeg).empty());
-  jpeg.replace(frame + 5, 4, "\x9C\x40\x9C\x40");  // 40000 x 40000
+  // 10000 x 10000: within OpenCV's own limit, which would decode it (300 MB, grey past the data).
+  jpeg.replace(frame + 5, 4, "\x27\x10\x27\x10");
   EXPECT_TRUE(decodeImage(jpeg).empty());
   EXPECT_TRUE(decodeImage(std::string("P6\n# big\n9000 9000\n255\n") + "abc").empty());
   EXPECT_FALSE(decodeImage(std::string("P6 # small\n2 1\n255\n") + "abcdef").empty());
