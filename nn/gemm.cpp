@@ -51,22 +51,45 @@ size_t typeSize(GemmType type) { return type == GemmType::kBF16 ? 2 : 4; }
 
 }  // namespace
 
+namespace {
+
+// Set while nativeBf16Gemm() probes the native kernels: the layers it builds must not ask it.
+thread_local bool probing_native_bf16 = false;
+
+bool rowsAreStable(int64_t rows, GemmType type, int32_t in, int32_t out);
+
+bool bf16KernelExists() {
+  using md = dnnl::memory::desc;
+  using dims = dnnl::memory::dims;
+  const auto bf16 = dnnl::memory::data_type::bf16;
+  const auto f32 = dnnl::memory::data_type::f32;
+  try {
+    const dnnl::matmul::primitive_desc pd(
+        dnnl::matmul::desc(md(dims{4, 64}, bf16, dnnl::memory::format_tag::ab),
+                           md(dims{64, 64}, bf16, dnnl::memory::format_tag::any), md(),
+                           md(dims{4, 64}, f32, dnnl::memory::format_tag::ab)),
+        cpuEngine());
+    return true;
+  } catch (const dnnl::error&) {
+    return false;  // no bf16 matmul kernel for this CPU (oneDNN wants AVX-512)
+  }
+}
+
+}  // namespace
+
 bool nativeBf16Gemm() {
   static const bool native = [] {
-    using md = dnnl::memory::desc;
-    using dims = dnnl::memory::dims;
-    const auto bf16 = dnnl::memory::data_type::bf16;
-    const auto f32 = dnnl::memory::data_type::f32;
-    try {
-      const dnnl::matmul::primitive_desc pd(
-          dnnl::matmul::desc(md(dims{4, 64}, bf16, dnnl::memory::format_tag::ab),
-                             md(dims{64, 64}, bf16, dnnl::memory::format_tag::any), md(),
-                             md(dims{4, 64}, f32, dnnl::memory::format_tag::ab)),
-          cpuEngine());
-      return true;
-    } catch (const dnnl::error&) {
-      return false;  // no bf16 matmul kernel for this CPU (oneDNN wants AVX-512)
-    }
+    if (!bf16KernelExists()) return false;
+    // Native kernels count only where some padded row count makes them row-stable (as
+    // rowStableCount needs): with AVX-512 BF16, oneDNN 2.6 gives a row alone other bits than
+    // the same row in a batch at every count once a layer has two column tiles (192 x 320
+    // shows it), which would tie results to the batch.
+    probing_native_bf16 = true;
+    bool stable = false;
+    for (int64_t rows = 200; rows <= 248 && !stable; ++rows)
+      stable = rowsAreStable(rows, GemmType::kBF16, 192, 320);
+    probing_native_bf16 = false;
+    return stable;
   }();
   return native;
 }
@@ -136,7 +159,8 @@ PackedLinear::PackedLinear(std::span<const float> weight, std::span<const float>
   }
   impl_->packed.resize(impl_->tiles.size());
   impl_->bias.assign(bias.begin(), bias.end());
-  impl_->emulated_bf16 = options.input == GemmType::kBF16 && !nativeBf16Gemm();
+  impl_->emulated_bf16 =
+      options.input == GemmType::kBF16 && !probing_native_bf16 && !nativeBf16Gemm();
   if (impl_->emulated_bf16) {
     for (Impl::Tile& tile : impl_->tiles) {
       std::vector<uint16_t> rounded(tile.weight.size());
@@ -289,9 +313,9 @@ void PackedLinear::run(const void* x, void* y, int64_t rows) const {
 
 namespace {
 
-// Whether, at `rows` rows, each row of a product equals the same row computed alone.
-bool rowsAreStable(int64_t rows, GemmType type) {
-  constexpr int32_t kIn = 64, kOut = 64;
+// Whether, at `rows` rows, each row of a product [rows, in] x [in, out] equals the same row
+// computed alone.
+bool rowsAreStable(int64_t rows, GemmType type, int32_t kIn, int32_t kOut) {
   std::vector<float> weight(static_cast<size_t>(kIn * kOut)), x(static_cast<size_t>(rows * kIn));
   uint32_t state = 12345;
   const auto next = [&state] {
@@ -328,7 +352,7 @@ int64_t rowStableCount(int64_t rows, GemmType type) {
   if (const auto it = known.find(key); it != known.end()) return it->second;
   // On AVX2 the next multiple of 12 rows has been stable; the search stops 48 rows further.
   for (int64_t stable = rows; stable <= rows + 48; ++stable)
-    if (rowsAreStable(stable, type)) return known[key] = stable;
+    if (rowsAreStable(stable, type, 64, 64)) return known[key] = stable;
   throw Error("oneDNN", "no row count from " + std::to_string(rows) +
                             " gives row-independent products on this CPU");
 }

@@ -60,9 +60,10 @@ class PackedLinear {
   LinearOptions options_;
 };
 
-// Whether this CPU has oneDNN bf16 matrix products (AVX-512 BF16 / AMX, or AVX-512 with
-// emulation inside oneDNN). Without them a bf16 PackedLinear rounds its weights and inputs to
-// bf16 and multiplies in f32: the same numbers up to summation order, at f32 speed.
+// Whether bf16 PackedLinears use oneDNN's bf16 matrix products: the CPU has them (AVX-512
+// BF16 / AMX, or AVX-512 with emulation inside oneDNN) and they are row-stable at some padded
+// count (rowStableCount). Otherwise a bf16 PackedLinear rounds its weights and inputs to bf16
+// and multiplies in f32: the same numbers up to summation order, at f32 speed, deterministic.
 bool nativeBf16Gemm();
 
 // The smallest row count >= `rows` at which every row of a product gets the same bits as that
