@@ -2,6 +2,7 @@
 // read when the episode ends (systems/metrics.hpp). Reset when a slot starts an episode.
 #pragma once
 
+#include <array>
 #include <cstdint>
 
 #include "engine/math.hpp"
@@ -27,5 +28,17 @@ inline constexpr ColumnKey<int32_t> kMetricMovesSucceeded{"metric_moves_succeede
 inline constexpr ColumnKey<float> kMetricStartGeodesic{"metric_start_geodesic"};
 // int32_t EpisodeEnd.
 inline constexpr ColumnKey<int32_t> kMetricEpisodeEnd{"metric_episode_end"};
+
+// The fallbacks a policy took this episode, counted by the policy (one that has none leaves
+// them 0) and recorded in the result line, so that a run shows how often a plan failed.
+enum class PolicyFallback : int32_t {
+  kRetarget = 0,      // the goal target turned out impassable and was derived again
+  kGoalFrontier = 1,  // no path to the goal target: heading for the frontier nearest the goal
+  kMapReset = 2,      // nothing reachable: the map was forgotten and the agent spun again
+};
+inline constexpr int32_t kPolicyFallbackCount = 3;
+using PolicyFallbackCounts = std::array<int32_t, kPolicyFallbackCount>;
+// [kPolicyFallbackCount] int32, indexed by PolicyFallback.
+inline constexpr ColumnKey<int32_t> kMetricFallbacks{"metric_fallbacks"};
 
 }  // namespace cow

@@ -125,6 +125,8 @@ const std::vector<Field>& fields() {
       {"batch_size", IntField{[](Config& c) -> int32_t& { return c.batch_size; }, 1, 1 << 20}},
       {"map_cell_m",
        FloatField{[](Config& c) -> float& { return c.map_cell_m; }, 0.05, 0.5, false}},
+      {"map_obstacle_top_m",
+       FloatField{[](Config& c) -> float& { return c.map_obstacle_top_m; }, 0.2, 10, false}},
       {"failure_threshold_m",
        FloatField{[](Config& c) -> float& { return c.failure_threshold_m; }, 0, 10, false}},
       {"categories",

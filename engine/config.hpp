@@ -81,9 +81,12 @@ struct Config {
   CollisionMode collision = CollisionMode::kSlide;
   ActuationNoise actuation_noise = ActuationNoise::kNone;
   SensorNoiseConfig sensor_noise;
-  int32_t threads = 0;                  // worker threads; 0: every hardware thread
-  int32_t batch_size = 64;              // slots in the agent table
-  float map_cell_m = 0.125f;            // top-down map cell, 0.05..0.5 m; the map spans 32 m
+  int32_t threads = 0;        // worker threads; 0: every hardware thread
+  int32_t batch_size = 64;    // slots in the agent table
+  float map_cell_m = 0.125f;  // top-down map cell, 0.05..0.5 m; the map spans 32 m
+  // Points from the floor band up to this height are obstacles on the map; higher ones (wall
+  // cabinets, lamps, door lintels) are ones the body passes under, as the navmesh does.
+  float map_obstacle_top_m = 1.3f;
   float failure_threshold_m = 0.1f;     // mean and std of |D_t - D_{t-1}| below: action failed
   std::vector<std::string> categories;  // goal categories of the benchmark, in its order
   LocalizerConfig localizer;

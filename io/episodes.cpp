@@ -31,11 +31,24 @@ void appendKey(std::string& out, std::string_view key) {
 }
 
 // The keys of a result line, in the order toJsonLine writes them.
-constexpr std::string_view kKeys[] = {
-    "episode_id",          "index",           "scene",         "category",
-    "success_cow",         "success_habitat", "spl",           "soft_spl",
-    "distance_to_goal",    "steps",           "path_length",   "geodesic_start",
-    "action_success_rate", "stopped",         "failure_reason"};
+constexpr std::string_view kKeys[] = {"episode_id",
+                                      "index",
+                                      "scene",
+                                      "category",
+                                      "success_cow",
+                                      "success_habitat",
+                                      "spl",
+                                      "soft_spl",
+                                      "distance_to_goal",
+                                      "steps",
+                                      "path_length",
+                                      "geodesic_start",
+                                      "action_success_rate",
+                                      "stopped",
+                                      "failure_reason",
+                                      "retargets",
+                                      "goal_frontiers",
+                                      "map_resets"};
 
 // A float of a result: finite and non-negative, or null for +inf where `null_is_infinite`.
 float nonNegative(const JsonFields& f, const std::string& key, bool null_is_infinite) {
@@ -85,6 +98,10 @@ std::string toJsonLine(const EpisodeResult& r) {
   out += '"';
   out += toString(r.failure_reason);
   out += '"';
+  for (int32_t k = 0; k < kPolicyFallbackCount; ++k) {
+    appendKey(out, toString(static_cast<PolicyFallback>(k)));
+    out += std::to_string(r.fallbacks[static_cast<size_t>(k)]);
+  }
   out += '}';
   return out;
 }
@@ -116,6 +133,10 @@ EpisodeResult parseJsonLine(std::string_view line, const std::string& where) {
   const std::optional<FailureReason> known = failureReasonFromString(reason);
   if (!known) f.fail("failure_reason", "unknown reason '" + reason + "'");
   r.failure_reason = *known;
+  for (int32_t k = 0; k < kPolicyFallbackCount; ++k)
+    r.fallbacks[static_cast<size_t>(k)] =
+        static_cast<int32_t>(f.integer(std::string(toString(static_cast<PolicyFallback>(k))), 0,
+                                       std::numeric_limits<int32_t>::max()));
   if (r.spl > 1 || r.soft_spl > 1 || r.action_success_rate > 1)
     throw Error(where, "spl, soft_spl and action_success_rate must be at most 1");
   return r;

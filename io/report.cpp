@@ -362,6 +362,7 @@ section.run{background:#fff;border:1px solid #d8dde6;border-radius:6px;padding:4
 table{border-collapse:collapse;margin:6px 0 12px;background:#fff}
 th,td{border:1px solid #d8dde6;padding:3px 8px;font-variant-numeric:tabular-nums;white-space:nowrap}
 table.config td{white-space:normal;word-break:break-all}
+table.failures td.text{white-space:normal}
 thead th{background:#e9eef6;font-weight:600;font-size:13px;white-space:normal}td{text-align:right}
 tbody th{text-align:left;font-weight:normal}td.text{text-align:left}
 table.config td{text-align:left}table.config th{text-align:left;background:#f3f5f9;font-weight:600}
@@ -516,6 +517,119 @@ std::string categoryTable(const Run& r) {
   return h + "</tbody></table>";
 }
 
+// A link from the page in `page_dir` to `file`.
+std::string relativeHref(const fs::path& file, const fs::path& page_dir) {
+  return fs::absolute(file)
+      .lexically_normal()
+      .lexically_relative(fs::absolute(page_dir).lexically_normal())
+      .generic_string();
+}
+
+// The failure reasons, in the order the failure tables list them.
+constexpr FailureReason kFailureReasons[] = {
+    FailureReason::kStepLimit, FailureReason::kStoppedFar, FailureReason::kStoppedNotVisible,
+    FailureReason::kUnreachable, FailureReason::kInvalidStart};
+
+// The median of `values` (the mean of the middle two for an even count); NaN when empty.
+double median(std::vector<double> values) {
+  if (values.empty()) return std::nan("");
+  std::sort(values.begin(), values.end());
+  const size_t n = values.size();
+  return n % 2 == 1 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
+}
+
+std::string fixedOrDash(double v, int decimals) {
+  return std::isfinite(v) ? fixed(v, decimals) : "-";
+}
+
+// Every run's episodes by outcome, side by side (from episodes.jsonl).
+std::string failureComparison(const std::vector<Run>& runs) {
+  std::string h =
+      "<h2>Failures</h2><table class=\"summary\"><thead><tr><th>Run</th><th>Preset</th>"
+      "<th>Episodes</th><th>success</th>";
+  for (const FailureReason reason : kFailureReasons)
+    h += "<th>" + escape(toString(reason)) + "</th>";
+  h += "</tr></thead><tbody>";
+  for (const Run& r : runs) {
+    h += "<tr><th scope=\"row\">" + escape(r.name) + "</th><td class=\"text\">" + escape(r.preset) +
+         "</td>";
+    if (!r.has_episodes) {
+      h += "<td colspan=\"" + std::to_string(2 + std::size(kFailureReasons)) +
+           "\">no episodes.jsonl</td></tr>";
+      continue;
+    }
+    int64_t succeeded = 0;
+    for (const EpisodeResult& e : r.results) succeeded += e.failure_reason == FailureReason::kNone;
+    h += "<td>" + std::to_string(r.results.size()) + "</td><td>" + std::to_string(succeeded) +
+         "</td>";
+    for (const FailureReason reason : kFailureReasons) {
+      const auto n = std::count_if(r.results.begin(), r.results.end(), [&](const EpisodeResult& e) {
+        return e.failure_reason == reason;
+      });
+      h += "<td>" + std::to_string(n) + "</td>";
+    }
+    h += "</tr>";
+  }
+  return h + "</tbody></table>";
+}
+
+// A run's failed episodes by reason: how many, how far from the goal they ended and after how
+// many steps, how often the policy fell back in them, and the first few of each (linked to
+// their videos where the run has them); then the histogram of their distances to the goal.
+std::string failureAnalysis(const Run& r, const fs::path& page_dir) {
+  constexpr size_t kFirst = 4;
+  std::string h = "<h3>Failure analysis</h3>";
+  if (!r.has_episodes) return h + "<p class=\"note\">No episodes.jsonl in this run.</p>";
+  h += "<table class=\"failures\"><thead><tr><th>Reason</th><th>Episodes</th><th>Share (%)</th>"
+       "<th>Median DTG (m)</th><th>Median steps</th><th>With a goal-frontier fallback</th>"
+       "<th>With a map reset</th><th>First episodes</th></tr></thead><tbody>";
+  const auto has = [](const EpisodeResult& e, PolicyFallback f) {
+    return e.fallbacks[static_cast<size_t>(f)] > 0;
+  };
+  std::vector<double> failure_distance;
+  for (const FailureReason reason : kFailureReasons) {
+    std::vector<double> distances, steps;
+    int64_t goal_frontiers = 0, map_resets = 0;
+    std::string first;
+    for (const EpisodeResult& e : r.results) {
+      if (e.failure_reason != reason) continue;
+      if (std::isfinite(e.distance_to_goal)) distances.push_back(e.distance_to_goal);
+      steps.push_back(e.steps);
+      goal_frontiers += has(e, PolicyFallback::kGoalFrontier);
+      map_resets += has(e, PolicyFallback::kMapReset);
+      if (steps.size() > kFirst) continue;
+      const fs::path video = r.dir / "videos" / ("episode_" + std::to_string(e.index) + ".mp4");
+      const bool linked = std::any_of(r.videos.begin(), r.videos.end(), [&](const fs::path& v) {
+        return v.filename() == video.filename();
+      });
+      if (!first.empty()) first += ", ";
+      first += linked ? "<a href=\"" + escape(relativeHref(video, page_dir)) + "\">" +
+                            escape(e.episode_id) + "</a>"
+                      : escape(e.episode_id);
+    }
+    if (steps.empty()) continue;
+    if (steps.size() > kFirst) first += ", ...";
+    if (reason != FailureReason::kUnreachable && reason != FailureReason::kInvalidStart)
+      failure_distance.insert(failure_distance.end(), distances.begin(), distances.end());
+    const double share = static_cast<double>(steps.size()) / static_cast<double>(r.results.size());
+    h += "<tr><th scope=\"row\">" + escape(toString(reason)) + "</th><td>" +
+         std::to_string(steps.size()) + "</td><td>" + percent(share) + "</td><td>" +
+         fixedOrDash(median(distances), 2) + "</td><td>" + fixedOrDash(median(steps), 0) +
+         "</td><td>" + std::to_string(goal_frontiers) + "</td><td>" + std::to_string(map_resets) +
+         "</td><td class=\"text\">" + first + "</td></tr>";
+  }
+  h += "</tbody></table>";
+  h += "<p class=\"note\">DTG: geodesic distance from the final position to the nearest goal view "
+       "point. Fallbacks: the policy found no path to its goal target and headed for the frontier "
+       "nearest the goal, or found nothing reachable and reset its map (the result line's "
+       "goal_frontiers and map_resets).</p>";
+  h += "<div class=\"charts\">" +
+       histogram("Distance to goal at failure", failure_distance, 0,
+                 "distance to goal (m), failed reachable episodes") +
+       "</div>";
+  return h;
+}
+
 std::string runSection(const Run& r, const fs::path& page_dir) {
   std::string h = "<section class=\"run\"><h2>" + escape(r.name) + "</h2>";
   h += "<h3>Configuration</h3>" + configTable(r);
@@ -545,21 +659,14 @@ std::string runSection(const Run& r, const fs::path& page_dir) {
   if (!r.has_episodes) {
     h += "<p class=\"note\">No episodes.jsonl in this run: no histograms.</p>";
   } else {
-    std::vector<double> steps, failure_distance;
-    for (const EpisodeResult& e : r.results) {
-      if (e.unreachable()) continue;
-      steps.push_back(e.steps);
-      if (e.failure_reason != FailureReason::kNone && std::isfinite(e.distance_to_goal))
-        failure_distance.push_back(e.distance_to_goal);
-    }
+    std::vector<double> steps;
+    for (const EpisodeResult& e : r.results)
+      if (!e.unreachable()) steps.push_back(e.steps);
     double max_steps = 0;
     if (r.config.is_object() && r.config.contains("max_steps") && r.config["max_steps"].is_number())
       max_steps = r.config["max_steps"].get<double>();
     h += "<div class=\"charts\">" +
-         histogram("Episode length", steps, max_steps, "steps (reachable episodes)") +
-         histogram("Distance to goal at failure", failure_distance, 0,
-                   "distance to goal (m), failed episodes") +
-         "</div>";
+         histogram("Episode length", steps, max_steps, "steps (reachable episodes)") + "</div>";
   }
 
   h += "<h3>Outcomes</h3><div class=\"charts\"><table class=\"outcomes\"><thead><tr>"
@@ -576,14 +683,12 @@ std::string runSection(const Run& r, const fs::path& page_dir) {
   h += "</tbody></table>";
   const double step = niceStep(max_count, 5);
   h += horizontalBars("Outcomes", bars, step * std::ceil(max_count / step), "episodes") + "</div>";
+  h += failureAnalysis(r, page_dir);
 
   if (!r.videos.empty()) {
     h += "<h3>Videos</h3><div class=\"videos\">";
     for (const fs::path& video : r.videos) {
-      const std::string href = fs::absolute(video)
-                                   .lexically_normal()
-                                   .lexically_relative(fs::absolute(page_dir).lexically_normal())
-                                   .generic_string();
+      const std::string href = relativeHref(video, page_dir);
       const fs::path thumb = fs::path(video).replace_extension(".png");
       h += "<a href=\"" + escape(href) + "\">";
       if (fs::is_regular_file(thumb))
@@ -611,6 +716,7 @@ std::string runReportHtml(const std::vector<fs::path>& run_dirs, const fs::path&
   h += "<p class=\"note\">" + std::to_string(runs.size()) + (runs.size() == 1 ? " run" : " runs") +
        ". Success, SPL, SoftSPL and action success in percent; DTG in metres.</p>";
   h += "<h2>Summary</h2>" + comparisonTable(runs);
+  h += failureComparison(runs);
   h += figure5(runs);
   for (const Run& r : runs) h += runSection(r, page_dir);
   return h + "</main></body></html>\n";

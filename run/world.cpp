@@ -37,6 +37,7 @@ NavigationSetup navigationSetupFor(const Config& config) {
   setup.navmesh.agent_height = config.agent.height_m;
   setup.navmesh.max_climb = config.agent.max_climb_m;
   setup.mapping.agent_radius = config.agent.radius_m;
+  setup.mapping.ceiling = config.map_obstacle_top_m;
   setup.mapping.grid = mapGridFor(config.map_cell_m);
   setup.fbe.grid = setup.mapping.grid;
   setup.fbe.forward_m = config.actions.forward_m;

@@ -50,7 +50,8 @@ struct NavigationSetup {
 };
 
 // The one place a Config becomes the systems' settings: the camera, the navmesh's body (agent
-// radius, height, climb), the map's inflation (agent radius), FBE's step and spin (actions), the
+// radius, height, climb), the map's inflation (agent radius) and obstacle band
+// (map_obstacle_top_m), FBE's step and spin (actions), the
 // success thresholds and the headline definition. Failure checking stays on.
 NavigationSetup navigationSetupFor(const Config& config);
 

@@ -20,10 +20,12 @@ struct MappingConfig {
   // |height| < floor_band: the floor, the cell is free. 0.10 m is the navmesh's max_climb: the
   // body climbs nothing taller, so anything higher is an obstacle to it.
   float floor_band = 0.10f;
-  // Points from floor_band up to ceiling are obstacles; higher ones (the ceiling, lamps, the top
-  // of a door frame the body passes under) are ignored. Points below -floor_band are ignored
-  // too: a house has one level, so they are depth noise rather than a drop.
-  float ceiling = 1.90f;
+  // Points from floor_band up to ceiling are obstacles; higher ones (the ceiling, lamps, wall
+  // cabinets, the top of a door frame the body passes under) are ignored. Points below
+  // -floor_band are ignored too: a house has one level, so they are depth noise rather than a
+  // drop. Config::map_obstacle_top_m (1.3 m); at 1.9 m, wall cabinets hanging at 1.45 m over a
+  // counter's edge closed kitchen passages the body drives through.
+  float ceiling = 1.30f;
   float agent_radius = 0.18f;  // metres; kMapBlocked marks cells within it of an occupied cell
   float max_depth = 10.0f;     // metres along the optical axis; farther pixels are ignored
   MapGrid grid;                // the cell size and the cells a side of every slot's map

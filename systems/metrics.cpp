@@ -25,6 +25,12 @@ std::string_view toString(FailureReason reason) {
   return kFailureNames[static_cast<int32_t>(reason)];
 }
 
+std::string_view toString(PolicyFallback fallback) {
+  constexpr std::string_view kNames[kPolicyFallbackCount] = {"retargets", "goal_frontiers",
+                                                             "map_resets"};
+  return kNames[static_cast<int32_t>(fallback)];
+}
+
 std::optional<FailureReason> failureReasonFromString(std::string_view name) {
   const auto* it = std::find(std::begin(kFailureNames), std::end(kFailureNames), name);
   if (it == std::end(kFailureNames)) return std::nullopt;
@@ -70,6 +76,7 @@ EpisodeResult evaluateEpisode(const EpisodeMeasurements& m, SuccessDefinition he
   r.geodesic_start = noNan(m.geodesic_start_m);
   r.distance_to_goal = noNan(m.geodesic_end_m);
   r.stopped = m.stopped;
+  r.fallbacks = m.fallbacks;
   r.action_success_rate =
       m.moves > 0 ? static_cast<float>(m.moves_succeeded) / static_cast<float>(m.moves) : 1.0f;
   if (m.invalid_start) {
@@ -108,6 +115,7 @@ void addMetricsColumns(Table& table) {
   std::span<float> start = table.add(kMetricStartGeodesic);
   std::fill(start.begin(), start.end(), kInfiniteDistance);
   table.add(kMetricEpisodeEnd);
+  table.add(kMetricFallbacks, {kPolicyFallbackCount});
 }
 
 void resetEpisodeMetrics(Table& table, int32_t slot, float geodesic_start_m) {
@@ -120,6 +128,8 @@ void resetEpisodeMetrics(Table& table, int32_t slot, float geodesic_start_m) {
   table.get(kMetricMovesSucceeded)[s] = 0;
   table.get(kMetricStartGeodesic)[s] = geodesic_start_m;
   table.get(kMetricEpisodeEnd)[s] = static_cast<int32_t>(EpisodeEnd::kRunning);
+  const std::span<int32_t> fallbacks = table.slot(kMetricFallbacks, slot);
+  std::fill(fallbacks.begin(), fallbacks.end(), 0);
 }
 
 int64_t metricsSystem(int32_t max_steps, Table& table) {
@@ -207,6 +217,8 @@ EpisodeMeasurements measurementsFromSlot(const Table& table, int32_t slot) {
   m.moves_succeeded = table.get(kMetricMovesSucceeded)[s];
   m.path_length_m = table.get(kMetricPathLength)[s];
   m.geodesic_start_m = table.get(kMetricStartGeodesic)[s];
+  const std::span<const int32_t> fallbacks = table.slot(kMetricFallbacks, slot);
+  std::copy(fallbacks.begin(), fallbacks.end(), m.fallbacks.begin());
   return m;
 }
 

@@ -56,6 +56,8 @@ enum class FailureReason : int32_t {
 std::string_view toString(FailureReason reason);  // "", "step_limit", "stopped_far", ...
 // The reason toString names; nullopt for any other name.
 std::optional<FailureReason> failureReasonFromString(std::string_view name);
+// A result line's key for a fallback count: "retargets", "goal_frontiers", "map_resets".
+std::string_view toString(PolicyFallback fallback);
 
 // The pure metric functions. Distances in metres; a non-finite distance means "no path".
 bool cowSuccess(bool stopped, float goal_distance_m, bool goal_visible,
@@ -88,6 +90,7 @@ struct EpisodeMeasurements {
   float goal_distance_m = kInfiniteDistance;   // final position to the nearest goal instance
   bool goal_visible = false;                   // a goal instance in the final view
   bool invalid_start = false;                  // EpisodeEnd::kInvalidStart: nothing was run
+  PolicyFallbackCounts fallbacks{};            // kMetricFallbacks
 };
 
 // One finished episode, as episodes.jsonl records it.
@@ -107,6 +110,7 @@ struct EpisodeResult {
   float action_success_rate = 1;  // moves_succeeded / moves; 1 with no moves (none failed)
   bool stopped = false;
   FailureReason failure_reason = FailureReason::kNone;
+  PolicyFallbackCounts fallbacks{};  // how often the policy fell back, by PolicyFallback
 
   // No path from the start (unreachable, or an invalid start): recorded, left out of every mean.
   bool unreachable() const {

@@ -183,6 +183,18 @@ int32_t octileCost(const MapGrid& grid, int32_t a, int32_t b) {
   return octile(std::abs(grid.col(a) - grid.col(b)), std::abs(grid.row(a) - grid.row(b)));
 }
 
+namespace {
+
+// Marks `avoid` for the search about to run (stamp already advanced).
+void markAvoided(std::span<const int32_t> avoid, int32_t cells, AStarWorkspace::State& s) {
+  for (const int32_t cell : avoid) {
+    COW_ASSERT(cell >= 0 && cell < cells);
+    s.avoid[cell] = s.stamp;
+  }
+}
+
+}  // namespace
+
 PathResult planPath(const PlanGrid& grid, int32_t start, std::span<const int32_t> goals,
                     AStarWorkspace& workspace, std::span<int32_t> path,
                     std::span<const int32_t> avoid) {
@@ -191,12 +203,8 @@ PathResult planPath(const PlanGrid& grid, int32_t start, std::span<const int32_t
   COW_ASSERT(start >= 0 && start < cells);
   AStarWorkspace::State& s = workspace.state();
   s.nextSearch(cells);
-  PathResult result;
-  if (goals.empty()) return result;
-  for (const int32_t cell : avoid) {
-    COW_ASSERT(cell >= 0 && cell < cells);
-    s.avoid[cell] = s.stamp;
-  }
+  if (goals.empty()) return {};
+  markAvoided(avoid, cells, s);
   Box box{layout.size, -1, layout.size, -1};
   for (const int32_t goal : goals) {
     COW_ASSERT(goal >= 0 && goal < cells);
@@ -207,24 +215,33 @@ PathResult planPath(const PlanGrid& grid, int32_t start, std::span<const int32_t
     box.row1 = std::max(box.row1, layout.row(goal));
   }
   const int32_t goal = search(grid, start, true, box, s);
-  if (goal < 0) return result;
+  if (goal < 0) return {};
+  return settledPath(workspace, goal, path);
+}
 
-  // Walk the parents back from the goal, then hand the path out start first.
+PathResult settledPath(AStarWorkspace& workspace, int32_t cell, std::span<int32_t> path) {
+  AStarWorkspace::State& s = workspace.state();
+  if (workspace.settledCost(cell) < 0) return {};
+  // Walk the parents back from the cell, then hand the path out start first.
   int32_t n = 0;
-  for (int32_t cell = goal; cell >= 0; cell = s.parent[cell]) s.trace[n++] = cell;
+  for (int32_t at = cell; at >= 0; at = s.parent[at]) s.trace[n++] = at;
   std::reverse(s.trace.begin(), s.trace.begin() + n);
   const size_t copied = std::min(path.size(), static_cast<size_t>(n));
   std::copy_n(s.trace.begin(), copied, path.begin());
-  result.goal = goal;
+  PathResult result;
+  result.goal = cell;
   result.length = n;
-  result.cost = s.g[goal];
+  result.cost = s.g[cell];
   return result;
 }
 
-void costField(const PlanGrid& grid, int32_t start, AStarWorkspace& workspace) {
-  COW_ASSERT(start >= 0 && start < grid.layout.cells());
+void costField(const PlanGrid& grid, int32_t start, AStarWorkspace& workspace,
+               std::span<const int32_t> avoid) {
+  const int32_t cells = grid.layout.cells();
+  COW_ASSERT(start >= 0 && start < cells);
   AStarWorkspace::State& s = workspace.state();
-  s.nextSearch(grid.layout.cells());
+  s.nextSearch(cells);
+  markAvoided(avoid, cells, s);
   search(grid, start, false, Box{}, s);
 }
 

@@ -86,7 +86,13 @@ PathResult planPath(const PlanGrid& grid, int32_t start, std::span<const int32_t
                     AStarWorkspace& workspace, std::span<int32_t> path,
                     std::span<const int32_t> avoid = {});
 
-// Dijkstra from `start` over every reachable cell; read the costs with settledCost().
-void costField(const PlanGrid& grid, int32_t start, AStarWorkspace& workspace);
+// Dijkstra from `start` over every reachable cell (`avoid` as for planPath); read the costs
+// with settledCost() and a path with settledPath().
+void costField(const PlanGrid& grid, int32_t start, AStarWorkspace& workspace,
+               std::span<const int32_t> avoid = {});
+
+// After a search: the path from its start to `cell`, a cell it settled, written as planPath
+// writes it; result.found() false when the search did not settle the cell.
+PathResult settledPath(AStarWorkspace& workspace, int32_t cell, std::span<int32_t> path);
 
 }  // namespace cow

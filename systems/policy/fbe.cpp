@@ -8,17 +8,29 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <numbers>
 
 #include "components/episode.hpp"
 #include "components/map.hpp"
+#include "components/metrics.hpp"
 #include "components/odometry.hpp"
 #include "components/saliency.hpp"
 #include "engine/error.hpp"
 
 namespace cow {
 
-int32_t findFrontiers(const PlanGrid& grid, int32_t min_cells, FrontierWorkspace& frontiers) {
+bool isFrontierCell(const PlanGrid& grid, int32_t cell) {
   constexpr uint8_t kUnknown = static_cast<uint8_t>(MapCell::kUnknown);
+  const MapGrid& layout = grid.layout;
+  if (grid.occupancy[cell] != static_cast<uint8_t>(MapCell::kFree)) return false;
+  const int32_t col = layout.col(cell), row = layout.row(cell);
+  return (col > 0 && grid.occupancy[cell - 1] == kUnknown) ||
+         (col + 1 < layout.size && grid.occupancy[cell + 1] == kUnknown) ||
+         (row > 0 && grid.occupancy[cell - layout.size] == kUnknown) ||
+         (row + 1 < layout.size && grid.occupancy[cell + layout.size] == kUnknown);
+}
+
+int32_t findFrontiers(const PlanGrid& grid, int32_t min_cells, FrontierWorkspace& frontiers) {
   constexpr uint8_t kFree = static_cast<uint8_t>(MapCell::kFree);
   const MapGrid& layout = grid.layout;
   const int32_t size = layout.size, total = layout.cells();
@@ -39,13 +51,7 @@ int32_t findFrontiers(const PlanGrid& grid, int32_t min_cells, FrontierWorkspace
     for (int32_t col = 0; col < size; ++col) any_free |= occ[col] == kFree;
     if (!any_free) continue;
     uint8_t* m = mark + row * size;
-    for (int32_t col = 0; col < size; ++col) {
-      if (occ[col] != kFree) continue;
-      m[col] = (col > 0 && occ[col - 1] == kUnknown) ||
-               (col + 1 < size && occ[col + 1] == kUnknown) ||
-               (row > 0 && occ[col - size] == kUnknown) ||
-               (row + 1 < size && occ[col + size] == kUnknown);
-    }
+    for (int32_t col = 0; col < size; ++col) m[col] = isFrontierCell(grid, row * size + col);
   }
 
   int32_t cell_count = 0, cluster_count = 0;
@@ -160,8 +166,10 @@ struct Columns {
   std::span<const float> saliency;
   std::span<const int32_t> fired;   // empty: the localizer never fires
   std::span<const int32_t> failed;  // empty: no failure check runs
-  std::span<int32_t> action, mode, spin_left, goal, path, path_length, resets, reset_requests;
-  std::span<int32_t> bumps, bump_count, prev_action;
+  std::span<int32_t> action, mode, spin_left, goal, path, path_length, reset_requests;
+  std::span<int32_t> target, target_kind, target_peak;
+  std::span<int32_t> fallbacks;  // empty: not counted
+  std::span<int32_t> bumps, bump_count, visited, visited_count, prev_action;
   std::span<Pose> prev_pose;
 };
 
@@ -187,9 +195,13 @@ void addFbeColumns(Table& table) {
   table.add(kFbeGoal);
   table.add(kFbePath, {kFbePathCapacity});
   table.add(kFbePathLength);
-  table.add(kFbeMapResets);
+  table.add(kFbeTarget);
+  table.add(kFbeTargetKind);
+  table.add(kFbeTargetPeak);
   table.add(kFbeBumps, {kFbeBumpCapacity});
   table.add(kFbeBumpCount);
+  table.add(kFbeVisited, {kFbeVisitedCapacity});
+  table.add(kFbeVisitedCount);
   table.add(kFbePrevPose);
   table.add(kFbePrevAction);
 }
@@ -199,8 +211,11 @@ void resetFbe(Table& table, int32_t slot, const FbeConfig& config) {
   table.slot(kFbeSpinLeft, slot)[0] = std::max(config.spin_turns, 0);
   table.slot(kFbeGoal, slot)[0] = -1;
   table.slot(kFbePathLength, slot)[0] = 0;
-  table.slot(kFbeMapResets, slot)[0] = 0;
+  table.slot(kFbeTarget, slot)[0] = -1;
+  table.slot(kFbeTargetKind, slot)[0] = static_cast<int32_t>(FbeTarget::kNone);
+  table.slot(kFbeTargetPeak, slot)[0] = -1;
   table.slot(kFbeBumpCount, slot)[0] = 0;
+  table.slot(kFbeVisitedCount, slot)[0] = 0;
   table.slot(kFbePrevAction, slot)[0] = -1;
 }
 
@@ -237,6 +252,104 @@ Action followPath(const FbeConfig& config, const PathResult& result, std::span<i
   return steerToward(pose, target, degToRad(config.turn_threshold_deg));
 }
 
+bool contains(std::span<const int32_t> cells, int32_t cell) {
+  return std::find(cells.begin(), cells.end(), cell) != cells.end();
+}
+
+// The goal region: the cells within region_radius_m of the peak whose saliency is at least
+// region_fraction of the peak's. Returns its cell nearest `position` (ties: the lower index),
+// so that a large object is reached at its near side, not at wherever its peak lies.
+int32_t nearestRegionCell(const FbeConfig& config, const float* saliency, int32_t peak,
+                          Vec2f origin, Vec2f position) {
+  const MapGrid& layout = config.grid;
+  const Vec2f peak_xz = cellCentre(layout, origin, peak);
+  const float floor_value = config.region_fraction * saliency[peak];
+  const int32_t reach = static_cast<int32_t>(std::ceil(config.region_radius_m / layout.cell_m));
+  const int32_t pc = layout.col(peak), pr = layout.row(peak), last = layout.size - 1;
+  int32_t best = peak;
+  float best_distance = length(peak_xz - position);
+  for (int32_t row = std::max(0, pr - reach); row <= std::min(last, pr + reach); ++row) {
+    for (int32_t col = std::max(0, pc - reach); col <= std::min(last, pc + reach); ++col) {
+      const int32_t cell = layout.index(col, row);
+      if (!(saliency[cell] >= floor_value)) continue;
+      const Vec2f xz = cellCentre(layout, origin, cell);
+      if (length(xz - peak_xz) > config.region_radius_m) continue;
+      const float d = length(xz - position);
+      if (d < best_distance || (d == best_distance && cell < best)) {
+        best = cell;
+        best_distance = d;
+      }
+    }
+  }
+  return best;
+}
+
+// CoW's region-of-interest target: walking the segment from `from` toward `to` (world x, z)
+// every half cell, the first passable cell not in `avoid`; -1 when there is none.
+int32_t lineTarget(const PlanGrid& grid, Vec2f origin, Vec2f from, Vec2f to,
+                   std::span<const int32_t> avoid) {
+  const float span = length(to - from);
+  const int32_t samples = static_cast<int32_t>(std::ceil(span / (0.5f * grid.layout.cell_m))) + 1;
+  int32_t previous = -1;
+  for (int32_t i = 0; i <= samples; ++i) {
+    const float t = static_cast<float>(i) / static_cast<float>(samples);
+    const Vec2f p = from + (to - from) * t;
+    const int32_t cell = worldToCell(grid.layout, origin, p.x, p.y);
+    if (cell < 0 || cell == previous) continue;
+    previous = cell;
+    if (grid.passable(cell) && !contains(avoid, cell)) return cell;
+  }
+  return -1;
+}
+
+// What a frontier goal must avoid besides the grid's obstacles.
+struct FrontierExclusions {
+  std::span<const int32_t> avoid;    // bumped cells
+  std::span<const int32_t> visited;  // visited frontiers: no goal within 2 cells of one
+};
+
+// A cell explore and the goal-frontier fallback may head for: passable, not avoided, not near a
+// visited frontier, and farther than min_frontier_distance_m from the agent (a frontier at its
+// feet reveals nothing).
+bool frontierCandidate(const FbeConfig& config, const PlanGrid& grid, Vec2f origin, Vec2f position,
+                       const FrontierExclusions& excluded, int32_t cell) {
+  if (!grid.passable(cell) || contains(excluded.avoid, cell)) return false;
+  const MapGrid& layout = config.grid;
+  for (const int32_t v : excluded.visited)
+    if (std::abs(layout.col(v) - layout.col(cell)) <= 2 &&
+        std::abs(layout.row(v) - layout.row(cell)) <= 2)
+      return false;
+  return length(cellCentre(layout, origin, cell) - position) > config.min_frontier_distance_m;
+}
+
+// The reachable frontier cell (of clusters of at least min_frontier_cells, a frontier
+// candidate) nearest `toward` in a straight line, ties to the shorter path, then the lower
+// index; -1 when none. Leaves the cost field from `start` in ws.search for settledPath.
+int32_t frontierNearest(const FbeConfig& config, const PlanGrid& grid, int32_t start, Vec2f origin,
+                        Vec2f position, Vec2f toward, const FrontierExclusions& excluded,
+                        Workspace& ws) {
+  const int32_t clusters = findFrontiers(grid, config.min_frontier_cells, ws.frontiers);
+  costField(grid, start, ws.search, excluded.avoid);
+  int32_t best = -1, best_cost = 0;
+  float best_distance = 0;
+  for (int32_t k = 0; k < clusters; ++k) {
+    const FrontierCluster& cluster = ws.frontiers.clusters[static_cast<size_t>(k)];
+    for (int32_t i = cluster.first; i < cluster.first + cluster.count; ++i) {
+      const int32_t cell = ws.frontiers.cells[static_cast<size_t>(i)];
+      const int32_t cost = ws.search.settledCost(cell);
+      if (cost < 0 || !frontierCandidate(config, grid, origin, position, excluded, cell)) continue;
+      const float d = length(cellCentre(config.grid, origin, cell) - toward);
+      if (best < 0 || d < best_distance || (d == best_distance && cost < best_cost) ||
+          (d == best_distance && cost == best_cost && cell < best)) {
+        best = cell;
+        best_cost = cost;
+        best_distance = d;
+      }
+    }
+  }
+  return best;
+}
+
 void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, int32_t slot) {
   const MapGrid& layout = config.grid;
   const size_t s = static_cast<size_t>(slot);
@@ -245,9 +358,34 @@ void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, int32_
   int32_t& spin_left = c.spin_left[s];
   int32_t& goal = c.goal[s];
   int32_t& path_length = c.path_length[s];
+  int32_t& target = c.target[s];
+  int32_t& target_kind = c.target_kind[s];
+  int32_t& target_peak = c.target_peak[s];
   const std::span<int32_t> path = c.path.subspan(s * kFbePathCapacity, kFbePathCapacity);
   auto act = [&](Action a) { c.action[s] = static_cast<int32_t>(a); };
+  auto count = [&](PolicyFallback fallback) {
+    if (!c.fallbacks.empty())
+      ++c.fallbacks[s * kPolicyFallbackCount + static_cast<size_t>(fallback)];
+  };
+  auto forgetTarget = [&] {
+    target = -1;
+    target_kind = static_cast<int32_t>(FbeTarget::kNone);
+    target_peak = -1;
+  };
+  // Nothing reachable: have mapping forget the map before the next frame, and spin again.
+  auto resetMapAndSpin = [&] {
+    c.reset_requests[s] = 1;
+    count(PolicyFallback::kMapReset);
+    c.bump_count[s] = 0;
+    c.visited_count[s] = 0;
+    forgetTarget();
+    spin_left = std::max(config.spin_turns, 1) - 1;
+    mode = static_cast<int32_t>(FbeMode::kSpin);
+    act(Action::kTurnLeft);
+  };
 
+  // Last tick's explore goal: reached and still a frontier, it is remembered as visited below.
+  const int32_t previous_goal = mode == static_cast<int32_t>(FbeMode::kExplore) ? goal : -1;
   path_length = 0;
   goal = -1;
   if (spin_left > 0) {
@@ -287,6 +425,34 @@ void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, int32_
   }
   const std::span<const int32_t> avoid = c.bumps.subspan(
       s * kFbeBumpCapacity, static_cast<size_t>(std::min(c.bump_count[s], kFbeBumpCapacity)));
+  // A frontier goal reached that stayed a frontier: nothing seen from there uncovers it (an
+  // unknown pocket behind furniture), so it is remembered and no goal any more.
+  const std::span<int32_t> visited =
+      c.visited.subspan(s * kFbeVisitedCapacity, kFbeVisitedCapacity);
+  auto visitIfReached = [&](int32_t cell) {
+    if (cell < 0 || !isFrontierCell(grid, cell) ||
+        length(cellCentre(layout, origin, cell) - position) > config.min_frontier_distance_m)
+      return false;
+    visited[static_cast<size_t>(c.visited_count[s] % kFbeVisitedCapacity)] = cell;
+    ++c.visited_count[s];
+    return true;
+  };
+  visitIfReached(previous_goal);
+  auto excluded = [&] {
+    return FrontierExclusions{
+        avoid,
+        visited.first(static_cast<size_t>(std::min(c.visited_count[s], kFbeVisitedCapacity)))};
+  };
+  auto follow = [&](const PathResult& result, Vec2f fallback) {
+    act(followPath(config, result, path, path_length, pose, origin, fallback, bumped));
+  };
+  // Near enough that the next step would overshoot it.
+  auto reached = [&](int32_t cell) {
+    return length(cellCentre(layout, origin, cell) - position) <= config.lookahead_m;
+  };
+  auto planTo = [&](int32_t cell) {
+    return planPath(grid, start, std::span<const int32_t>(&cell, 1), ws.search, path, avoid);
+  };
 
   // The saliency peak: the first cell of the largest value, in index order.
   const float* saliency = c.saliency.data() + map_offset;
@@ -300,62 +466,77 @@ void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, int32_
   if (exploit) {
     mode = static_cast<int32_t>(FbeMode::kExploit);
     goal = peak;
-    const Vec2f peak_xz = cellCentre(layout, origin, peak);
-    if (length(peak_xz - position) <= config.stop_distance_m) {
-      const Action a = steerToward(pose, peak_xz, degToRad(config.turn_threshold_deg));
+    // Within reach of the goal region: face it, then STOP. Reach is measured to the nearest
+    // region cell's centre, less half a cell diagonal, so that the object itself is in reach.
+    const int32_t near = nearestRegionCell(config, saliency, peak, origin, position);
+    const Vec2f near_xz = cellCentre(layout, origin, near);
+    const float reach =
+        config.stop_distance_m - 0.5f * std::numbers::sqrt2_v<float> * layout.cell_m;
+    if (length(near_xz - position) <= reach) {
+      const Action a = steerToward(pose, near_xz, degToRad(config.turn_threshold_deg));
       act(a == Action::kMoveForward ? Action::kStop : a);
       return;
     }
-    // Goal cells: passable and near enough that standing in one (anywhere in the cell) is
-    // within stop_distance_m of the peak's centre.
-    const float radius = config.stop_distance_m - layout.cell_m;
-    const int32_t reach = static_cast<int32_t>(std::ceil(radius / layout.cell_m));
-    const int32_t pc = layout.col(peak), pr = layout.row(peak);
-    const int32_t last = layout.size - 1;
-    int32_t goal_count = 0;
-    for (int32_t row = std::max(0, pr - reach); row <= std::min(last, pr + reach); ++row) {
-      for (int32_t col = std::max(0, pc - reach); col <= std::min(last, pc + reach); ++col) {
-        const int32_t cell = layout.index(col, row);
-        if (grid.passable(cell) && length(cellCentre(layout, origin, cell) - peak_xz) <= radius)
-          ws.goals[static_cast<size_t>(goal_count++)] = cell;
+    // A frontier target is kept until reached, or until it is no frontier any more.
+    if (target_kind == static_cast<int32_t>(FbeTarget::kFrontier)) {
+      if (target_peak == peak && !visitIfReached(target) && isFrontierCell(grid, target) &&
+          frontierCandidate(config, grid, origin, position, excluded(), target)) {
+        const PathResult result = planTo(target);
+        if (result.found()) return follow(result, cellCentre(layout, origin, target));
+      }
+      forgetTarget();
+    }
+    if (target_kind == static_cast<int32_t>(FbeTarget::kLine)) {
+      if (target_peak != peak || reached(target)) {  // a new peak, or reached out of reach
+        forgetTarget();
+      } else if (!grid.passable(target) || contains(avoid, target)) {
+        count(PolicyFallback::kRetarget);
+        forgetTarget();
       }
     }
-    const PathResult result = planPath(
-        grid, start, std::span<const int32_t>(ws.goals.data(), goal_count), ws.search, path, avoid);
-    if (!result.found()) {
-      act(Action::kStop);
-      return;
+    if (target_kind == static_cast<int32_t>(FbeTarget::kNone)) {
+      target = lineTarget(grid, origin, near_xz, position, avoid);
+      if (target >= 0) {
+        target_kind = static_cast<int32_t>(FbeTarget::kLine);
+        target_peak = peak;
+      }
     }
-    act(followPath(config, result, path, path_length, pose, origin, peak_xz, bumped));
-    return;
+    if (target_kind == static_cast<int32_t>(FbeTarget::kLine) && !reached(target)) {
+      const PathResult result = planTo(target);
+      if (result.found()) return follow(result, near_xz);
+    }
+    // No path to the line target, or standing on it still out of reach: explore on toward
+    // the goal through the frontier nearest it.
+    const int32_t frontier =
+        frontierNearest(config, grid, start, origin, position, near_xz, excluded(), ws);
+    if (frontier >= 0) {
+      count(PolicyFallback::kGoalFrontier);
+      target = frontier;
+      target_kind = static_cast<int32_t>(FbeTarget::kFrontier);
+      target_peak = peak;
+      return follow(settledPath(ws.search, frontier, path), cellCentre(layout, origin, frontier));
+    }
+    return resetMapAndSpin();
   }
 
+  forgetTarget();
   const int32_t clusters = findFrontiers(grid, config.min_frontier_cells, ws.frontiers);
+  const FrontierExclusions exclusions = excluded();
   int32_t goal_count = 0;
   for (int32_t k = 0; k < clusters; ++k) {
     const FrontierCluster& cluster = ws.frontiers.clusters[static_cast<size_t>(k)];
     for (int32_t i = cluster.first; i < cluster.first + cluster.count; ++i) {
       const int32_t cell = ws.frontiers.cells[static_cast<size_t>(i)];
-      if (grid.passable(cell) &&
-          length(cellCentre(layout, origin, cell) - position) > config.min_frontier_distance_m)
+      if (frontierCandidate(config, grid, origin, position, exclusions, cell))
         ws.goals[static_cast<size_t>(goal_count++)] = cell;
     }
   }
   const PathResult result = planPath(
       grid, start, std::span<const int32_t>(ws.goals.data(), goal_count), ws.search, path, avoid);
-  if (!result.found()) {
-    c.reset_requests[s] = 1;  // mapping clears the map before the next frame
-    ++c.resets[s];
-    c.bump_count[s] = 0;
-    spin_left = std::max(config.spin_turns, 1) - 1;
-    mode = static_cast<int32_t>(FbeMode::kSpin);
-    act(Action::kTurnLeft);
-    return;
-  }
+  if (!result.found()) return resetMapAndSpin();
   mode = static_cast<int32_t>(FbeMode::kExplore);
   goal = result.goal;
-  act(followPath(config, result, path, path_length, pose, origin, cellCentre(layout, origin, goal),
-                 bumped));
+  follow(result, cellCentre(layout, origin, goal));
 }
 
 }  // namespace
@@ -393,10 +574,15 @@ int64_t fbePolicySystem(const FbeConfig& config, FbeScratch& scratch, Table& tab
   c.goal = table.get(kFbeGoal);
   c.path = table.get(kFbePath);
   c.path_length = table.get(kFbePathLength);
-  c.resets = table.get(kFbeMapResets);
+  c.target = table.get(kFbeTarget);
+  c.target_kind = table.get(kFbeTargetKind);
+  c.target_peak = table.get(kFbeTargetPeak);
+  if (table.has(kMetricFallbacks.name)) c.fallbacks = table.get(kMetricFallbacks);
   c.reset_requests = table.get(kMapResetRequest);
   c.bumps = table.get(kFbeBumps);
   c.bump_count = table.get(kFbeBumpCount);
+  c.visited = table.get(kFbeVisited);
+  c.visited_count = table.get(kFbeVisitedCount);
   c.prev_action = table.get(kFbePrevAction);
   c.prev_pose = table.get(kFbePrevPose);
   if (table.has(kActionFailed.name)) c.failed = read.get(kActionFailed);

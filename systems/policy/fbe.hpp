@@ -1,7 +1,8 @@
 // Frontier-based exploration with an exploit planner, CLIP on Wheels' policy: spin 360 degrees,
 // walk to the nearest reachable frontier (A* on the slot's map, re-planned every step), reset
-// the map when no frontier is reachable, and once the map holds a salient region go to it,
-// face it and STOP.
+// the map when no frontier is reachable, and once the map holds a salient region go to it as
+// CoW's agent does (a target on the line from the region toward the agent, else the frontier
+// nearest the region, else a map reset), face it and STOP within reach, never before.
 #pragma once
 
 #include <cstdint>
@@ -27,9 +28,13 @@ struct FbeConfig {
   // Exploit once a map cell's saliency exceeds this, or the localizer fired on this frame and
   // the map holds any saliency at all.
   float saliency_threshold = 0.5f;
-  float stop_distance_m = 1.0f;  // STOP within this distance of the saliency peak, facing it
-  float forward_m = 0.25f;       // MOVE_FORWARD's step; moving under half of it is a bump
-  MapGrid grid;                  // the map's cell size and side (the mapping system's)
+  float stop_distance_m = 1.0f;  // STOP within this distance of the goal region, facing it
+  // The goal region: cells within region_radius_m of the saliency peak whose saliency is at
+  // least region_fraction of the peak's (a large object is reached at its near side).
+  float region_radius_m = 2.0f;
+  float region_fraction = 0.5f;
+  float forward_m = 0.25f;  // MOVE_FORWARD's step; moving under half of it is a bump
+  MapGrid grid;             // the map's cell size and side (the mapping system's)
 };
 
 // A frontier cluster: an 8-connected set of frontier cells (free cells with an unknown
@@ -52,6 +57,9 @@ struct FrontierWorkspace {
   std::vector<int32_t> queue;             // flood-fill queue
   int32_t cluster_count = 0;
 };
+
+// A free cell with an unknown 4-neighbour (the grid's border is not unknown).
+bool isFrontierCell(const PlanGrid& grid, int32_t cell);
 
 // Finds the frontier clusters with at least min_cells cells, in the order of their lowest cell
 // index; returns how many. Allocation-free.
@@ -89,23 +97,32 @@ class FbeScratch {
   std::unique_ptr<Impl> impl_;
 };
 
-// Adds the components/explore.hpp columns (mode, spin, goal, path, bumps) to the table.
+// Adds the components/explore.hpp columns (mode, spin, goal, path, bumps, target) to the table.
 void addFbeColumns(Table& table);
 
-// Episode start: a full spin (config.spin_turns) comes first; no path, bumps or resets.
+// Episode start: a full spin (config.spin_turns) comes first; no path, bumps or target.
 void resetFbe(Table& table, int32_t slot, const FbeConfig& config = {});
 
 // Per active slot (kActive; absent: every slot), writes kAction, kMapResetRequest and the explore
 // columns from kEstimatedPose, the slot's map (kMapOccupancy, kMapBlocked, kMapSaliency,
-// kMapOrigin) and kLocalizerFired (absent: 0):
+// kMapOrigin) and kLocalizerFired (absent: 0), and counts its fallbacks in kMetricFallbacks
+// (absent: not counted):
 // - spin: TURN_LEFT while kFbeSpinLeft > 0, before anything else;
 // - exploit when the map's saliency peak qualifies (FbeConfig::saliency_threshold; once in
-//   exploit, any saliency keeps it there): within stop_distance_m of the peak cell's centre,
-//   turn to face it, then STOP; else A* to the free cells within stop_distance_m - one cell
-//   of the peak and follow the path; STOP at once when none of them is reachable;
+//   exploit, any saliency keeps it there), heading for the goal region (FbeConfig): within
+//   stop_distance_m of its nearest cell (less half a cell diagonal), turn to face that cell,
+//   then STOP. Else, as CoW: a target (kFbeTarget) kept across ticks, the first passable cell
+//   on the line from the region's nearest cell toward the agent, derived again when it turns
+//   impassable (PolicyFallback::kRetarget) or the peak moves; A* to it and follow. No path, or
+//   standing on it out of reach: the reachable frontier cell nearest the region, kept until
+//   reached (kGoalFrontier). Neither: a map reset and a spin, as below (kMapReset). Never STOP
+//   out of reach: an unreachable goal ends at the step limit;
 // - explore: A* to the nearest frontier cell of the clusters of at least min_frontier_cells,
 //   farther than min_frontier_distance_m, and follow the path; none reachable: request a map
-//   reset (kMapResetRequest, which mapping performs) and spin again (counted in kFbeMapResets);
+//   reset (kMapResetRequest, which mapping performs) and spin again (kMapReset). A frontier goal
+//   reached (within min_frontier_distance_m) that stayed a frontier is remembered as visited
+//   (kFbeVisited, as CoW's visited frontiers): no cell within 2 cells of one is a goal again
+//   until a map reset;
 // - the pose off the map: STOP (nothing can be planned).
 // Following a path: steer toward its waypoint (waypointIndex); right after a bump (a
 // MOVE_FORWARD that moved under forward_m / 2, or kActionFailed) toward the next path cell,

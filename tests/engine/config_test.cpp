@@ -79,6 +79,7 @@ TEST(Config, PresetsDifferWhereTheyShould) {
     EXPECT_FLOAT_EQ(c->success_distance_m, 1.0f);
     EXPECT_FLOAT_EQ(c->map_cell_m, 0.125f);
     EXPECT_FLOAT_EQ(c->failure_threshold_m, 0.1f);
+    EXPECT_FLOAT_EQ(c->map_obstacle_top_m, 1.3f);
     EXPECT_FALSE(c->sensor_noise.rgb);
     EXPECT_FALSE(c->sensor_noise.depth);
   }

@@ -37,6 +37,7 @@ EpisodeResult sampleResult() {
   r.action_success_rate = 0.75f;
   r.stopped = true;
   r.failure_reason = FailureReason::kNone;
+  r.fallbacks = {2, 1, 0};
   return r;
 }
 
@@ -48,7 +49,8 @@ TEST(EpisodesJsonLine, FixedKeyOrderAndShortestFloats) {
       "\\\"42\\\"\",\"index\":42,\"scene\":\"robothor-like/val/0003\",\"category\":\"AlarmClock\","
       "\"success_cow\":true,\"success_habitat\":false,\"spl\":0.5,\"soft_spl\":0.1,"
       "\"distance_to_goal\":1.25,\"steps\":37,\"path_length\":6,\"geodesic_start\":3,"
-      "\"action_success_rate\":0.75,\"stopped\":true,\"failure_reason\":\"\"}");
+      "\"action_success_rate\":0.75,\"stopped\":true,\"failure_reason\":\"\","
+      "\"retargets\":2,\"goal_frontiers\":1,\"map_resets\":0}");
 }
 
 TEST(EpisodesJsonLine, RoundTrip) {
@@ -102,7 +104,8 @@ TEST(EpisodesJsonLine, AcceptsAnyKeyOrderAndIntegersForFloats) {
       "{\"failure_reason\":\"step_limit\",\"stopped\":false,\"action_success_rate\":1,"
       "\"geodesic_start\":2.5,\"path_length\":10,\"steps\":500,\"distance_to_goal\":2e0,"
       "\"soft_spl\":0.2,\"spl\":0,\"success_habitat\":false,\"success_cow\":false,"
-      "\"category\":\"bed\",\"scene\":\"h\",\"index\":3,\"episode_id\":\"3\"}",
+      "\"category\":\"bed\",\"scene\":\"h\",\"index\":3,\"episode_id\":\"3\","
+      "\"map_resets\":4,\"goal_frontiers\":0,\"retargets\":1}",
       "x:1");
   EXPECT_EQ(r.index, 3);
   EXPECT_EQ(r.episode_id, "3");
@@ -111,6 +114,7 @@ TEST(EpisodesJsonLine, AcceptsAnyKeyOrderAndIntegersForFloats) {
   EXPECT_EQ(r.distance_to_goal, 2.0f);
   EXPECT_EQ(r.soft_spl, 0.2f);
   EXPECT_EQ(r.failure_reason, FailureReason::kStepLimit);
+  EXPECT_EQ(r.fallbacks, (PolicyFallbackCounts{1, 0, 4}));
 }
 
 // The message must name the place and say what is wrong.
@@ -151,6 +155,9 @@ TEST(EpisodesJsonLine, MalformedLinesAreErrors) {
       {"\"index\":42", "\"index\":\"42\"", "index: expected an integer"},
       {"\"episode_id\":\"ep \\\"42\\\"\"", "\"episode_id\":7", "episode_id: expected a string"},
       {"\"stopped\":true", "\"stopped\":1", "stopped: expected true or false"},
+      {"\"goal_frontiers\":1", "\"goal_frontiers\":-1", "goal_frontiers: out of range"},
+      {"\"map_resets\":0", "\"map_resets\":0.5", "map_resets: expected an integer"},
+      {",\"retargets\":2", "", "retargets: missing"},
   };
   for (const auto& edit : edits) {
     std::string s = good;

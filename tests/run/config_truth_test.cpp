@@ -67,24 +67,26 @@ TEST(ConfigTruth, SuccessDistancesAndHeadlineDecideSuccess) {
   EXPECT_EQ(count(none, &EpisodeResult::success_cow), 0);
 
   // habitat_success_distance_m: Habitat's radius. Within 100 m, every STOP succeeds.
+  ASSERT_GT(stopped, 0);
   Config loose = baseConfig();
   loose.habitat_success_distance_m = 100.0f;
   const std::map<int64_t, EpisodeResult> all = evaluate(loose);
   EXPECT_EQ(count(all, &EpisodeResult::success_habitat), stopped);
-  EXPECT_GT(stopped, count(base, &EpisodeResult::success_habitat));
 
-  // headline_success: which success SPL is computed with (robothor-like's is CoW's).
+  // headline_success: which success SPL is computed with (robothor-like's is CoW's). Within
+  // 1 mm of a view point no STOP succeeds by Habitat's definition, so every SPL is 0.
   Config habitat = baseConfig();
   habitat.headline_success = SuccessDefinition::kHabitat;
-  habitat.habitat_success_distance_m = 100.0f;
+  habitat.habitat_success_distance_m = 0.001f;
   const std::map<int64_t, EpisodeResult> by_habitat = evaluate(habitat);
+  EXPECT_EQ(count(by_habitat, &EpisodeResult::success_habitat), 0);
   int32_t differs = 0;
   for (const auto& [id, r] : by_habitat) {
     EXPECT_EQ(r.spl > 0, r.success_habitat) << id;
-    EXPECT_EQ(all.at(id).spl > 0, all.at(id).success_cow) << id;
-    differs += r.spl != all.at(id).spl;
+    EXPECT_EQ(base.at(id).spl > 0, base.at(id).success_cow) << id;
+    differs += r.spl != base.at(id).spl;
   }
-  EXPECT_GT(differs, 0);
+  EXPECT_EQ(differs, cow);
 }
 
 TEST(ConfigTruth, TurnAngleSetsTheLengthOfTheOpeningSpin) {
@@ -137,6 +139,20 @@ TEST(ConfigTruth, ForwardStepReachesThePolicy) {
   Config config = baseConfig();
   config.actions.forward_m = 0.4f;
   EXPECT_FLOAT_EQ(navigationSetupFor(config).fbe.forward_m, 0.4f);
+}
+
+TEST(ConfigTruth, ObstacleTopReachesMapping) {
+  Config config = baseConfig();
+  EXPECT_FLOAT_EQ(navigationSetupFor(config).mapping.ceiling, 1.3f);
+  config.map_obstacle_top_m = 1.9f;
+  EXPECT_FLOAT_EQ(navigationSetupFor(config).mapping.ceiling, 1.9f);
+  // Whole episodes: the apartment's wall cabinets and shelves above 1.3 m are obstacles now.
+  const std::map<int64_t, EpisodeResult> base = evaluate(baseConfig());
+  const std::map<int64_t, EpisodeResult> other = evaluate(config);
+  ASSERT_EQ(other.size(), base.size());
+  int32_t differs = 0;
+  for (const auto& [id, r] : other) differs += r.steps != base.at(id).steps;
+  EXPECT_GT(differs, 0);
 }
 
 TEST(ConfigTruth, MapCellSetsTheGridOfEveryMap) {

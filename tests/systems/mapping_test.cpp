@@ -223,7 +223,7 @@ TEST(MappingTest, SpinInABoxRoomMapsTheWallsOccupiedTheInsideFreeAndNothingBeyon
     for (int32_t r = 0; r < grid.size; ++r) {
       for (int32_t c = 0; c < grid.size; ++c) {
         const MapCell got = w.cell(0, r, c);
-        // The ceiling (2.5 m) is above the 1.9 m limit: it must not show up as occupied.
+        // The ceiling (2.5 m) is above the 1.3 m limit: it must not show up as occupied.
         switch (placeOf(cellCentre(grid, o, r, c), grid)) {
           case Place::kWall:
             ++wall_cells;
@@ -267,8 +267,8 @@ TEST(MappingTest, SpinInABoxRoomMapsTheWallsOccupiedTheInsideFreeAndNothingBeyon
 
 TEST(MappingTest, ABoxIsOccupiedWithABlockedRingAndHighThingsAreIgnored) {
   const Box box{{0.6f, 0.0f, -2.1f}, {1.1f, 0.5f, -1.6f}};
-  // A slab at 2.0 - 2.1 m, above the 1.9 m limit: the agent passes under it.
-  const Box high{{-1.5f, 2.0f, -2.5f}, {-1.0f, 2.1f, -2.0f}};
+  // A wall cabinet at 1.45 - 2.1 m, above the 1.3 m limit: the agent passes under it.
+  const Box high{{-1.5f, 1.45f, -2.5f}, {-1.0f, 2.1f, -2.0f}};
   const RenderScene room(boxRoom({box, high}));
   World w(1);
   resetMap(w.table, 0, Pose{kStart, 0}, kGrid);

@@ -119,6 +119,67 @@ TEST_F(ReportTest, PageHoldsTheSummaryAndItsCharts) {
   EXPECT_EQ(html.find("http"), std::string::npos);
 }
 
+TEST_F(ReportTest, FailureAnalysisCountsEachReasonAndLinksItsFirstVideos) {
+  // The run with its result lines rewritten: six step limits, two stops far away, the rest
+  // successes, and a video for the second step limit only.
+  const fs::path edited = dir_ / "edited";
+  fs::copy(run(), edited, fs::copy_options::recursive);
+  std::vector<Json> lines;
+  {
+    std::ifstream in(edited / "episodes.jsonl");
+    for (std::string line; std::getline(in, line);) lines.push_back(Json::parse(line));
+  }
+  ASSERT_GE(lines.size(), 8u);
+  for (size_t i = 0; i < lines.size(); ++i) {
+    Json& l = lines[i];
+    l["failure_reason"] = i < 6 ? "step_limit" : i < 8 ? "stopped_far" : "";
+    l["goal_frontiers"] = i < 3 ? 2 : 0;
+    l["map_resets"] = i < 6 && i % 2 == 0 ? 1 : 0;
+    if (i < 6) {
+      l["steps"] = 500;
+      l["distance_to_goal"] = 2.0 + static_cast<double>(i);  // 2..7: median 4.50
+    } else if (i < 8) {
+      l["steps"] = i == 6 ? 40 : 60;               // median 50
+      l["distance_to_goal"] = i == 6 ? 3.0 : 1.5;  // median 2.25
+    }
+  }
+  {
+    std::ofstream out(edited / "episodes.jsonl", std::ios::trunc);
+    for (const Json& l : lines) out << l.dump() << "\n";
+  }
+  fs::remove_all(edited / "videos");
+  fs::create_directories(edited / "videos");
+  const std::string video =
+      "episode_" + std::to_string(lines[1].at("index").get<int64_t>()) + ".mp4";
+  std::ofstream(edited / "videos" / video) << "not a real video";
+
+  const fs::path page = dir_ / "failures.html";
+  const Result r = cow("report " + edited.string() + " --out " + page.string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string html = readFile(page);
+  const std::string n = std::to_string(lines.size());
+  EXPECT_NE(html.find("<th scope=\"row\">edited</th><td class=\"text\">robothor-like</td><td>" + n +
+                      "</td><td>" + std::to_string(lines.size() - 8) +
+                      "</td><td>6</td><td>2</td><td>0</td><td>0</td><td>0</td>"),
+            std::string::npos);
+  const auto id = [&](size_t i) { return lines[i].at("episode_id").get<std::string>(); };
+  const double total = static_cast<double>(lines.size());
+  EXPECT_NE(html.find("<th scope=\"row\">step_limit</th><td>6</td><td>" + percent(6 / total) +
+                      "</td><td>4.50</td><td>500</td><td>3</td><td>3</td><td class=\"text\">" +
+                      id(0) + ", <a href=\"edited/videos/" + video + "\">" + id(1) + "</a>, " +
+                      id(2) + ", " + id(3) + ", ...</td>"),
+            std::string::npos)
+      << html.substr(html.find("Failure analysis"), 1500);
+  EXPECT_NE(html.find("<th scope=\"row\">stopped_far</th><td>2</td><td>" + percent(2 / total) +
+                      "</td><td>2.25</td><td>50</td><td>0</td><td>0</td><td class=\"text\">" +
+                      id(6) + ", " + id(7) + "</td>"),
+            std::string::npos);
+  // Reasons no episode failed by get no row there.
+  const size_t section = html.find("<h3>Failure analysis</h3>");
+  ASSERT_NE(section, std::string::npos);
+  EXPECT_EQ(html.find("<th scope=\"row\">stopped_not_visible</th>", section), std::string::npos);
+}
+
 TEST_F(ReportTest, PairsPresetsIntoFigure5AndLinksVideos) {
   // The same run relabelled as habitat-like stands in for a run of the other preset.
   const fs::path habitat = dir_ / "habitat";

@@ -10,6 +10,7 @@
 
 #include "components/episode.hpp"
 #include "components/map.hpp"
+#include "components/metrics.hpp"
 #include "components/odometry.hpp"
 #include "components/saliency.hpp"
 #include "engine/threads.hpp"
@@ -39,6 +40,7 @@ struct Batch {
     table.add(kMapResetRequest);
     table.add(kLocalizerFired);
     table.add(kAction);
+    table.add(kMetricFallbacks, {kPolicyFallbackCount});
     addFbeColumns(table);
     for (int32_t s = 0; s < capacity; ++s) {
       active[static_cast<size_t>(s)] = 1;
@@ -52,6 +54,9 @@ struct Batch {
   Pose& pose(int32_t s) { return table.slot(kEstimatedPose, s)[0]; }
   Action action(int32_t s) { return static_cast<Action>(table.slot(kAction, s)[0]); }
   FbeMode mode(int32_t s) { return static_cast<FbeMode>(table.slot(kFbeMode, s)[0]); }
+  int32_t fallbacks(int32_t s, PolicyFallback f) {
+    return table.slot(kMetricFallbacks, s)[static_cast<size_t>(f)];
+  }
   void skipSpin(int32_t s) { table.slot(kFbeSpinLeft, s)[0] = 0; }
   void fillRect(int32_t s, int32_t col0, int32_t row0, int32_t col1, int32_t row1, uint8_t v) {
     for (int32_t r = row0; r <= row1; ++r)
@@ -280,27 +285,99 @@ TEST(FbePolicy, ExploitWalksToASalientBlobAndStopsFacingIt) {
     EXPECT_EQ(b.table.slot(kFbeGoal, 0)[0], peak);
     const Vec2f target = cellCentre(kGrid, kOrigin, peak);
     const Vec2f at{b.pose(0).position.x, b.pose(0).position.z};
-    EXPECT_LE(length(target - at), 1.0f);
+    // Within reach: 1 m less half a cell diagonal, so that the object itself is within 1 m.
+    EXPECT_LE(length(target - at), 1.0f - 0.5f * std::sqrt(2.0f) * kGrid.cell_m);
     EXPECT_GE(length(target - at), 0.5f);  // it stopped as soon as it was near, not on top
     EXPECT_LE(std::abs(headingError(b.pose(0), target)), degToRad(15.0f));
     int forwards = 0;
     for (const Action a : actions) forwards += a == Action::kMoveForward;
-    // 2 m to go, 1 m to stop short: four 0.25 m steps (five at most with a detour).
-    EXPECT_GE(forwards, 4);
-    EXPECT_LE(forwards, 5);
+    // 2 m to go, 0.91 m to stop short: five 0.25 m steps (six at most with a detour).
+    EXPECT_GE(forwards, 5);
+    EXPECT_LE(forwards, 6);
     if (bearing_deg == 0.0f) {
       EXPECT_EQ(actions.size(), static_cast<size_t>(forwards + 1));
     }
   }
 }
 
-TEST(FbePolicy, ExploitStopsAtOnceWhenTheBlobIsUnreachable) {
+TEST(FbePolicy, ExploitHeadsForTheLineTargetAndRetargetsWhenItIsBlocked) {
   Batch b(1);
   openRoom(b, 0);
-  // The salient cell inside a sealed box of walls 3 m ahead (its inside unknown).
+  // The salient cell inside a sealed box of walls 3 m ahead (-Z), its inside unknown.
   b.fillRect(0, 120, 90, 136, 106, kOccupied);
   b.fillRect(0, 121, 91, 135, 105, kUnknown);
+  const int32_t peak = kGrid.index(128, 98);
+  b.saliency(0)[peak] = 0.8f;
+  b.inflate(0);
+  b.skipSpin(0);
+  b.tick();
+  EXPECT_EQ(b.mode(0), FbeMode::kExploit);
+  EXPECT_EQ(b.action(0), Action::kMoveForward);  // not STOP: out of reach
+  // The target: on the line from the peak toward the agent (column 128), the first passable
+  // cell, beyond the wall (row 106) and its inflation (row 107).
+  EXPECT_EQ(b.table.slot(kFbeTarget, 0)[0], kGrid.index(128, 108));
+  EXPECT_EQ(b.table.slot(kFbeTargetKind, 0)[0], static_cast<int32_t>(FbeTarget::kLine));
+  EXPECT_EQ(b.table.slot(kFbeTargetPeak, 0)[0], peak);
+  EXPECT_EQ(b.fallbacks(0, PolicyFallback::kRetarget), 0);
+  // The target turns out occupied: derived again, one cell nearer, and counted.
+  b.fillRect(0, 127, 108, 129, 108, kOccupied);
+  b.inflate(0);
+  b.tick();
+  EXPECT_EQ(b.fallbacks(0, PolicyFallback::kRetarget), 1);
+  EXPECT_EQ(b.table.slot(kFbeTarget, 0)[0], kGrid.index(128, 110));
+  // Kept while it stays passable.
+  b.tick();
+  EXPECT_EQ(b.fallbacks(0, PolicyFallback::kRetarget), 1);
+  EXPECT_EQ(b.table.slot(kFbeTarget, 0)[0], kGrid.index(128, 110));
+}
+
+TEST(FbePolicy, ExploitStandingOnItsTargetOutOfReachTakesTheFrontierNearestTheGoal) {
+  Batch b(1);
+  openRoom(b, 0);
+  // The box of the test above, and two gaps to unknown in the room's south wall: one at
+  // column 70 (far from the goal), one at column 180 (nearer it).
+  b.fillRect(0, 120, 90, 136, 106, kOccupied);
+  b.fillRect(0, 121, 91, 135, 105, kUnknown);
+  b.fillRect(0, 68, 197, 72, 197, kUnknown);
+  b.fillRect(0, 178, 197, 182, 197, kUnknown);
   b.saliency(0)[kGrid.index(128, 98)] = 0.8f;
+  b.inflate(0);
+  b.skipSpin(0);
+  b.pose(0).position = cellPoint(128, 108);  // on the line target, 1.25 m from the peak
+  b.tick();
+  EXPECT_EQ(b.mode(0), FbeMode::kExploit);
+  EXPECT_NE(b.action(0), Action::kStop);
+  EXPECT_EQ(b.fallbacks(0, PolicyFallback::kGoalFrontier), 1);
+  EXPECT_EQ(b.table.slot(kFbeTargetKind, 0)[0], static_cast<int32_t>(FbeTarget::kFrontier));
+  const int32_t frontier = b.table.slot(kFbeTarget, 0)[0];
+  EXPECT_EQ(kGrid.row(frontier), 196);
+  EXPECT_GE(kGrid.col(frontier), 178);
+  EXPECT_LE(kGrid.col(frontier), 182);
+  // Kept (and counted once) while it is a frontier.
+  b.tick();
+  EXPECT_EQ(b.table.slot(kFbeTarget, 0)[0], frontier);
+  EXPECT_EQ(b.fallbacks(0, PolicyFallback::kGoalFrontier), 1);
+  // Once no frontier is left: a map reset and a spin, never STOP.
+  b.fillRect(0, 68, 197, 72, 197, kOccupied);
+  b.fillRect(0, 178, 197, 182, 197, kOccupied);
+  b.inflate(0);
+  b.tick();
+  EXPECT_EQ(b.action(0), Action::kTurnLeft);
+  EXPECT_EQ(b.mode(0), FbeMode::kSpin);
+  EXPECT_EQ(b.fallbacks(0, PolicyFallback::kMapReset), 1);
+  EXPECT_EQ(b.table.get(kMapResetRequest)[0], 1);
+  EXPECT_EQ(b.table.slot(kFbeTarget, 0)[0], -1);
+}
+
+TEST(FbePolicy, ExploitStopsWithinReachOfTheRegionsNearSide) {
+  Batch b(1);
+  openRoom(b, 0);
+  // A salient 2 m x 0.5 m object (a sofa) across the agent's way, its near side 0.8 m ahead
+  // and its peak at an end: the near side is within reach, the peak (1.5 m away) is not.
+  b.fillRect(0, 120, 118, 136, 121, kOccupied);
+  for (int32_t col = 120; col <= 136; ++col)
+    for (int32_t row = 118; row <= 121; ++row) b.saliency(0)[kGrid.index(col, row)] = 0.6f;
+  b.saliency(0)[kGrid.index(120, 118)] = 0.9f;
   b.inflate(0);
   b.skipSpin(0);
   b.tick();
@@ -341,7 +418,7 @@ TEST(FbePolicy, NoReachableFrontierResetsTheMapAndSpins) {
   EXPECT_EQ(b.action(0), Action::kTurnLeft);
   EXPECT_EQ(b.mode(0), FbeMode::kSpin);
   EXPECT_EQ(b.table.slot(kFbeSpinLeft, 0)[0], 11);
-  EXPECT_EQ(b.table.slot(kFbeMapResets, 0)[0], 1);
+  EXPECT_EQ(b.fallbacks(0, PolicyFallback::kMapReset), 1);
   // The policy only asks: the map is mapping's to clear, before it folds in the next frame.
   EXPECT_EQ(b.table.get(kMapResetRequest)[0], 1);
   EXPECT_EQ(b.occupancy(0)[kGrid.index(130, 130)], kFree);
@@ -353,6 +430,32 @@ TEST(FbePolicy, NoReachableFrontierResetsTheMapAndSpins) {
   EXPECT_EQ(b.table.slot(kFbeSpinLeft, 0)[0], 0);
 }
 
+TEST(FbePolicy, AFrontierReachedThatStaysAFrontierIsVisitedAndNoGoalAgain) {
+  for (const bool reached : {false, true}) {
+    SCOPED_TRACE(reached);
+    Batch b(1);
+    twoGapRoom(b, 0);
+    b.inflate(0);
+    b.skipSpin(0);
+    b.pose(0).position = cellPoint(44, 60);  // 0.5 m east of the west gap's middle cell
+    if (reached) {  // heading there last tick, the gap still unknown beyond
+      b.table.slot(kFbeMode, 0)[0] = static_cast<int32_t>(FbeMode::kExplore);
+      b.table.slot(kFbeGoal, 0)[0] = kGrid.index(40, 60);
+    }
+    b.tick();
+    EXPECT_EQ(b.mode(0), FbeMode::kExplore);
+    const int32_t goal = b.table.slot(kFbeGoal, 0)[0];
+    if (!reached) {
+      EXPECT_EQ(kGrid.col(goal), 40);  // the west gap's cells just beyond 0.5 m
+      EXPECT_EQ(b.table.slot(kFbeVisitedCount, 0)[0], 0);
+      continue;
+    }
+    EXPECT_EQ(b.table.slot(kFbeVisitedCount, 0)[0], 1);
+    EXPECT_EQ(b.table.slot(kFbeVisited, 0)[0], kGrid.index(40, 60));
+    EXPECT_EQ(kGrid.row(goal), 40);  // the whole west gap is within 2 cells: the north gap
+  }
+}
+
 TEST(FbePolicy, OffTheMapStops) {
   Batch b(1);
   b.skipSpin(0);
@@ -361,29 +464,40 @@ TEST(FbePolicy, OffTheMapStops) {
   EXPECT_EQ(b.action(0), Action::kStop);
 }
 
-// A closed-loop world: three 4 m x 4 m rooms in a row along +X (A: columns 80..111, B: 113..144,
-// C: 146..177, rows 112..143) behind one-cell walls; the A-B door is at the +Z end (rows
-// 136..141), the B-C door at the -Z end (rows 114..119), so no room sees the next but one. The
-// goal object, a 2x2 block, stands in C. Each step the map learns every cell within 3 m in a
-// 90-degree view cone (or within 0.3 m) with a clear line of sight; the object's cells become
-// salient once seen. Actions are exact; a forward step into an inflated wall does nothing.
-struct ThreeRooms {
+// A closed-loop world on the map's grid: the true occupancy, the goal object's cells and cells
+// that do not block the view (glass, a low counter). Each step the map learns the cells in a
+// 90-degree view cone (or within 0.3 m) with a clear line of sight: obstacles within sight_m,
+// floor within floor_m (depth sees the floor only near); the goal's cells become salient once
+// seen. Actions are exact; a forward step into an inflated obstacle does nothing. A map reset
+// the policy asks for clears the map before the next frame, as mapping does.
+struct GridWorld {
   std::vector<uint8_t> truth = std::vector<uint8_t>(kGrid.cells(), kUnknown);
   std::vector<uint8_t> truth_blocked = std::vector<uint8_t>(kGrid.cells(), 0);
-  static constexpr int32_t kGoalCol = 170, kGoalRow = 135;
+  std::vector<uint8_t> goal = std::vector<uint8_t>(kGrid.cells(), 0);
+  std::vector<uint8_t> see_through = std::vector<uint8_t>(kGrid.cells(), 0);
+  float sight_m = 3.0f, floor_m = 3.0f;
 
-  ThreeRooms() {
-    auto rect = [&](int32_t c0, int32_t r0, int32_t c1, int32_t r1, uint8_t v) {
-      for (int32_t r = r0; r <= r1; ++r)
-        for (int32_t c = c0; c <= c1; ++c) truth[kGrid.index(c, r)] = v;
-    };
-    rect(79, 111, 178, 144, kOccupied);
-    rect(80, 112, 177, 143, kFree);
-    rect(112, 112, 112, 143, kOccupied);
-    rect(112, 136, 112, 141, kFree);
-    rect(145, 112, 145, 143, kOccupied);
-    rect(145, 114, 145, 119, kFree);
-    rect(kGoalCol, kGoalRow, kGoalCol + 1, kGoalRow + 1, kOccupied);
+  void rect(int32_t c0, int32_t r0, int32_t c1, int32_t r1, uint8_t v) {
+    for (int32_t r = r0; r <= r1; ++r)
+      for (int32_t c = c0; c <= c1; ++c) truth[kGrid.index(c, r)] = v;
+  }
+  // Floor over columns c0..c1 and rows r0..r1 inside a one-cell wall.
+  void room(int32_t c0, int32_t r0, int32_t c1, int32_t r1) {
+    rect(c0 - 1, r0 - 1, c1 + 1, r1 + 1, kOccupied);
+    rect(c0, r0, c1, r1, kFree);
+  }
+  void goalRect(int32_t c0, int32_t r0, int32_t c1, int32_t r1) {
+    rect(c0, r0, c1, r1, kOccupied);
+    for (int32_t r = r0; r <= r1; ++r)
+      for (int32_t c = c0; c <= c1; ++c) goal[kGrid.index(c, r)] = 1;
+  }
+  void seeThroughRect(int32_t c0, int32_t r0, int32_t c1, int32_t r1) {
+    rect(c0, r0, c1, r1, kOccupied);
+    for (int32_t r = r0; r <= r1; ++r)
+      for (int32_t c = c0; c <= c1; ++c) see_through[kGrid.index(c, r)] = 1;
+  }
+  // Once the world is drawn: the obstacles inflated by one cell, as the agent's radius is.
+  void inflate() {
     for (int32_t r = 1; r + 1 < kGrid.size; ++r)
       for (int32_t c = 1; c + 1 < kGrid.size; ++c)
         for (int32_t dr = -1; dr <= 1; ++dr)
@@ -391,9 +505,12 @@ struct ThreeRooms {
             if (truth[kGrid.index(c + dc, r + dr)] == kOccupied)
               truth_blocked[kGrid.index(c, r)] = 1;
   }
-  static bool isGoal(int32_t cell) {
-    return kGrid.col(cell) >= kGoalCol && kGrid.col(cell) <= kGoalCol + 1 &&
-           kGrid.row(cell) >= kGoalRow && kGrid.row(cell) <= kGoalRow + 1;
+  // The true distance from a position to the goal's nearest cell centre.
+  float goalDistance(Vec2f at) const {
+    float best = 1e9f;
+    for (int32_t cell = 0; cell < kGrid.cells(); ++cell)
+      if (goal[cell]) best = std::min(best, length(cellCentre(kGrid, kOrigin, cell) - at));
+    return best;
   }
 
   bool visible(Vec2f from, int32_t cell) const {
@@ -404,16 +521,22 @@ struct ThreeRooms {
     for (int i = 0; i < steps; ++i) {
       const Vec2f p = from + (to - from) * (static_cast<float>(i) / static_cast<float>(steps));
       const int32_t at = worldToCell(kGrid, kOrigin, p.x, p.y);
-      if (at != cell && truth[at] == kOccupied) return false;
+      if (at != cell && truth[at] == kOccupied && !see_through[at]) return false;
     }
     return true;
   }
 
   void reveal(Batch& b, int32_t s) const {
+    if (b.table.get(kMapResetRequest)[static_cast<size_t>(s)]) {
+      std::fill(b.occupancy(s).begin(), b.occupancy(s).end(), kUnknown);
+      std::fill(b.blocked(s).begin(), b.blocked(s).end(), 0);
+      std::fill(b.saliency(s).begin(), b.saliency(s).end(), 0.0f);
+      b.table.get(kMapResetRequest)[static_cast<size_t>(s)] = 0;
+    }
     const Pose pose = b.pose(s);
     const Vec2f at{pose.position.x, pose.position.z};
     const int32_t centre = worldToCell(kGrid, kOrigin, at.x, at.y);
-    const int32_t reach = 25;
+    const int32_t reach = static_cast<int32_t>(std::ceil(sight_m / kGrid.cell_m));
     auto occ = b.occupancy(s);
     auto sal = b.saliency(s);
     const int32_t c0 = std::max(1, kGrid.col(centre) - reach - 1);
@@ -425,11 +548,11 @@ struct ThreeRooms {
         const int32_t cell = kGrid.index(c, r);
         const Vec2f p = cellCentre(kGrid, kOrigin, cell);
         const float d = length(p - at);
-        if (d > 3.0f) continue;
+        if (d > (truth[cell] == kOccupied ? sight_m : floor_m)) continue;
         if (d > 0.3f && std::abs(headingError(pose, p)) > degToRad(45.0f)) continue;
         if (!visible(at, cell)) continue;
         occ[cell] = truth[cell];
-        if (isGoal(cell)) sal[cell] = 1.0f;
+        if (goal[cell]) sal[cell] = 1.0f;
       }
     auto blk = b.blocked(s);
     for (int32_t r = r0; r <= r1; ++r)
@@ -454,10 +577,27 @@ struct ThreeRooms {
   }
 };
 
+// Three 4 m x 4 m rooms in a row along +X (A: columns 80..111, B: 113..144, C: 146..177, rows
+// 112..143) behind one-cell walls; the A-B door is at the +Z end (rows 136..141), the B-C door
+// at the -Z end (rows 114..119), so no room sees the next but one. The goal object, a 2x2
+// block, stands in C at (kGoalCol, kGoalRow).
+constexpr int32_t kGoalCol = 170, kGoalRow = 135;
+GridWorld threeRooms() {
+  GridWorld w;
+  w.room(80, 112, 177, 143);
+  w.rect(112, 112, 112, 143, kOccupied);
+  w.rect(112, 136, 112, 141, kFree);
+  w.rect(145, 112, 145, 143, kOccupied);
+  w.rect(145, 114, 145, 119, kFree);
+  w.goalRect(kGoalCol, kGoalRow, kGoalCol + 1, kGoalRow + 1);
+  w.inflate();
+  return w;
+}
+
 // Runs every slot of the batch until it STOPs or `limit` ticks pass; returns each tick's
 // actions (slot-major per tick) and leaves the poses in the batch.
-std::vector<int32_t> runThreeRooms(const ThreeRooms& world, Batch& b, int limit,
-                                   const std::function<void(int)>& before_tick = {}) {
+std::vector<int32_t> runWorld(const GridWorld& world, Batch& b, int limit,
+                              const std::function<void(int)>& before_tick = {}) {
   const int32_t n = b.table.capacity();
   std::vector<int32_t> log;
   std::vector<int32_t> done(static_cast<size_t>(n), 0);
@@ -484,14 +624,13 @@ std::vector<int32_t> runThreeRooms(const ThreeRooms& world, Batch& b, int limit,
 }
 
 TEST(FbeClosedLoop, ExploresTwoRoomsAwayAndStopsAtTheGoal) {
-  const ThreeRooms world;
+  const GridWorld world = threeRooms();
   Batch b(1);
   b.pose(0).position = cellPoint(90, 120);
-  runThreeRooms(world, b, 600);
+  runWorld(world, b, 600);
   ASSERT_EQ(b.action(0), Action::kStop);
   EXPECT_EQ(b.mode(0), FbeMode::kExploit);
-  const Vec2f goal =
-      cellCentre(kGrid, kOrigin, kGrid.index(ThreeRooms::kGoalCol, ThreeRooms::kGoalRow));
+  const Vec2f goal = cellCentre(kGrid, kOrigin, kGrid.index(kGoalCol, kGoalRow));
   const Vec2f at{b.pose(0).position.x, b.pose(0).position.z};
   EXPECT_LE(length(goal - at), 1.0f);
   EXPECT_LE(std::abs(headingError(b.pose(0), goal)), degToRad(15.0f));
@@ -499,7 +638,7 @@ TEST(FbeClosedLoop, ExploresTwoRoomsAwayAndStopsAtTheGoal) {
 }
 
 TEST(FbeClosedLoop, SameActionsWithOneOrTwoThreadsAndAnyBatch) {
-  const ThreeRooms world;
+  const GridWorld world = threeRooms();
   auto run = [&](int32_t threads, int32_t slots) {
     ThreadLimit limit(threads);
     Batch b(slots);
@@ -508,7 +647,7 @@ TEST(FbeClosedLoop, SameActionsWithOneOrTwoThreadsAndAnyBatch) {
       b.pose(s).position = cellPoint(starts[s][0], starts[s][1]);
       b.pose(s).yaw = degToRad(37.0f * static_cast<float>(s));
     }
-    return runThreeRooms(world, b, 150);
+    return runWorld(world, b, 150);
   };
   const std::vector<int32_t> one = run(1, 4);
   const std::vector<int32_t> two = run(2, 4);
@@ -517,6 +656,79 @@ TEST(FbeClosedLoop, SameActionsWithOneOrTwoThreadsAndAnyBatch) {
   const std::vector<int32_t> alone = run(2, 1);
   ASSERT_LE(alone.size(), one.size() / 4 + 1);
   for (size_t t = 0; t < alone.size(); ++t) EXPECT_EQ(alone[t], one[4 * t]) << t;
+}
+
+void expectStoppedNearTheGoal(const GridWorld& world, Batch& b) {
+  ASSERT_EQ(b.action(0), Action::kStop);
+  EXPECT_LE(world.goalDistance({b.pose(0).position.x, b.pose(0).position.z}), 1.0f);
+}
+
+// Runs slot 0 to STOP or `limit` ticks; returns how many ticks it took (limit: never stopped).
+int runToStopIn(const GridWorld& world, Batch& b, int limit) {
+  const std::vector<int32_t> log = runWorld(world, b, limit);
+  return static_cast<int>(log.size());
+}
+
+TEST(FbeClosedLoop, WalksToAGoalSeenThroughADoorwayOverUnknownFloor) {
+  // Room A (columns 80..111) and room B (113..164), rows 112..143, joined by a 1 m door in
+  // column 112 (rows 124..131). The goal stands in B 6.9 m from the start in A, seen through
+  // the door; the floor is seen only within 1.5 m, so nearly the whole way is unknown floor.
+  GridWorld world;
+  world.room(80, 112, 164, 143);
+  world.rect(112, 112, 112, 143, kOccupied);
+  world.rect(112, 124, 112, 131, kFree);
+  world.goalRect(150, 127, 151, 128);
+  world.sight_m = 7.5f;
+  world.floor_m = 1.5f;
+  world.inflate();
+  Batch b(1);
+  b.pose(0).position = cellPoint(95, 128);
+  b.pose(0).yaw = degToRad(-90.0f);  // facing +X, the door
+  const int ticks = runToStopIn(world, b, 200);
+  expectStoppedNearTheGoal(world, b);
+  // The opening spin, then about 6 m of walking in 0.25 m steps and a few turns.
+  EXPECT_LE(ticks, 12 + 24 + 10);
+  EXPECT_EQ(b.fallbacks(0, PolicyFallback::kMapReset), 0);
+}
+
+TEST(FbeClosedLoop, GoalBehindACounterTakesTheFrontierNearestIt) {
+  // An 8 m x 6 m room (columns 80..143, rows 100..147); a 2 m x 1.5 m counter the sensor sees
+  // over (columns 104..119, rows 118..129) with the goal right behind it (rows 131..132). The
+  // agent starts north of it facing the counter; the floor is seen within 1.5 m only.
+  GridWorld world;
+  world.room(80, 100, 143, 147);
+  world.seeThroughRect(104, 118, 119, 129);
+  world.goalRect(111, 131, 112, 132);
+  world.sight_m = 6.0f;
+  world.floor_m = 1.5f;
+  world.inflate();
+  Batch b(1);
+  b.pose(0).position = cellPoint(111, 108);
+  b.pose(0).yaw = degToRad(180.0f);  // facing +Z
+  runToStopIn(world, b, 300);
+  expectStoppedNearTheGoal(world, b);
+  EXPECT_GT(b.pose(0).position.z, cellPoint(0, 129).z);  // it went round, behind the counter
+  EXPECT_GE(b.fallbacks(0, PolicyFallback::kGoalFrontier), 1);
+}
+
+TEST(FbeClosedLoop, UnreachableGoalResetsAndSpinsUntilTheStepLimitNeverStopping) {
+  // The goal inside a sealed glass box (columns 116..135, rows 116..135) in a closed 6 m room:
+  // seen from everywhere, reachable from nowhere, and no cell outside is within 1 m of it.
+  GridWorld world;
+  world.room(104, 104, 151, 151);
+  world.seeThroughRect(116, 116, 135, 135);
+  world.rect(117, 117, 134, 134, kFree);
+  world.goalRect(125, 125, 126, 126);
+  world.sight_m = 6.0f;
+  world.inflate();
+  Batch b(1);
+  b.pose(0).position = cellPoint(110, 110);
+  const int ticks = runToStopIn(world, b, 400);
+  EXPECT_EQ(ticks, 400);
+  EXPECT_NE(b.action(0), Action::kStop);
+  EXPECT_GE(b.fallbacks(0, PolicyFallback::kMapReset), 1);
+  const Vec2f at{b.pose(0).position.x, b.pose(0).position.z};
+  EXPECT_GT(world.goalDistance(at), 1.0f);
 }
 
 TEST(FbePolicy, AForwardStepThatDoesNotMoveIsNotRepeated) {
