@@ -16,6 +16,7 @@
 #include "engine/error.hpp"
 #include "io/episodes.hpp"
 #include "io/summary.hpp"
+#include "io/video.hpp"
 #include "json/json.hpp"
 
 namespace cow {
@@ -583,6 +584,8 @@ std::string failureAnalysis(const Run& r, const fs::path& page_dir) {
   h += "<table class=\"failures\"><thead><tr><th>Reason</th><th>Episodes</th><th>Share (%)</th>"
        "<th>Median DTG (m)</th><th>Median steps</th><th>With a goal-frontier fallback</th>"
        "<th>With a map reset</th><th>First episodes</th></tr></thead><tbody>";
+  VideoConfig videos;  // where the run's recorder wrote them
+  videos.dir = r.dir / "videos";
   const auto has = [](const EpisodeResult& e, PolicyFallback f) {
     return e.fallbacks[static_cast<size_t>(f)] > 0;
   };
@@ -598,7 +601,7 @@ std::string failureAnalysis(const Run& r, const fs::path& page_dir) {
       goal_frontiers += has(e, PolicyFallback::kGoalFrontier);
       map_resets += has(e, PolicyFallback::kMapReset);
       if (steps.size() > kFirst) continue;
-      const fs::path video = r.dir / "videos" / ("episode_" + std::to_string(e.index) + ".mp4");
+      const fs::path video = episodeVideoPath(videos, e.index);
       const bool linked = std::any_of(r.videos.begin(), r.videos.end(), [&](const fs::path& v) {
         return v.filename() == video.filename();
       });
