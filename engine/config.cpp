@@ -41,7 +41,7 @@ constexpr std::string_view kLocalizerMethods[] = {"oracle", "clip-gradcam", "cli
                                                   "clip-lang"};
 constexpr std::string_view kPromptSets[] = {"openai", "vg", "simple"};
 constexpr std::string_view kPrecisions[] = {"f32", "bf16"};
-constexpr std::string_view kExplorers[] = {"fbe"};
+constexpr std::string_view kExplorers[] = {"fbe", "python"};
 
 // One field of Config, reached through a reference accessor so that one table drives
 // toJson, configFromJson and applyOverride alike.
@@ -147,6 +147,20 @@ const std::vector<Field>& fields() {
        FloatField{[](Config& c) -> float& { return c.localizer.patch_threshold; }, 0, 1, false}},
       {"localizer.lang_threshold",
        FloatField{[](Config& c) -> float& { return c.localizer.lang_threshold; }, 0, 1, false}},
+      {"reward.explore_new_cell",
+       FloatField{[](Config& c) -> float& { return c.reward.explore_new_cell; }, -1e6, 1e6, false}},
+      {"reward.explore_step",
+       FloatField{[](Config& c) -> float& { return c.reward.explore_step; }, -1e6, 1e6, false}},
+      {"reward.explore_cell_m",
+       FloatField{[](Config& c) -> float& { return c.reward.explore_cell_m; }, 0.05, 0.5, false}},
+      {"reward.objectnav_success",
+       FloatField{[](Config& c) -> float& { return c.reward.objectnav_success; }, -1e6, 1e6,
+                  false}},
+      {"reward.objectnav_step",
+       FloatField{[](Config& c) -> float& { return c.reward.objectnav_step; }, -1e6, 1e6, false}},
+      {"reward.objectnav_progress",
+       FloatField{[](Config& c) -> float& { return c.reward.objectnav_progress; }, -1e6, 1e6,
+                  false}},
   };
   return kFields;
 }

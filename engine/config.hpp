@@ -67,6 +67,18 @@ struct LocalizerConfig {
   bool operator==(const LocalizerConfig&) const = default;
 };
 
+// The rewards of the training tasks (systems/reward.hpp), as the reward system computes them.
+// explore: CoW's count reward; objectnav: habitat-lab's ObjectNav shaping (its defaults).
+struct RewardConfig {
+  float explore_new_cell = 0.1f;    // for each cell entered for the first time in the episode
+  float explore_step = -0.01f;      // for every action
+  float explore_cell_m = 0.125f;    // side of the cells counted
+  float objectnav_success = 2.5f;   // when the episode ends in success (the headline definition)
+  float objectnav_step = -0.001f;   // for every action (habitat-lab's slack reward)
+  float objectnav_progress = 1.0f;  // per metre the geodesic distance to the goal shrank
+  bool operator==(const RewardConfig&) const = default;
+};
+
 // Start from presetConfig(): a default-constructed Config is habitat-like without categories.
 struct Config {
   std::string preset = "habitat-like";
@@ -90,7 +102,10 @@ struct Config {
   float failure_threshold_m = 0.1f;     // mean and std of |D_t - D_{t-1}| below: action failed
   std::vector<std::string> categories;  // goal categories of the benchmark, in its order
   LocalizerConfig localizer;
-  std::string explorer = "fbe";  // the policy until the localizer fires: fbe (frontier-based)
+  // The policy: fbe (frontier-based exploration, then CoW's exploit), or python (a policy
+  // function cow.evaluate runs in its place).
+  std::string explorer = "fbe";
+  RewardConfig reward;
 
   bool operator==(const Config&) const = default;
 };

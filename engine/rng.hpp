@@ -27,11 +27,12 @@ constexpr uint64_t rngPurpose(std::string_view name) { return fnv1a(name); }
 
 // The purposes used across the engine; a system with a new kind of draw adds its own here.
 namespace rng_streams {
-inline constexpr uint64_t kEpisode = rngPurpose("episode");      // start pose, goal choice
-inline constexpr uint64_t kActuation = rngPurpose("actuation");  // actuation noise
-inline constexpr uint64_t kSensor = rngPurpose("sensor");        // RGB and depth noise
-inline constexpr uint64_t kPolicy = rngPurpose("policy");        // exploration tie-breaks
-inline constexpr uint64_t kScene = rngPurpose("scene");          // procedural house layout
+inline constexpr uint64_t kEpisode = rngPurpose("episode");           // start pose, goal choice
+inline constexpr uint64_t kActuation = rngPurpose("actuation");       // actuation noise
+inline constexpr uint64_t kSensor = rngPurpose("sensor");             // RGB and depth noise
+inline constexpr uint64_t kPolicy = rngPurpose("policy");             // exploration tie-breaks
+inline constexpr uint64_t kScene = rngPurpose("scene");               // procedural house layout
+inline constexpr uint64_t kEpisodeDraw = rngPurpose("episode_draw");  // training env's episodes
 }  // namespace rng_streams
 
 // Natural logarithm from IEEE basic operations only (+ - * / and exact scaling), so that it

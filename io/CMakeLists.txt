@@ -1,7 +1,8 @@
 # What a run writes: episode results (episodes.jsonl), summaries (summary.json, summary.md), the
-# HTML report, episode videos.
+# HTML report, episode videos; and cow eval's run itself (evaluation.*), which writes them.
 add_library(cow_io
   episodes.cpp
+  evaluation.cpp
   report.cpp
   run_folder.cpp
   summary.cpp

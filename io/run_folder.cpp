@@ -145,4 +145,29 @@ void recordRun(const fs::path& dir, const Config& config, const RunSource& sourc
   if (!out) throw Error(path.string(), "write failed");
 }
 
+void prepareOutputDir(const std::filesystem::path& dir, const std::string& flag) {
+  namespace fs = std::filesystem;
+  const std::string where = flag + " " + dir.string();
+  std::error_code ec;
+  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
+    throw Error(where, "is a file, not a folder");
+  fs::create_directories(dir, ec);
+  if (ec) throw Error(where, "cannot create the folder (" + ec.message() + ")");
+  // Writable: a probe file is created and removed (permissions alone do not tell, e.g. for root
+  // on a read-only mount).
+  const fs::path probe = dir / ".cow-write-probe";
+  {
+    std::ofstream out(probe);
+    if (!out) throw Error(where, "cannot write into the folder");
+  }
+  fs::remove(probe, ec);
+}
+
+void prepareOutputFile(const std::filesystem::path& file, const std::string& flag) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(file, ec))
+    throw Error(flag + " " + file.string(), "is a folder, not a file");
+  if (file.has_parent_path()) prepareOutputDir(file.parent_path(), flag);
+}
+
 }  // namespace cow

@@ -12,6 +12,13 @@
 
 namespace cow {
 
+// Makes `dir` (and its parents) ready to write into, for the flag that named it: cow::Error(flag,
+// ...) in one line when it is a file, cannot be created or is not writable, before any work.
+void prepareOutputDir(const std::filesystem::path& dir, const std::string& flag);
+// The same for a file (or a prefix of files) to be written: its folder ready, the name not a
+// folder's.
+void prepareOutputFile(const std::filesystem::path& file, const std::string& flag);
+
 // What a run's episodes come from.
 struct RunSource {
   std::string dataset;      // the episode file, as given

@@ -6,6 +6,7 @@ add_library(cow_run
   houses.cpp
   localizer_setup.cpp
   pipeline.cpp
+  vector_env.cpp
   world.cpp
 )
 target_include_directories(cow_run PUBLIC ${CMAKE_SOURCE_DIR})

@@ -105,24 +105,27 @@ ObjectNavDataset generateEpisodes(const Catalog& catalog, const std::vector<fs::
   return dataset;
 }
 
-DefaultBenchmark defaultBenchmark(const Catalog& catalog, const std::string& preset) {
-  const fs::path dir = cowCacheDir() / "benchmark" / ("v1-" + preset);
+DefaultBenchmark defaultBenchmark(const Catalog& catalog, const std::string& preset,
+                                  const std::string& split) {
+  houseSeedBase(split);  // an unknown split fails here, before anything is written
+  const fs::path dir =
+      cowCacheDir() / "benchmark" / ("v1-" + preset + (split == "val" ? "" : "-" + split));
   const DefaultBenchmark benchmark{dir / "episodes.json.gz", dir / "houses"};
   if (fs::exists(benchmark.episodes)) return benchmark;
-  logInfo("generating the built-in " + preset + " benchmark into " + dir.string() +
+  logInfo("generating the built-in " + preset + " " + split + " episodes into " + dir.string() +
           " (once; later runs reuse it)");
   fs::create_directories(benchmark.houses);
   const CategoryTable table = CategoryTable::load();
   std::vector<fs::path> files;
   for (int32_t i = 0; i < kDefaultBenchmarkHouses; ++i) {
-    const HouseSpec spec = generateHouse(catalog, table, preset, "val", i);
+    const HouseSpec spec = generateHouse(catalog, table, preset, split, i);
     char name[96];
-    std::snprintf(name, sizeof name, "%s_val_%04d.json", preset.c_str(), i);
+    std::snprintf(name, sizeof name, "%s_%s_%04d.json", preset.c_str(), split.c_str(), i);
     files.push_back(benchmark.houses / name);
     writeHouse(files.back(), spec);
   }
   const ObjectNavDataset dataset =
-      generateEpisodes(catalog, files, preset, "val", kDefaultBenchmarkEpisodes, 0);
+      generateEpisodes(catalog, files, preset, split, kDefaultBenchmarkEpisodes, 0);
   // Written under a temporary name and renamed: an interrupted generation leaves no half file.
   const fs::path partial = dir / "episodes.partial.json.gz";
   writeObjectNavDataset(partial, dataset);
@@ -131,10 +134,11 @@ DefaultBenchmark defaultBenchmark(const Catalog& catalog, const std::string& pre
 }
 
 DefaultBenchmark chooseDataset(const Catalog& catalog, const std::string& preset,
-                               const std::string& episodes, const std::string& houses) {
+                               const std::string& episodes, const std::string& houses,
+                               const std::string& split) {
   DefaultBenchmark chosen{episodes, houses};
   if (chosen.episodes.empty()) {
-    const DefaultBenchmark benchmark = defaultBenchmark(catalog, preset);
+    const DefaultBenchmark benchmark = defaultBenchmark(catalog, preset, split);
     chosen.episodes = benchmark.episodes;
     if (chosen.houses.empty()) chosen.houses = benchmark.houses;
   }

@@ -20,21 +20,24 @@ ObjectNavDataset generateEpisodes(const Catalog& catalog,
                                   const std::string& preset, const std::string& split,
                                   int32_t per_house, uint64_t run_seed);
 
-// The built-in benchmark of a preset: kDefaultBenchmarkHouses val houses, kDefaultBenchmarkEpisodes
-// episodes each, in <cache>/benchmark/<version>-<preset>/ (houses/*.json, episodes.json.gz),
-// generated on first use.
+// The built-in episodes of a preset's split: kDefaultBenchmarkHouses houses of the split,
+// kDefaultBenchmarkEpisodes episodes each, in <cache>/benchmark/<version>-<preset>/ for val (the
+// benchmark cow eval runs) and <version>-<preset>-<split>/ for the others (houses/*.json,
+// episodes.json.gz), generated on first use. An unknown split is cow::Error.
 inline constexpr int32_t kDefaultBenchmarkHouses = 5;
 inline constexpr int32_t kDefaultBenchmarkEpisodes = 30;
 struct DefaultBenchmark {
   std::filesystem::path episodes;
   std::filesystem::path houses;
 };
-DefaultBenchmark defaultBenchmark(const Catalog& catalog, const std::string& preset);
+DefaultBenchmark defaultBenchmark(const Catalog& catalog, const std::string& preset,
+                                  const std::string& split = "val");
 
 // The dataset a command runs on, from its --episodes and --houses: the preset's built-in
-// benchmark when no episodes file is given; the houses default to the episodes file's
+// episodes of `split` when no episodes file is given; the houses default to the episodes file's
 // "houses" folder.
 DefaultBenchmark chooseDataset(const Catalog& catalog, const std::string& preset,
-                               const std::string& episodes, const std::string& houses);
+                               const std::string& episodes, const std::string& houses,
+                               const std::string& split = "val");
 
 }  // namespace cow

@@ -3,6 +3,7 @@
 #include "components/action.hpp"
 #include "components/actuation.hpp"
 #include "components/episode.hpp"
+#include "components/metrics.hpp"
 #include "engine/error.hpp"
 
 namespace cow {
@@ -38,11 +39,29 @@ Evaluator::Evaluator(NavigationWorld& world, std::vector<EpisodeToRun> episodes,
   for (size_t i = 0; i < episodes_.size(); ++i) index_of_[episodes_[i].id] = i;
 }
 
+Evaluator::Evaluator(NavigationWorld& world, EpisodeSampler sampler, EvaluatorObserver observer)
+    : world_(world),
+      stream_({}, world.capacity()),
+      sampler_(std::move(sampler)),
+      observer_(std::move(observer)) {
+  COW_ASSERT(sampler_);
+}
+
 int64_t Evaluator::tick() {
-  for (int32_t slot : stream_.fill()) {
-    const EpisodeToRun& e = episodes_[index_of_.at(stream_.episodeIn(slot))];
-    world_.start(slot, e.id, *e.episode, e.goals);
-    if (observer_.started) observer_.started(slot);
+  if (sampler_) {
+    const std::span<const int32_t> active = world_.table().get(kActive);
+    for (int32_t slot = 0; slot < world_.capacity(); ++slot) {
+      if (active[slot] != 0) continue;
+      const EpisodeToRun e = sampler_(slot);
+      world_.start(slot, e.id, *e.episode, e.goals);
+      if (observer_.started) observer_.started(slot);
+    }
+  } else {
+    for (int32_t slot : stream_.fill()) {
+      const EpisodeToRun& e = episodes_[index_of_.at(stream_.episodeIn(slot))];
+      world_.start(slot, e.id, *e.episode, e.goals);
+      if (observer_.started) observer_.started(slot);
+    }
   }
   // The slots whose chosen action this tick executes (a new episode has none yet).
   int64_t stepped = 0;
@@ -53,19 +72,39 @@ int64_t Evaluator::tick() {
   world_.simulate();
   if (observer_.simulated) observer_.simulated();
   steps_ += stepped;
-  for (int32_t slot = 0; slot < world_.capacity(); ++slot) {
-    if (!world_.ended(slot)) continue;
-    const EpisodeResult result = world_.finish(slot);
-    stream_.finish(slot);
-    if (observer_.finished) observer_.finished(slot, result);
+  const std::span<const int32_t> end = world_.table().get(kMetricEpisodeEnd);
+  const auto finishEnded = [&](bool invalid_starts_only) {
+    for (int32_t slot = 0; slot < world_.capacity(); ++slot) {
+      if (!world_.ended(slot)) continue;
+      if (invalid_starts_only && end[slot] != static_cast<int32_t>(EpisodeEnd::kInvalidStart))
+        continue;
+      const EpisodeResult result = world_.finish(slot);
+      if (!sampler_) stream_.finish(slot);
+      if (observer_.finished) observer_.finished(slot, result);
+    }
+  };
+  if (world_.setup().observe_ended) {
+    // The agents see the step an episode ended at before it is measured; an invalid start's
+    // pose is seen by no system.
+    finishEnded(true);
+    world_.decide();
+    finishEnded(false);
+  } else {
+    finishEnded(false);
+    world_.decide();
   }
-  world_.decide();
   if (observer_.ticked) observer_.ticked();
   return stepped;
 }
 
 void Evaluator::run() {
   while (!done()) tick();
+}
+
+void Evaluator::abandonRunning() {
+  COW_ASSERT(sampler_);  // a dataset's stream would start the dropped episodes never again
+  for (int32_t slot = 0; slot < world_.capacity(); ++slot)
+    if (world_.table().get(kActive)[slot] != 0) world_.abandon(slot);
 }
 
 }  // namespace cow

@@ -46,20 +46,30 @@ struct EvaluatorObserver {
   std::function<void()> ticked;
 };
 
+// The endless source of a training environment: the next episode for the free `slot`, asked
+// once per episode the slot starts, in ascending slot order within a tick.
+using EpisodeSampler = std::function<EpisodeToRun(int32_t slot)>;
+
 class Evaluator {
  public:
   // `done_ids`: episodes an earlier run finished (--resume), never started again.
   Evaluator(NavigationWorld& world, std::vector<EpisodeToRun> episodes,
             std::span<const int64_t> done_ids = {}, EvaluatorObserver observer = {});
+  // Endless: every free slot takes `sampler`'s next episode at the start of each tick, so a slot
+  // whose episode ended in one tick starts the next in the following one (never done()).
+  Evaluator(NavigationWorld& world, EpisodeSampler sampler, EvaluatorObserver observer = {});
 
   // Nothing running and nothing left to start.
-  bool done() const { return stream_.done(); }
+  bool done() const { return !sampler_ && stream_.done(); }
   // One tick: start episodes in the free slots, simulate (execute the chosen actions), finish
   // the episodes that ended, let the agents decide. Returns the actions executed (a new
   // episode's first tick executes none: it renders its first frame and chooses).
   int64_t tick();
   // tick() until done().
   void run();
+  // Drops every running episode unmeasured (an endless evaluator's reset); the next tick starts
+  // new ones in every slot.
+  void abandonRunning();
 
   // Episodes this evaluator runs (those done before excluded), and finished so far.
   int64_t total() const { return stream_.total(); }
@@ -73,6 +83,7 @@ class Evaluator {
   std::vector<EpisodeToRun> episodes_;
   std::unordered_map<int64_t, size_t> index_of_;  // episode id -> index in episodes_
   EpisodeStream stream_;
+  EpisodeSampler sampler_;
   EvaluatorObserver observer_;
   int64_t steps_ = 0;
 };

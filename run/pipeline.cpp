@@ -1,8 +1,9 @@
 // The tick of the batched ObjectNav world, in order, in two halves. Each step names what it
 // reads and writes; every system processes all active slots in one call.
 // - Simulation: act executes the action the policy chose, metrics counts the step and ends the
-//   episode (STOP, step limit), render draws the frame at the new true pose of every episode
-//   still running. The Evaluator finishes the ended episodes here, before the agents decide.
+//   episode (STOP, step limit), reward (training only) rewards it, render draws the frame at the
+//   new true pose of every episode still running. The Evaluator finishes the ended episodes here,
+//   before the agents decide.
 // - Agents: failure check and odometry judge that action from the new frame, the localizer and
 //   mapping read it, and the policy chooses the next action.
 // Between ticks every column of an active slot describes one instant.
@@ -32,16 +33,25 @@ Pipeline makeSimulationPipeline(const TickInputs& in) {
         });
   p.add("metrics", "reads action, action success, true pose; writes path length, steps, end",
         [in](const StepContext& c) { return metricsSystem(in.setup.config.max_steps, c.table); });
-  // An episode that just ended is not drawn again: it is finished before the agents look, and
-  // its last frame (STOP does not move) is the one it stopped at.
+  // Training only: evaluation's tick has no reward step.
+  if (in.setup.reward.task != RewardTask::kNone)
+    p.add("reward", "reads action, true pose, goal view points; writes reward, visited cells",
+          [in](const StepContext& c) {
+            return rewardSystem(in.setup.reward, in.view_points, in.act_scratch, c.table);
+          });
+  // An episode that just ended is not drawn again (unless the setup observes it): it is
+  // finished before the agents look, and its last frame (STOP does not move) is the one it
+  // stopped at.
   p.add("render", "reads true pose, scene index, end; writes rgb, depth, instance",
         [in](const StepContext& c) {
           const auto active = c.table.get(kActive);
           const auto end = c.table.get(kMetricEpisodeEnd);
           int64_t drawn = 0;
+          const auto running = static_cast<int32_t>(EpisodeEnd::kRunning);
+          const auto invalid = static_cast<int32_t>(EpisodeEnd::kInvalidStart);
           for (size_t s = 0; s < in.render_mask.size(); ++s) {
-            in.render_mask[s] =
-                active[s] != 0 && end[s] == static_cast<int32_t>(EpisodeEnd::kRunning) ? 1 : 0;
+            const bool seen = end[s] == running || (in.setup.observe_ended && end[s] != invalid);
+            in.render_mask[s] = active[s] != 0 && seen ? 1 : 0;
             drawn += in.render_mask[s];
           }
           renderSystem(in.setup.camera, in.render_scenes, c.table, in.render_mask);
@@ -71,6 +81,12 @@ Pipeline makeAgentPipeline(const TickInputs& in) {
           in.localizer.localize({in.scenes, in.goals}, c.table);
           return activeSlots(c.table);
         });
+  // For a learner only: CLIP's embedding of each frame drawn this tick.
+  if (in.clip_features != nullptr)
+    p.add("clip_features", "reads rgb; writes clip features", [in](const StepContext& c) {
+      return in.clip_features->run(in.setup.camera.width, in.setup.camera.height, in.render_mask,
+                                   c.table);
+    });
   p.add("mapping", "reads depth, saliency, estimated pose, reset request; writes the slot's map",
         [in](const StepContext& c) {
           mappingSystem(in.setup.camera, in.setup.mapping, c.table);

@@ -46,13 +46,15 @@ NavigationSetup navigationSetupFor(const Config& config) {
   setup.success.cow_distance_m = config.success_distance_m;
   setup.success.habitat_distance_m = config.habitat_success_distance_m;
   setup.headline = config.headline_success;
+  setup.reward = rewardSetupFor(RewardTask::kNone, config.reward);
   return setup;
 }
 
 namespace {
 
 // Every column of the tick: the world's own, then each system's.
-void addTickColumns(const NavigationSetup& setup, Policy& policy, Table& table) {
+void addTickColumns(const NavigationSetup& setup, Policy& policy,
+                    const ClipFeatureSystem* clip_features, Table& table) {
   table.add(kActive);
   table.add(kSceneIndex);
   table.add(kGoalIndex);
@@ -64,6 +66,8 @@ void addTickColumns(const NavigationSetup& setup, Policy& policy, Table& table) 
   addMapColumns(table, setup.mapping.grid);
   policy.addColumns(table);
   addMetricsColumns(table);
+  if (setup.reward.task != RewardTask::kNone) addRewardColumns(table, setup.reward.grid);
+  if (clip_features != nullptr) clip_features->addColumns(table);
 }
 
 std::string gigabytes(double bytes) {
@@ -109,13 +113,14 @@ void checkTableFits(int64_t bytes_per_slot, int32_t slots) {
 
 NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loader,
                                  Localizer& localizer, std::vector<std::string> goals,
-                                 Policy* policy)
+                                 Policy* policy, ClipFeatureSystem* clip_features)
     : setup_(setup),
       loader_(std::move(loader)),
       localizer_(localizer),
       goals_(std::move(goals)),
       table_(setup.config.batch_size),
-      slot_episodes_(static_cast<size_t>(setup.config.batch_size)) {
+      slot_episodes_(static_cast<size_t>(setup.config.batch_size)),
+      slot_view_points_(static_cast<size_t>(setup.config.batch_size)) {
   checkCamera(setup_.camera);
   checkMappingConfig(setup_.mapping);
   if (policy == nullptr) {
@@ -124,15 +129,17 @@ NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loade
     policy = owned_policy_.get();
   }
   policy_ = policy;
+  clip_features_ = clip_features;
   // A one-slot table first: its size times the batch is what the real one would take.
   Table probe(1);
-  addTickColumns(setup_, *policy_, probe);
+  addTickColumns(setup_, *policy_, clip_features_, probe);
   checkTableFits(probe.bytesPerSlot(), table_.capacity());
-  addTickColumns(setup_, *policy_, table_);
+  addTickColumns(setup_, *policy_, clip_features_, table_);
   rebuildSceneLists();
   render_mask_.assign(static_cast<size_t>(table_.capacity()), 0);
-  const TickInputs inputs{setup_,       render_scenes_, navmeshes_, scenes_, goals_,
-                          act_scratch_, render_mask_,   localizer_, *policy_};
+  const TickInputs inputs{setup_,     render_scenes_, navmeshes_,    scenes_,
+                          goals_,     act_scratch_,   render_mask_,  slot_view_points_,
+                          localizer_, *policy_,       clip_features_};
   simulation_ = makeSimulationPipeline(inputs);
   agents_ = makeAgentPipeline(inputs);
 }
@@ -209,6 +216,12 @@ void NavigationWorld::start(int32_t slot, int64_t index, const ObjectNavEpisode&
   resetMap(table_, slot, start, setup_.mapping.grid);
   policy_->reset(table_, slot);
   resetEpisodeMetrics(table_, slot, episode.geodesic_distance);
+  std::vector<Vec3f>& view_points = slot_view_points_[static_cast<size_t>(slot)];
+  view_points.clear();
+  for (const ObjectGoal& g : goals)
+    view_points.insert(view_points.end(), g.view_points.begin(), g.view_points.end());
+  if (setup_.reward.task != RewardTask::kNone)
+    resetRewards(table_, slot, start, setup_.reward.grid, episode.geodesic_distance);
   const std::string problem = startProblem(*houses_[static_cast<size_t>(house)].house, start);
   if (!problem.empty()) {
     // Recorded as failed before its first step; no system ever sees the pose.
@@ -258,7 +271,18 @@ EpisodeResult NavigationWorld::finish(int32_t slot) {
     measureEpisodeEnd(table_, slot, house.house->scene, *house.house->navmesh, e.goals, m);
   table_.get(kActive)[slot] = 0;
   --house.users;
-  return evaluateEpisode(m, setup_.headline, setup_.success);
+  EpisodeResult result = evaluateEpisode(m, setup_.headline, setup_.success);
+  const bool success =
+      setup_.headline == SuccessDefinition::kCow ? result.success_cow : result.success_habitat;
+  if (setup_.reward.task == RewardTask::kObjectNav && success)
+    addTerminalReward(table_, slot, setup_.reward.values.objectnav_success);
+  return result;
+}
+
+void NavigationWorld::abandon(int32_t slot) {
+  COW_ASSERT(table_.get(kActive)[slot] != 0);
+  table_.get(kActive)[slot] = 0;
+  --houses_[static_cast<size_t>(table_.get(kSceneIndex)[slot])].users;
 }
 
 int64_t NavigationWorld::episodeIndex(int32_t slot) const {
@@ -272,6 +296,9 @@ const std::string& NavigationWorld::episodeCategory(int32_t slot) const {
 }
 const std::vector<ObjectGoal>& NavigationWorld::episodeGoals(int32_t slot) const {
   return slot_episodes_[static_cast<size_t>(slot)].goals;
+}
+const std::string& NavigationWorld::episodeScene(int32_t slot) const {
+  return slot_episodes_[static_cast<size_t>(slot)].scene_id;
 }
 
 int32_t NavigationWorld::loadedHouses() const {

@@ -21,12 +21,14 @@
 #include "scenes/navmesh.hpp"
 #include "scenes/scene.hpp"
 #include "systems/act.hpp"
+#include "systems/clip_features.hpp"
 #include "systems/localize/localizer.hpp"
 #include "systems/mapping.hpp"
 #include "systems/metrics.hpp"
 #include "systems/policy/fbe.hpp"
 #include "systems/policy/policy.hpp"
 #include "systems/render.hpp"
+#include "systems/reward.hpp"
 
 namespace cow {
 
@@ -47,20 +49,30 @@ struct NavigationSetup {
   // exploration benchmark's ablation).
   bool failure_check = true;
   SuccessDefinition headline = SuccessDefinition::kCow;  // the success SPL and summaries use
+  // The training reward the tick computes; task none (evaluation): no reward step at all.
+  RewardSetup reward;
+  // Training: the step an episode ends at is drawn and the agent half runs on it before the
+  // episode is measured, so that its final observation shows where the last action led (the
+  // Evaluator orders the tick so). Evaluation: an ended episode is neither drawn nor seen again.
+  bool observe_ended = false;
 };
 
 // The one place a Config becomes the systems' settings: the camera, the navmesh's body (agent
 // radius, height, climb), the map's inflation (agent radius) and obstacle band
 // (map_obstacle_top_m), FBE's step and spin (actions), the
-// success thresholds and the headline definition. Failure checking stays on.
+// success thresholds and the headline definition, the reward values (task none). Failure
+// checking stays on.
 NavigationSetup navigationSetupFor(const Config& config);
 
 class NavigationWorld {
  public:
   // `goals` are the goal texts episodes may name (kGoalIndex indexes them).
   // `policy`: the explorer to run; nullptr: the one setup.config.explorer names (FBE), owned.
+  // `clip_features`: when given, the agent half also writes every new frame's CLIP image
+  // features (kClipFeatures) for a learner; it must outlive the world.
   NavigationWorld(const NavigationSetup& setup, HouseLoader loader, Localizer& localizer,
-                  std::vector<std::string> goals, Policy* policy = nullptr);
+                  std::vector<std::string> goals, Policy* policy = nullptr,
+                  ClipFeatureSystem* clip_features = nullptr);
   ~NavigationWorld();
   NavigationWorld(const NavigationWorld&) = delete;
   NavigationWorld& operator=(const NavigationWorld&) = delete;
@@ -91,6 +103,10 @@ class NavigationWorld {
   bool ended(int32_t slot) const;
   // The ended episode's metrics (setup().success thresholds, setup().headline); frees the slot.
   EpisodeResult finish(int32_t slot);
+  // Frees a running slot without measuring its episode (a training loop's reset).
+  void abandon(int32_t slot);
+  // The run seed of the episodes started from now on (their random streams).
+  void setSeed(uint64_t seed) { setup_.config.seed = seed; }
 
   // The setup the world runs with (its camera, for readers of the image columns).
   const NavigationSetup& setup() const { return setup_; }
@@ -101,6 +117,7 @@ class NavigationWorld {
   const std::string& episodeId(int32_t slot) const;
   const std::string& episodeCategory(int32_t slot) const;
   const std::vector<ObjectGoal>& episodeGoals(int32_t slot) const;
+  const std::string& episodeScene(int32_t slot) const;
 
   // Houses in memory and the bytes their geometry takes (for the run log).
   int32_t loadedHouses() const;
@@ -127,6 +144,7 @@ class NavigationWorld {
   ActScratch act_scratch_;
   std::unique_ptr<Policy> owned_policy_;
   Policy* policy_ = nullptr;
+  ClipFeatureSystem* clip_features_ = nullptr;
   // Per slot, set at start: the episode's identity and its goal instances.
   struct SlotEpisode {
     int64_t index = -1;
@@ -134,6 +152,8 @@ class NavigationWorld {
     std::vector<ObjectGoal> goals;
   };
   std::vector<SlotEpisode> slot_episodes_;
+  // Per slot: every view point of its goals, for the ObjectNav reward's distance.
+  std::vector<std::vector<Vec3f>> slot_view_points_;
 };
 
 // Everything the tick's steps read besides the table: the settings, the loaded houses by scene
@@ -146,9 +166,11 @@ struct TickInputs {
   const std::vector<const Scene*>& scenes;
   const std::vector<std::string>& goals;
   ActScratch& act_scratch;
-  std::vector<int32_t>& render_mask;  // per slot: drawn this tick
+  std::vector<int32_t>& render_mask;                   // per slot: drawn this tick
+  const std::vector<std::vector<Vec3f>>& view_points;  // per slot: its goals' view points
   Localizer& localizer;
   Policy& policy;
+  ClipFeatureSystem* clip_features;  // nullptr: no CLIP features step
 };
 
 // The two halves of the tick, in order, each step saying what it reads and writes

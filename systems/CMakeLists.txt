@@ -29,13 +29,19 @@ target_sources(cow_systems PRIVATE
   policy/fbe.cpp
 )
 
-# Metrics.
+# Metrics and training rewards.
 target_sources(cow_systems PRIVATE
   metrics.cpp
+  reward.cpp
 )
 
 # Localization.
 target_sources(cow_systems PRIVATE
   localize/clip.cpp
   localize/oracle.cpp
+)
+
+# CLIP image features as an observation for learned explorers.
+target_sources(cow_systems PRIVATE
+  clip_features.cpp
 )

@@ -64,6 +64,11 @@ struct ActScratch::Impl {
 ActScratch::ActScratch(std::span<const NavMesh* const> navmeshes) { reset(navmeshes); }
 ActScratch::~ActScratch() = default;
 
+NavQuery& ActScratch::query(size_t scene) {
+  COW_ASSERT(scene < impl_->navmeshes.size());
+  return impl_->query(scene);
+}
+
 void ActScratch::reset(std::span<const NavMesh* const> navmeshes) {
   for (const NavMesh* mesh : navmeshes) COW_ASSERT(mesh != nullptr);
   impl_ = std::make_unique<Impl>(navmeshes);

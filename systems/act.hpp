@@ -15,10 +15,10 @@ namespace cow {
 // Yaw brought into (-pi, pi], radians.
 float wrapYaw(float yaw);
 
-// Navmesh queries for the act system: one NavQuery per (worker thread, navmesh), each made the
-// first time that thread acts in that scene and kept for the scratch's lifetime (NavQuery is not
-// thread-safe and its construction allocates). Built for a list of navmeshes; the navmeshes
-// must outlive it and actSystem must be given the same list.
+// Navmesh queries for the act and reward systems: one NavQuery per (worker thread, navmesh), each
+// made the first time that thread queries that scene and kept for the scratch's lifetime
+// (NavQuery is not thread-safe and its construction allocates). Built for a list of navmeshes; the
+// navmeshes must outlive it and actSystem must be given the same list.
 class ActScratch {
  public:
   explicit ActScratch(std::span<const NavMesh* const> navmeshes = {});
@@ -27,6 +27,9 @@ class ActScratch {
   void reset(std::span<const NavMesh* const> navmeshes);
   ActScratch(const ActScratch&) = delete;
   ActScratch& operator=(const ActScratch&) = delete;
+
+  // The calling thread's query on navmeshes[scene].
+  NavQuery& query(size_t scene);
 
   struct Impl;  // defined in act.cpp
   Impl& impl() { return *impl_; }

@@ -14,18 +14,10 @@
 #include "components/odometry.hpp"
 #include "components/saliency.hpp"
 #include "engine/error.hpp"
+#include "systems/grid_walk.hpp"
 
 namespace cow {
 namespace {
-
-// floor() as an integer, without the libm call that baseline x86-64 (no SSE4.1 round) makes of
-// std::floor. Clamped first, NaN included, so that the conversion is always defined; anything
-// that far out is off the grid either way.
-inline int32_t floorToInt(float v) {
-  v = v > -1e8f ? (v < 1e8f ? v : 1e8f) : -1e8f;
-  const int32_t i = static_cast<int32_t>(v);
-  return i - (v < static_cast<float>(i) ? 1 : 0);
-}
 
 inline MapIndex cellAt(float u, float v) { return {floorToInt(v), floorToInt(u)}; }
 
@@ -93,35 +85,11 @@ inline void markOccupied(const SlotMap& m, const Disc& disc, MapIndex c) {
 }
 
 // Frees every cell the segment (u0, v0) -> (u1, v1) crosses, both ends included; coordinates in
-// cells (u = column, v = row). Amanatides-Woo traversal; when float rounding disagrees with the
-// end cell, the walk is steered so that it always stops exactly there.
+// cells (u = column, v = row).
 void walkFree(const SlotMap& m, float u0, float v0, float u1, float v1) {
-  int32_t col = floorToInt(u0), row = floorToInt(v0);
-  const int32_t col1 = floorToInt(u1), row1 = floorToInt(v1);
-  const float du = u1 - u0, dv = v1 - v0;
-  const float inf = std::numeric_limits<float>::infinity();
-  const int32_t step_col = du > 0 ? 1 : -1, step_row = dv > 0 ? 1 : -1;
-  const float delta_col = du != 0 ? std::abs(1.0f / du) : inf;
-  const float delta_row = dv != 0 ? std::abs(1.0f / dv) : inf;
-  float next_col = du > 0   ? (static_cast<float>(col + 1) - u0) / du
-                   : du < 0 ? (u0 - static_cast<float>(col)) / -du
-                            : inf;
-  float next_row = dv > 0   ? (static_cast<float>(row + 1) - v0) / dv
-                   : dv < 0 ? (v0 - static_cast<float>(row)) / -dv
-                            : inf;
-  const int32_t steps = std::abs(col1 - col) + std::abs(row1 - row);
-  for (int32_t k = 0;; ++k) {
+  walkSegmentCells(u0, v0, u1, v1, [&m](int32_t col, int32_t row) {
     if (m.grid.contains(col, row)) markFree(m, m.grid.index(col, row));
-    if (k == steps) break;
-    const bool along_col = row == row1 || (col != col1 && next_col < next_row);
-    if (along_col) {
-      col += step_col;
-      next_col += delta_col;
-    } else {
-      row += step_row;
-      next_row += delta_row;
-    }
-  }
+  });
 }
 
 void mapSlot(const Lens& lens, const MappingConfig& config, const Disc& disc, const Pose& pose,

@@ -9,6 +9,7 @@
 #include <CLI/CLI.hpp>
 
 #include "engine/config.hpp"
+#include "io/run_folder.hpp"
 #include "scenes/catalog.hpp"
 
 namespace cow::tools {
@@ -22,13 +23,6 @@ Catalog openCatalog(const CatalogOptions& options);
 
 // --clip-weights, --prompts and --precision, bound to a LocalizerConfig.
 void addClipOptions(CLI::App& command, LocalizerConfig& config);
-
-// Makes `dir` (and its parents) ready to write into, for the flag that named it: cow::Error(flag,
-// ...) in one line when it is a file, cannot be created or is not writable, before any work.
-void prepareOutputDir(const std::filesystem::path& dir, const std::string& flag);
-// The same for a file (or a prefix of files) to be written: its folder ready, the name not a
-// folder's.
-void prepareOutputFile(const std::filesystem::path& file, const std::string& flag);
 
 // While it lives, the first SIGINT or SIGTERM only raises a flag (signal()), so that a long
 // command can stop at a clean point and write what it has; a second one ends the process at

@@ -31,9 +31,10 @@ target_sources(cow_systems_tests PRIVATE
   policy/fbe_test.cpp
 )
 
-# Metrics.
+# Metrics and training rewards.
 target_sources(cow_systems_tests PRIVATE
   metrics_test.cpp
+  reward_test.cpp
 )
 
 # Localization.

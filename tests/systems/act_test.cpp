@@ -16,17 +16,8 @@
 namespace cow {
 namespace {
 
-using testing::walledFloor;
-
-// One navmesh per scene, built once for the whole binary (a build takes tens of milliseconds).
-const NavMesh& openMesh() {
-  static const NavMesh mesh = NavMesh::build(walledFloor(false));
-  return mesh;
-}
-const NavMesh& dividedMesh() {
-  static const NavMesh mesh = NavMesh::build(walledFloor(true));
-  return mesh;
-}
+using testing::dividedMesh;
+using testing::openMesh;
 
 // A table of `capacity` slots, every one active, in scene 0 of `mesh`.
 struct World {

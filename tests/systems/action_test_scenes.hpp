@@ -1,10 +1,11 @@
-// Small hand-built scenes for the action systems' tests (act, failure_check, odometry): floor
-// rectangles and wall boxes as one triangle soup, with one grey material so they also render.
+// Small hand-built scenes for the action systems' tests (act, failure_check, odometry, reward):
+// floor rectangles and wall boxes as one triangle soup, with one grey material so they also render.
 #pragma once
 
 #include <cstdint>
 #include <string>
 
+#include "scenes/navmesh.hpp"
 #include "scenes/scene.hpp"
 #include "tests/support/synthetic_scene.hpp"
 
@@ -23,6 +24,17 @@ inline Scene walledFloor(bool divider) {
   b.wall(6, 0, 6.1f, 4);
   if (divider) b.wall(2.95f, 0, 3.05f, 4);
   return b.build("action-test");
+}
+
+// The navmeshes of walledFloor without and with the divider, built once for the whole binary
+// (a build takes tens of milliseconds).
+inline const NavMesh& openMesh() {
+  static const NavMesh mesh = NavMesh::build(walledFloor(false));
+  return mesh;
+}
+inline const NavMesh& dividedMesh() {
+  static const NavMesh mesh = NavMesh::build(walledFloor(true));
+  return mesh;
 }
 
 }  // namespace cow::testing

@@ -196,8 +196,14 @@ TEST_F(EvalTest, BadInputIsOneClearLine) {
   // An explorer that does not exist, and a config value that is not available yet.
   r = eval("no_explorer", "--explorer random");
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find("unknown value 'random' (known: fbe)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("unknown value 'random' (known: fbe, python)"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir_ / "no_explorer"));
+  // python is cow.evaluate's explorer: a Python function, which the command has none of.
+  r = eval("python_explorer", "--explorer python");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--explorer: python is the explorer of cow.evaluate"), std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "python_explorer"));
   r = eval("noisy", "--set sensor_noise.rgb=true");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("sensor_noise.rgb=true': not yet available"), std::string::npos) << r.err;
