@@ -5,8 +5,9 @@ environment, observations pickled through pipes) over the same engine.
 
     PYTHONPATH=build/python /usr/bin/python3 bench/python_vector_env.py [--batches 16,64,256]
 
-Every mode runs random actions on the same episodes, observations and batch; each prints one
-JSON line, and a table ends the run. Ratios within one run are what to compare (the machines
+Every mode runs random movement actions (MOVE_FORWARD, TURN_LEFT, TURN_RIGHT; no STOP, so
+episodes run to the step limit as an exploration rollout does) on the same episodes,
+observations and batch; each prints one JSON line, and a table ends the run. Ratios within one run are what to compare (the machines
 are shared): python_overhead = 1 - python / native steps/s, speedup = python / workers.
 """
 
@@ -48,10 +49,10 @@ def python_loop(args, batch):
     obs, _ = env.reset()
     rng = np.random.default_rng(2)
     for _ in range(args.warmup):
-        env.step(rng.integers(0, 4, size=batch))
+        env.step(rng.integers(1, 4, size=batch))
     t0 = time.perf_counter()
     for _ in range(args.steps):
-        obs, reward, terminated, truncated, info = env.step(rng.integers(0, 4, size=batch))
+        obs, reward, terminated, truncated, info = env.step(rng.integers(1, 4, size=batch))
     elapsed = time.perf_counter() - t0
     env.close()
     return args.steps * batch / elapsed
@@ -74,7 +75,7 @@ def worker(connection, args):
 
 
 def worker_processes(args, batch):
-    context = mp.get_context("forkserver")
+    context = mp.get_context("spawn")
     pipes, processes = [], []
     for _ in range(batch):
         parent, child = context.Pipe()
@@ -87,7 +88,7 @@ def worker_processes(args, batch):
     rng = np.random.default_rng(2)
 
     def step():
-        actions = rng.integers(0, 4, size=batch)
+        actions = rng.integers(1, 4, size=batch)
         for pipe, a in zip(pipes, actions):
             pipe.send(int(a))
         results = [pipe.recv() for pipe in pipes]
@@ -117,7 +118,7 @@ def measure_worker(queue, args):
 
 def worker_memory_mb(args):
     """Peak resident memory of one worker process (one env), to size the worker pool."""
-    context = mp.get_context("forkserver")
+    context = mp.get_context("spawn")
     queue = context.Queue()
     p = context.Process(target=measure_worker, args=(queue, args))
     p.start()
@@ -159,7 +160,7 @@ def main():
                                           f"machine has {memory_gb:.1f} GB")
         print(json.dumps(row), flush=True)
         rows.append(row)
-    print(f"\n{args.preset}, {args.size}x{args.size} rgb + depth + pose + goal, random actions, "
+    print(f"\n{args.preset}, {args.size}x{args.size} rgb + depth + pose + goal, random moves, "
           f"{os.cpu_count()} cores" + ("" if worker_mb is None else
                                        f"; one worker process takes {worker_mb:.0f} MB"))
     print("| B | native steps/s | Python steps/s | Python overhead | worker processes steps/s "

@@ -353,14 +353,15 @@ PYBIND11_MODULE(_core, m) {
       .def(
           "step_random_native",
           [](const EnvHandle& h, int64_t steps, uint64_t seed) {
-            // The same steps as a Python loop of random actions, driven from C++: the baseline
-            // of the binding's overhead (bench/python_vector_env.py).
+            // The same steps as a Python loop of random movement actions (no STOP: episodes run
+            // to the step limit), driven from C++: the baseline of the binding's overhead
+            // (bench/python_vector_env.py).
             VectorEnv& env = h.get();
             py::gil_scoped_release release;
             Rng rng(seed);
             std::vector<int32_t> actions(static_cast<size_t>(env.numEnvs()));
             for (int64_t t = 0; t < steps; ++t) {
-              for (int32_t& a : actions) a = static_cast<int32_t>(rng.uniformInt(0, 3));
+              for (int32_t& a : actions) a = static_cast<int32_t>(rng.uniformInt(1, 3));
               env.step(actions);
             }
           },

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <set>
 #include <utility>
 
 #include "components/action.hpp"
@@ -72,6 +73,12 @@ VectorEnv::VectorEnv(const VectorEnvOptions& options)
   NavigationSetup setup = navigationSetupFor(config_);
   setup.reward = rewardSetupFor(task_, config_.reward);
   setup.observe_ended = true;
+  // Every house of a small dataset stays loaded: a training loop starts episodes all the time,
+  // and reloading a house costs more than hundreds of steps.
+  std::set<std::string> scenes;
+  for (const ObjectNavEpisode& e : dataset_.episodes) scenes.insert(e.scene_id);
+  setup.max_loaded_houses =
+      std::max(setup.max_loaded_houses, std::min(static_cast<int32_t>(scenes.size()), 16));
   if (options.policy == "none") policy_ = std::make_unique<NoPolicy>();
   if (options.clip_features) {
     if (!localizer_.clip) feature_clip_ = loadClip(config_.localizer);
