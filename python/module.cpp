@@ -325,6 +325,16 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("stepping", [](const EnvHandle& h) { return h.get().stepping(); })
       .def_property_readonly("steps", [](const EnvHandle& h) { return h.get().steps(); })
       .def(
+          "profile",
+          [](const EnvHandle& h, bool reset) {
+            VectorEnv& env = h.get();
+            std::string table = formatTimings(env.timings());
+            if (reset) env.resetTimings();
+            return table;
+          },
+          py::arg("reset") = false,
+          "The tick's per-system breakdown (calls, wall ms, items/s, share) since the last reset")
+      .def(
           "reset",
           [](const EnvHandle& h, std::optional<uint64_t> seed) {
             VectorEnv& env = h.get();

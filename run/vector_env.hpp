@@ -105,6 +105,9 @@ class VectorEnv {
   // Per env: the dataset index of the episode it runs now.
   std::span<const int64_t> currentEpisodes() const { return current_; }
   int64_t steps() const { return steps_; }
+  // The tick's per-step wall time since construction (or resetTimings), for profiling.
+  std::vector<StepTiming> timings() const { return world_->timings(); }
+  void resetTimings() { world_->resetTimings(); }
 
  private:
   EpisodeToRun draw(int32_t env);

@@ -214,6 +214,11 @@ class VectorEnv:
         """(dataset index, episode_id) of the episode env runs now."""
         return self._core.current_episode(int(env))
 
+    def profile(self, reset: bool = False) -> str:
+        """The engine's per-system breakdown of the steps so far (a table: calls, wall ms,
+        items/s, share of the tick); ``reset`` starts the next one afresh."""
+        return self._core.profile(bool(reset))
+
     def buffer_address(self, name: str) -> int:
         """The engine buffer's address, for checking that a view is not a copy."""
         return self._core.buffer_address(name)

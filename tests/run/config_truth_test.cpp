@@ -13,6 +13,7 @@
 #include "components/explore.hpp"
 #include "components/map.hpp"
 #include "components/observation.hpp"
+#include "components/reward.hpp"
 #include "run/evaluator.hpp"
 #include "run/houses.hpp"
 #include "run/world.hpp"
@@ -87,6 +88,72 @@ TEST(ConfigTruth, SuccessDistancesAndHeadlineDecideSuccess) {
     differs += r.spl != base.at(id).spl;
   }
   EXPECT_EQ(differs, cow);
+}
+
+// Every episode of the apartment with the reward system on: its result, return and visited
+// cells, by episode id.
+struct Rewarded {
+  EpisodeResult result;
+  float episode_return = 0;
+  int32_t visited = 0;
+};
+std::map<int64_t, Rewarded> evaluateWithRewards(const Config& config, RewardTask task) {
+  const testing::Apartment& a = apartment();
+  OracleLocalizer oracle;
+  NavigationSetup setup = navigationSetupFor(config);
+  setup.reward = rewardSetupFor(task, config.reward);
+  NavigationWorld world(
+      setup, [&](const std::string&) { return a.scene; }, oracle, config.categories);
+  const ObjectNavDataset dataset = a.dataset();
+  std::map<int64_t, Rewarded> results;
+  EvaluatorObserver observer;
+  observer.finished = [&](int32_t slot, const EpisodeResult& r) {
+    results[r.index] = {r, world.table().get(kEpisodeReturn)[slot],
+                        world.table().get(kVisitedCount)[slot]};
+  };
+  Evaluator(world, datasetEpisodes(dataset), {}, observer).run();
+  return results;
+}
+
+TEST(ConfigTruth, RewardValuesShapeTheReturns) {
+  // explore: the return is the count reward summed, visited cells times the cell reward (the
+  // start's own cell earns nothing) plus the step reward per step.
+  Config config = baseConfig();
+  config.reward.explore_new_cell = 0.5f;
+  config.reward.explore_step = -0.25f;
+  const std::map<int64_t, Rewarded> explore = evaluateWithRewards(config, RewardTask::kExplore);
+  ASSERT_EQ(explore.size(), 12u);
+  const std::map<int64_t, EpisodeResult> plain = evaluate(baseConfig());
+  for (const auto& [id, r] : explore) {
+    EXPECT_EQ(r.result, plain.at(id)) << "rewards change no result";
+    EXPECT_GT(r.visited, 5) << id;
+    EXPECT_NEAR(r.episode_return, 0.5f * (r.visited - 1) - 0.25f * r.result.steps, 1e-3f) << id;
+  }
+  // A smaller counting cell counts more cells on the same walks.
+  config.reward.explore_cell_m = 0.0625f;
+  const std::map<int64_t, Rewarded> finer = evaluateWithRewards(config, RewardTask::kExplore);
+  for (const auto& [id, r] : finer) EXPECT_GT(r.visited, explore.at(id).visited) << id;
+
+  // objectnav: the success reward is added at a successful end, and only there.
+  Config objectnav = baseConfig();
+  const std::map<int64_t, Rewarded> base = evaluateWithRewards(objectnav, RewardTask::kObjectNav);
+  objectnav.reward.objectnav_success = 7.0f;
+  const std::map<int64_t, Rewarded> seven = evaluateWithRewards(objectnav, RewardTask::kObjectNav);
+  int32_t successes = 0;
+  for (const auto& [id, r] : seven) {
+    const float added = r.episode_return - base.at(id).episode_return;
+    EXPECT_NEAR(added, r.result.success_cow ? 7.0f - 2.5f : 0.0f, 1e-4f) << id;
+    successes += r.result.success_cow;
+  }
+  EXPECT_GT(successes, 0);
+  // The step and progress values: with progress 0 and step -1 the return is -steps, plus 2.5
+  // for a success.
+  objectnav.reward = RewardConfig{};
+  objectnav.reward.objectnav_progress = 0.0f;
+  objectnav.reward.objectnav_step = -1.0f;
+  for (const auto& [id, r] : evaluateWithRewards(objectnav, RewardTask::kObjectNav))
+    EXPECT_NEAR(r.episode_return, -r.result.steps + (r.result.success_cow ? 2.5f : 0.0f), 1e-3f)
+        << id;
 }
 
 TEST(ConfigTruth, TurnAngleSetsTheLengthOfTheOpeningSpin) {
