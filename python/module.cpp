@@ -38,6 +38,13 @@ struct EnvHandle {
     if (!env) throw Error("VectorEnv", "is closed");
     return *env;
   }
+  // The env, for reading what a step wrote: refused while a send() is in flight (the worker
+  // thread is writing it).
+  VectorEnv& idle() const {
+    VectorEnv& e = get();
+    if (e.stepping()) throw Error("VectorEnv", "a step is in flight: recv() it first");
+    return e;
+  }
 };
 
 // A read-only numpy array of `dtype` over `data` with `shape` (C order), whose base is a capsule
@@ -105,7 +112,7 @@ uintptr_t bufferAddress(const EnvHandle& handle, const std::string& name) {
 }
 
 py::dict endedEpisode(const EnvHandle& handle, int32_t index) {
-  VectorEnv& env = handle.get();
+  VectorEnv& env = handle.idle();
   if (index < 0 || index >= env.numEnvs())
     throw Error("env", std::to_string(index) + " is not an env index");
   const EndedEpisode& e = env.ended()[static_cast<size_t>(index)];
@@ -327,7 +334,7 @@ PYBIND11_MODULE(_core, m) {
       .def(
           "profile",
           [](const EnvHandle& h, bool reset) {
-            VectorEnv& env = h.get();
+            VectorEnv& env = h.idle();
             std::string table = formatTimings(env.timings());
             if (reset) env.resetTimings();
             return table;
@@ -383,7 +390,7 @@ PYBIND11_MODULE(_core, m) {
       .def("ended", &endedEpisode, py::arg("env"))
       .def("current_episode",
            [](const EnvHandle& h, int32_t env) {
-             VectorEnv& e = h.get();
+             VectorEnv& e = h.idle();
              if (env < 0 || env >= e.numEnvs())
                throw Error("env", std::to_string(env) + " is not an env index");
              const int64_t index = e.currentEpisodes()[static_cast<size_t>(env)];

@@ -306,6 +306,10 @@ def test_async_mode_equals_sync(robothor_dataset):
     async_env.send(np.zeros(6, dtype=np.int32))
     with pytest.raises(ValueError, match="a step is in flight"):
         async_env.step(np.zeros(6, dtype=np.int32))
+    with pytest.raises(ValueError, match="a step is in flight"):
+        async_env.current_episode(0)
+    with pytest.raises(ValueError, match="a step is in flight"):
+        async_env.reset()
     async_env.close()  # waits for the step in flight
     sync_env.close()
 
