@@ -22,6 +22,7 @@
 #include "engine/config.hpp"
 #include "engine/error.hpp"
 #include "engine/rng.hpp"
+#include "io/episodes.hpp"
 #include "io/evaluation.hpp"
 #include "run/vector_env.hpp"
 
@@ -118,21 +119,12 @@ py::dict endedEpisode(const EnvHandle& handle, int32_t index) {
   const EndedEpisode& e = env.ended()[static_cast<size_t>(index)];
   const EpisodeResult& r = e.result;
   const bool headline_cow = env.config().headline_success == SuccessDefinition::kCow;
-  py::dict d;
-  d["episode_id"] = r.episode_id;
+  // The episodes.jsonl line's fields (null distances for no path), then what training adds.
+  py::dict d = py::module_::import("json").attr("loads")(toJsonLine(r));
+  // "index" keys the episode's random streams (a training draw's key, not a dataset position).
+  PyDict_DelItemString(d.ptr(), "index");
   d["episode_index"] = e.dataset_index;
-  d["scene"] = r.scene;
-  d["category"] = r.category;
   d["success"] = headline_cow ? r.success_cow : r.success_habitat;
-  d["success_cow"] = r.success_cow;
-  d["success_habitat"] = r.success_habitat;
-  d["spl"] = r.spl;
-  d["soft_spl"] = r.soft_spl;
-  d["distance_to_goal"] = r.distance_to_goal;
-  d["steps"] = r.steps;
-  d["path_length"] = r.path_length;
-  d["stopped"] = r.stopped;
-  d["failure_reason"] = std::string(toString(r.failure_reason));
   d["visited_cells"] = e.visited_cells;
   d["episode_return"] = e.episode_return;
   return d;

@@ -19,12 +19,9 @@ Space = namedtuple("Space", ["shape", "dtype", "low", "high"])
 OBSERVATIONS = ("rgb", "depth", "pose", "goal", "map", "expert_action", "clip")
 DEFAULT_OBSERVATIONS = ("rgb", "depth", "pose", "goal")
 
-# The metrics info carries for an episode that ended at a step, each with its "_" mask.
-EPISODE_KEYS = (
-    "success", "success_cow", "success_habitat", "spl", "soft_spl", "distance_to_goal", "steps",
-    "path_length", "stopped", "visited_cells", "episode_return", "episode_id", "episode_index",
-    "scene", "category", "failure_reason")
-
+# The integer fields of an ended episode's info; every other number is metres or a ratio.
+COUNT_FIELDS = ("steps", "episode_index", "visited_cells", "retargets", "goal_frontiers",
+                "map_resets")
 
 def _override_text(value: Any) -> str:
     """A value as `cow eval --set` reads it: true/false, comma-separated lists."""
@@ -161,25 +158,30 @@ class VectorEnv:
         return np.ascontiguousarray(a, dtype=np.int32)
 
     def _info(self) -> dict:
+        """The metrics of the episodes that ended at this step: the fields of their
+        episodes.jsonl lines (``cow eval``'s) plus success (the headline definition),
+        episode_index, visited_cells and episode_return, each an array over the envs with its
+        ``_key`` mask (Gymnasium's vector convention). A distance with no path is inf."""
         ended = np.flatnonzero(self._terminated | self._truncated)
         if ended.size == 0:
             return {}
-        info: dict = {}
         records = {int(i): self._core.ended(int(i)) for i in ended}
         mask = np.zeros(self.num_envs, dtype=bool)
         mask[ended] = True
-        for key in EPISODE_KEYS:
-            sample = records[int(ended[0])][key]
-            if isinstance(sample, str):
+        info: dict = {}
+        for key in records[int(ended[0])]:
+            seen = [record[key] for record in records.values()]
+            if all(isinstance(v, str) for v in seen):
                 values = np.full(self.num_envs, None, dtype=object)
-            elif isinstance(sample, bool):
+            elif all(isinstance(v, bool) for v in seen):
                 values = np.zeros(self.num_envs, dtype=bool)
-            elif isinstance(sample, int):
+            elif key in COUNT_FIELDS:
                 values = np.zeros(self.num_envs, dtype=np.int64)
-            else:
+            else:  # metres and ratios (the line writes 0.0 as 0), None for no path
                 values = np.zeros(self.num_envs, dtype=np.float64)
             for i, record in records.items():
-                values[i] = record[key]
+                value = record[key]
+                values[i] = np.inf if value is None else value
             info[key] = values
             info["_" + key] = mask.copy()
         return info
