@@ -41,7 +41,7 @@ constexpr std::string_view kLocalizerMethods[] = {"oracle", "clip-gradcam", "cli
                                                   "clip-lang"};
 constexpr std::string_view kPromptSets[] = {"openai", "vg", "simple"};
 constexpr std::string_view kPrecisions[] = {"f32", "bf16"};
-constexpr std::string_view kExplorers[] = {"fbe", "python"};
+constexpr std::string_view kExplorers[] = {"fbe", "random", "python"};
 
 // One field of Config, reached through a reference accessor so that one table drives
 // toJson, configFromJson and applyOverride alike.

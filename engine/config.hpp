@@ -102,7 +102,8 @@ struct Config {
   float failure_threshold_m = 0.1f;     // mean and std of |D_t - D_{t-1}| below: action failed
   std::vector<std::string> categories;  // goal categories of the benchmark, in its order
   LocalizerConfig localizer;
-  // The policy: fbe (frontier-based exploration, then CoW's exploit), or python (a policy
+  // The policy: fbe (frontier-based exploration, then CoW's exploit), random (random moves until
+  // the localizer fires, then the same exploit: the baseline explorer), or python (a policy
   // function cow.evaluate runs in its place).
   std::string explorer = "fbe";
   RewardConfig reward;

@@ -109,7 +109,7 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
                 hooks.policy != nullptr
                     ? "a policy function runs as explorer python, not " + config.explorer
                     : "python is the explorer of cow.evaluate (a Python policy "
-                      "function); cow eval runs fbe");
+                      "function); cow eval runs fbe or random");
   const ThreadLimit thread_limit(config.threads);
   // The localizer first: missing CLIP weights fail before anything is written.
   const bool oracle = config.localizer.method == "oracle";

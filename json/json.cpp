@@ -231,14 +231,25 @@ std::vector<double> JsonFields::numbers(const std::string& key, size_t n) const 
   return out;
 }
 
+std::vector<float> JsonFields::floats(const std::string& key, size_t n) const {
+  std::vector<float> out;
+  for (double x : numbers(key, n)) {
+    // Finite as a double can still be beyond float's range (1e55 is inf as a float).
+    if (!std::isfinite(static_cast<float>(x)))
+      fail(key, "expected " + std::to_string(n) + " finite numbers");
+    out.push_back(static_cast<float>(x));
+  }
+  return out;
+}
+
 Vec2f JsonFields::v2(const std::string& key) const {
-  const auto f = numbers(key, 2);
-  return {static_cast<float>(f[0]), static_cast<float>(f[1])};
+  const auto f = floats(key, 2);
+  return {f[0], f[1]};
 }
 
 Vec3f JsonFields::v3(const std::string& key) const {
-  const auto f = numbers(key, 3);
-  return {static_cast<float>(f[0]), static_cast<float>(f[1]), static_cast<float>(f[2])};
+  const auto f = floats(key, 3);
+  return {f[0], f[1], f[2]};
 }
 
 std::vector<std::string> JsonFields::strings(const std::string& key) const {

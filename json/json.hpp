@@ -75,6 +75,7 @@ class JsonFields {
   uint64_t u64(const std::string& key) const;  // "expected a non-negative integer"
   const Json& array(const std::string& key) const;
   std::vector<double> numbers(const std::string& key, size_t n) const;  // n finite numbers
+  std::vector<float> floats(const std::string& key, size_t n) const;    // n, finite as floats
   Vec2f v2(const std::string& key) const;
   Vec3f v3(const std::string& key) const;
   std::vector<std::string> strings(const std::string& key) const;

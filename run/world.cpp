@@ -58,6 +58,7 @@ void addTickColumns(const NavigationSetup& setup, Policy& policy,
   table.add(kActive);
   table.add(kSceneIndex);
   table.add(kGoalIndex);
+  table.add(kPolicyRng);
   addActColumns(table);
   addRenderColumns(setup.camera, table);
   addFailureCheckColumns(table);
@@ -124,8 +125,13 @@ NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loade
   checkCamera(setup_.camera);
   checkMappingConfig(setup_.mapping);
   if (policy == nullptr) {
-    COW_ASSERT(setup_.config.explorer == "fbe");  // configFromJson admits no other
-    owned_policy_ = std::make_unique<FbePolicy>(setup_.fbe, table_.capacity());
+    if (setup_.config.explorer == "fbe") {
+      owned_policy_ = std::make_unique<FbePolicy>(setup_.fbe, table_.capacity());
+    } else if (setup_.config.explorer == "random") {
+      owned_policy_ = std::make_unique<RandomExplorer>(setup_.fbe, table_.capacity());
+    } else {
+      throw Error("explorer", setup_.config.explorer + " needs its policy given to the world");
+    }
     policy = owned_policy_.get();
   }
   policy_ = policy;
@@ -211,6 +217,7 @@ void NavigationWorld::start(int32_t slot, int64_t index, const ObjectNavEpisode&
   table_.get(kLocalizerFired)[slot] = 0;
   table_.get(kAction)[slot] = kNoAction;
   resetActuationStream(table_, slot, setup_.config.seed, index);
+  table_.get(kPolicyRng)[slot] = Rng(setup_.config.seed, index, rng_streams::kPolicy);
   resetFailureCheck(table_, slot);
   resetOdometry(table_, slot, start);
   resetMap(table_, slot, start, setup_.mapping.grid);

@@ -170,10 +170,15 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
     room.type = r.str("type");
     const Json& poly = r.array("polygon");
     for (size_t k = 0; k < poly.size(); ++k) {
-      if (!poly[k].is_array() || poly[k].size() != 2 || !poly[k][0].is_number() ||
-          !poly[k][1].is_number())
+      const Json& p = poly[k];
+      // Finite as floats: 1e55 is a finite double but an infinite float.
+      const auto finite = [](const Json& x) {
+        return x.is_number() && std::isfinite(static_cast<float>(x.get<double>()));
+      };
+      if (!p.is_array() || p.size() != 2 || !finite(p[0]) || !finite(p[1]))
         r.fail(indexed("polygon", k), "expected [x, z]");
-      room.polygon.push_back({poly[k][0].get<float>(), poly[k][1].get<float>()});
+      room.polygon.push_back(
+          {static_cast<float>(p[0].get<double>()), static_cast<float>(p[1].get<double>())});
     }
     if (room.polygon.size() < 3) r.fail("polygon", "needs at least 3 points");
     room.floor_texture = r.str("floor_texture");

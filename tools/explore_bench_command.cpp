@@ -39,6 +39,7 @@ struct ExploreOptions {
   int32_t batch = 64;
   int32_t threads = 0;
   uint64_t seed = 0;
+  std::string explorer = "fbe";
   CatalogOptions catalog;
 };
 
@@ -109,6 +110,9 @@ void run(const ExploreOptions& options) {
   config.threads = options.threads;
   config.max_steps = options.steps;
   config.seed = options.seed;
+  setConfigValue(config, "explorer", options.explorer, "--explorer");
+  if (config.explorer == "python")
+    throw Error("--explorer", "python is the explorer of cow.evaluate (a Python policy function)");
   if (config.batch_size < 1) throw Error("--batch", "must be at least 1");
   const ThreadLimit thread_limit(config.threads);
   const Catalog catalog = openCatalog(options.catalog);
@@ -141,8 +145,8 @@ void run(const ExploreOptions& options) {
   setup.failure_check = false;
   const auto without_check = explore(setup, loader, starts);
 
-  std::printf("# Exploration: %d steps from %d starts per house (%s)\n\n", options.steps,
-              options.starts, config.preset.c_str());
+  std::printf("# Exploration: %d steps from %d starts per house (%s, explorer %s)\n\n",
+              options.steps, options.starts, config.preset.c_str(), config.explorer.c_str());
   std::printf(
       "| House | Visited cells, failure check | Action success (%%) | Visited cells, none | "
       "Action success (%%) |\n|---|--:|--:|--:|--:|\n");
@@ -178,6 +182,8 @@ void registerExploreBenchCommand(CLI::App& app) {
   cmd->add_option("--threads", options->threads, "Worker threads (0: all cores)")
       ->capture_default_str();
   cmd->add_option("--seed", options->seed, "Seed of the start poses and actuation noise")
+      ->capture_default_str();
+  cmd->add_option("--explorer", options->explorer, "fbe, or random (the baseline explorer)")
       ->capture_default_str();
   addCatalogOptions(*cmd, options->catalog);
   cmd->callback([options] { run(*options); });

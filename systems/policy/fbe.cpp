@@ -550,6 +550,22 @@ void FbePolicy::reset(Table& table, int32_t slot) { resetFbe(table, slot, config
 
 int64_t FbePolicy::act(Table& table) { return fbePolicySystem(config_, scratch_, table); }
 
+int64_t RandomExplorer::act(Table& table) {
+  const int64_t processed = fbe_.act(table);
+  const std::span<const int32_t> active = table.get(kActive);
+  const std::span<const int32_t> mode = table.get(kFbeMode);
+  const std::span<int32_t> action = table.get(kAction);
+  const std::span<int32_t> reset_request = table.get(kMapResetRequest);
+  const std::span<Rng> rng = table.get(kPolicyRng);
+  for (size_t s = 0; s < action.size(); ++s) {
+    if (active[s] == 0 || mode[s] == static_cast<int32_t>(FbeMode::kExploit)) continue;
+    action[s] = static_cast<int32_t>(rng[s].uniformInt(static_cast<int32_t>(Action::kMoveForward),
+                                                       static_cast<int32_t>(Action::kTurnRight)));
+    reset_request[s] = 0;
+  }
+  return processed;
+}
+
 int64_t fbePolicySystem(const FbeConfig& config, FbeScratch& scratch, Table& table) {
   FbeScratch::Impl& impl = scratch.impl();
   COW_ASSERT(static_cast<int32_t>(impl.active.size()) >= table.capacity());

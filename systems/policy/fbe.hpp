@@ -145,4 +145,20 @@ class FbePolicy final : public Policy {
   FbeScratch scratch_;
 };
 
+// The random baseline explorer: uniformly random MOVE_FORWARD, TURN_LEFT and TURN_RIGHT (from
+// kPolicyRng) until the localizer fires, then CoW's exploit exactly as FBE runs it (FBE runs on
+// every slot and its action is kept where it exploits; elsewhere its map reset requests are
+// dropped: a random walk has no plan to fail).
+class RandomExplorer final : public Policy {
+ public:
+  RandomExplorer(const FbeConfig& config, int32_t capacity) : fbe_(config, capacity) {}
+  const char* name() const override { return "random"; }
+  void addColumns(Table& table) override { fbe_.addColumns(table); }
+  void reset(Table& table, int32_t slot) override { fbe_.reset(table, slot); }
+  int64_t act(Table& table) override;
+
+ private:
+  FbePolicy fbe_;
+};
+
 }  // namespace cow

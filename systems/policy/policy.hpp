@@ -8,9 +8,15 @@
 
 #include <cstdint>
 
+#include "engine/rng.hpp"
 #include "engine/table.hpp"
 
 namespace cow {
+
+// The slot's policy stream (exploration draws), seeded by the world when an episode starts from
+// (run seed, episode id, rng_streams::kPolicy), so a policy's draws depend on neither the slot
+// nor the batch.
+inline constexpr ColumnKey<Rng> kPolicyRng{"policy_rng"};
 
 class Policy {
  public:

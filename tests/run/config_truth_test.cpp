@@ -2,6 +2,7 @@
 // (navigationSetupFor is the one place that derives them).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -154,6 +155,61 @@ TEST(ConfigTruth, RewardValuesShapeTheReturns) {
   for (const auto& [id, r] : evaluateWithRewards(objectnav, RewardTask::kObjectNav))
     EXPECT_NEAR(r.episode_return, -r.result.steps + (r.result.success_cow ? 2.5f : 0.0f), 1e-3f)
         << id;
+}
+
+TEST(ConfigTruth, RandomExplorerRoamsByItsStreamAndExploitsAsFbe) {
+  const testing::Apartment& a = apartment();
+  Config config = baseConfig();
+  config.explorer = "random";
+  // Every action of an episode, and whether FBE was exploiting when it was chosen.
+  struct Trace {
+    std::vector<int32_t> actions;
+    std::vector<int32_t> exploiting;
+  };
+  const auto run = [&](int32_t batch) {
+    Config c = config;
+    c.batch_size = batch;
+    OracleLocalizer oracle;
+    NavigationWorld world(
+        navigationSetupFor(c), [&](const std::string&) { return a.scene; }, oracle, c.categories);
+    const ObjectNavDataset dataset = a.dataset();
+    std::map<int64_t, EpisodeResult> results;
+    std::map<int64_t, Trace> traces;
+    EvaluatorObserver observer;
+    observer.ticked = [&] {
+      for (int32_t s = 0; s < world.capacity(); ++s) {
+        if (world.table().get(kActive)[s] == 0) continue;
+        Trace& t = traces[world.episodeIndex(s)];
+        t.actions.push_back(world.table().get(kAction)[s]);
+        t.exploiting.push_back(world.table().get(kFbeMode)[s] ==
+                               static_cast<int32_t>(FbeMode::kExploit));
+      }
+    };
+    observer.finished = [&](int32_t, const EpisodeResult& r) { results[r.index] = r; };
+    Evaluator(world, datasetEpisodes(dataset), {}, observer).run();
+    return std::make_pair(results, traces);
+  };
+  const auto [results, traces] = run(12);
+  ASSERT_EQ(results.size(), 12u);
+  int32_t exploited = 0, successes = 0;
+  for (const auto& [id, t] : traces) {
+    // While it explores, its actions are the episode's policy stream, draw by draw.
+    Rng stream(config.seed, id, rng_streams::kPolicy);
+    for (size_t k = 0; k < t.actions.size(); ++k) {
+      if (t.exploiting[k]) continue;
+      EXPECT_EQ(t.actions[k], stream.uniformInt(1, 3)) << "episode " << id << " step " << k;
+    }
+    exploited += std::count(t.exploiting.begin(), t.exploiting.end(), 1) > 0;
+    successes += results.at(id).success_cow;
+  }
+  EXPECT_GT(exploited, 0) << "the localizer fires and the exploit takes over";
+  EXPECT_GT(successes, 0);
+  // Not FBE: other walks, and results independent of the batch.
+  const std::map<int64_t, EpisodeResult> fbe = evaluate(baseConfig());
+  int32_t differ = 0;
+  for (const auto& [id, r] : results) differ += r.path_length != fbe.at(id).path_length;
+  EXPECT_GT(differ, 6);
+  EXPECT_EQ(run(3).first, results);
 }
 
 TEST(ConfigTruth, TurnAngleSetsTheLengthOfTheOpeningSpin) {

@@ -129,6 +129,12 @@ TEST(House, MistypedFieldIsNamed) {
   EXPECT_EQ(errorOf(inst), "house.json: field items[0].instance: expected an integer");
   const std::string root = "[1, 2]";
   EXPECT_EQ(errorOf(root), "house.json: field (root): expected an object, got array");
+  // Finite doubles beyond float's range are refused, not read as infinities (which the writer
+  // could not write back).
+  const std::string far_corner = edited([](auto& j) { j["rooms"][0]["polygon"][1][1] = 3.6e55; });
+  EXPECT_EQ(errorOf(far_corner), "house.json: field rooms[0].polygon[1]: expected [x, z]");
+  const std::string far_wall = edited([](auto& j) { j["walls"][0]["a"][0] = -1e39; });
+  EXPECT_EQ(errorOf(far_wall), "house.json: field walls[0].a: expected 2 finite numbers");
 }
 
 TEST(House, InconsistentDocumentsAreRejected) {

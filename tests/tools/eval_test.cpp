@@ -194,9 +194,10 @@ TEST_F(EvalTest, BadInputIsOneClearLine) {
       << r.err;
 
   // An explorer that does not exist, and a config value that is not available yet.
-  r = eval("no_explorer", "--explorer random");
+  r = eval("no_explorer", "--explorer walk");
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find("unknown value 'random' (known: fbe, python)"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("unknown value 'walk' (known: fbe, random, python)"), std::string::npos)
+      << r.err;
   EXPECT_FALSE(fs::exists(dir_ / "no_explorer"));
   // python is cow.evaluate's explorer: a Python function, which the command has none of.
   r = eval("python_explorer", "--explorer python");
@@ -537,6 +538,39 @@ TEST_F(EvalTest, ExploreBenchReportsVisitedCellsWithAndWithoutFailureCheck) {
     }
   }
   EXPECT_EQ(rows, 3) << r.out;
+}
+
+// The random baseline explorer in both commands: it never spins first, and a random walk does not
+// depend on failure checking (its actions are its own stream's), so both columns agree.
+TEST_F(EvalTest, RandomExplorerRunsInExploreBenchAndEval) {
+  const Result r =
+      cow("explore-bench --preset robothor-like --starts 2 --steps 40 --explorer random "
+          "--houses " +
+          (dir_ / "data" / "houses").string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("explorer random"), std::string::npos) << r.out;
+  std::istringstream table(r.out);
+  for (std::string line; std::getline(table, line);) {
+    if (line.rfind("| mean |", 0) != 0) continue;
+    std::istringstream cells(line.substr(line.find('|', 1) + 1));
+    double visited_fc = 0, success_fc = 0, visited = 0, success = 0;
+    char bar = 0;
+    cells >> visited_fc >> bar >> success_fc >> bar >> visited >> bar >> success;
+    EXPECT_GT(visited_fc, 1.0) << line;
+    EXPECT_EQ(visited_fc, visited) << line;
+    EXPECT_EQ(success_fc, success) << line;
+  }
+  const Result run = eval("random", "--explorer random --limit 4 --max-steps 60 --no-report");
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_EQ(sortedResults("random").size(), 4u);
+  EXPECT_NE(readFile(dir_ / "random" / "config.json").find("\"explorer\": \"random\""),
+            std::string::npos);
+  const Result python = cow("explore-bench --preset robothor-like --explorer python --houses " +
+                            (dir_ / "data" / "houses").string());
+  EXPECT_EQ(python.exit_code, 2);
+  EXPECT_NE(python.err.find("--explorer: python is the explorer of cow.evaluate"),
+            std::string::npos)
+      << python.err;
 }
 
 }  // namespace
