@@ -223,10 +223,7 @@ class PythonPolicy final : public Policy {
                   "must return integer actions, got dtype " + std::string(py::str(raw.dtype())));
     py::array_t<int64_t, py::array::forcecast> actions(raw);
     for (int32_t s = 0; s < batch; ++s)
-      if (actions.at(s) < 0 || actions.at(s) >= kActionCount)
-        throw Error("policy", "slot " + std::to_string(s) + ": " + std::to_string(actions.at(s)) +
-                                  " is no action (0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, "
-                                  "3 TURN_RIGHT)");
+      checkAction(actions.at(s), "policy", "slot " + std::to_string(s));
     return actions;
   }
 

@@ -50,6 +50,12 @@ CatalogPaths catalogPaths(const VectorEnvOptions& options) {
 
 }  // namespace
 
+void checkAction(int64_t action, const std::string& where, const std::string& who) {
+  if (action >= 0 && action < kActionCount) return;
+  throw Error(where, who + ": " + std::to_string(action) +
+                         " is no action (0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT)");
+}
+
 VectorEnv::VectorEnv(const VectorEnvOptions& options)
     : config_(configFor(options)), task_(options.task), order_(options.order) {
   if (options.policy != "fbe" && options.policy != "none")
@@ -173,10 +179,7 @@ void VectorEnv::checkActions(std::span<const int32_t> actions) const {
     throw Error("actions", "expected " + std::to_string(numEnvs()) +
                                " actions (one per env), got " + std::to_string(actions.size()));
   for (size_t i = 0; i < actions.size(); ++i)
-    if (actions[i] < 0 || actions[i] >= kActionCount)
-      throw Error("actions", "env " + std::to_string(i) + ": " + std::to_string(actions[i]) +
-                                 " is no action (0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, "
-                                 "3 TURN_RIGHT)");
+    checkAction(actions[i], "actions", "env " + std::to_string(i));
 }
 
 void VectorEnv::act(std::span<const int32_t> actions) {

@@ -62,6 +62,10 @@ struct EndedEpisode {
   float episode_return = 0;    // its rewards summed, the success reward included
 };
 
+// Refuses a learner's action that is no Action value: cow::Error(where, "<who>: <action> is no
+// action (0 STOP, 1 MOVE_FORWARD, ...)").
+void checkAction(int64_t action, const std::string& where, const std::string& who);
+
 class VectorEnv {
  public:
   // Loads the dataset (generating the split's built-in episodes on first use) and the localizer,

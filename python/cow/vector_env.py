@@ -153,8 +153,8 @@ class VectorEnv:
             raise ValueError(f"actions: expected an integer array, got dtype {a.dtype}")
         if a.size and (a.min() < 0 or a.max() >= len(ACTIONS)):
             bad = int(np.flatnonzero((a < 0) | (a >= len(ACTIONS)))[0])
-            raise ValueError(f"actions: env {bad}: {a[bad]} is no action "
-                             f"(0 STOP, 1 MOVE_FORWARD, 2 TURN_LEFT, 3 TURN_RIGHT)")
+            names = ", ".join(f"{i} {name}" for i, name in enumerate(ACTIONS))
+            raise ValueError(f"actions: env {bad}: {a[bad]} is no action ({names})")
         return np.ascontiguousarray(a, dtype=np.int32)
 
     def _info(self) -> dict:
