@@ -7,10 +7,10 @@ set_target_properties(cow_python PROPERTIES OUTPUT_NAME _core
 target_include_directories(cow_python PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(cow_python PRIVATE cow_io cow_run nlohmann_json::nlohmann_json)
 
-file(GLOB COW_PYTHON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cow/*.py)
+file(GLOB_RECURSE COW_PYTHON_SOURCES CONFIGURE_DEPENDS RELATIVE ${CMAKE_CURRENT_SOURCE_DIR}
+     ${CMAKE_CURRENT_SOURCE_DIR}/cow/*.py ${CMAKE_CURRENT_SOURCE_DIR}/cow/*.json)
 foreach(source ${COW_PYTHON_SOURCES})
-  get_filename_component(name ${source} NAME)
-  configure_file(${source} ${CMAKE_BINARY_DIR}/python/cow/${name} COPYONLY)
+  configure_file(${source} ${CMAKE_BINARY_DIR}/python/${source} COPYONLY)
 endforeach()
 
 # Installed where Debian's python3 looks: <prefix>/lib/python3.X/dist-packages.
@@ -18,7 +18,11 @@ set(COW_PYTHON_INSTALL_DIR
     lib/python${Python_VERSION_MAJOR}.${Python_VERSION_MINOR}/dist-packages/cow
     CACHE PATH "Where cmake --install puts the cow package (relative to the prefix)")
 install(TARGETS cow_python LIBRARY DESTINATION ${COW_PYTHON_INSTALL_DIR})
-install(FILES ${COW_PYTHON_SOURCES} DESTINATION ${COW_PYTHON_INSTALL_DIR})
+foreach(source ${COW_PYTHON_SOURCES})
+  get_filename_component(folder ${source} DIRECTORY)
+  string(REGEX REPLACE "^cow/?" "" folder "${folder}")
+  install(FILES ${source} DESTINATION ${COW_PYTHON_INSTALL_DIR}/${folder})
+endforeach()
 
 # The Python tests (pytest with Debian's python3-pytest), one ctest entry per file so that they
 # run in parallel with the rest of the suite.
