@@ -3,7 +3,7 @@
 # The generated house the benchmarks run on.
 add_library(cow_bench_scenes STATIC bench_scene.cpp)
 target_include_directories(cow_bench_scenes PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(cow_bench_scenes PUBLIC cow_scenes)
+target_link_libraries(cow_bench_scenes PUBLIC cow_scenes cow_systems)
 
 # Rendering.
 add_executable(bench_render render.cpp)
@@ -22,3 +22,7 @@ target_link_libraries(bench_eval PRIVATE cow_bench_scenes cow_io cow_run)
 add_executable(bench_clip clip.cpp)
 target_link_libraries(bench_clip PRIVATE cow_nn)
 target_include_directories(bench_clip PRIVATE ${CMAKE_SOURCE_DIR})
+
+# The learned explorer's act() per slot against FBE's.
+add_executable(bench_explorer explorer.cpp)
+target_link_libraries(bench_explorer PRIVATE cow_bench_scenes cow_run)

@@ -7,6 +7,7 @@
 #include "scenes/categories.hpp"
 #include "scenes/house_generator.hpp"
 #include "scenes/scene_builder.hpp"
+#include "systems/render.hpp"
 
 namespace cow::bench {
 
@@ -16,6 +17,15 @@ BenchHouse benchHouse(const std::string& preset, int32_t index) {
       buildScene(generateHouse(catalog, CategoryTable::load(), preset, "val", index), catalog);
   NavMesh navmesh = NavMesh::build(scene);
   return {std::move(scene), std::move(navmesh)};
+}
+
+SampledEpisodes benchEpisodes(const BenchHouse& house, const std::string& preset, int32_t count) {
+  const RenderScene visibility_scene(house.scene);
+  const VisibilityFn visible = visibilityByRays([&](Vec3f o, Vec3f d, float t_max) {
+    return firstHitInstance(visibility_scene, o, d, t_max);
+  });
+  return sampleEpisodes(house.scene, house.navmesh, house.scene.name, presetCategories(preset),
+                        visible, count, 1);
 }
 
 std::vector<Pose> benchPoses(const NavMesh& navmesh, int32_t count, uint64_t seed) {

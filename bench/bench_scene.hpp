@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "components/pose.hpp"
+#include "scenes/episodes.hpp"
 #include "scenes/navmesh.hpp"
 #include "scenes/scene.hpp"
 
@@ -21,5 +22,9 @@ BenchHouse benchHouse(const std::string& preset = "habitat-like", int32_t index 
 
 // `count` navigable poses on the house's largest island with uniform yaw, from a fixed seed.
 std::vector<Pose> benchPoses(const NavMesh& navmesh, int32_t count, uint64_t seed = 7);
+
+// `count` ObjectNav episodes of the preset's categories in the house (goals seen by ray casting),
+// from a fixed seed.
+SampledEpisodes benchEpisodes(const BenchHouse& house, const std::string& preset, int32_t count);
 
 }  // namespace cow::bench

@@ -52,12 +52,7 @@ int main(int argc, char** argv) {
   }
   const std::string preset = "habitat-like";
   const bench::BenchHouse house = bench::benchHouse(preset, 0);
-  const RenderScene visibility_scene(house.scene);
-  const VisibilityFn visible = visibilityByRays([&](Vec3f o, Vec3f d, float t_max) {
-    return firstHitInstance(visibility_scene, o, d, t_max);
-  });
-  const SampledEpisodes sampled = sampleEpisodes(house.scene, house.navmesh, house.scene.name,
-                                                 presetCategories(preset), visible, 1024, 1);
+  const SampledEpisodes sampled = bench::benchEpisodes(house, preset, 1024);
   const std::vector<ObjectNavEpisode>& episodes = sampled.episodes;
   std::printf("{\"bench\":\"eval_setup\",\"house\":\"%s\",\"episodes\":%zu}\n",
               house.scene.name.c_str(), episodes.size());

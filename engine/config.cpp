@@ -42,6 +42,8 @@ constexpr std::string_view kLocalizerMethods[] = {"oracle", "clip-gradcam", "cli
 constexpr std::string_view kPromptSets[] = {"openai", "vg", "simple"};
 constexpr std::string_view kPrecisions[] = {"f32", "bf16"};
 constexpr std::string_view kExplorers[] = {"fbe", "random", "python"};
+// learned:FILE, the network file cow.learn.export writes.
+constexpr std::string_view kExplorerPrefixes[] = {"learned:"};
 
 // One field of Config, reached through a reference accessor so that one table drives
 // toJson, configFromJson and applyOverride alike.
@@ -63,7 +65,9 @@ struct BoolField {
 };
 struct StringField {
   std::string& (*ref)(Config&);
-  std::span<const std::string_view> allowed;  // empty: anything
+  std::span<const std::string_view> allowed;  // empty (and no prefixes): anything
+  // Also allowed: one of these followed by a non-empty FILE (listed as "<prefix>FILE").
+  std::span<const std::string_view> prefixes = {};
 };
 struct EnumField {
   int32_t (*get)(const Config&);
@@ -131,7 +135,8 @@ const std::vector<Field>& fields() {
        FloatField{[](Config& c) -> float& { return c.failure_threshold_m; }, 0, 10, false}},
       {"categories",
        ListField{[](Config& c) -> std::vector<std::string>& { return c.categories; }}},
-      {"explorer", StringField{[](Config& c) -> std::string& { return c.explorer; }, kExplorers}},
+      {"explorer", StringField{[](Config& c) -> std::string& { return c.explorer; }, kExplorers,
+                               kExplorerPrefixes}},
       {"localizer.method", StringField{[](Config& c) -> std::string& { return c.localizer.method; },
                                        kLocalizerMethods}},
       {"localizer.prompts",
@@ -264,9 +269,14 @@ void setField(const Field& f, Config& c, const json& v) {
         } else if constexpr (std::is_same_v<K, StringField>) {
           if (!v.is_string()) throw FieldError{"expected a string, got " + describe(v)};
           const std::string s = v.get<std::string>();
-          bool ok = k.allowed.empty();
+          bool ok = k.allowed.empty() && k.prefixes.empty();
           for (std::string_view a : k.allowed) ok = ok || a == s;
-          if (!ok) throw FieldError{"unknown value '" + s + "' (known: " + join(k.allowed) + ")"};
+          std::string known = join(k.allowed);
+          for (std::string_view p : k.prefixes) {
+            ok = ok || (s.size() > p.size() && s.starts_with(p));
+            known += (known.empty() ? "" : ", ") + std::string(p) + "FILE";
+          }
+          if (!ok) throw FieldError{"unknown value '" + s + "' (known: " + known + ")"};
           k.ref(c) = s;
         } else if constexpr (std::is_same_v<K, EnumField>) {
           if (!v.is_string()) throw FieldError{"expected a string, got " + describe(v)};

@@ -103,8 +103,9 @@ struct Config {
   std::vector<std::string> categories;  // goal categories of the benchmark, in its order
   LocalizerConfig localizer;
   // The policy: fbe (frontier-based exploration, then CoW's exploit), random (random moves until
-  // the localizer fires, then the same exploit: the baseline explorer), or python (a policy
-  // function cow.evaluate runs in its place).
+  // the localizer fires, then the same exploit: the baseline explorer), learned:FILE (the
+  // network cow.learn.export wrote to FILE until the localizer fires, then the same exploit), or
+  // python (a policy function cow.evaluate runs in its place).
   std::string explorer = "fbe";
   RewardConfig reward;
 

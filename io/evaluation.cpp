@@ -109,7 +109,7 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
                 hooks.policy != nullptr
                     ? "a policy function runs as explorer python, not " + config.explorer
                     : "python is the explorer of cow.evaluate (a Python policy "
-                      "function); cow eval runs fbe or random");
+                      "function); cow eval runs fbe, random or learned:FILE");
   const ThreadLimit thread_limit(config.threads);
   // The localizer first: missing CLIP weights fail before anything is written.
   const bool oracle = config.localizer.method == "oracle";
@@ -129,6 +129,12 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
   // No more slots than episodes: results do not depend on the batch, memory does.
   config.batch_size = static_cast<int32_t>(
       std::min<int64_t>(config.batch_size, std::max<size_t>(dataset.episodes.size(), 1)));
+
+  // The explorer before anything is written: a bad network file ends the run here.
+  const NavigationSetup setup = navigationSetupFor(config);
+  std::unique_ptr<Policy> explorer;
+  if (hooks.policy == nullptr) explorer = makeExplorer(setup, config.batch_size);
+  Policy& policy = hooks.policy != nullptr ? *hooks.policy : *explorer;
 
   const std::set<int64_t> video_ids = videoEpisodes(options, dataset);
   const fs::path run_dir = options.out;
@@ -165,8 +171,7 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
   for (const EpisodeResult& r : results) done_ids.push_back(r.index);
 
   HouseLoader loader = houseLoaderFor(houses_dir, catalog);
-  NavigationSetup setup = navigationSetupFor(config);
-  NavigationWorld world(setup, loader, *loaded.localizer, config.categories, hooks.policy);
+  NavigationWorld world(setup, loader, *loaded.localizer, config.categories, &policy);
   const SuccessDefinition headline = setup.headline;
   VideoConfig video_config;
   video_config.dir = run_dir / "videos";

@@ -25,6 +25,7 @@
 #include "io/episodes.hpp"
 #include "io/evaluation.hpp"
 #include "run/vector_env.hpp"
+#include "systems/policy/learned.hpp"
 
 namespace py = pybind11;
 
@@ -238,6 +239,84 @@ std::span<const int32_t> actionSpan(const py::array_t<int32_t, py::array::c_styl
   return {actions.data(), static_cast<size_t>(actions.shape(0))};
 }
 
+// The learned explorer's network as the engine runs it (systems/policy/learned.hpp), for checking
+// it against torch and for running it outside the tick.
+struct ExplorerNetworkHandle {
+  ExplorerNetwork network;
+  ExplorerScratch scratch;
+  explicit ExplorerNetworkHandle(const std::string& path)
+      : network(ExplorerNetwork::load(path)), scratch(network) {}
+};
+
+std::string shapeOf(const py::array& a) {
+  std::string text = "(";
+  for (py::ssize_t d = 0; d < a.ndim(); ++d)
+    text += (d > 0 ? ", " : "") + std::to_string(a.shape(d));
+  return text + (a.ndim() == 1 ? ",)" : ")");
+}
+
+using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
+
+// One tick for N slots: (logits [N, 3], value [N], new hidden [N, hidden]); at an episode start
+// the slot's hidden state and previous action count as none.
+py::tuple explorerStep(
+    ExplorerNetworkHandle& h, const FloatArray& observation,
+    const py::array_t<int32_t, py::array::c_style | py::array::forcecast>& previous,
+    const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& start,
+    const FloatArray& hidden) {
+  const ExplorerNetworkConfig& c = h.network.config();
+  const bool depth = c.backbone == ExplorerBackbone::kDepthCnn;
+  if (observation.ndim() < 1) throw Error("observation", "expected an array with a batch axis");
+  const py::ssize_t n = observation.shape(0);
+  if (depth ? observation.ndim() != 3 || observation.shape(1) < 1 || observation.shape(2) < 1
+            : observation.ndim() != 2 || observation.shape(1) != c.clip_dim)
+    throw Error("observation", std::string(depth ? "expected depth [N, H, W]"
+                                                 : "expected CLIP features [N, " +
+                                                       std::to_string(c.clip_dim) + "]") +
+                                   ", got shape " + shapeOf(observation));
+  const auto expect = [n](const py::array& a, const char* name, py::ssize_t width) {
+    const bool ok = width == 0 ? a.ndim() == 1 && a.shape(0) == n
+                               : a.ndim() == 2 && a.shape(0) == n && a.shape(1) == width;
+    if (!ok)
+      throw Error(name, "expected shape (" + std::to_string(n) +
+                            (width == 0 ? ",)" : ", " + std::to_string(width) + ")") + ", got " +
+                            shapeOf(a));
+  };
+  expect(previous, "previous_action", 0);
+  expect(start, "episode_start", 0);
+  expect(hidden, "hidden", c.hidden);
+  for (py::ssize_t i = 0; i < n; ++i)
+    if (previous.at(i) < -1 || previous.at(i) >= kExplorerPreviousActions)
+      throw Error("previous_action", "slot " + std::to_string(i) + ": " +
+                                         std::to_string(previous.at(i)) +
+                                         " is not an action (-1: none)");
+  FloatArray logits({n, static_cast<py::ssize_t>(kExplorerActions.size())});
+  FloatArray value({n});
+  FloatArray next({n, static_cast<py::ssize_t>(c.hidden)});  // updated in place slot by slot
+  std::copy(hidden.data(), hidden.data() + hidden.size(), next.mutable_data());
+  const size_t per_slot = static_cast<size_t>(observation.size() / std::max<py::ssize_t>(n, 1));
+  ExplorerObservation frame;
+  if (depth) {
+    frame.height = static_cast<int32_t>(observation.shape(1));
+    frame.width = static_cast<int32_t>(observation.shape(2));
+  }
+  {
+    py::gil_scoped_release release;
+    for (py::ssize_t i = 0; i < n; ++i) {
+      const auto slot = static_cast<size_t>(i);
+      frame.values = {observation.data() + slot * per_slot, per_slot};
+      std::span<float> state(next.mutable_data() + slot * c.hidden, static_cast<size_t>(c.hidden));
+      const bool first = start.data()[i] != 0;
+      if (first) std::fill(state.begin(), state.end(), 0.0f);
+      const ExplorerOutput out =
+          h.network.step(frame, first ? kNoAction : previous.data()[i], state, h.scratch);
+      std::copy(out.logits.begin(), out.logits.end(), logits.mutable_data() + slot * 3);
+      value.mutable_data()[i] = out.value;
+    }
+  }
+  return py::make_tuple(logits, value, next);
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_core, m) {
@@ -279,6 +358,18 @@ PYBIND11_MODULE(_core, m) {
       py::arg("houses"), py::arg("out"), py::arg("localizer"), py::arg("batch"), py::arg("threads"),
       py::arg("max_steps"), py::arg("limit"), py::arg("resume"), py::arg("report"),
       py::arg("video"), py::arg("video_ids"), py::arg("overrides"), py::arg("furniture_dir"));
+
+  py::class_<ExplorerNetworkHandle>(m, "ExplorerNetwork")
+      .def(py::init<const std::string&>(), py::arg("path"))
+      .def("step", &explorerStep, py::arg("observation"), py::arg("previous_action"),
+           py::arg("episode_start"), py::arg("hidden"),
+           "One tick for N slots: observation float32 depth [N, H, W] metres (depth-cnn) or CLIP "
+           "features [N, clip_dim]; previous_action int32 [N] (-1: none); episode_start bool "
+           "[N]; hidden float32 [N, hidden] -> (logits [N, 3], value [N], new hidden)")
+      .def_property_readonly("config_json",
+                             [](const ExplorerNetworkHandle& h) { return h.network.configJson(); })
+      .def_property_readonly("hidden_size",
+                             [](const ExplorerNetworkHandle& h) { return h.network.hiddenSize(); });
 
   py::class_<EnvHandle>(m, "VectorEnvCore")
       .def(py::init([](const std::string& preset, const std::string& split, int32_t num_envs,

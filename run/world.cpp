@@ -6,6 +6,8 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <memory>
+#include <string_view>
 
 #include "components/actuation.hpp"
 #include "components/episode.hpp"
@@ -112,6 +114,16 @@ void checkTableFits(int64_t bytes_per_slot, int32_t slots) {
 
 }  // namespace
 
+std::unique_ptr<Policy> makeExplorer(const NavigationSetup& setup, int32_t capacity) {
+  const std::string& explorer = setup.config.explorer;
+  constexpr std::string_view kLearned = "learned:";
+  if (explorer == "fbe") return std::make_unique<FbePolicy>(setup.fbe, capacity);
+  if (explorer == "random") return std::make_unique<RandomExplorer>(setup.fbe, capacity);
+  if (explorer.starts_with(kLearned))
+    return std::make_unique<LearnedExplorer>(explorer.substr(kLearned.size()), setup.fbe, capacity);
+  throw Error("explorer", explorer + " needs its policy given to the world");
+}
+
 NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loader,
                                  Localizer& localizer, std::vector<std::string> goals,
                                  Policy* policy, ClipFeatureSystem* clip_features)
@@ -125,13 +137,7 @@ NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loade
   checkCamera(setup_.camera);
   checkMappingConfig(setup_.mapping);
   if (policy == nullptr) {
-    if (setup_.config.explorer == "fbe") {
-      owned_policy_ = std::make_unique<FbePolicy>(setup_.fbe, table_.capacity());
-    } else if (setup_.config.explorer == "random") {
-      owned_policy_ = std::make_unique<RandomExplorer>(setup_.fbe, table_.capacity());
-    } else {
-      throw Error("explorer", setup_.config.explorer + " needs its policy given to the world");
-    }
+    owned_policy_ = makeExplorer(setup_, table_.capacity());
     policy = owned_policy_.get();
   }
   policy_ = policy;

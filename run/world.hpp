@@ -26,6 +26,7 @@
 #include "systems/mapping.hpp"
 #include "systems/metrics.hpp"
 #include "systems/policy/fbe.hpp"
+#include "systems/policy/learned.hpp"
 #include "systems/policy/policy.hpp"
 #include "systems/render.hpp"
 #include "systems/reward.hpp"
@@ -64,10 +65,15 @@ struct NavigationSetup {
 // checking stays on.
 NavigationSetup navigationSetupFor(const Config& config);
 
+// The explorer setup.config.explorer names (fbe, random, learned:FILE) for `capacity` slots;
+// cow::Error for python (a function only its caller has) and for a bad network file.
+std::unique_ptr<Policy> makeExplorer(const NavigationSetup& setup, int32_t capacity);
+
 class NavigationWorld {
  public:
   // `goals` are the goal texts episodes may name (kGoalIndex indexes them).
-  // `policy`: the explorer to run; nullptr: the one setup.config.explorer names (FBE), owned.
+  // `policy`: the explorer to run; nullptr: the one setup.config.explorer names (makeExplorer),
+  // owned.
   // `clip_features`: when given, the agent half also writes every new frame's CLIP image
   // features (kClipFeatures) for a learner; it must outlive the world.
   NavigationWorld(const NavigationSetup& setup, HouseLoader loader, Localizer& localizer,

@@ -45,8 +45,9 @@ void registerEvalCommand(CLI::App& app) {
                   "oracle (ground truth), clip-gradcam, clip-patch or clip-lang")
       ->capture_default_str();
   cmd->add_option("--explorer", options->explorer,
-                  "fbe, or random (random moves until the localizer fires, then the same "
-                  "exploit); python is cow.evaluate's (a Python policy function)")
+                  "fbe, random (random moves until the localizer fires, then the same "
+                  "exploit) or learned:FILE (the network cow.learn.export wrote to FILE, then "
+                  "the same exploit); python is cow.evaluate's (a Python policy function)")
       ->capture_default_str();
   cmd->add_option("--batch", options->batch, "Episodes stepped together")->capture_default_str();
   cmd->add_option("--threads", options->threads, "Worker threads (0: all cores)")

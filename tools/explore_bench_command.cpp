@@ -59,9 +59,9 @@ struct Outcome {
 };
 
 std::map<std::string, Outcome> explore(const NavigationSetup& setup, const HouseLoader& loader,
-                                       const std::vector<StartPose>& starts) {
+                                       const std::vector<StartPose>& starts, Policy& explorer) {
   OracleLocalizer never_fires;
-  NavigationWorld world(setup, loader, never_fires, {kNoGoal});
+  NavigationWorld world(setup, loader, never_fires, {kNoGoal}, &explorer);
   std::vector<ObjectNavEpisode> episodes(starts.size());
   std::vector<EpisodeToRun> runs;
   for (size_t i = 0; i < starts.size(); ++i) {
@@ -115,6 +115,10 @@ void run(const ExploreOptions& options) {
     throw Error("--explorer", "python is the explorer of cow.evaluate (a Python policy function)");
   if (config.batch_size < 1) throw Error("--batch", "must be at least 1");
   const ThreadLimit thread_limit(config.threads);
+  // Before any house is loaded: a bad network file ends the run here. Both runs share it (a
+  // policy keeps nothing between episodes).
+  const std::unique_ptr<Policy> explorer =
+      makeExplorer(navigationSetupFor(config), config.batch_size);
   const Catalog catalog = openCatalog(options.catalog);
   const fs::path houses_dir = options.houses.empty()
                                   ? defaultBenchmark(catalog, options.preset).houses
@@ -141,9 +145,9 @@ void run(const ExploreOptions& options) {
 
   NavigationSetup setup = navigationSetupFor(config);
   setup.failure_check = true;
-  const auto with_check = explore(setup, loader, starts);
+  const auto with_check = explore(setup, loader, starts, *explorer);
   setup.failure_check = false;
-  const auto without_check = explore(setup, loader, starts);
+  const auto without_check = explore(setup, loader, starts, *explorer);
 
   std::printf("# Exploration: %d steps from %d starts per house (%s, explorer %s)\n\n",
               options.steps, options.starts, config.preset.c_str(), config.explorer.c_str());
@@ -183,7 +187,9 @@ void registerExploreBenchCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--seed", options->seed, "Seed of the start poses and actuation noise")
       ->capture_default_str();
-  cmd->add_option("--explorer", options->explorer, "fbe, or random (the baseline explorer)")
+  cmd->add_option("--explorer", options->explorer,
+                  "fbe, random (the baseline explorer) or learned:FILE (the network "
+                  "cow.learn.export wrote to FILE)")
       ->capture_default_str();
   addCatalogOptions(*cmd, options->catalog);
   cmd->callback([options] { run(*options); });

@@ -226,6 +226,16 @@ def test_resume_after_kill_equals_an_uninterrupted_run(tmp_path, robothor_datase
     assert _log(whole) == _log(cut)
     assert (cut / "training.html").read_text().count("<svg") == len(
         __import__("cow.learn.curves").learn.curves.CHARTS)
+    # Exporting the last checkpoint gives the file the run wrote at its end, byte for byte.
+    exported = tmp_path / "exported.safetensors"
+    subprocess.run([sys.executable, "-m", "cow.learn", "export", str(cut / "checkpoint.pt"),
+                    str(exported)], env=_env(), check=True)
+    assert exported.read_bytes() == (cut / "explorer.safetensors").read_bytes()
+    bad_log = tmp_path / "bad.jsonl"
+    bad_log.write_text('{"update": 1}\nnot json\n')
+    result = subprocess.run([sys.executable, "-m", "cow.learn", "curves", str(bad_log),
+                             str(tmp_path / "x.html")], env=_env(), capture_output=True, text=True)
+    assert result.returncode == 2 and f"{bad_log}:2: not a JSON line" in result.stderr
     # Resuming with another config is refused (one line, exit 2).
     result = subprocess.run(_train_command(cut, robothor_dataset, "--resume", "--set",
                                            "ppo.lr=0.1"), env=_env(), capture_output=True,

@@ -29,6 +29,7 @@ target_sources(cow_systems_tests PRIVATE
 target_sources(cow_systems_tests PRIVATE
   policy/astar_test.cpp
   policy/fbe_test.cpp
+  policy/learned_test.cpp
 )
 
 # Metrics and training rewards.

@@ -196,7 +196,7 @@ TEST_F(EvalTest, BadInputIsOneClearLine) {
   // An explorer that does not exist, and a config value that is not available yet.
   r = eval("no_explorer", "--explorer walk");
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find("unknown value 'walk' (known: fbe, random, python)"), std::string::npos)
+  EXPECT_NE(r.err.find("unknown value 'walk' (known: fbe, random, python, learned:FILE)"), std::string::npos)
       << r.err;
   EXPECT_FALSE(fs::exists(dir_ / "no_explorer"));
   // python is cow.evaluate's explorer: a Python function, which the command has none of.

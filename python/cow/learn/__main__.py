@@ -3,49 +3,50 @@
 import argparse
 import sys
 
+USAGE = "usage: python3 -m cow.learn {train,export,curves} ..."
 
-def _export(argv) -> int:
-    parser = argparse.ArgumentParser(prog="python3 -m cow.learn export",
-                                     description="Write a checkpoint's policy for the engine.")
-    parser.add_argument("checkpoint", help="a training checkpoint (checkpoint.pt)")
-    parser.add_argument("out", help="the .safetensors file to write")
-    args = parser.parse_args(argv)
+
+def _export(checkpoint, out):
     from cow.learn.train import export_checkpoint
-
-    try:
-        export_checkpoint(args.checkpoint, args.out)
-    except (OSError, ValueError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    return 0
+    export_checkpoint(checkpoint, out)
 
 
-def _curves(argv) -> int:
-    parser = argparse.ArgumentParser(prog="python3 -m cow.learn curves",
-                                     description="Draw a training log as an HTML page.")
-    parser.add_argument("log", help="log.jsonl of a training run")
-    parser.add_argument("out", help="the .html file to write")
-    args = parser.parse_args(argv)
+def _curves(log, out):
     from cow.learn import curves
+    curves.write_page(log, out)
 
-    try:
-        curves.write_page(args.log, args.out)
-    except (OSError, ValueError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    return 0
+
+# command: (description, (argument, help) pairs, function of the arguments)
+FILE_COMMANDS = {
+    "export": ("Write a checkpoint's policy for the engine.",
+               (("checkpoint", "a training checkpoint (checkpoint.pt)"),
+                ("out", "the .safetensors file to write")), _export),
+    "curves": ("Draw a training log as an HTML page.",
+               (("log", "log.jsonl of a training run"), ("out", "the .html file to write")),
+               _curves),
+}
 
 
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    commands = {"train": None, "export": _export, "curves": _curves}
-    if not argv or argv[0] not in commands:
-        print("usage: python3 -m cow.learn {train,export,curves} ...", file=sys.stderr)
-        return 2
-    if argv[0] == "train":
+    if argv and argv[0] == "train":
         from cow.learn.train import main as train_main
         return train_main(argv[1:])
-    return commands[argv[0]](argv[1:])
+    if not argv or argv[0] not in FILE_COMMANDS:
+        print(USAGE, file=sys.stderr)
+        return 2
+    description, arguments, function = FILE_COMMANDS[argv[0]]
+    parser = argparse.ArgumentParser(prog=f"python3 -m cow.learn {argv[0]}",
+                                     description=description)
+    for name, text in arguments:
+        parser.add_argument(name, help=text)
+    args = parser.parse_args(argv[1:])
+    try:
+        function(*(getattr(args, name) for name, _ in arguments))
+    except (OSError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
 
 
 if __name__ == "__main__":

@@ -1,0 +1,215 @@
+"""The engine's learned explorer network (cow._core.ExplorerNetwork, the one the tick runs) against
+the torch reference (cow.learn.network) on the file cow.learn.export writes, and its bad files."""
+
+import json
+import subprocess
+
+import numpy as np
+import pytest
+import torch
+
+import cow
+from cow import _core
+from cow.learn.export import export_network, write_safetensors
+from cow.learn.network import ExplorerNetwork, preprocess_depth
+from conftest import COW
+
+STEPS, SLOTS = 20, 3
+RESTART = (1, 10)  # (slot, step): an episode starts there mid-sequence
+TOLERANCE = 1e-5
+
+
+def make_network(config=None, seed=0):
+    """A seeded network with non-zero biases, and an actor scaled so its logits are not ~0."""
+    torch.manual_seed(seed)
+    net = ExplorerNetwork(config)
+    with torch.no_grad():
+        for name, p in net.named_parameters():
+            if "bias" in name:
+                p.normal_(0.0, 0.1)
+        net.actor.weight.mul_(100.0)
+    return net.eval()
+
+
+def recorded_depth(robothor_dataset):
+    """STEPS frames of SLOTS envs at 80 x 60 under random moves, and the actions taken."""
+    episodes, houses = robothor_dataset
+    env = cow.VectorEnv("robothor-like", num_envs=SLOTS, episodes=episodes, houses=houses,
+                        width=80, height=60, observations=("depth",), policy="none", copy=True)
+    obs, _ = env.reset(seed=3)
+    rng = np.random.default_rng(5)
+    frames, actions = [], []
+    for _ in range(STEPS):
+        frames.append(np.array(obs["depth"], dtype=np.float32))
+        action = rng.integers(1, 4, size=SLOTS).astype(np.int32)
+        actions.append(action)
+        obs, *_ = env.step(action)
+    env.close()
+    return np.stack(frames), np.stack(actions)
+
+
+def sequence_inputs(actions):
+    """Per step: the previous action (-1 at the start) and the episode-start flags."""
+    previous = np.full((STEPS, SLOTS), -1, dtype=np.int32)
+    previous[1:] = actions[:-1]
+    start = np.zeros((STEPS, SLOTS), dtype=bool)
+    start[0] = True
+    start[RESTART[1], RESTART[0]] = True
+    return previous, start
+
+
+def compare(net, engine, observations, previous, start, torch_input):
+    hidden_engine = np.zeros((SLOTS, engine.hidden_size), dtype=np.float32)
+    hidden_torch = torch.zeros(SLOTS, engine.hidden_size)
+    worst = 0.0
+    for t in range(len(observations)):
+        logits, value, hidden_engine = engine.step(observations[t], previous[t], start[t],
+                                                   hidden_engine)
+        assert logits.shape == (SLOTS, 3) and value.shape == (SLOTS,)
+        assert logits.dtype == np.float32 and hidden_engine.dtype == np.float32
+        with torch.no_grad():
+            ref_logits, ref_value, hidden_torch = net.step(
+                torch_input(observations[t]), torch.from_numpy(previous[t]).long(),
+                torch.from_numpy(start[t]), hidden_torch)
+        for got, want in ((logits, ref_logits), (value, ref_value),
+                          (hidden_engine, hidden_torch)):
+            np.testing.assert_allclose(got, want.numpy(), rtol=0, atol=TOLERANCE,
+                                       err_msg=f"step {t}")
+            worst = max(worst, float(np.abs(got - want.numpy()).max()))
+    return worst
+
+
+def test_depth_cnn_matches_torch(robothor_dataset, tmp_path):
+    net = make_network()
+    path = tmp_path / "explorer.safetensors"
+    export_network(net, path, metadata={"trained": "not at all"})
+    engine = _core.ExplorerNetwork(str(path))
+    assert json.loads(engine.config_json) == net.config
+    assert engine.hidden_size == net.config["hidden"]
+    frames, actions = recorded_depth(robothor_dataset)
+    assert frames.max() > 0
+    previous, start = sequence_inputs(actions)
+    c = net.config
+
+    def torch_input(depth):
+        return torch.from_numpy(preprocess_depth(depth, c["input_size"], c["depth_max_m"]))
+
+    compare(net, engine, frames, previous, start, torch_input)
+
+
+def test_depth_cnn_other_shapes_match_torch(tmp_path):
+    # Two convolutions on a 40 x 40 input from 33 x 57 frames with out-of-range values.
+    config = {"input_size": 40, "conv": [[8, 5, 3], [4, 3, 2]], "fc": 32, "hidden": 16,
+              "depth_max_m": 3.0}
+    net = make_network(config, seed=1)
+    path = tmp_path / "small.safetensors"
+    export_network(net, path)
+    engine = _core.ExplorerNetwork(str(path))
+    rng = np.random.default_rng(2)
+    frames = rng.uniform(-1.0, 6.0, size=(STEPS, SLOTS, 33, 57)).astype(np.float32)
+    actions = rng.integers(0, 4, size=(STEPS, SLOTS)).astype(np.int32)
+    previous, start = sequence_inputs(actions)
+    compare(net, engine, frames, previous, start,
+            lambda d: torch.from_numpy(preprocess_depth(d, 40, 3.0)))
+
+
+def test_clip_backbone_matches_torch(tmp_path):
+    net = make_network({"backbone": "clip", "clip_dim": 64, "fc": 48, "hidden": 32}, seed=2)
+    path = tmp_path / "clip.safetensors"
+    export_network(net, path)
+    engine = _core.ExplorerNetwork(str(path))
+    rng = np.random.default_rng(3)
+    features = rng.normal(size=(STEPS, SLOTS, 64)).astype(np.float32)
+    features /= np.linalg.norm(features, axis=2, keepdims=True)
+    actions = rng.integers(1, 4, size=(STEPS, SLOTS)).astype(np.int32)
+    previous, start = sequence_inputs(actions)
+    compare(net, engine, features, previous, start, torch.from_numpy)
+    with pytest.raises(ValueError, match=r"CLIP features \[N, 64\]"):
+        engine.step(features[0][:, :10], previous[0], start[0], np.zeros((SLOTS, 32), np.float32))
+
+
+def test_bad_inputs_raise_value_error(tmp_path):
+    path = tmp_path / "explorer.safetensors"
+    export_network(make_network({"fc": 16, "hidden": 8}), path)
+    engine = _core.ExplorerNetwork(str(path))
+    depth = np.ones((2, 30, 40), np.float32)
+    previous = np.full(2, -1, np.int32)
+    start = np.ones(2, bool)
+    hidden = np.zeros((2, 8), np.float32)
+    with pytest.raises(ValueError, match=r"hidden: expected shape \(2, 8\)"):
+        engine.step(depth, previous, start, np.zeros((2, 9), np.float32))
+    with pytest.raises(ValueError, match=r"observation: expected depth \[N, H, W\]"):
+        engine.step(depth[0], previous, start, hidden)
+    with pytest.raises(ValueError, match=r"previous_action: expected shape \(2,\)"):
+        engine.step(depth, previous[:1], start, hidden)
+    with pytest.raises(ValueError, match="is not an action"):
+        engine.step(depth, np.array([4, 0], np.int32), start, hidden)
+    logits, value, new_hidden = engine.step(depth, previous, start, hidden)
+    assert np.isfinite(logits).all() and np.isfinite(value).all() and new_hidden.shape == (2, 8)
+
+
+def truncated_file(tmp_path):
+    good = tmp_path / "good.safetensors"
+    export_network(make_network({"fc": 16, "hidden": 8}), good)
+    bad = tmp_path / "truncated.safetensors"
+    bad.write_bytes(good.read_bytes()[:-100])
+    return bad
+
+
+def wrong_shape_file(tmp_path):
+    net = make_network({"fc": 16, "hidden": 8})
+    tensors = {k: v.detach().numpy() for k, v in net.engine_state_dict().items()}
+    tensors["fc.weight"] = tensors["fc.weight"][:, :-1]
+    bad = tmp_path / "wrong_shape.safetensors"
+    write_safetensors(bad, tensors, {"cow_explorer": json.dumps(net.config)})
+    return bad
+
+
+def test_bad_files_raise_value_error(tmp_path):
+    with pytest.raises(ValueError, match="truncated.safetensors"):
+        _core.ExplorerNetwork(str(truncated_file(tmp_path)))
+    with pytest.raises(ValueError, match=r"tensor 'fc.weight': expected shape \[16, 512\], "
+                                         r"found \[16, 511\]"):
+        _core.ExplorerNetwork(str(wrong_shape_file(tmp_path)))
+    with pytest.raises(ValueError, match="file not found"):
+        _core.ExplorerNetwork(str(tmp_path / "missing.safetensors"))
+
+
+@pytest.mark.parametrize("command", ["eval", "explore-bench"])
+def test_commands_refuse_a_bad_network_file(robothor_dataset, tmp_path, command):
+    episodes, houses = robothor_dataset
+    for bad in (truncated_file(tmp_path), wrong_shape_file(tmp_path)):
+        if command == "eval":
+            args = ["eval", "--preset", "robothor-like", "--episodes", episodes, "--houses",
+                    houses, "--limit", "1", "--max-steps", "5", "--no-report", "--out",
+                    str(tmp_path / "run")]
+        else:
+            args = ["explore-bench", "--preset", "robothor-like", "--houses", houses,
+                    "--starts", "1", "--steps", "5"]
+        result = subprocess.run([str(COW), *args, "--explorer", f"learned:{bad}"],
+                                capture_output=True, text=True)
+        assert result.returncode == 2, result.stderr
+        lines = result.stderr.strip().splitlines()
+        assert len(lines) == 1 and str(bad) in lines[0], result.stderr
+        assert not (tmp_path / "run").exists()
+
+
+def test_commands_run_a_network(robothor_dataset, tmp_path):
+    episodes, houses = robothor_dataset
+    path = tmp_path / "explorer.safetensors"
+    export_network(make_network(), path)
+    result = subprocess.run(
+        [str(COW), "eval", "--preset", "robothor-like", "--episodes", episodes, "--houses",
+         houses, "--limit", "2", "--max-steps", "15", "--no-report", "--out",
+         str(tmp_path / "run"), "--explorer", f"learned:{path}", "--set", "camera.width=80",
+         "--set", "camera.height=60"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    config = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert config["explorer"] == f"learned:{path}"
+    lines = (tmp_path / "run" / "episodes.jsonl").read_text().splitlines()
+    assert len(lines) == 2
+    result = subprocess.run(
+        [str(COW), "explore-bench", "--preset", "robothor-like", "--houses", houses, "--starts",
+         "1", "--steps", "10", "--explorer", f"learned:{path}"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert f"explorer learned:{path}" in result.stdout
