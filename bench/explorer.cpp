@@ -1,10 +1,12 @@
 // The learned explorer's act() against FBE's on the same table: a world of B slots on the
 // generated house, run for some ticks under the learned explorer (its table holds FBE's columns
 // too), then each policy's act() repeated on that state. The network is the default shape
-// (depth 64 x 64, convolutions [32, 8, 4], [64, 4, 2], [32, 3, 1], fc 256, GRU 256) with random
-// weights. One JSON line per batch size: ns per slot of each (wall time over the slots act()
-// processes, exploiting ones included), and how many slots the network ran on.
-// Usage: bench_explorer [seconds per measurement, default 2] [batches, default 1,16,64]
+// of cow.learn.network (depth 64 x 64, convolutions [16, 8, 4], [32, 4, 2], [32, 3, 1], fc 128,
+// GRU 128) with random weights, or a trained file given as the third argument. One JSON line per
+// batch size: ns per slot of each (wall time over the slots act() processes, exploiting ones
+// included), and how many slots the network ran on. Usage: bench_explorer [seconds per measurement,
+// default 2] [batches, default 1,16,64]
+//                       [network.safetensors]
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -37,14 +39,14 @@ namespace {
 void writeDefaultNetwork(const std::filesystem::path& path) {
   using cow::nn::TensorToWrite;
   const std::map<std::string, std::vector<int64_t>> shapes = {
-      {"conv1.weight", {32, 1, 8, 8}},  {"conv1.bias", {32}},
-      {"conv2.weight", {64, 32, 4, 4}}, {"conv2.bias", {64}},
-      {"conv3.weight", {32, 64, 3, 3}}, {"conv3.bias", {32}},
-      {"fc.weight", {256, 512}},        {"fc.bias", {256}},
-      {"gru.weight_ih", {768, 260}},    {"gru.weight_hh", {768, 256}},
-      {"gru.bias_ih", {768}},           {"gru.bias_hh", {768}},
-      {"actor.weight", {3, 256}},       {"actor.bias", {3}},
-      {"critic.weight", {1, 256}},      {"critic.bias", {1}}};
+      {"conv1.weight", {16, 1, 8, 8}},  {"conv1.bias", {16}},
+      {"conv2.weight", {32, 16, 4, 4}}, {"conv2.bias", {32}},
+      {"conv3.weight", {32, 32, 3, 3}}, {"conv3.bias", {32}},
+      {"fc.weight", {128, 512}},        {"fc.bias", {128}},
+      {"gru.weight_ih", {384, 132}},    {"gru.weight_hh", {384, 128}},
+      {"gru.bias_ih", {384}},           {"gru.bias_hh", {384}},
+      {"actor.weight", {3, 128}},       {"actor.bias", {3}},
+      {"critic.weight", {1, 128}},      {"critic.bias", {1}}};
   cow::Rng rng(1);
   std::vector<std::vector<float>> values;
   std::vector<TensorToWrite> tensors;
@@ -64,7 +66,7 @@ void writeDefaultNetwork(const std::filesystem::path& path) {
   cow::nn::writeSafetensors(path, tensors,
                             {{"cow_explorer",
                               R"({"backbone": "depth-cnn", "input_size": 64, "depth_max_m": 5.0,
-            "conv": [[32, 8, 4], [64, 4, 2], [32, 3, 1]], "fc": 256, "hidden": 256,
+            "conv": [[16, 8, 4], [32, 4, 2], [32, 3, 1]], "fc": 128, "hidden": 128,
             "clip_dim": 512, "actions": [1, 2, 3]})"}});
 }
 
@@ -79,9 +81,11 @@ int main(int argc, char** argv) {
     if (!parsed) return 2;
     batches = *parsed;
   }
+  const bool given = argc > 3;
   const std::filesystem::path network =
-      std::filesystem::temp_directory_path() / "cow_bench_explorer.safetensors";
-  writeDefaultNetwork(network);
+      given ? std::filesystem::path(argv[3])
+            : std::filesystem::temp_directory_path() / "cow_bench_explorer.safetensors";
+  if (!given) writeDefaultNetwork(network);
 
   const std::string preset = "habitat-like";
   const bench::BenchHouse house = bench::benchHouse(preset, 0);
@@ -130,6 +134,6 @@ int main(int argc, char** argv) {
     std::printf("%s\n", line.dump().c_str());
     std::fflush(stdout);
   }
-  std::filesystem::remove(network);
+  if (!given) std::filesystem::remove(network);
   return 0;
 }

@@ -3,6 +3,7 @@ the torch reference (cow.learn.network) on the file cow.learn.export writes, and
 
 import json
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -213,3 +214,32 @@ def test_commands_run_a_network(robothor_dataset, tmp_path):
          "1", "--steps", "10", "--explorer", f"learned:{path}"], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     assert f"explorer learned:{path}" in result.stdout
+
+
+SHIPPED = Path(__file__).resolve().parents[2] / "data" / "explorers"
+
+
+def _explore_mean(preset, houses, explorer):
+    """explore-bench's mean visited cells (with the failure check), 2 starts per house."""
+    result = subprocess.run(
+        [str(COW), "explore-bench", "--preset", preset, "--houses", houses, "--starts", "2",
+         "--steps", "120", "--explorer", explorer], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    mean = next(l for l in result.stdout.splitlines() if l.startswith("| mean |"))
+    return float(mean.split("|")[2])
+
+
+@pytest.mark.parametrize("name", ["hab-learn", "robo-learn"])
+def test_shipped_explorers_load_and_cover_more_than_random(robothor_dataset, name):
+    """The trained explorers in data/explorers/ (their training logs beside them) run in the
+    engine and explore unseen apartments better than random moves do."""
+    path = SHIPPED / f"{name}.safetensors"
+    network = _core.ExplorerNetwork(str(path))
+    config = json.loads(network.config_json)
+    assert config["backbone"] == "depth-cnn" and network.hidden_size == config["hidden"]
+    log = (SHIPPED / f"{name}.log.jsonl").read_text().splitlines()
+    assert json.loads(log[-1])["update"] == len(log)
+    _, houses = robothor_dataset
+    learned = _explore_mean("robothor-like", houses, f"learned:{path}")
+    random = _explore_mean("robothor-like", houses, "random")
+    assert learned > 1.2 * random, (learned, random)

@@ -55,6 +55,10 @@ def _ticks(lo: float, hi: float, count: int = 5) -> list:
 
 
 def _number(v: float) -> str:
+    """Tick text: 250k and 1.5M for step counts, 4 significant digits otherwise."""
+    for scale, suffix in ((1e6, "M"), (1e4, "k")):
+        if abs(v) >= scale:
+            return f"{v / (scale if suffix == 'M' else 1e3):.4g}{suffix}"
     return f"{v:.4g}"
 
 

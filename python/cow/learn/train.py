@@ -206,8 +206,9 @@ class Trainer:
         if resume:
             self._resume()
         elif self.out is not None and self.rank == 0:
-            (self.out / "config.json").write_text(json.dumps(self.config, indent=2) + "\n")
             (self.out / LOG).write_text("")
+        if self.out is not None and self.rank == 0:  # a resumed run's train.updates may differ
+            (self.out / "config.json").write_text(json.dumps(self.config, indent=2) + "\n")
         self.env = make_env(self.config, self.rank)
 
     # Checkpoints ---------------------------------------------------------------------------
