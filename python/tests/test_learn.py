@@ -222,7 +222,7 @@ def test_resume_after_kill_equals_an_uninterrupted_run(tmp_path, robothor_datase
     assert a["update"] == b["update"] == 4
     for name, tensor in a["network"].items():
         assert torch.equal(tensor, b["network"][name]), name
-    assert torch.equal(a["generator"], b["generator"])
+    assert all(torch.equal(x, y) for x, y in zip(a["rank_generators"], b["rank_generators"]))
     assert _log(whole) == _log(cut)
     assert (cut / "training.html").read_text().count("<svg") == len(
         __import__("cow.learn.curves").learn.curves.CHARTS)
@@ -267,19 +267,34 @@ def test_short_training_beats_the_random_explorer(robothor_dataset):
     assert learned > 1.3 * random, (learned, random)
 
 
-def test_two_processes_train_together_with_torchrun(tmp_path, robothor_dataset):
-    """DD-PPO: torchrun starts two ranks (gloo); each steps its own envs, gradients are averaged
-    and the ranks' weights are checked equal after every update; rank 0 writes the log."""
-    out = tmp_path / "ddppo"
-    command = _train_command(out, robothor_dataset, "--set", "train.updates=2")
+def _torchrun(out, dataset, *extra):
     # --redirects 1 --tee 1: Debian's torch 1.13 on Python 3.11 cannot parse the default "0"
     # (the Std flag of value 0 is not iterated), so the worker's stdout is tee'd explicitly.
+    command = _train_command(out, dataset, *extra)
     command = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2",
                "--redirects", "1", "--tee", "1", "--master_port", "29517"] + command[1:]
     result = subprocess.run(command, env=_env(), capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]
+
+
+def test_two_processes_train_together_with_torchrun(tmp_path, robothor_dataset):
+    """DD-PPO: torchrun starts two ranks (gloo); each steps its own envs, gradients are averaged
+    and the ranks' weights are checked equal after every update; rank 0 writes the log. A run
+    resumed from its checkpoint ends as the uninterrupted one: every rank's sampling generator
+    is in the checkpoint."""
+    out = tmp_path / "ddppo"
+    _torchrun(out, robothor_dataset, "--set", "train.updates=3")
     log = _log(out)
-    assert [line["update"] for line in log] == [1, 2]
-    assert log[-1]["env_steps"] == 2 * 2 * 4 * 24  # two ranks of 4 envs, 24 steps an update
-    assert torch.load(out / "checkpoint.pt")["world"] == 2
+    assert [line["update"] for line in log] == [1, 2, 3]
+    assert log[-1]["env_steps"] == 3 * 2 * 4 * 24  # two ranks of 4 envs, 24 steps an update
+    state = torch.load(out / "checkpoint.pt")
+    assert state["world"] == 2 and len(state["rank_generators"]) == 2
+    assert not torch.equal(*state["rank_generators"])
     assert (out / "explorer.safetensors").exists()
+    cut = tmp_path / "ddppo-cut"
+    _torchrun(cut, robothor_dataset, "--set", "train.updates=2")
+    _torchrun(cut, robothor_dataset, "--set", "train.updates=3", "--resume")
+    resumed = torch.load(cut / "checkpoint.pt")
+    for name, tensor in state["network"].items():
+        assert torch.equal(tensor, resumed["network"][name]), name
+    assert _log(cut) == log

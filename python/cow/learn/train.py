@@ -178,6 +178,14 @@ def prepare(network: ExplorerNetwork, observation: np.ndarray) -> torch.Tensor:
     return torch.from_numpy(np.array(observation, dtype=np.float32))
 
 
+def next_step_flags(valid, engine_action, terminated, truncated):
+    """(previous action, episode start, valid) for the step after one that took `engine_action`
+    in envs where it was `valid`: the step after an episode's end is the autoreset step (not a
+    transition), and the observation it returns starts an episode."""
+    previous = torch.where(valid, engine_action, torch.full_like(engine_action, -1))
+    return previous, ~valid, ~(terminated | truncated)
+
+
 def sample_actions(logits: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
     return torch.multinomial(torch.softmax(logits, dim=1), 1, generator=generator)[:, 0]
 
@@ -215,13 +223,23 @@ class Trainer:
     def state(self) -> dict:
         return {"config": self.config, "update": self.update, "env_steps": self.env_steps,
                 "network": self.network.state_dict(), "optimizer": self.optimizer.state_dict(),
-                "generator": self.generator.get_state(), "world": self.world}
+                "world": self.world}
 
     def save_checkpoint(self) -> None:
-        if self.out is None or self.rank != 0:
+        """Called by every rank: each rank's sampling generator goes into rank 0's file."""
+        if self.out is None:
             return
+        generators = [self.generator.get_state()]
+        if self.world > 1:
+            import torch.distributed as dist
+            generators = [None] * self.world
+            dist.all_gather_object(generators, self.generator.get_state())
+        if self.rank != 0:
+            return
+        state = self.state()
+        state["rank_generators"] = generators
         partial = self.out / (CHECKPOINT + ".partial")
-        torch.save(self.state(), partial)
+        torch.save(state, partial)
         os.replace(partial, self.out / CHECKPOINT)
 
     def _resume(self) -> None:
@@ -239,11 +257,7 @@ class Trainer:
                              "(only train.updates may change on --resume)")
         self.network.load_state_dict(state["network"])
         self.optimizer.load_state_dict(state["optimizer"])
-        # Every rank draws from its own stream: rank r's state is derived again from rank 0's.
-        self.generator.set_state(state["generator"])
-        if self.rank != 0:
-            self.generator.manual_seed(_mix(self.config["train"]["seed"], self.rank,
-                                            state["update"] + 1))
+        self.generator.set_state(state["rank_generators"][self.rank])
         self.update, self.env_steps = state["update"], state["env_steps"]
         if self.rank == 0:  # the log keeps what the checkpoint covers
             log = self.out / LOG
@@ -299,9 +313,8 @@ class Trainer:
                     ended["episodes"] += 1
                     ended["return"] += float(info["episode_return"][i])
                     ended["cells"] += float(info["visited_cells"][i])
-                previous = torch.where(valid, engine_action, torch.full_like(engine_action, -1))
-                start = ~valid  # the autoreset step's observation starts an episode
-                valid = ~(r["terminated"][t] | r["truncated"][t])
+                previous, start, valid = next_step_flags(valid, engine_action,
+                                                         r["terminated"][t], r["truncated"][t])
                 x = prepare(self.network, obs[name])
             r["next_value"] = self.network.step(x, previous, start, hidden)[1]
         r["env_seconds"] = env_seconds
@@ -414,7 +427,13 @@ class Trainer:
         export_state(self.state(), self.network, path)
 
     def close(self) -> None:
+        """Lets the env go; with several ranks, waits for all (rank 0 writes the files last) and
+        ends the process group, whose threads must not outlive the interpreter."""
         self.env.close()
+        if self.world > 1:
+            import torch.distributed as dist
+            dist.barrier()
+            dist.destroy_process_group()
 
 
 def export_state(state: Mapping, network: ExplorerNetwork, path) -> None:
@@ -460,10 +479,9 @@ def explorer_coverage(network: ExplorerNetwork, env, episodes: int, seed: int = 
             obs, _, terminated, truncated, info = env.step(engine_action.numpy().astype(np.int32))
             cells += [float(info["visited_cells"][i])
                       for i in np.flatnonzero(info.get("_visited_cells", []))]
-            previous = torch.where(valid, engine_action, torch.full_like(engine_action, -1))
-            start = ~valid
-            valid = ~torch.from_numpy(np.array(terminated, dtype=bool) |
-                                      np.array(truncated, dtype=bool))
+            previous, start, valid = next_step_flags(
+                valid, engine_action, torch.from_numpy(np.array(terminated, dtype=bool)),
+                torch.from_numpy(np.array(truncated, dtype=bool)))
             observation = obs[name]
     return float(np.mean(cells[:episodes]))
 
