@@ -10,6 +10,7 @@
 #include <optional>
 #include <sstream>
 #include <string_view>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -93,6 +94,7 @@ struct Run {
   std::string name;
   Json config;  // null without config.json
   std::string preset, method, prompts;
+  std::string explorer;  // as the tables name it: FBE, random, python, a network file's stem
   std::string headline;
   int64_t episodes = 0, unreachable = 0;
   Means overall, class_balanced;
@@ -133,6 +135,19 @@ std::string configString(const Json& config, const char* section, const char* ke
   return v.is_string() ? v.get<std::string>() : v.dump();
 }
 
+// A network file reads as its stem (learned:data/explorers/hab-learn.safetensors: hab-learn), or
+// as its training run's folder for the name cow.learn gives it (runs/x/explorer.safetensors: x);
+// configs written before the explorer key existed are FBE runs.
+std::string explorerName(const std::string& explorer) {
+  constexpr std::string_view kLearned = "learned:";
+  if (explorer == "fbe") return "FBE";
+  if (!explorer.starts_with(kLearned)) return explorer;
+  const fs::path file(explorer.substr(kLearned.size()));
+  const fs::path folder = file.parent_path().filename();
+  if (file.stem() == "explorer" && !folder.empty()) return folder.string();
+  return file.stem().empty() ? explorer : file.stem().string();
+}
+
 Run readRun(const fs::path& dir) {
   if (!fs::is_directory(dir)) throw Error(dir.string(), "is not a run folder");
   Run run;
@@ -171,6 +186,7 @@ Run readRun(const fs::path& dir) {
   // Configs written before the localizer key existed are oracle runs.
   run.method = configString(run.config, "localizer", "method", "oracle");
   run.prompts = configString(run.config, "localizer", "prompts", "openai");
+  run.explorer = explorerName(configString(run.config, nullptr, "explorer", "fbe"));
 
   const fs::path episodes_path = dir / "episodes.jsonl";
   if (fs::exists(episodes_path)) {
@@ -318,7 +334,10 @@ std::string histogram(std::string_view title, const std::vector<double>& values,
 struct Point {
   std::string label;
   double x = 0, y = 0;  // percent
+  int series = 0;       // the point's colour, one per explorer
 };
+
+constexpr int kSeriesColours = 6;
 
 // CoW's Figure 5: 0..100 on both axes, the diagonal dashed, each point labelled.
 std::string scatter(std::string_view title, const std::vector<Point>& points,
@@ -339,7 +358,8 @@ std::string scatter(std::string_view title, const std::vector<Point>& points,
   for (const Point& p : points) {
     const double x = left + size * std::clamp(p.x, 0.0, 100.0) / 100;
     const double y = bottom - size * std::clamp(p.y, 0.0, 100.0) / 100;
-    s += "<circle cx=\"" + px(x) + "\" cy=\"" + px(y) + "\" r=\"5\" class=\"point\"><title>" +
+    s += "<circle cx=\"" + px(x) + "\" cy=\"" + px(y) + "\" r=\"5\" class=\"point s" +
+         std::to_string(p.series % kSeriesColours) + "\"><title>" +
          escape(p.label + ": " + fixed(p.x, 1) + ", " + fixed(p.y, 1)) + "</title></circle>";
     s += svgText(x + 8, y + 4, p.label, "start", "label");
   }
@@ -374,6 +394,8 @@ svg text.title{font-weight:bold;font-size:13px}
 svg text.tick{fill:#5a6474;font-size:11px}svg text.value{font-size:11px}
 svg .grid{stroke:#e6e9ef}svg .axis{stroke:#5a6474}svg .bar{fill:#2f6db5}svg .bar-ok{fill:#3c9a5f}
 svg .diagonal{stroke:#aab2bf;stroke-dasharray:4 4}svg .point{fill:#d9692b}
+svg .point.s1{fill:#2f6db5}svg .point.s2{fill:#3c9a5f}svg .point.s3{fill:#8a4fb0}
+svg .point.s4{fill:#b8a02a}svg .point.s5{fill:#4d5566}
 .videos{display:flex;flex-wrap:wrap;gap:10px}
 .videos a{display:block;text-align:center;font-size:12px}
 .videos img{display:block;width:224px;border:1px solid #d8dde6}
@@ -404,27 +426,29 @@ constexpr const char* kHeadlineHeader =
 std::string comparisonTable(const std::vector<Run>& runs) {
   std::string h =
       "<table class=\"summary\"><thead><tr><th>Run</th><th>Preset</th>"
-      "<th>Localizer</th><th>Prompts</th><th>Mean</th>";
+      "<th>Localizer</th><th>Prompts</th><th>Explorer</th><th>Mean</th>";
   h += kHeadlineHeader;
   h += "</tr></thead><tbody>";
   for (const Run& r : runs) {
     h += "<tr><th rowspan=\"2\" scope=\"rowgroup\">" + escape(r.name) + "</th><td class=\"text\" " +
          "rowspan=\"2\">" + escape(r.preset) + "</td><td class=\"text\" rowspan=\"2\">" +
          escape(r.method) + "</td><td class=\"text\" rowspan=\"2\">" + escape(r.prompts) +
+         "</td><td class=\"text\" rowspan=\"2\">" + escape(r.explorer) +
          "</td><th scope=\"row\">overall</th>" + headlineCells(r.overall) + "</tr>";
     h += "<tr><th scope=\"row\">class-balanced</th>" + headlineCells(r.class_balanced) + "</tr>";
   }
   return h + "</tbody></table>";
 }
 
-// Runs of the two presets with the same localizer and prompts, paired in the order given.
+// Runs of the two presets with the same localizer, prompts and explorer, paired in the order
+// given; each explorer has its colour, so FBE's points stand beside the learned explorers'.
 std::string figure5(const std::vector<Run>& runs) {
-  std::map<std::pair<std::string, std::string>,
-           std::pair<std::vector<const Run*>, std::vector<const Run*>>>
-      groups;
-  std::vector<std::pair<std::string, std::string>> order;
+  using Key = std::tuple<std::string, std::string, std::string>;
+  std::map<Key, std::pair<std::vector<const Run*>, std::vector<const Run*>>> groups;
+  std::vector<Key> order;
+  std::vector<std::string> explorers;  // in order of appearance: the colour series
   for (const Run& r : runs) {
-    const auto key = std::make_pair(r.method, r.prompts);
+    const Key key{r.method, r.prompts, r.explorer};
     if (groups.count(key) == 0) order.push_back(key);
     auto& g = groups[key];
     if (r.preset == "habitat-like") g.first.push_back(&r);
@@ -432,13 +456,18 @@ std::string figure5(const std::vector<Run>& runs) {
   }
   std::vector<Point> points;
   std::string rows;
-  for (const auto& key : order) {
+  for (const Key& key : order) {
     const auto& [habitat, robothor] = groups[key];
+    const auto& [method, prompts, explorer] = key;
     const size_t n = std::min(habitat.size(), robothor.size());
+    if (n == 0) continue;
+    auto series = std::find(explorers.begin(), explorers.end(), explorer);
+    if (series == explorers.end()) series = explorers.insert(explorers.end(), explorer);
     for (size_t i = 0; i < n; ++i) {
-      std::string label = key.first + " / " + key.second;
+      std::string label = method + " / " + prompts + " / " + explorer;
       if (n > 1) label += " #" + std::to_string(i + 1);
-      points.push_back({label, 100 * habitat[i]->overall.spl, 100 * robothor[i]->overall.spl});
+      points.push_back({label, 100 * habitat[i]->overall.spl, 100 * robothor[i]->overall.spl,
+                        static_cast<int>(series - explorers.begin())});
       rows += "<tr><th scope=\"row\">" + escape(label) + "</th><td class=\"text\">" +
               escape(habitat[i]->name) + "</td><td>" + percent(habitat[i]->overall.spl) +
               "</td><td class=\"text\">" + escape(robothor[i]->name) + "</td><td>" +
@@ -448,13 +477,14 @@ std::string figure5(const std::vector<Run>& runs) {
   std::string h = "<h2>SPL across presets (CoW's Figure 5)</h2>";
   if (points.empty())
     return h + "<p class=\"note\">No pair of runs to compare: the scatter needs a habitat-like " +
-           "and a robothor-like run with the same localizer method and prompts.</p>";
-  h += "<p class=\"note\">One point per localizer and prompt set: its overall SPL on "
-       "habitat-like (x) and on robothor-like (y).</p>";
+           "and a robothor-like run with the same localizer method, prompts and explorer.</p>";
+  h += "<p class=\"note\">One point per localizer, prompt set and explorer (a colour per "
+       "explorer): its overall SPL on habitat-like (x) and on robothor-like (y).</p>";
   h += "<div class=\"charts\">" + scatter("SPL, habitat-like vs robothor-like", points,
                                           "SPL on habitat-like (%)", "SPL on robothor-like (%)");
-  h += "<table class=\"pairs\"><thead><tr><th>Localizer</th><th>habitat-like run</th>"
-       "<th>SPL (%)</th><th>robothor-like run</th><th>SPL (%)</th></tr></thead><tbody>" +
+  h += "<table class=\"pairs\"><thead><tr><th>Localizer / prompts / explorer</th>"
+       "<th>habitat-like run</th><th>SPL (%)</th><th>robothor-like run</th><th>SPL (%)</th>"
+       "</tr></thead><tbody>" +
        rows + "</tbody></table></div>";
   return h;
 }
@@ -473,6 +503,7 @@ std::string configTable(const Run& r) {
   add("preset", r.preset);
   add("localizer", r.method);
   add("prompts", r.prompts);
+  add("explorer", configString(c, nullptr, "explorer", "fbe"));
   if (r.method != "oracle") {
     add("precision", get("localizer", "precision"));
     const std::string weights = get("localizer", "weights");

@@ -3,7 +3,8 @@
 // summary tables (the numbers of summary.json, formatted as summary.md formats them), per-category
 // bar charts, histograms of episode length and of the distance to goal at failure, the outcome
 // counts and links to the episode videos; several runs are compared side by side, and runs of the
-// two presets with the same localizer and prompts are paired into CoW's Figure 5 scatter.
+// two presets with the same localizer, prompts and explorer are paired into CoW's Figure 5
+// scatter (a colour per explorer).
 #pragma once
 
 #include <filesystem>

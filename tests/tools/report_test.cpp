@@ -195,17 +195,38 @@ TEST_F(ReportTest, PairsPresetsIntoFigure5AndLinksVideos) {
   cv::Mat thumb(16, 16, CV_8UC3, cv::Scalar(40, 160, 220));
   ASSERT_TRUE(cv::imwrite((videos / "episode_0.png").string(), thumb));
 
+  // The same pair again as a learned explorer's, and a random explorer's run with no partner.
+  auto relabel = [&](const fs::path& from, const std::string& name, const std::string& explorer) {
+    const fs::path to = dir_ / name;
+    fs::copy(from, to, fs::copy_options::recursive);
+    Json c = Json::parse(readFile(to / "config.json"));
+    c["explorer"] = explorer;
+    std::ofstream(to / "config.json") << c.dump(2);
+    return to;
+  };
+  const fs::path learned_habitat =
+      relabel(habitat, "learned-habitat", "learned:data/explorers/hab-learn.safetensors");
+  const fs::path learned_robothor =
+      relabel(run(), "learned-robothor", "learned:runs/hab-learn/explorer.safetensors");
+  const fs::path random_robothor = relabel(run(), "random-robothor", "random");
+
   const fs::path page = dir_ / "both.html";
-  const Result r =
-      cow("report " + habitat.string() + " " + run().string() + " --out " + page.string());
+  const Result r = cow("report " + habitat.string() + " " + run().string() + " " +
+                       learned_habitat.string() + " " + learned_robothor.string() + " " +
+                       random_robothor.string() + " --out " + page.string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const std::string html = readFile(page);
   EXPECT_EQ(html.find("No pair of runs to compare"), std::string::npos);
   EXPECT_NE(html.find("SPL, habitat-like vs robothor-like"), std::string::npos);
-  EXPECT_EQ(count(html, "<circle "), 1u);
+  // A point per (localizer, prompts, explorer) with both presets, coloured by explorer.
+  EXPECT_EQ(count(html, "<circle "), 2u);
+  EXPECT_EQ(count(html, "class=\"point s0\"><title>oracle / openai / FBE: "), 1u);
+  EXPECT_EQ(count(html, "class=\"point s1\"><title>oracle / openai / hab-learn: "), 1u);
+  EXPECT_EQ(html.find("/ random"), std::string::npos);
+  EXPECT_NE(html.find("<td class=\"text\" rowspan=\"2\">hab-learn</td>"), std::string::npos);
   // One row pair per run in the comparison, then each run's own section.
-  EXPECT_EQ(count(html, expectedRows(summary_)[0]), 4u);
-  EXPECT_EQ(count(html, "<section class=\"run\">"), 2u);
+  EXPECT_EQ(count(html, expectedRows(summary_)[0]), 10u);
+  EXPECT_EQ(count(html, "<section class=\"run\">"), 5u);
   // Videos are linked relative to the page; a PNG next to one is its inlined thumbnail.
   EXPECT_NE(html.find("<a href=\"run/videos/episode_0.mp4\"><img alt=\"episode_0.mp4\" "
                       "src=\"data:image/png;base64,iVBORw0KGgo"),
