@@ -21,8 +21,10 @@ PACKAGES=(
   # Houses: the free furniture catalogs of Sweet Home 3D.
   sweethome3d-furniture
   # The Python module (python/): pybind11 against Debian's own python3 and its headers, numpy
-  # for the observation arrays, pytest for its tests, torch for training explorers (cow.learn).
-  python3 python3-dev pybind11-dev python3-numpy python3-pytest python3-torch
+  # for the observation arrays, pytest for its tests, torch for training explorers (cow.learn),
+  # with OpenBLAS as the system BLAS (OpenMP build, as torch's own threads): Debian's torch does
+  # its matrix products through libblas.so.3, whose reference implementation is 30x slower.
+  python3 python3-dev pybind11-dev python3-numpy python3-pytest python3-torch libopenblas0-openmp
   # Tests and benchmarks: GoogleTest, GoogleMock, Google Benchmark.
   libgtest-dev libgmock-dev libbenchmark-dev
   # Fuzzing the input readers: clang with libFuzzer and the sanitizer runtimes (compiler-rt),

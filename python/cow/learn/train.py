@@ -19,6 +19,7 @@ steps/s, mean reward, episode coverage, losses), ``checkpoint.pt`` every
 from __future__ import annotations
 
 import copy
+import ctypes
 import json
 import os
 import sys
@@ -136,6 +137,21 @@ def _all_reduce_sum(values: torch.Tensor, world: int) -> torch.Tensor:
     return values
 
 
+def keep_freed_memory() -> None:
+    """Lets glibc's malloc keep freed blocks for reuse instead of returning them to the system:
+    by default every tensor over its mmap threshold (at most 32 MB) is a fresh mapping whose
+    pages fault in on first touch, and a learner's minibatches (64 envs x 128 steps of depth is
+    67 MB per layer) then spend most of their time there (5.8x slower updates, measured). The
+    setting is process-wide; without glibc this does nothing."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+    except OSError:
+        return
+    m_trim_threshold, m_mmap_threshold = -1, -3  # mallopt's parameter numbers (malloc.h)
+    libc.mallopt(m_mmap_threshold, 1 << 30)
+    libc.mallopt(m_trim_threshold, (1 << 31) - 1)
+
+
 def _mix(*numbers: int) -> int:
     """A 63-bit seed from integers (splitmix64 steps), the same on every platform."""
     state = 0x9E3779B97F4A7C15
@@ -199,6 +215,7 @@ class Trainer:
         self.out = Path(out) if out else None
         self.log = log if self.rank == 0 else (lambda *a, **k: None)
         t = self.config["train"]
+        keep_freed_memory()
         if t["torch_threads"]:
             torch.set_num_threads(int(t["torch_threads"]))
         torch.manual_seed(t["seed"])  # the same initial weights on every rank
@@ -275,15 +292,11 @@ class Trainer:
         observation = self.env.reset(seed=_mix(self.config["train"]["seed"], self.rank,
                                                self.update, 2))[0][name]
         first = prepare(self.network, observation)
-        r = {"observations": torch.empty((steps, n, *first.shape[1:])),
-             "previous": torch.empty((steps, n), dtype=torch.int64),
-             "starts": torch.empty((steps, n), dtype=torch.bool),
-             "valid": torch.empty((steps, n), dtype=torch.bool),
-             "actions": torch.empty((steps, n), dtype=torch.int64),
-             "log_probs": torch.empty((steps, n)), "values": torch.empty((steps, n)),
-             "rewards": torch.empty((steps, n)),
-             "terminated": torch.empty((steps, n), dtype=torch.bool),
-             "truncated": torch.empty((steps, n), dtype=torch.bool)}
+        # Each step's tensors go into lists stacked at the end: an indexed write into a
+        # preallocated tensor costs more than the policy's forward pass at small batches.
+        keys = ("observations", "previous", "starts", "valid", "actions", "log_probs", "values",
+                "rewards", "terminated", "truncated")
+        steps_of = {k: [] for k in keys}
         previous = torch.full((n,), -1, dtype=torch.int64)
         start = torch.ones(n, dtype=torch.bool)
         valid = torch.ones(n, dtype=torch.bool)
@@ -293,29 +306,29 @@ class Trainer:
         x = first
         actions_table = torch.tensor(self.network.config["actions"], dtype=torch.int64)
         with torch.no_grad():
-            for t in range(steps):
+            for _ in range(steps):
                 logits, value, hidden = self.network.step(x, previous, start, hidden)
                 action = sample_actions(logits, self.generator)
-                r["observations"][t] = x
-                r["previous"][t], r["starts"][t], r["valid"][t] = previous, start, valid
-                r["actions"][t] = action
-                r["log_probs"][t] = torch.log_softmax(logits, 1).gather(1, action[:, None])[:, 0]
-                r["values"][t] = value
+                log_prob = torch.log_softmax(logits, 1).gather(1, action[:, None])[:, 0]
                 engine_action = actions_table[action]
                 began = time.perf_counter()
                 obs, reward, terminated, truncated, info = self.env.step(
                     engine_action.numpy().astype(np.int32))
                 env_seconds += time.perf_counter() - began
-                r["rewards"][t] = torch.from_numpy(np.array(reward, dtype=np.float32))
-                r["terminated"][t] = torch.from_numpy(np.array(terminated, dtype=bool))
-                r["truncated"][t] = torch.from_numpy(np.array(truncated, dtype=bool))
+                terminated = torch.from_numpy(np.array(terminated, dtype=bool))
+                truncated = torch.from_numpy(np.array(truncated, dtype=bool))
+                for key, v in zip(keys, (x, previous, start, valid, action, log_prob, value,
+                                         torch.from_numpy(np.array(reward, dtype=np.float32)),
+                                         terminated, truncated)):
+                    steps_of[key].append(v)
                 for i in np.flatnonzero(info.get("_episode_return", [])):
                     ended["episodes"] += 1
                     ended["return"] += float(info["episode_return"][i])
                     ended["cells"] += float(info["visited_cells"][i])
-                previous, start, valid = next_step_flags(valid, engine_action,
-                                                         r["terminated"][t], r["truncated"][t])
+                previous, start, valid = next_step_flags(valid, engine_action, terminated,
+                                                         truncated)
                 x = prepare(self.network, obs[name])
+            r = {k: torch.stack(v) for k, v in steps_of.items()}
             r["next_value"] = self.network.step(x, previous, start, hidden)[1]
         r["env_seconds"] = env_seconds
         r["ended"] = ended
