@@ -135,6 +135,13 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
   std::unique_ptr<Policy> explorer;
   if (hooks.policy == nullptr) explorer = makeExplorer(setup, config.batch_size);
   Policy& policy = hooks.policy != nullptr ? *hooks.policy : *explorer;
+  // A clip-backbone explorer's features: the CLIP localizer's model encodes each frame once
+  // more, or with the oracle the model of localizer.weights (loaded before anything is written).
+  std::unique_ptr<ClipStack> feature_clip;
+  std::unique_ptr<ClipFeatureSystem> clip_features;
+  if (policy.readsClipFeatures())
+    clip_features =
+        std::make_unique<ClipFeatureSystem>(featureModel(loaded, config.localizer, feature_clip));
 
   const std::set<int64_t> video_ids = videoEpisodes(options, dataset);
   const fs::path run_dir = options.out;
@@ -171,7 +178,8 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
   for (const EpisodeResult& r : results) done_ids.push_back(r.index);
 
   HouseLoader loader = houseLoaderFor(houses_dir, catalog);
-  NavigationWorld world(setup, loader, *loaded.localizer, config.categories, &policy);
+  NavigationWorld world(setup, loader, *loaded.localizer, config.categories, &policy,
+                        clip_features.get());
   const SuccessDefinition headline = setup.headline;
   VideoConfig video_config;
   video_config.dir = run_dir / "videos";

@@ -74,4 +74,11 @@ LoadedLocalizer loadLocalizer(LocalizerConfig& config, float oracle_min_fraction
   return loaded;
 }
 
+nn::ClipModel& featureModel(const LoadedLocalizer& loaded, const LocalizerConfig& config,
+                            std::unique_ptr<ClipStack>& owned) {
+  if (loaded.clip) return loaded.clip->model;
+  owned = loadClip(config);
+  return owned->model;
+}
+
 }  // namespace cow

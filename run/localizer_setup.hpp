@@ -48,4 +48,9 @@ struct LoadedLocalizer {
 };
 LoadedLocalizer loadLocalizer(LocalizerConfig& config, float oracle_min_fraction);
 
+// The model a run's CLIP image features (kClipFeatures) come from: the CLIP localizer's, or with
+// the oracle config.weights (the cache's default when empty), loaded into `owned`.
+nn::ClipModel& featureModel(const LoadedLocalizer& loaded, const LocalizerConfig& config,
+                            std::unique_ptr<ClipStack>& owned);
+
 }  // namespace cow

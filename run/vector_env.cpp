@@ -87,9 +87,8 @@ VectorEnv::VectorEnv(const VectorEnvOptions& options)
       std::max(setup.max_loaded_houses, std::min(static_cast<int32_t>(scenes.size()), 16));
   if (options.policy == "none") policy_ = std::make_unique<NoPolicy>();
   if (options.clip_features) {
-    if (!localizer_.clip) feature_clip_ = loadClip(config_.localizer);
-    clip_features_ = std::make_unique<ClipFeatureSystem>(localizer_.clip ? localizer_.clip->model
-                                                                         : feature_clip_->model);
+    clip_features_ = std::make_unique<ClipFeatureSystem>(
+        featureModel(localizer_, config_.localizer, feature_clip_));
   }
   world_ = std::make_unique<NavigationWorld>(setup, houseLoaderFor(files.houses, *catalog_),
                                              *localizer_.localizer, config_.categories,

@@ -216,6 +216,47 @@ def test_commands_run_a_network(robothor_dataset, tmp_path):
     assert f"explorer learned:{path}" in result.stdout
 
 
+TINY_CLIP = Path(__file__).resolve().parents[2] / "tests" / "data" / "clip" / "tiny-hf.safetensors"
+
+
+def test_eval_feeds_a_clip_backbone_the_frames_features(robothor_dataset, tmp_path):
+    """cow eval computes every frame's CLIP features for a clip-backbone explorer (from the
+    oracle run's localizer.weights here: a tiny random model with 64 features). The same network
+    with its feature layer zeroed ignores them; the two runs must differ, and each must repeat."""
+    episodes, houses = robothor_dataset
+    net = make_network({"backbone": "clip", "clip_dim": 64, "fc": 48, "hidden": 32}, seed=3)
+    blind = make_network({"backbone": "clip", "clip_dim": 64, "fc": 48, "hidden": 32}, seed=3)
+    with torch.no_grad():
+        blind.fc.weight.zero_()
+    runs = {}
+    for name, network in (("seeing", net), ("again", net), ("blind", blind)):
+        path = tmp_path / f"{name}.safetensors"
+        export_network(network, path)
+        out = tmp_path / name
+        result = subprocess.run(
+            [str(COW), "eval", "--preset", "robothor-like", "--episodes", episodes, "--houses",
+             houses, "--limit", "2", "--max-steps", "30", "--no-report", "--out", str(out),
+             "--explorer", f"learned:{path}", "--set", f"localizer.weights={TINY_CLIP}",
+             "--set", "camera.width=80", "--set", "camera.height=60"],
+            capture_output=True, text=True)
+        assert result.returncode == 0, result.stderr
+        runs[name] = [json.loads(l) for l in (out / "episodes.jsonl").read_text().splitlines()]
+        for r in runs[name]:
+            r.pop("seconds", None)
+    assert len(runs["seeing"]) == 2
+    assert runs["seeing"] == runs["again"]
+    assert runs["seeing"] != runs["blind"]
+    # Without weights the run stops before writing anything, naming what is missing.
+    result = subprocess.run(
+        [str(COW), "eval", "--preset", "robothor-like", "--episodes", episodes, "--houses",
+         houses, "--limit", "1", "--no-report", "--out", str(tmp_path / "none"), "--explorer",
+         f"learned:{tmp_path / 'seeing.safetensors'}", "--set",
+         f"localizer.weights={tmp_path / 'missing.safetensors'}"], capture_output=True, text=True)
+    assert result.returncode == 2, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1 and "missing.safetensors" in result.stderr
+    assert not (tmp_path / "none").exists()
+
+
 SHIPPED = Path(__file__).resolve().parents[2] / "data" / "explorers"
 
 

@@ -138,6 +138,9 @@ class LearnedExplorer final : public Policy {
   void addColumns(Table& table) override;
   void reset(Table& table, int32_t slot) override;
   int64_t act(Table& table) override;
+  bool readsClipFeatures() const override {
+    return network_.config().backbone == ExplorerBackbone::kClip;
+  }
 
   const ExplorerNetwork& network() const { return network_; }
 

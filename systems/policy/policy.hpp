@@ -28,6 +28,9 @@ class Policy {
   virtual void reset(Table& table, int32_t slot) = 0;
   // Writes kAction of every active slot; returns the number of slots processed.
   virtual int64_t act(Table& table) = 0;
+  // True when act() reads every frame's CLIP image features (kClipFeatures): the run then
+  // computes them (run/world.hpp).
+  virtual bool readsClipFeatures() const { return false; }
 };
 
 }  // namespace cow
