@@ -1,11 +1,12 @@
-// The learned explorer's act() against FBE's on the same table: a world of B slots on the
-// generated house, run for some ticks under the learned explorer (its table holds FBE's columns
-// too), then each policy's act() repeated on that state. The network is the default shape
+// The learned and the random explorer's act() against FBE's on the same table: a world of B slots
+// on the generated house, run for some ticks under the learned explorer (its table holds FBE's
+// columns too), then each policy's act() repeated on that state. The network is the default shape
 // of cow.learn.network (depth 64 x 64, convolutions [16, 8, 4], [32, 4, 2], [32, 3, 1], fc 128,
 // GRU 128) with random weights, or a trained file given as the third argument. One JSON line per
 // batch size: ns per slot of each (wall time over the slots act() processes, exploiting ones
-// included), and how many slots the network ran on. Usage: bench_explorer [seconds per measurement,
-// default 2] [batches, default 1,16,64]
+// included), how many slots the network ran on, and the network's share (learned less random:
+// both run FBE's mode decision and exploit, random's own draws cost next to nothing). Usage:
+// bench_explorer [seconds per measurement, default 2] [batches, default 1,16,64]
 //                       [network.safetensors]
 #include <algorithm>
 #include <cmath>
@@ -97,6 +98,7 @@ int main(int argc, char** argv) {
     const NavigationSetup setup = navigationSetupFor(config);
     LearnedExplorer learned(network, setup.fbe, batch);
     FbePolicy fbe(setup.fbe, batch);
+    RandomExplorer random_walk(setup.fbe, batch);
     const HouseLoader loader = [&](const std::string&) { return house.scene; };
     OracleLocalizer oracle;
     NavigationWorld world(setup, loader, oracle, setup.config.categories, &learned);
@@ -126,11 +128,15 @@ int main(int argc, char** argv) {
           table.get(kActive)[static_cast<size_t>(s)] != 0 &&
           table.get(kFbeMode)[static_cast<size_t>(s)] != static_cast<int32_t>(FbeMode::kExploit);
     const double fbe_ns = measure(fbe);
+    const double random_ns = measure(random_walk);
     const double learned_ns = measure(learned);
-    const nlohmann::json line = {
-        {"bench", "explorer_act"},           {"batch", batch},
-        {"exploring_slots", exploring},      {"fbe_ns_per_slot", fbe_ns},
-        {"learned_ns_per_slot", learned_ns}, {"network_ns_per_slot", learned_ns - fbe_ns}};
+    const nlohmann::json line = {{"bench", "explorer_act"},
+                                 {"batch", batch},
+                                 {"exploring_slots", exploring},
+                                 {"fbe_ns_per_slot", fbe_ns},
+                                 {"random_ns_per_slot", random_ns},
+                                 {"learned_ns_per_slot", learned_ns},
+                                 {"network_ns_per_slot", learned_ns - random_ns}};
     std::printf("%s\n", line.dump().c_str());
     std::fflush(stdout);
   }

@@ -10,6 +10,7 @@
 #include <cstring>
 #include <numbers>
 
+#include "components/actuation.hpp"
 #include "components/episode.hpp"
 #include "components/map.hpp"
 #include "components/metrics.hpp"
@@ -350,7 +351,8 @@ int32_t frontierNearest(const FbeConfig& config, const PlanGrid& grid, int32_t s
   return best;
 }
 
-void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, int32_t slot) {
+void policySlot(const FbeConfig& config, FbeExplore explore, Workspace& ws, const Columns& c,
+                int32_t slot) {
   const MapGrid& layout = config.grid;
   const size_t s = static_cast<size_t>(slot);
   const size_t map_offset = s * static_cast<size_t>(layout.cells());
@@ -520,6 +522,8 @@ void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, int32_
   }
 
   forgetTarget();
+  mode = static_cast<int32_t>(FbeMode::kExplore);
+  if (explore == FbeExplore::kLeave) return;  // the caller explores
   const int32_t clusters = findFrontiers(grid, config.min_frontier_cells, ws.frontiers);
   const FrontierExclusions exclusions = excluded();
   int32_t goal_count = 0;
@@ -534,7 +538,6 @@ void policySlot(const FbeConfig& config, Workspace& ws, const Columns& c, int32_
   const PathResult result = planPath(
       grid, start, std::span<const int32_t>(ws.goals.data(), goal_count), ws.search, path, avoid);
   if (!result.found()) return resetMapAndSpin();
-  mode = static_cast<int32_t>(FbeMode::kExplore);
   goal = result.goal;
   follow(result, cellCentre(layout, origin, goal));
 }
@@ -550,23 +553,36 @@ void FbePolicy::reset(Table& table, int32_t slot) { resetFbe(table, slot, config
 
 int64_t FbePolicy::act(Table& table) { return fbePolicySystem(config_, scratch_, table); }
 
-int64_t RandomExplorer::act(Table& table) {
-  const int64_t processed = fbe_.act(table);
-  const std::span<const int32_t> active = table.get(kActive);
+int64_t FbePolicy::exploit(Table& table, std::vector<int32_t>& exploring) {
+  const int64_t processed = fbePolicySystem(config_, scratch_, table, FbeExplore::kLeave);
   const std::span<const int32_t> mode = table.get(kFbeMode);
+  const bool all_active = !table.has(kActive.name);
+  const std::span<const int32_t> active = all_active ? mode : table.get(kActive);
+  exploring.clear();
+  for (size_t s = 0; s < mode.size(); ++s)
+    if ((all_active || active[s] != 0) && mode[s] != static_cast<int32_t>(FbeMode::kExploit))
+      exploring.push_back(static_cast<int32_t>(s));
+  return processed;
+}
+
+RandomExplorer::RandomExplorer(const FbeConfig& config, int32_t capacity) : fbe_(config, capacity) {
+  slots_.reserve(static_cast<size_t>(capacity));
+}
+
+int64_t RandomExplorer::act(Table& table) {
+  const int64_t processed = fbe_.exploit(table, slots_);
   const std::span<int32_t> action = table.get(kAction);
-  const std::span<int32_t> reset_request = table.get(kMapResetRequest);
   const std::span<Rng> rng = table.get(kPolicyRng);
-  for (size_t s = 0; s < action.size(); ++s) {
-    if (active[s] == 0 || mode[s] == static_cast<int32_t>(FbeMode::kExploit)) continue;
+  for (const int32_t slot : slots_) {
+    const auto s = static_cast<size_t>(slot);
     action[s] = static_cast<int32_t>(rng[s].uniformInt(static_cast<int32_t>(Action::kMoveForward),
                                                        static_cast<int32_t>(Action::kTurnRight)));
-    reset_request[s] = 0;
   }
   return processed;
 }
 
-int64_t fbePolicySystem(const FbeConfig& config, FbeScratch& scratch, Table& table) {
+int64_t fbePolicySystem(const FbeConfig& config, FbeScratch& scratch, Table& table,
+                        FbeExplore explore) {
   FbeScratch::Impl& impl = scratch.impl();
   COW_ASSERT(static_cast<int32_t>(impl.active.size()) >= table.capacity());
   int32_t count = table.capacity();
@@ -613,9 +629,14 @@ int64_t fbePolicySystem(const FbeConfig& config, FbeScratch& scratch, Table& tab
         if (ws.goals.size() != cells) ws.goals.resize(cells);
         for (int32_t i = range.begin(); i != range.end(); ++i) {
           const size_t slot = static_cast<size_t>(impl.active[static_cast<size_t>(i)]);
-          policySlot(config, ws, c, static_cast<int32_t>(slot));
+          policySlot(config, explore, ws, c, static_cast<int32_t>(slot));
           c.prev_pose[slot] = c.pose[slot];
-          c.prev_action[slot] = c.action[slot];
+          // A slot left to the caller walks as the caller chooses: no step of FBE's to judge on
+          // the next tick, and no plan that failed, so no map to forget.
+          const bool left = explore == FbeExplore::kLeave &&
+                            c.mode[slot] != static_cast<int32_t>(FbeMode::kExploit);
+          c.prev_action[slot] = left ? kNoAction : c.action[slot];
+          if (left) c.reset_requests[slot] = 0;
         }
       });
   return count;

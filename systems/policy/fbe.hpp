@@ -129,7 +129,17 @@ void resetFbe(Table& table, int32_t slot, const FbeConfig& config = {});
 // with the cells 1 and 2 cells ahead of the bumped pose added to the cells A* avoids.
 // Reads kActionFailed when present. Re-plans every tick; the result depends only on the slot's
 // own columns, whatever the thread count or the batch. Returns the number of slots processed.
-int64_t fbePolicySystem(const FbeConfig& config, FbeScratch& scratch, Table& table);
+//
+// With FbeExplore::kLeave, for an explorer that wraps FBE and drives the slots FBE does not
+// exploit: the spin countdown, the off-map check and the exploit decision run as above, and
+// exploit in full; every other slot is left to the caller, whose kAction it is to write. Such a
+// slot costs no frontier search or A* (mode kExplore, or kSpin while a spin holds off exploit; no
+// goal, path or target), requests no map reset (the caller has no plan to fail; exploit's own
+// map-reset fallback leaves the slot to the caller, its request dropped), and has no bump judged
+// on its next tick (kFbePrevAction = kNoAction: FBE did not choose its action).
+enum class FbeExplore : int32_t { kPlan, kLeave };
+int64_t fbePolicySystem(const FbeConfig& config, FbeScratch& scratch, Table& table,
+                        FbeExplore explore = FbeExplore::kPlan);
 
 // FBE behind the Policy interface, for `capacity` slots.
 class FbePolicy final : public Policy {
@@ -139,19 +149,23 @@ class FbePolicy final : public Policy {
   void addColumns(Table& table) override;
   void reset(Table& table, int32_t slot) override;
   int64_t act(Table& table) override;
+  // The mode decision and exploit only (FbeExplore::kLeave), for an explorer that drives the
+  // other slots: `exploring` gets the active slots that do not exploit, ascending. Returns the
+  // number of slots processed.
+  int64_t exploit(Table& table, std::vector<int32_t>& exploring);
 
  private:
   FbeConfig config_;
   FbeScratch scratch_;
 };
 
-// The random baseline explorer: uniformly random MOVE_FORWARD, TURN_LEFT and TURN_RIGHT (from
-// kPolicyRng) until the localizer fires, then CoW's exploit exactly as FBE runs it (FBE runs on
-// every slot and its action is kept where it exploits; elsewhere its map reset requests are
-// dropped: a random walk has no plan to fail).
+// The random baseline explorer: uniformly random MOVE_FORWARD, TURN_LEFT and TURN_RIGHT (one
+// kPolicyRng draw a tick) until the localizer fires, then CoW's exploit exactly as FBE runs it
+// (FbePolicy::exploit: FBE decides every slot's mode and exploits; the rest are this walk's, with
+// no map resets: a random walk has no plan to fail).
 class RandomExplorer final : public Policy {
  public:
-  RandomExplorer(const FbeConfig& config, int32_t capacity) : fbe_(config, capacity) {}
+  RandomExplorer(const FbeConfig& config, int32_t capacity);
   const char* name() const override { return "random"; }
   void addColumns(Table& table) override { fbe_.addColumns(table); }
   void reset(Table& table, int32_t slot) override { fbe_.reset(table, slot); }
@@ -159,6 +173,7 @@ class RandomExplorer final : public Policy {
 
  private:
   FbePolicy fbe_;
+  std::vector<int32_t> slots_;  // this tick's exploring slots
 };
 
 }  // namespace cow

@@ -13,8 +13,6 @@
 #include "components/action.hpp"
 #include "components/actuation.hpp"
 #include "components/episode.hpp"
-#include "components/explore.hpp"
-#include "components/map.hpp"
 #include "components/observation.hpp"
 #include "engine/error.hpp"
 #include "json/json.hpp"
@@ -401,20 +399,14 @@ int64_t LearnedExplorer::act(Table& table) {
                     " CLIP features, the run's CLIP model gives " + shapeText(shape));
   }
 
-  const int64_t processed = fbe_.act(table);
+  const int64_t processed = fbe_.exploit(table, slots_);
   const std::span<const int32_t> active = table.get(kActive);
-  const std::span<const int32_t> mode = table.get(kFbeMode);
   const std::span<int32_t> action = table.get(kAction);
-  slots_.clear();
-  for (size_t s = 0; s < action.size(); ++s)
-    if (active[s] != 0 && mode[s] != static_cast<int32_t>(FbeMode::kExploit))
-      slots_.push_back(static_cast<int32_t>(s));
 
   const Table& read = table;
   const std::span<const float> observations = read.get(observed);
   const std::span<float> hidden = table.get(kExplorerHidden);
   const std::span<int32_t> previous = table.get(kExplorerPrevAction);
-  const std::span<int32_t> reset_request = table.get(kMapResetRequest);
   const std::span<Rng> rng = table.get(kPolicyRng);
   const auto per_slot = observations.size() / action.size();
   const auto hidden_size = static_cast<size_t>(network_.hiddenSize());
@@ -430,7 +422,6 @@ int64_t LearnedExplorer::act(Table& table) {
           const ExplorerOutput out = network_.step(
               slot_frame, previous[s], hidden.subspan(s * hidden_size, hidden_size), scratch);
           action[s] = sampleExplorerAction(out.logits, rng[s].uniformFloat());
-          reset_request[s] = 0;
         }
       });
   // What the slot does this tick, exploit included, is the next tick's previous action.

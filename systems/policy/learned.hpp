@@ -128,9 +128,9 @@ inline constexpr ColumnKey<int32_t> kExplorerPrevAction{"explorer_prev_action"};
 
 // The learned explorer behind the Policy interface, for `capacity` slots: the network's action
 // (sampled from its softmax with kPolicyRng, one draw a tick) until the localizer fires, then
-// CoW's exploit exactly as FBE runs it (as RandomExplorer: FBE runs on every slot and its action
-// is kept where it exploits; elsewhere its map reset requests are dropped). Backbone depth-cnn
-// reads kDepth, clip reads kClipFeatures (cow::Error when the table has none).
+// CoW's exploit exactly as FBE runs it (as RandomExplorer: FbePolicy::exploit decides every
+// slot's mode and exploits; the network runs on the rest, which request no map reset). Backbone
+// depth-cnn reads kDepth, clip reads kClipFeatures (cow::Error when the table has none).
 class LearnedExplorer final : public Policy {
  public:
   LearnedExplorer(const std::filesystem::path& network, const FbeConfig& config, int32_t capacity);

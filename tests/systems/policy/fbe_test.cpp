@@ -8,11 +8,13 @@
 #include <functional>
 #include <vector>
 
+#include "components/actuation.hpp"
 #include "components/episode.hpp"
 #include "components/map.hpp"
 #include "components/metrics.hpp"
 #include "components/odometry.hpp"
 #include "components/saliency.hpp"
+#include "engine/rng.hpp"
 #include "engine/threads.hpp"
 
 namespace cow {
@@ -79,7 +81,9 @@ struct Batch {
         blk[kGrid.index(c, r)] = b;
       }
   }
-  void tick() { fbePolicySystem(FbeConfig{}, scratch, table); }
+  void tick(FbeExplore explore = FbeExplore::kPlan) {
+    fbePolicySystem(FbeConfig{}, scratch, table, explore);
+  }
 };
 
 Vec3f cellPoint(int32_t col, int32_t row) {
@@ -760,6 +764,107 @@ TEST(FbePolicy, AForwardStepThatDoesNotMoveIsNotRepeated) {
   for (int32_t i = 0; i < n; ++i) {
     EXPECT_NE(b.table.slot(kFbePath, 0)[static_cast<size_t>(i)], kGrid.index(54, 60));
     EXPECT_NE(b.table.slot(kFbePath, 0)[static_cast<size_t>(i)], kGrid.index(53, 60));
+  }
+}
+
+// Three slots: 0 explores the two-gap room (FBE heads for the west gap), 1 exploits a salient
+// object 2 m away in an open room, 2 has no reachable frontier (FBE resets its map).
+void leaveScene(Batch& b) {
+  twoGapRoom(b, 0);
+  b.pose(0).position = cellPoint(55, 60);
+  openRoom(b, 1);
+  const int32_t peak = worldToCell(kGrid, kOrigin, 1.5f, -1.3f);
+  b.fillRect(1, kGrid.col(peak) - 1, kGrid.row(peak) - 1, kGrid.col(peak) + 1, kGrid.row(peak) + 1,
+             kOccupied);
+  b.saliency(1)[peak] = 0.9f;
+  openRoom(b, 2);
+  b.fillRect(2, 0, 0, 5, 5, kFree);  // a frontier, but out of reach
+  for (int32_t s = 0; s < 3; ++s) {
+    b.inflate(s);
+    b.skipSpin(s);
+  }
+}
+
+TEST(FbePolicy, LeavingExploreToTheCallerPlansNothingAndExploitsAsBefore) {
+  Batch plan(3), leave(3);
+  leaveScene(plan);
+  leaveScene(leave);
+  constexpr int32_t kUntouched = 4242;
+  const std::span<int32_t> untouched_path = leave.table.slot(kFbePath, 0);
+  std::fill(untouched_path.begin(), untouched_path.end(), kUntouched);
+
+  plan.tick();
+  // What the caller is spared: slot 0's frontier path, slot 2's map reset and spin.
+  EXPECT_EQ(plan.mode(0), FbeMode::kExplore);
+  EXPECT_EQ(kGrid.col(plan.table.slot(kFbeGoal, 0)[0]), 40);
+  EXPECT_GT(plan.table.slot(kFbePathLength, 0)[0], 1);
+  EXPECT_EQ(plan.mode(2), FbeMode::kSpin);
+  EXPECT_EQ(plan.table.get(kMapResetRequest)[2], 1);
+  EXPECT_EQ(plan.fallbacks(2, PolicyFallback::kMapReset), 1);
+
+  bool stopped = false;
+  for (int t = 0; t < 40 && !stopped; ++t) {
+    SCOPED_TRACE(t);
+    if (t > 0) plan.tick();
+    leave.tick(FbeExplore::kLeave);
+    for (const int32_t s : {0, 2}) {
+      EXPECT_EQ(leave.mode(s), FbeMode::kExplore);
+      EXPECT_EQ(leave.table.slot(kFbeGoal, s)[0], -1);
+      EXPECT_EQ(leave.table.slot(kFbePathLength, s)[0], 0);
+      EXPECT_EQ(leave.table.slot(kFbeTarget, s)[0], -1);
+      EXPECT_EQ(leave.table.slot(kFbeSpinLeft, s)[0], 0);
+      EXPECT_EQ(leave.table.slot(kFbeBumpCount, s)[0], 0);
+      EXPECT_EQ(leave.table.slot(kFbePrevAction, s)[0], kNoAction);
+      EXPECT_EQ(leave.table.get(kMapResetRequest)[static_cast<size_t>(s)], 0);
+      EXPECT_EQ(leave.fallbacks(s, PolicyFallback::kMapReset), 0);
+      // The caller walks into a wall: a forward step that does not move is no bump of FBE's.
+      leave.table.slot(kAction, s)[0] = static_cast<int32_t>(Action::kMoveForward);
+    }
+    for (const int32_t v : untouched_path) ASSERT_EQ(v, kUntouched);
+    // The exploiting slot acts as under kPlan, column by column.
+    ASSERT_EQ(leave.mode(1), FbeMode::kExploit);
+    ASSERT_EQ(leave.action(1), plan.action(1));
+    for (const ColumnKey<int32_t>& key : {kFbeGoal, kFbePathLength, kFbeTarget, kFbeTargetKind,
+                                          kFbeBumpCount, kFbeVisitedCount, kFbePrevAction}) {
+      EXPECT_EQ(leave.table.slot(key, 1)[0], plan.table.slot(key, 1)[0]) << key.name;
+    }
+    const int32_t n = plan.table.slot(kFbePathLength, 1)[0];
+    for (int32_t i = 0; i < n; ++i)
+      EXPECT_EQ(leave.table.slot(kFbePath, 1)[static_cast<size_t>(i)],
+                plan.table.slot(kFbePath, 1)[static_cast<size_t>(i)]);
+    stopped = plan.action(1) == Action::kStop;
+    integrate(plan.pose(1), plan.action(1));
+    integrate(leave.pose(1), leave.action(1));
+  }
+  EXPECT_TRUE(stopped);
+}
+
+// The random walk in the exploring slots is the policy stream's, draw by draw, with no path
+// planned for it; the exploiting slot acts as FBE alone does.
+TEST(RandomExplorer, WalksByItsStreamWithoutFbesPlanning) {
+  Batch fbe(3), b(3);
+  leaveScene(fbe);
+  b.table.add(kPolicyRng);
+  for (int32_t s = 0; s < 3; ++s)
+    b.table.get(kPolicyRng)[static_cast<size_t>(s)] = Rng(5, s, rng_streams::kPolicy);
+  leaveScene(b);
+  RandomExplorer explorer(FbeConfig{}, 3);
+  std::vector<Rng> streams;
+  for (int32_t s = 0; s < 3; ++s) streams.emplace_back(5, s, rng_streams::kPolicy);
+  for (int t = 0; t < 10; ++t) {
+    SCOPED_TRACE(t);
+    EXPECT_EQ(explorer.act(b.table), 3);
+    for (const int32_t s : {0, 2}) {
+      EXPECT_EQ(b.table.slot(kAction, s)[0], streams[static_cast<size_t>(s)].uniformInt(1, 3));
+      EXPECT_EQ(b.table.slot(kFbeGoal, s)[0], -1);
+      EXPECT_EQ(b.table.slot(kFbePathLength, s)[0], 0);
+      EXPECT_EQ(b.table.get(kMapResetRequest)[static_cast<size_t>(s)], 0);
+    }
+    fbe.tick();
+    EXPECT_EQ(b.mode(1), FbeMode::kExploit);
+    EXPECT_EQ(b.action(1), fbe.action(1));
+    integrate(b.pose(1), b.action(1));
+    integrate(fbe.pose(1), fbe.action(1));
   }
 }
 

@@ -369,6 +369,38 @@ TEST(LearnedExplorer, ExploresWithTheNetworksActionsAndLeavesExploitToFbe) {
   EXPECT_EQ(b.table.get(kExplorerPrevAction)[1], -1);
 }
 
+// The network drives the exploring slot, so FBE plans no frontier path for it, though its map
+// has one.
+TEST(LearnedExplorer, ExploringSlotsCostNoFbePlanning) {
+  const TempDir dir;
+  const fs::path path = dir.path() / "net.safetensors";
+  randomDepth().write(path);
+  Batch b(path, 2, 1);
+  const std::span<uint8_t> occupancy = b.table.slot(kMapOccupancy, 0);
+  for (int32_t r = 100; r <= 156; ++r)
+    for (int32_t c = 100; c <= 156; ++c)
+      occupancy[kGrid.index(c, r)] = static_cast<uint8_t>(MapCell::kFree);
+  b.table.slot(kFbeSpinLeft, 0)[0] = 0;
+  constexpr int32_t kUntouched = 4242;
+  const std::span<int32_t> fbe_path = b.table.slot(kFbePath, 0);
+  std::fill(fbe_path.begin(), fbe_path.end(), kUntouched);
+  for (int32_t t = 0; t < 5; ++t) {
+    b.render(t);
+    b.explorer.act(b.table);
+    EXPECT_EQ(b.table.get(kFbeMode)[0], static_cast<int32_t>(FbeMode::kExplore));
+    EXPECT_EQ(b.table.get(kFbeGoal)[0], -1);
+    EXPECT_EQ(b.table.get(kFbePathLength)[0], 0);
+    EXPECT_EQ(b.table.get(kFbeMode)[1], static_cast<int32_t>(FbeMode::kExploit));
+    EXPECT_GT(b.table.get(kFbePathLength)[1], 0);
+  }
+  for (const int32_t v : fbe_path) ASSERT_EQ(v, kUntouched);
+  // FBE itself would head for a frontier of that room.
+  FbePolicy fbe(FbeConfig{}, 2);
+  fbe.act(b.table);
+  EXPECT_GE(b.table.get(kFbeGoal)[0], 0);
+  EXPECT_GT(b.table.get(kFbePathLength)[0], 1);
+}
+
 TEST(LearnedExplorer, SameActionsWithOneOrTwoThreadsAndAnyBatch) {
   const TempDir dir;
   const fs::path path = dir.path() / "net.safetensors";
