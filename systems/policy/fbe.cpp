@@ -569,14 +569,23 @@ RandomExplorer::RandomExplorer(const FbeConfig& config, int32_t capacity) : fbe_
   slots_.reserve(static_cast<size_t>(capacity));
 }
 
+ForwardFailures::ForwardFailures(const Table& table) {
+  if (!table.has(kActionFailed.name) || !table.has(kExecutedAction.name)) return;
+  failed_ = table.get(kActionFailed);
+  executed_ = table.get(kExecutedAction);
+}
+
 int64_t RandomExplorer::act(Table& table) {
   const int64_t processed = fbe_.exploit(table, slots_);
+  const ForwardFailures forward_failed(table);
   const std::span<int32_t> action = table.get(kAction);
   const std::span<Rng> rng = table.get(kPolicyRng);
   for (const int32_t slot : slots_) {
     const auto s = static_cast<size_t>(slot);
-    action[s] = static_cast<int32_t>(rng[s].uniformInt(static_cast<int32_t>(Action::kMoveForward),
-                                                       static_cast<int32_t>(Action::kTurnRight)));
+    // MOVE_FORWARD, TURN_LEFT, TURN_RIGHT are consecutive: masking forward starts at TURN_LEFT.
+    const Action first = forward_failed(s) ? Action::kTurnLeft : Action::kMoveForward;
+    action[s] = static_cast<int32_t>(
+        rng[s].uniformInt(static_cast<int32_t>(first), static_cast<int32_t>(Action::kTurnRight)));
   }
   return processed;
 }

@@ -159,8 +159,26 @@ class FbePolicy final : public Policy {
   FbeScratch scratch_;
 };
 
+// The failure check rule of the explorers that wrap FBE (RandomExplorer, LearnedExplorer): where
+// the failure check runs (kActionFailed and kExecutedAction present, as failure_check adds them)
+// and flagged the slot's last action, a MOVE_FORWARD, as failed, the explorer does not walk into
+// the obstacle again on this tick: MOVE_FORWARD is masked out of its choice, which falls on
+// TURN_LEFT or TURN_RIGHT. Without the check nothing is masked.
+class ForwardFailures {
+ public:
+  explicit ForwardFailures(const Table& table);
+  bool operator()(size_t slot) const {
+    return !failed_.empty() && failed_[slot] != 0 &&
+           executed_[slot] == static_cast<int32_t>(Action::kMoveForward);
+  }
+
+ private:
+  std::span<const int32_t> failed_, executed_;  // empty: no failure check runs
+};
+
 // The random baseline explorer: uniformly random MOVE_FORWARD, TURN_LEFT and TURN_RIGHT (one
-// kPolicyRng draw a tick) until the localizer fires, then CoW's exploit exactly as FBE runs it
+// kPolicyRng draw a tick; after a forward step ForwardFailures flags, uniformly TURN_LEFT or
+// TURN_RIGHT) until the localizer fires, then CoW's exploit exactly as FBE runs it
 // (FbePolicy::exploit: FBE decides every slot's mode and exploits; the rest are this walk's, with
 // no map resets: a random walk has no plan to fail).
 class RandomExplorer final : public Policy {

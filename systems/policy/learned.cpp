@@ -343,14 +343,19 @@ ExplorerOutput ExplorerNetwork::step(const ExplorerObservation& observation,
   return output;
 }
 
-int32_t sampleExplorerAction(const std::array<float, kExplorerActions.size()>& logits, float u) {
-  const float peak = *std::max_element(logits.begin(), logits.end());
+int32_t sampleExplorerAction(const std::array<float, kExplorerActions.size()>& logits, float u,
+                             bool forward_masked) {
+  static_assert(kExplorerActions[0] == static_cast<int32_t>(Action::kMoveForward));
+  const size_t first = forward_masked ? 1 : 0;
+  // The peak of the actions in the draw, so that a masked forward far above the turns does not
+  // underflow their weights.
+  const float peak = *std::max_element(logits.begin() + first, logits.end());
   std::array<float, kExplorerActions.size()> weights{};
   float total = 0.0f;
-  for (size_t a = 0; a < logits.size(); ++a) total += weights[a] = std::exp(logits[a] - peak);
+  for (size_t a = first; a < logits.size(); ++a) total += weights[a] = std::exp(logits[a] - peak);
   const float target = u * total;
   float cumulative = 0.0f;
-  for (size_t a = 0; a + 1 < logits.size(); ++a) {
+  for (size_t a = first; a + 1 < logits.size(); ++a) {
     cumulative += weights[a];
     if (target < cumulative) return kExplorerActions[a];
   }
@@ -408,6 +413,7 @@ int64_t LearnedExplorer::act(Table& table) {
   const std::span<float> hidden = table.get(kExplorerHidden);
   const std::span<int32_t> previous = table.get(kExplorerPrevAction);
   const std::span<Rng> rng = table.get(kPolicyRng);
+  const ForwardFailures forward_failed(table);
   const auto per_slot = observations.size() / action.size();
   const auto hidden_size = static_cast<size_t>(network_.hiddenSize());
   tbb::parallel_for(
@@ -421,7 +427,7 @@ int64_t LearnedExplorer::act(Table& table) {
           slot_frame.values = observations.subspan(s * per_slot, per_slot);
           const ExplorerOutput out = network_.step(
               slot_frame, previous[s], hidden.subspan(s * hidden_size, hidden_size), scratch);
-          action[s] = sampleExplorerAction(out.logits, rng[s].uniformFloat());
+          action[s] = sampleExplorerAction(out.logits, rng[s].uniformFloat(), forward_failed(s));
         }
       });
   // What the slot does this tick, exploit included, is the next tick's previous action.

@@ -127,8 +127,9 @@ inline constexpr ColumnKey<float> kExplorerHidden{"explorer_hidden"};
 inline constexpr ColumnKey<int32_t> kExplorerPrevAction{"explorer_prev_action"};
 
 // The learned explorer behind the Policy interface, for `capacity` slots: the network's action
-// (sampled from its softmax with kPolicyRng, one draw a tick) until the localizer fires, then
-// CoW's exploit exactly as FBE runs it (as RandomExplorer: FbePolicy::exploit decides every
+// (sampled from its softmax with kPolicyRng, one draw a tick; after a forward step the failure
+// check flagged, ForwardFailures, from the softmax over the two turns) until the localizer fires,
+// then CoW's exploit exactly as FBE runs it (as RandomExplorer: FbePolicy::exploit decides every
 // slot's mode and exploits; the network runs on the rest, which request no map reset). Backbone
 // depth-cnn reads kDepth, clip reads kClipFeatures (cow::Error when the table has none).
 class LearnedExplorer final : public Policy {
@@ -152,7 +153,9 @@ class LearnedExplorer final : public Policy {
 };
 
 // The engine action for uniform draw u in [0, 1) from softmax(logits): the first whose
-// cumulative probability exceeds u.
-int32_t sampleExplorerAction(const std::array<float, kExplorerActions.size()>& logits, float u);
+// cumulative probability exceeds u. With forward_masked, MOVE_FORWARD has probability 0 and the
+// turns their softmax renormalized over the two.
+int32_t sampleExplorerAction(const std::array<float, kExplorerActions.size()>& logits, float u,
+                             bool forward_masked = false);
 
 }  // namespace cow

@@ -20,6 +20,7 @@
 #include "run/world.hpp"
 #include "systems/localize/clip.hpp"
 #include "systems/localize/oracle.hpp"
+#include "systems/policy/fbe.hpp"
 #include "tests/run/apartment.hpp"
 
 namespace cow {
@@ -161,10 +162,12 @@ TEST(ConfigTruth, RandomExplorerRoamsByItsStreamAndExploitsAsFbe) {
   const testing::Apartment& a = apartment();
   Config config = baseConfig();
   config.explorer = "random";
-  // Every action of an episode, and whether FBE was exploiting when it was chosen.
+  // Every action of an episode, whether FBE was exploiting when it was chosen, and whether the
+  // failure check had just flagged a forward step.
   struct Trace {
     std::vector<int32_t> actions;
     std::vector<int32_t> exploiting;
+    std::vector<int32_t> forward_failed;
   };
   const auto run = [&](int32_t batch) {
     Config c = config;
@@ -177,12 +180,14 @@ TEST(ConfigTruth, RandomExplorerRoamsByItsStreamAndExploitsAsFbe) {
     std::map<int64_t, Trace> traces;
     EvaluatorObserver observer;
     observer.ticked = [&] {
+      const ForwardFailures forward_failed(world.table());
       for (int32_t s = 0; s < world.capacity(); ++s) {
         if (world.table().get(kActive)[s] == 0) continue;
         Trace& t = traces[world.episodeIndex(s)];
         t.actions.push_back(world.table().get(kAction)[s]);
         t.exploiting.push_back(world.table().get(kFbeMode)[s] ==
                                static_cast<int32_t>(FbeMode::kExploit));
+        t.forward_failed.push_back(forward_failed(static_cast<size_t>(s)));
       }
     };
     observer.finished = [&](int32_t, const EpisodeResult& r) { results[r.index] = r; };
@@ -191,18 +196,22 @@ TEST(ConfigTruth, RandomExplorerRoamsByItsStreamAndExploitsAsFbe) {
   };
   const auto [results, traces] = run(12);
   ASSERT_EQ(results.size(), 12u);
-  int32_t exploited = 0, successes = 0;
+  int32_t exploited = 0, successes = 0, turned = 0;
   for (const auto& [id, t] : traces) {
-    // While it explores, its actions are the episode's policy stream, draw by draw.
+    // While it explores, its actions are the episode's policy stream, draw by draw: a turn
+    // right after a failed forward step.
     Rng stream(config.seed, id, rng_streams::kPolicy);
     for (size_t k = 0; k < t.actions.size(); ++k) {
       if (t.exploiting[k]) continue;
-      EXPECT_EQ(t.actions[k], stream.uniformInt(1, 3)) << "episode " << id << " step " << k;
+      EXPECT_EQ(t.actions[k], stream.uniformInt(t.forward_failed[k] ? 2 : 1, 3))
+          << "episode " << id << " step " << k;
+      turned += t.forward_failed[k];
     }
     exploited += std::count(t.exploiting.begin(), t.exploiting.end(), 1) > 0;
     successes += results.at(id).success_cow;
   }
   EXPECT_GT(exploited, 0) << "the localizer fires and the exploit takes over";
+  EXPECT_GT(turned, 0) << "the failure check runs and flags forward steps";
   EXPECT_GT(successes, 0);
   // Not FBE: other walks, and results independent of the batch.
   const std::map<int64_t, EpisodeResult> fbe = evaluate(baseConfig());

@@ -196,7 +196,8 @@ TEST_F(EvalTest, BadInputIsOneClearLine) {
   // An explorer that does not exist, and a config value that is not available yet.
   r = eval("no_explorer", "--explorer walk");
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find("unknown value 'walk' (known: fbe, random, python, learned:FILE)"), std::string::npos)
+  EXPECT_NE(r.err.find("unknown value 'walk' (known: fbe, random, python, learned:FILE)"),
+            std::string::npos)
       << r.err;
   EXPECT_FALSE(fs::exists(dir_ / "no_explorer"));
   // python is cow.evaluate's explorer: a Python function, which the command has none of.
@@ -540,8 +541,8 @@ TEST_F(EvalTest, ExploreBenchReportsVisitedCellsWithAndWithoutFailureCheck) {
   EXPECT_EQ(rows, 3) << r.out;
 }
 
-// The random baseline explorer in both commands: it never spins first, and a random walk does not
-// depend on failure checking (its actions are its own stream's), so both columns agree.
+// The random baseline explorer in both commands: it never spins first, and with the failure check
+// it turns after a forward step the check flags, so fewer of its actions fail.
 TEST_F(EvalTest, RandomExplorerRunsInExploreBenchAndEval) {
   const Result r =
       cow("explore-bench --preset robothor-like --starts 2 --steps 40 --explorer random "
@@ -557,8 +558,8 @@ TEST_F(EvalTest, RandomExplorerRunsInExploreBenchAndEval) {
     char bar = 0;
     cells >> visited_fc >> bar >> success_fc >> bar >> visited >> bar >> success;
     EXPECT_GT(visited_fc, 1.0) << line;
-    EXPECT_EQ(visited_fc, visited) << line;
-    EXPECT_EQ(success_fc, success) << line;
+    EXPECT_GT(visited, 1.0) << line;
+    EXPECT_GT(success_fc, success) << line;
   }
   const Result run = eval("random", "--explorer random --limit 4 --max-steps 60 --no-report");
   ASSERT_EQ(run.exit_code, 0) << run.err;

@@ -868,5 +868,35 @@ TEST(RandomExplorer, WalksByItsStreamWithoutFbesPlanning) {
   }
 }
 
+// After a forward step the failure check flagged, the walk turns, uniformly left or right, with
+// one draw a tick as before; without the flag it walks as its stream says.
+TEST(RandomExplorer, TurnsAfterAFailedForwardStep) {
+  Batch b(2);
+  b.table.add(kPolicyRng);
+  b.table.add(kActionFailed);
+  b.table.add(kExecutedAction);
+  for (int32_t s = 0; s < 2; ++s) {
+    b.table.get(kPolicyRng)[static_cast<size_t>(s)] = Rng(9, s, rng_streams::kPolicy);
+    b.table.get(kExecutedAction)[static_cast<size_t>(s)] =
+        static_cast<int32_t>(Action::kMoveForward);
+    b.skipSpin(s);
+  }
+  b.table.get(kActionFailed)[0] = 1;
+  RandomExplorer explorer(FbeConfig{}, 2);
+  Rng failed_stream(9, 0, rng_streams::kPolicy), walk_stream(9, 1, rng_streams::kPolicy);
+  int32_t lefts = 0, forwards = 0;
+  constexpr int32_t kTicks = 2000;
+  for (int t = 0; t < kTicks; ++t) {
+    explorer.act(b.table);
+    const int32_t turn = b.table.get(kAction)[0];
+    ASSERT_EQ(turn, failed_stream.uniformInt(2, 3)) << t;
+    ASSERT_EQ(b.table.get(kAction)[1], walk_stream.uniformInt(1, 3)) << t;
+    lefts += turn == static_cast<int32_t>(Action::kTurnLeft);
+    forwards += b.table.get(kAction)[1] == static_cast<int32_t>(Action::kMoveForward);
+  }
+  EXPECT_NEAR(lefts / static_cast<double>(kTicks), 0.5, 0.05);
+  EXPECT_NEAR(forwards / static_cast<double>(kTicks), 1 / 3.0, 0.05);
+}
+
 }  // namespace
 }  // namespace cow

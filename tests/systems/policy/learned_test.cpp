@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "components/action.hpp"
+#include "components/actuation.hpp"
 #include "components/episode.hpp"
 #include "components/explore.hpp"
 #include "components/map.hpp"
@@ -274,6 +275,32 @@ TEST(ExplorerNetwork, SampleFollowsTheSoftmax) {
   EXPECT_EQ(sampleExplorerAction(logits, 0.9999f), 3);
 }
 
+TEST(ExplorerNetwork, SampleWithForwardMaskedFollowsTheTurnsSoftmax) {
+  const std::array<float, 3> logits = {std::log(5.0f), 0.0f, std::log(3.0f)};  // 5/9, 1/9, 3/9
+  // Masked: TURN_LEFT 1/4, TURN_RIGHT 3/4, whatever forward's logit; unmasked as the softmax.
+  for (const bool masked : {false, true}) {
+    SCOPED_TRACE(masked);
+    const std::array<double, 3> expected = masked
+                                               ? std::array<double, 3>{0.0, 0.25, 0.75}
+                                               : std::array<double, 3>{5 / 9.0, 1 / 9.0, 3 / 9.0};
+    std::array<int32_t, 3> counts{};
+    Rng rng(3);
+    constexpr int32_t kDraws = 100000;
+    for (int32_t i = 0; i < kDraws; ++i)
+      ++counts[static_cast<size_t>(sampleExplorerAction(logits, rng.uniformFloat(), masked) - 1)];
+    if (masked) {
+      EXPECT_EQ(counts[0], 0);
+    }
+    for (size_t a = 0; a < 3; ++a)
+      EXPECT_NEAR(counts[a] / static_cast<double>(kDraws), expected[a], 0.005) << a;
+  }
+  EXPECT_EQ(sampleExplorerAction(logits, 0.249f, true), 2);
+  EXPECT_EQ(sampleExplorerAction(logits, 0.251f, true), 3);
+  // Forward far above the turns: their weights do not vanish with it.
+  EXPECT_EQ(sampleExplorerAction({200.0f, 0.0f, 0.0f}, 0.25f, true), 2);
+  EXPECT_EQ(sampleExplorerAction({200.0f, 0.0f, 0.0f}, 0.75f, true), 3);
+}
+
 const MapGrid kGrid;
 
 // A batch with the columns the learned explorer reads and writes, every slot active and
@@ -399,6 +426,40 @@ TEST(LearnedExplorer, ExploringSlotsCostNoFbePlanning) {
   fbe.act(b.table);
   EXPECT_GE(b.table.get(kFbeGoal)[0], 0);
   EXPECT_GT(b.table.get(kFbePathLength)[0], 1);
+}
+
+// After a forward step the failure check flagged, the network's choice falls on a turn, with the
+// same one draw a tick from the policy stream; an unflagged slot still steps forward.
+TEST(LearnedExplorer, NoForwardStepRightAfterAFailedOne) {
+  const TempDir dir;
+  const fs::path path = dir.path() / "net.safetensors";
+  randomDepth().write(path);
+  Batch b(path, 3);
+  b.table.add(kActionFailed);
+  b.table.add(kExecutedAction);
+  const auto forward = static_cast<int32_t>(Action::kMoveForward);
+  b.table.get(kActionFailed)[0] = 1;  // slot 0: its forward step failed
+  b.table.get(kExecutedAction)[0] = forward;
+  b.table.get(kExecutedAction)[1] = forward;  // slot 1: it did not
+  b.table.get(kActionFailed)[2] = 1;          // slot 2: flagged, but its last action a turn
+  b.table.get(kExecutedAction)[2] = static_cast<int32_t>(Action::kTurnLeft);
+  std::array<int32_t, 3> forwards{};
+  constexpr int32_t kTicks = 60;
+  for (int32_t t = 0; t < kTicks; ++t) {
+    b.render(t);
+    b.explorer.act(b.table);
+    for (size_t s = 0; s < 3; ++s) forwards[s] += b.table.get(kAction)[s] == forward;
+  }
+  EXPECT_EQ(forwards[0], 0);
+  EXPECT_GT(forwards[1], 0);
+  EXPECT_GT(forwards[2], 0);
+  // One draw a tick, masked or not.
+  for (int32_t s = 0; s < 3; ++s) {
+    Rng stream(11, s, rng_streams::kPolicy);
+    for (int32_t t = 0; t < kTicks; ++t) stream.uniformFloat();
+    EXPECT_EQ(b.table.get(kPolicyRng)[static_cast<size_t>(s)].uniformFloat(), stream.uniformFloat())
+        << s;
+  }
 }
 
 TEST(LearnedExplorer, SameActionsWithOneOrTwoThreadsAndAnyBatch) {
