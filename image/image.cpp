@@ -55,6 +55,10 @@ std::optional<Size> bmpSize(std::string_view b) {
 
 // PNM: "P1".."P6", then width and height as decimals, with whitespace and # comments between.
 std::optional<Size> pnmSize(std::string_view b) {
+  // A strict reading, so that no decoder can read other numbers from the same bytes: each number
+  // a run of at most 9 digits without a leading zero, then whitespace. (OpenCV
+  // allocated a gigapixel for the 33 bytes "P5 000000000001812P580479...", which a 12-digit
+  // cut-off had read as 1 x 812.)
   size_t at = 2;
   uint64_t values[2] = {0, 0};
   for (uint64_t& value : values) {
@@ -65,9 +69,11 @@ std::optional<Size> pnmSize(std::string_view b) {
         ++at;
     }
     const size_t start = at;
-    while (at < b.size() && std::isdigit(static_cast<unsigned char>(b[at])) && at - start < 12)
+    while (at < b.size() && std::isdigit(static_cast<unsigned char>(b[at])))
       value = value * 10 + static_cast<uint64_t>(b[at++] - '0');
-    if (at == start) return std::nullopt;
+    const size_t digits = at - start;
+    if (digits == 0 || digits > 9 || (digits > 1 && b[start] == '0')) return std::nullopt;
+    if (at >= b.size() || !std::isspace(static_cast<unsigned char>(b[at]))) return std::nullopt;
   }
   return Size{values[0], values[1]};
 }

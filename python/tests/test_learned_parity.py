@@ -224,9 +224,14 @@ def test_eval_feeds_a_clip_backbone_the_frames_features(robothor_dataset, tmp_pa
     oracle run's localizer.weights here: a tiny random model with 64 features). The same network
     with its feature layer zeroed ignores them; the two runs must differ, and each must repeat."""
     episodes, houses = robothor_dataset
-    net = make_network({"backbone": "clip", "clip_dim": 64, "fc": 48, "hidden": 32}, seed=3)
-    blind = make_network({"backbone": "clip", "clip_dim": 64, "fc": 48, "hidden": 32}, seed=3)
+    config = {"backbone": "clip", "clip_dim": 64, "fc": 48, "hidden": 32}
+    net, blind = make_network(config, seed=3), make_network(config, seed=3)
     with torch.no_grad():
+        # The features are L2-normalized (about 0.1 each): scaled up, they sway the logits, which
+        # are kept in a range where the sampled action depends on them.
+        net.fc.weight.mul_(30.0)
+        net.actor.weight.mul_(0.3)
+        blind.load_state_dict(net.state_dict())
         blind.fc.weight.zero_()
     runs = {}
     for name, network in (("seeing", net), ("again", net), ("blind", blind)):
@@ -235,7 +240,7 @@ def test_eval_feeds_a_clip_backbone_the_frames_features(robothor_dataset, tmp_pa
         out = tmp_path / name
         result = subprocess.run(
             [str(COW), "eval", "--preset", "robothor-like", "--episodes", episodes, "--houses",
-             houses, "--limit", "2", "--max-steps", "30", "--no-report", "--out", str(out),
+             houses, "--limit", "3", "--max-steps", "40", "--no-report", "--out", str(out),
              "--explorer", f"learned:{path}", "--set", f"localizer.weights={TINY_CLIP}",
              "--set", "camera.width=80", "--set", "camera.height=60"],
             capture_output=True, text=True)
@@ -243,7 +248,7 @@ def test_eval_feeds_a_clip_backbone_the_frames_features(robothor_dataset, tmp_pa
         runs[name] = [json.loads(l) for l in (out / "episodes.jsonl").read_text().splitlines()]
         for r in runs[name]:
             r.pop("seconds", None)
-    assert len(runs["seeing"]) == 2
+    assert len(runs["seeing"]) == 3
     assert runs["seeing"] == runs["again"]
     assert runs["seeing"] != runs["blind"]
     # Without weights the run stops before writing anything, naming what is missing.

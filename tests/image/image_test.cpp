@@ -99,6 +99,13 @@ TEST(Image, HeadersClaimingTooManyPixelsAreRefused) {
   EXPECT_TRUE(decodeImage(jpeg).empty());
   EXPECT_TRUE(decodeImage(std::string("P6\n# big\n9000 9000\n255\n") + "abc").empty());
   EXPECT_FALSE(decodeImage(std::string("P6 # small\n2 1\n255\n") + "abcdef").empty());
+  // A PNM header is read strictly: leading zeros, over 9 digits, or a number not ended by
+  // whitespace could be read as other numbers by the decoder (a fuzzer's input, kept as a seed).
+  EXPECT_TRUE(decodeImage(bytesOf("pnm-leading-zeros-gigapixel.pgm")).empty());
+  EXPECT_TRUE(decodeImage(std::string("P6 02 1\n255\n") + "abcdef").empty());
+  EXPECT_TRUE(decodeImage(std::string("P6 2 1x\n255\n") + "abcdef").empty());
+  EXPECT_TRUE(decodeImage(std::string("P6 0000000002 1\n255\n") + "abcdef").empty());
+  EXPECT_TRUE(decodeImage(std::string("P6 2#c\n1\n255\n") + "abcdef").empty());
   EXPECT_TRUE(decodeImage("").empty());
   // "P5" without the whitespace OpenCV's PNM signature needs: OpenCV would hand these bytes to
   // another decoder (here the DICOM reader, by "DICM" at byte 128, which aborts).
