@@ -20,6 +20,7 @@
 #include "run/benchmark.hpp"
 #include "run/evaluator.hpp"
 #include "run/houses.hpp"
+#include "run/localizer_setup.hpp"
 #include "run/world.hpp"
 #include "scenes/navmesh.hpp"
 #include "systems/localize/oracle.hpp"
@@ -40,6 +41,7 @@ struct ExploreOptions {
   int32_t threads = 0;
   uint64_t seed = 0;
   std::string explorer = "fbe";
+  std::string clip_weights;  // a clip-backbone explorer's model; empty: the cache's default
   CatalogOptions catalog;
 };
 
@@ -59,9 +61,10 @@ struct Outcome {
 };
 
 std::map<std::string, Outcome> explore(const NavigationSetup& setup, const HouseLoader& loader,
-                                       const std::vector<StartPose>& starts, Policy& explorer) {
+                                       const std::vector<StartPose>& starts, Policy& explorer,
+                                       ClipFeatureSystem* clip_features) {
   OracleLocalizer never_fires;
-  NavigationWorld world(setup, loader, never_fires, {kNoGoal}, &explorer);
+  NavigationWorld world(setup, loader, never_fires, {kNoGoal}, &explorer, clip_features);
   std::vector<ObjectNavEpisode> episodes(starts.size());
   std::vector<EpisodeToRun> runs;
   for (size_t i = 0; i < starts.size(); ++i) {
@@ -119,6 +122,16 @@ void run(const ExploreOptions& options) {
   // policy keeps nothing between episodes).
   const std::unique_ptr<Policy> explorer =
       makeExplorer(navigationSetupFor(config), config.batch_size);
+  // A clip-backbone explorer reads every frame's CLIP image features: no localizer runs a model
+  // here, so they come from --clip-weights.
+  std::unique_ptr<ClipStack> clip;
+  std::unique_ptr<ClipFeatureSystem> clip_features;
+  if (explorer->readsClipFeatures()) {
+    LocalizerConfig clip_config = config.localizer;
+    clip_config.weights = options.clip_weights;
+    clip = loadClip(clip_config);
+    clip_features = std::make_unique<ClipFeatureSystem>(clip->model);
+  }
   const Catalog catalog = openCatalog(options.catalog);
   const fs::path houses_dir = options.houses.empty()
                                   ? defaultBenchmark(catalog, options.preset).houses
@@ -145,9 +158,9 @@ void run(const ExploreOptions& options) {
 
   NavigationSetup setup = navigationSetupFor(config);
   setup.failure_check = true;
-  const auto with_check = explore(setup, loader, starts, *explorer);
+  const auto with_check = explore(setup, loader, starts, *explorer, clip_features.get());
   setup.failure_check = false;
-  const auto without_check = explore(setup, loader, starts, *explorer);
+  const auto without_check = explore(setup, loader, starts, *explorer, clip_features.get());
 
   std::printf("# Exploration: %d steps from %d starts per house (%s, explorer %s)\n\n",
               options.steps, options.starts, config.preset.c_str(), config.explorer.c_str());
@@ -191,6 +204,9 @@ void registerExploreBenchCommand(CLI::App& app) {
                   "fbe, random (the baseline explorer) or learned:FILE (the network "
                   "cow.learn.export wrote to FILE)")
       ->capture_default_str();
+  cmd->add_option("--clip-weights", options->clip_weights,
+                  "CLIP weights (safetensors) for a clip-backbone explorer's image features "
+                  "(default: the cache's, see tools/get-clip-weights)");
   addCatalogOptions(*cmd, options->catalog);
   cmd->callback([options] { run(*options); });
 }

@@ -251,6 +251,19 @@ def test_eval_feeds_a_clip_backbone_the_frames_features(robothor_dataset, tmp_pa
     assert len(runs["seeing"]) == 3
     assert runs["seeing"] == runs["again"]
     assert runs["seeing"] != runs["blind"]
+    # cow explore-bench takes the features' model from --clip-weights.
+    tables = {}
+    for name in ("seeing", "again", "blind"):
+        result = subprocess.run(
+            [str(COW), "explore-bench", "--preset", "robothor-like", "--houses", houses,
+             "--starts", "2", "--steps", "40", "--explorer",
+             f"learned:{tmp_path / (name if name != 'again' else 'seeing')}.safetensors",
+             "--clip-weights", str(TINY_CLIP)], capture_output=True, text=True)
+        assert result.returncode == 0, result.stderr
+        tables[name] = result.stdout.split("\n", 1)[1]  # past the title naming the file
+    assert "| mean |" in tables["seeing"]
+    assert tables["seeing"] == tables["again"]
+    assert tables["seeing"] != tables["blind"]
     # Without weights the run stops before writing anything, naming what is missing.
     result = subprocess.run(
         [str(COW), "eval", "--preset", "robothor-like", "--episodes", episodes, "--houses",
