@@ -76,6 +76,7 @@ struct EnumField {
 };
 struct ListField {
   std::vector<std::string>& (*ref)(Config&);
+  bool may_be_empty = false;  // an empty list means "no restriction" (written as an empty value)
 };
 
 struct Field {
@@ -135,6 +136,9 @@ const std::vector<Field>& fields() {
        FloatField{[](Config& c) -> float& { return c.failure_threshold_m; }, 0, 10, false}},
       {"categories",
        ListField{[](Config& c) -> std::vector<std::string>& { return c.categories; }}},
+      {"episode_categories",
+       ListField{[](Config& c) -> std::vector<std::string>& { return c.episode_categories; },
+                 true}},
       {"explorer", StringField{[](Config& c) -> std::string& { return c.explorer; }, kExplorers,
                                kExplorerPrefixes}},
       {"localizer.method", StringField{[](Config& c) -> std::string& { return c.localizer.method; },
@@ -294,7 +298,7 @@ void setField(const Field& f, Config& c, const json& v) {
               if (seen == e.get<std::string>()) throw FieldError{"'" + seen + "' appears twice"};
             list.push_back(e.get<std::string>());
           }
-          if (list.empty()) throw FieldError{"must not be empty"};
+          if (list.empty() && !k.may_be_empty) throw FieldError{"must not be empty"};
           k.ref(c) = std::move(list);
         }
       },
@@ -350,6 +354,7 @@ json parseValue(const Field& f, std::string_view text) {
           throw FieldError{"expected true or false, got '" + std::string(text) + "'"};
         } else if constexpr (std::is_same_v<K, ListField>) {
           json list = json::array();
+          if (text.empty() && k.may_be_empty) return list;
           size_t start = 0;
           while (start <= text.size()) {
             size_t end = text.find(',', start);

@@ -101,11 +101,15 @@ struct Config {
   float map_obstacle_top_m = 1.3f;
   float failure_threshold_m = 0.1f;     // mean and std of |D_t - D_{t-1}| below: action failed
   std::vector<std::string> categories;  // goal categories of the benchmark, in its order
+  // Only the episodes whose goal is one of these run (each one of `categories`); empty: all.
+  // A held-out split of the goals, as in zero-shot ObjectNav.
+  std::vector<std::string> episode_categories;
   LocalizerConfig localizer;
   // The policy: fbe (frontier-based exploration, then CoW's exploit), random (random moves until
   // the localizer fires, then the same exploit: the baseline explorer), learned:FILE (the
-  // network cow.learn.export wrote to FILE until the localizer fires, then the same exploit), or
-  // python (a policy function cow.evaluate runs in its place).
+  // network cow.learn.export wrote to FILE until the localizer fires, then the same exploit; a
+  // navigator network, one that stops, drives the whole episode instead), or python (a policy
+  // function cow.evaluate runs in its place).
   std::string explorer = "fbe";
   RewardConfig reward;
 

@@ -122,6 +122,7 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
   const fs::path& episodes_file = dataset_files.episodes;
   const fs::path& houses_dir = dataset_files.houses;
   ObjectNavDataset dataset = readObjectNavDataset(episodes_file);
+  keepEpisodeCategories(dataset, config.episode_categories, config.categories, episodes_file);
   const RunSource source = runSourceOf(episodes_file, houses_dir, dataset);
   if (options.limit != kEveryEpisode &&
       static_cast<int64_t>(dataset.episodes.size()) > options.limit)

@@ -8,6 +8,7 @@
 
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -257,13 +258,15 @@ std::string shapeOf(const py::array& a) {
 
 using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
 
-// One tick for N slots: (logits [N, 3], value [N], new hidden [N, hidden]); at an episode start
-// the slot's hidden state and previous action count as none.
-py::tuple explorerStep(
-    ExplorerNetworkHandle& h, const FloatArray& observation,
-    const py::array_t<int32_t, py::array::c_style | py::array::forcecast>& previous,
-    const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& start,
-    const FloatArray& hidden) {
+using IntArray = py::array_t<int32_t, py::array::c_style | py::array::forcecast>;
+
+// One tick for N slots: (logits [N, actions], value [N], new hidden [N, hidden]); at an episode
+// start the slot's hidden state and previous action count as none. `goal_row` [N]: a
+// navigator's goal embedding rows (None: row 0 for every slot).
+py::tuple explorerStep(ExplorerNetworkHandle& h, const FloatArray& observation,
+                       const IntArray& previous,
+                       const py::array_t<uint8_t, py::array::c_style | py::array::forcecast>& start,
+                       const FloatArray& hidden, const std::optional<IntArray>& goal_row) {
   const ExplorerNetworkConfig& c = h.network.config();
   const bool depth = c.backbone == ExplorerBackbone::kDepthCnn;
   if (observation.ndim() < 1) throw Error("observation", "expected an array with a batch axis");
@@ -285,12 +288,21 @@ py::tuple explorerStep(
   expect(previous, "previous_action", 0);
   expect(start, "episode_start", 0);
   expect(hidden, "hidden", c.hidden);
+  if (goal_row) {
+    expect(*goal_row, "goal_row", 0);
+    for (py::ssize_t i = 0; i < n; ++i)
+      if (goal_row->at(i) < 0 || goal_row->at(i) > static_cast<int64_t>(c.goals.size()))
+        throw Error("goal_row", "slot " + std::to_string(i) + ": " +
+                                    std::to_string(goal_row->at(i)) + " is not a row of the " +
+                                    std::to_string(c.goals.size() + 1) + "-row goal embedding");
+  }
   for (py::ssize_t i = 0; i < n; ++i)
     if (previous.at(i) < -1 || previous.at(i) >= kExplorerPreviousActions)
       throw Error("previous_action", "slot " + std::to_string(i) + ": " +
                                          std::to_string(previous.at(i)) +
                                          " is not an action (-1: none)");
-  FloatArray logits({n, static_cast<py::ssize_t>(kExplorerActions.size())});
+  const auto actions = static_cast<py::ssize_t>(c.actions.size());
+  FloatArray logits({n, actions});
   FloatArray value({n});
   FloatArray next({n, static_cast<py::ssize_t>(c.hidden)});  // updated in place slot by slot
   std::copy(hidden.data(), hidden.data() + hidden.size(), next.mutable_data());
@@ -308,9 +320,11 @@ py::tuple explorerStep(
       std::span<float> state(next.mutable_data() + slot * c.hidden, static_cast<size_t>(c.hidden));
       const bool first = start.data()[i] != 0;
       if (first) std::fill(state.begin(), state.end(), 0.0f);
+      frame.goal_row = goal_row ? goal_row->data()[i] : 0;
       const ExplorerOutput out =
           h.network.step(frame, first ? kNoAction : previous.data()[i], state, h.scratch);
-      std::copy(out.logits.begin(), out.logits.end(), logits.mutable_data() + slot * 3);
+      std::copy(out.logits.begin(), out.logits.begin() + actions,
+                logits.mutable_data() + slot * static_cast<size_t>(actions));
       value.mutable_data()[i] = out.value;
     }
   }
@@ -362,10 +376,11 @@ PYBIND11_MODULE(_core, m) {
   py::class_<ExplorerNetworkHandle>(m, "ExplorerNetwork")
       .def(py::init<const std::string&>(), py::arg("path"))
       .def("step", &explorerStep, py::arg("observation"), py::arg("previous_action"),
-           py::arg("episode_start"), py::arg("hidden"),
+           py::arg("episode_start"), py::arg("hidden"), py::arg("goal_row") = py::none(),
            "One tick for N slots: observation float32 depth [N, H, W] metres (depth-cnn) or CLIP "
            "features [N, clip_dim]; previous_action int32 [N] (-1: none); episode_start bool "
-           "[N]; hidden float32 [N, hidden] -> (logits [N, 3], value [N], new hidden)")
+           "[N]; hidden float32 [N, hidden]; goal_row int32 [N] (a navigator's goal embedding "
+           "rows, None: 0) -> (logits [N, actions], value [N], new hidden)")
       .def_property_readonly("config_json",
                              [](const ExplorerNetworkHandle& h) { return h.network.configJson(); })
       .def_property_readonly("hidden_size",

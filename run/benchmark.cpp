@@ -1,5 +1,6 @@
 #include "run/benchmark.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 
@@ -144,6 +145,21 @@ DefaultBenchmark chooseDataset(const Catalog& catalog, const std::string& preset
   }
   if (chosen.houses.empty()) chosen.houses = chosen.episodes.parent_path() / "houses";
   return chosen;
+}
+
+void keepEpisodeCategories(ObjectNavDataset& dataset, const std::vector<std::string>& keep,
+                           const std::vector<std::string>& categories, const fs::path& file) {
+  if (keep.empty()) return;
+  const auto kept = [&keep](const std::string& c) {
+    return std::find(keep.begin(), keep.end(), c) != keep.end();
+  };
+  for (const std::string& c : keep)
+    if (std::find(categories.begin(), categories.end(), c) == categories.end())
+      throw Error("episode_categories", "'" + c + "' is not one of the run's categories");
+  std::erase_if(dataset.episodes,
+                [&](const ObjectNavEpisode& e) { return !kept(e.object_category); });
+  if (dataset.episodes.empty())
+    throw Error(file.string(), "holds no episode of the episode_categories");
 }
 
 }  // namespace cow

@@ -40,4 +40,12 @@ DefaultBenchmark chooseDataset(const Catalog& catalog, const std::string& preset
                                const std::string& episodes, const std::string& houses,
                                const std::string& split = "val");
 
+// Keeps the episodes whose goal category is one of `keep` (the config's episode_categories;
+// empty keeps all), in dataset order. Each kept category must be one of the run's
+// `categories` (cow::Error naming episode_categories), and an episode must remain (cow::Error
+// naming `file`).
+void keepEpisodeCategories(ObjectNavDataset& dataset, const std::vector<std::string>& keep,
+                           const std::vector<std::string>& categories,
+                           const std::filesystem::path& file);
+
 }  // namespace cow

@@ -75,6 +75,7 @@ VectorEnv::VectorEnv(const VectorEnvOptions& options)
       throw Error(files.episodes.string(), "episode " + e.episode_id + ": category '" +
                                                e.object_category + "' is not one of the " +
                                                config_.preset + " categories");
+  keepEpisodeCategories(dataset_, config_.episode_categories, config_.categories, files.episodes);
   episodes_ = datasetEpisodes(dataset_);
   NavigationSetup setup = navigationSetupFor(config_);
   setup.reward = rewardSetupFor(task_, config_.reward);

@@ -141,6 +141,7 @@ NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loade
     policy = owned_policy_.get();
   }
   policy_ = policy;
+  policy_->setGoals(goals_);
   clip_features_ = clip_features;
   // A one-slot table first: its size times the batch is what the real one would take.
   Table probe(1);

@@ -47,7 +47,8 @@ void registerEvalCommand(CLI::App& app) {
   cmd->add_option("--explorer", options->explorer,
                   "fbe, random (random moves until the localizer fires, then the same "
                   "exploit) or learned:FILE (the network cow.learn.export wrote to FILE, then "
-                  "the same exploit); python is cow.evaluate's (a Python policy function)")
+                  "the same exploit; a navigator network, which stops, drives the whole "
+                  "episode); python is cow.evaluate's (a Python policy function)")
       ->capture_default_str();
   cmd->add_option("--batch", options->batch, "Episodes stepped together")->capture_default_str();
   cmd->add_option("--threads", options->threads, "Worker threads (0: all cores)")

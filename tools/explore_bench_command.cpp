@@ -24,6 +24,7 @@
 #include "run/world.hpp"
 #include "scenes/navmesh.hpp"
 #include "systems/localize/oracle.hpp"
+#include "systems/policy/learned.hpp"
 #include "tools/commands.hpp"
 #include "tools/common.hpp"
 
@@ -122,6 +123,11 @@ void run(const ExploreOptions& options) {
   // policy keeps nothing between episodes).
   const std::unique_ptr<Policy> explorer =
       makeExplorer(navigationSetupFor(config), config.batch_size);
+  if (const auto* learned = dynamic_cast<const LearnedExplorer*>(explorer.get());
+      learned != nullptr && learned->network().navigator())
+    throw Error(learned->network().path().string(),
+                "is a navigator (STOP is among its actions): explore-bench measures explorers; "
+                "run it with cow eval");
   // A clip-backbone explorer reads every frame's CLIP image features: no localizer runs a model
   // here, so they come from --clip-weights.
   std::unique_ptr<ClipStack> clip;

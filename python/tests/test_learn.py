@@ -267,6 +267,47 @@ def test_short_training_beats_the_random_explorer(robothor_dataset):
     assert learned > 1.3 * random, (learned, random)
 
 
+def test_navigator_trains_on_its_goals(robothor_dataset, tmp_path):
+    """A navigator config trains on ObjectNav (task objectnav: STOP among its actions, success
+    and SPL in the log) with the episodes' goals as embedding rows; goal_dropout hides whole
+    episodes' goals (row 0), never part of one."""
+    from cow import _core
+
+    episodes, houses = robothor_dataset
+    with pytest.raises(ValueError, match="network.goal_dim: only a network with goals"):
+        train.load_config(None, ["network.goal_dim=4"])
+    settings = [
+        "env.preset=robothor-like", "env.split=val", f"env.episodes={episodes}",
+        f"env.houses={houses}", "env.num_envs=4", "env.camera_size=48", "env.max_steps=10",
+        "env.threads=1", 'env.set.episode_categories=["Apple","Bowl"]',
+        "ppo.rollout_steps=40", "train.updates=2", "network.input_size=48",
+        "network.conv=[[8,8,4],[16,4,2]]", "network.fc=32", "network.hidden=16",
+        "network.actions=[0,1,2,3]", 'network.goals=["Apple","Bowl"]', "network.goal_dim=4"]
+    for dropout in (0.0, 0.5):
+        config = train.load_config(None, settings + [f"network.goal_dropout={dropout}"])
+        trainer = train.Trainer(config, tmp_path / str(dropout), log=lambda *a: None)
+        assert trainer.env.task == "objectnav"
+        rollout = trainer.collect()
+        rows, starts = rollout["goals"], rollout["starts"]
+        assert set(rows.unique().tolist()) <= ({1, 2} if dropout == 0 else {0, 1, 2})
+        for env in range(4):  # one row from each start to the next
+            begin = 0
+            for t in list(np.flatnonzero(starts[:, env].numpy())[1:]) + [rows.shape[0]]:
+                assert len(set(rows[begin:t, env].tolist())) == 1, (dropout, env, begin)
+                begin = t
+        if dropout > 0:
+            assert (rows == 0).any() and (rows > 0).any()
+        log = trainer.run()
+        trainer.close()
+        assert all(0.0 <= line["success"] <= 1.0 and 0.0 <= line["spl"] <= 1.0 for line in log)
+        engine = _core.ExplorerNetwork(str(tmp_path / str(dropout) / "explorer.safetensors"))
+        assert json.loads(engine.config_json)["goals"] == ["Apple", "Bowl"]
+        logits, *_ = engine.step(np.ones((1, 48, 48), np.float32), np.array([-1], np.int32),
+                                 np.ones(1, bool), np.zeros((1, 16), np.float32),
+                                 np.array([2], np.int32))
+        assert logits.shape == (1, 4)
+
+
 def _torchrun(out, dataset, *extra):
     # --redirects 1 --tee 1: Debian's torch 1.13 on Python 3.11 cannot parse the default "0"
     # (the Std flag of value 0 is not iterated), so the worker's stdout is tee'd explicitly.

@@ -59,19 +59,22 @@ def sequence_inputs(actions):
     return previous, start
 
 
-def compare(net, engine, observations, previous, start, torch_input):
+def compare(net, engine, observations, previous, start, torch_input, goal_rows=None):
     hidden_engine = np.zeros((SLOTS, engine.hidden_size), dtype=np.float32)
     hidden_torch = torch.zeros(SLOTS, engine.hidden_size)
+    actions = len(net.config["actions"])
     worst = 0.0
     for t in range(len(observations)):
+        goal = None if goal_rows is None else goal_rows[t]
         logits, value, hidden_engine = engine.step(observations[t], previous[t], start[t],
-                                                   hidden_engine)
-        assert logits.shape == (SLOTS, 3) and value.shape == (SLOTS,)
+                                                   hidden_engine, goal)
+        assert logits.shape == (SLOTS, actions) and value.shape == (SLOTS,)
         assert logits.dtype == np.float32 and hidden_engine.dtype == np.float32
         with torch.no_grad():
             ref_logits, ref_value, hidden_torch = net.step(
                 torch_input(observations[t]), torch.from_numpy(previous[t]).long(),
-                torch.from_numpy(start[t]), hidden_torch)
+                torch.from_numpy(start[t]), hidden_torch,
+                None if goal is None else torch.from_numpy(goal).long())
         for got, want in ((logits, ref_logits), (value, ref_value),
                           (hidden_engine, hidden_torch)):
             np.testing.assert_allclose(got, want.numpy(), rtol=0, atol=TOLERANCE,
@@ -127,6 +130,98 @@ def test_clip_backbone_matches_torch(tmp_path):
     compare(net, engine, features, previous, start, torch.from_numpy)
     with pytest.raises(ValueError, match=r"CLIP features \[N, 64\]"):
         engine.step(features[0][:, :10], previous[0], start[0], np.zeros((SLOTS, 32), np.float32))
+
+
+NAVIGATOR = {"actions": [0, 1, 2, 3], "goals": ["Apple", "Mug"], "goal_dim": 8,
+             "input_size": 32, "conv": [[8, 4, 2], [8, 3, 2]], "fc": 24, "hidden": 16}
+
+
+def test_navigator_matches_torch(tmp_path):
+    """A navigator (goal embedding, STOP among the actions): every slot's goal row, held-out
+    row 0 included, changes its logits as torch's do."""
+    net = make_network({**NAVIGATOR, "goal_dropout": 0.1}, seed=4)
+    with torch.no_grad():
+        net.goal_embedding.weight.mul_(3.0)
+    path = tmp_path / "navigator.safetensors"
+    export_network(net, path)
+    engine = _core.ExplorerNetwork(str(path))
+    assert json.loads(engine.config_json) == net.config
+    rng = np.random.default_rng(4)
+    frames = rng.uniform(0.0, 5.0, size=(STEPS, SLOTS, 30, 40)).astype(np.float32)
+    actions = rng.integers(0, 4, size=(STEPS, SLOTS)).astype(np.int32)
+    previous, start = sequence_inputs(actions)
+    goal_rows = np.tile(np.arange(SLOTS, dtype=np.int32) % 3, (STEPS, 1))
+    torch_input = lambda d: torch.from_numpy(preprocess_depth(d, 32, 5.0))  # noqa: E731
+    compare(net, engine, frames, previous, start, torch_input, goal_rows)
+    # The goal is an input: other rows give other logits.
+    hidden = np.zeros((SLOTS, 16), np.float32)
+    by_goal = [engine.step(frames[0], previous[0], start[0], hidden,
+                           np.full(SLOTS, row, np.int32))[0] for row in range(3)]
+    assert np.abs(by_goal[0] - by_goal[1]).max() > 1e-3
+    assert np.abs(by_goal[1] - by_goal[2]).max() > 1e-3
+    with pytest.raises(ValueError, match="goal_row: slot 0: 3 is not a row of the 3-row"):
+        engine.step(frames[0], previous[0], start[0], hidden, np.full(SLOTS, 3, np.int32))
+
+
+def stop_for_apple(tmp_path):
+    """A navigator that stops at once when its goal is Apple and never for any other goal
+    (row 0, a goal it was not trained on): the goal drives the GRU's n gate, the actor reads
+    the state."""
+    net = ExplorerNetwork({**NAVIGATOR, "goals": ["Apple"], "goal_dim": 1})
+    with torch.no_grad():
+        for p in net.parameters():
+            p.zero_()
+        hidden = net.config["hidden"]
+        # weight_ih rows: r, z, n gates; columns: fc features, the goal, the one-hot.
+        net.gru.weight_ih_l0[2 * hidden, net.config["fc"]] = 10.0
+        net.goal_embedding.weight[1, 0] = 1.0
+        net.actor.weight[0, 0] = 100.0  # STOP: about +30 for Apple, -20 for the rest
+        net.actor.bias[0] = -20.0
+        net.actor.bias[1] = 5.0  # MOVE_FORWARD otherwise
+    path = tmp_path / "stop-for-apple.safetensors"
+    export_network(net, path)
+    return path
+
+
+def test_eval_runs_a_navigator_to_its_stop(robothor_dataset, tmp_path):
+    """cow eval with a navigator: the network acts from the first step (no exploit), its goal
+    input is the episode's, and its STOP ends the episode; episode_categories keeps the goals
+    asked for."""
+    episodes, houses = robothor_dataset
+    path = stop_for_apple(tmp_path)
+    runs = {}
+    for name, extra in (("all", []), ("held-out", ["--set", "episode_categories=Apple,Mug"])):
+        out = tmp_path / name
+        result = subprocess.run(
+            [str(COW), "eval", "--preset", "robothor-like", "--episodes", episodes, "--houses",
+             houses, "--max-steps", "12", "--no-report", "--out", str(out), "--explorer",
+             f"learned:{path}", "--set", "camera.width=80", "--set", "camera.height=60", *extra],
+            capture_output=True, text=True)
+        assert result.returncode == 0, result.stderr
+        runs[name] = [json.loads(l) for l in (out / "episodes.jsonl").read_text().splitlines()]
+    categories = [r["category"] for r in runs["all"]]
+    assert len(runs["all"]) == 12 and "Apple" in categories and len(set(categories)) > 2
+    for r in runs["all"]:
+        assert r["steps"] == (1 if r["category"] == "Apple" else 12), r
+        assert r["stopped"] == (r["category"] == "Apple"), r
+    # The dataset holds no Mug: the two Apple episodes remain, in dataset order.
+    assert [r["category"] for r in runs["held-out"]] == ["Apple", "Apple"]
+    assert [r["episode_id"] for r in runs["held-out"]] == [
+        r["episode_id"] for r in runs["all"] if r["category"] == "Apple"]
+    result = subprocess.run(
+        [str(COW), "explore-bench", "--preset", "robothor-like", "--houses", houses,
+         "--starts", "1", "--steps", "5", "--explorer", f"learned:{path}"],
+        capture_output=True, text=True)
+    assert result.returncode == 2
+    assert result.stderr.strip() == (f"cow: {path}: is a navigator (STOP is among its actions): "
+                                     "explore-bench measures explorers; run it with cow eval")
+    result = subprocess.run(
+        [str(COW), "eval", "--preset", "robothor-like", "--episodes", episodes, "--houses",
+         houses, "--no-report", "--out", str(tmp_path / "bad"), "--set",
+         "episode_categories=Apple,Sofa"], capture_output=True, text=True)
+    assert result.returncode == 2
+    assert result.stderr.strip() == ("cow: episode_categories: 'Sofa' is not one of the run's "
+                                     "categories"), result.stderr
 
 
 def test_bad_inputs_raise_value_error(tmp_path):

@@ -8,11 +8,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string_view>
 
 #include "components/action.hpp"
 #include "components/actuation.hpp"
 #include "components/episode.hpp"
+#include "components/goal.hpp"
 #include "components/observation.hpp"
 #include "engine/error.hpp"
 #include "json/json.hpp"
@@ -43,7 +45,8 @@ ExplorerNetworkConfig parseConfig(const std::string& text, const std::string& wh
   const Json j = parseJson(text, where);
   const JsonFields f(j, std::string(kMetadataKey), where);
   static constexpr std::string_view kKeys[] = {"backbone", "input_size", "depth_max_m", "conv",
-                                               "fc",       "hidden",     "clip_dim",    "actions"};
+                                               "fc",       "hidden",     "clip_dim",    "actions",
+                                               "goals",    "goal_dim",   "goal_dropout"};
   f.onlyKeys(kKeys);
   ExplorerNetworkConfig config;
   const std::string backbone = f.str("backbone");
@@ -76,10 +79,34 @@ ExplorerNetworkConfig parseConfig(const std::string& text, const std::string& wh
         {layer[0].get<int32_t>(), layer[1].get<int32_t>(), layer[2].get<int32_t>()});
   }
   const Json& actions = f.array("actions");
-  bool ok = actions.size() == kExplorerActions.size();
-  for (size_t i = 0; ok && i < actions.size(); ++i)
-    ok = actions[i].is_number_integer() && actions[i].get<int64_t>() == kExplorerActions[i];
-  if (!ok) f.fail("actions", "an explorer's actions are [1, 2, 3], got " + actions.dump());
+  const auto are = [&actions](std::span<const int32_t> expected) {
+    bool same = actions.size() == expected.size();
+    for (size_t i = 0; same && i < actions.size(); ++i)
+      same = actions[i].is_number_integer() && actions[i].get<int64_t>() == expected[i];
+    return same;
+  };
+  if (are(kExplorerActions)) {
+    config.actions.assign(kExplorerActions.begin(), kExplorerActions.end());
+  } else if (are(kNavigatorActions)) {
+    config.actions.assign(kNavigatorActions.begin(), kNavigatorActions.end());
+  } else {
+    f.fail("actions", "an explorer's actions are [1, 2, 3], a navigator's [0, 1, 2, 3], got " +
+                          actions.dump());
+  }
+  // A network with goals has the three goal keys; goal_dropout only mattered in training.
+  if (f.has("goals") || f.has("goal_dim") || f.has("goal_dropout")) {
+    config.goals = f.strings("goals");
+    for (size_t i = 0; i < config.goals.size(); ++i)
+      if (config.goals[i].empty() ||
+          std::find(config.goals.begin(), config.goals.begin() + static_cast<std::ptrdiff_t>(i),
+                    config.goals[i]) != config.goals.begin() + static_cast<std::ptrdiff_t>(i))
+        f.fail("goals", "expected distinct goal texts, got '" + config.goals[i] + "'");
+    const int32_t goal_dim = static_cast<int32_t>(f.integer("goal_dim", 1, kMaxWidth));
+    if (!config.goals.empty()) config.goal_dim = goal_dim;
+    const double dropout = f.num("goal_dropout");
+    if (!(dropout >= 0.0 && dropout < 1.0))
+      f.fail("goal_dropout", "expected a probability below 1");
+  }
   if (config.backbone == ExplorerBackbone::kDepthCnn) {
     int32_t side = config.input_size;
     for (const ExplorerConvLayer& layer : config.conv) {
@@ -218,16 +245,25 @@ ExplorerNetwork ExplorerNetwork::load(const std::filesystem::path& path) {
     return l;
   };
   net.fc_ = linear("fc.weight", "fc.bias", features, c.fc);
+  if (!c.goals.empty())
+    net.goal_embedding_ = reader.read("goal_embedding.weight",
+                                      {static_cast<int64_t>(c.goals.size()) + 1, c.goal_dim});
   const int32_t gates = 3 * c.hidden;
-  net.gru_input_ = linear("gru.weight_ih", "gru.bias_ih", c.fc + kExplorerPreviousActions, gates);
+  net.gru_input_ = linear("gru.weight_ih", "gru.bias_ih",
+                          int64_t{c.fc} + c.goal_dim + kExplorerPreviousActions, gates);
   net.gru_hidden_ = linear("gru.weight_hh", "gru.bias_hh", c.hidden, gates);
-  const auto actions = static_cast<int64_t>(kExplorerActions.size());
+  const auto actions = static_cast<int64_t>(c.actions.size());
   net.actor_weight_ = reader.read("actor.weight", {actions, c.hidden});
   net.actor_bias_ = reader.read("actor.bias", {actions});
   net.critic_weight_ = reader.read("critic.weight", {1, c.hidden});
   net.critic_bias_ = reader.read("critic.bias", {1})[0];
   reader.checkNoOthers();
   return net;
+}
+
+int32_t ExplorerNetwork::goalRow(const std::string& goal) const {
+  const auto it = std::find(config_.goals.begin(), config_.goals.end(), goal);
+  return it == config_.goals.end() ? 0 : static_cast<int32_t>(it - config_.goals.begin()) + 1;
 }
 
 ExplorerScratch::ExplorerScratch(const ExplorerNetwork& network) {
@@ -314,14 +350,25 @@ ExplorerOutput ExplorerNetwork::step(const ExplorerObservation& observation,
   addProduct(x, fc_.weight_t.data(), fc_.out, features);
   for (float& v : scratch.features) v = std::max(v, 0.0f);
 
-  // GRU cell: the one-hot adds one row of the input weights.
+  // GRU cell: the input is [features, goal embedding, one-hot]; the one-hot adds one row of
+  // the input weights.
   float* gi = scratch.gates_input.data();
   float* gh = scratch.gates_hidden.data();
   std::copy(gru_input_.bias.begin(), gru_input_.bias.end(), gi);
   addProduct(scratch.features, gru_input_.weight_t.data(), gru_input_.out, gi);
+  const auto goal_dim = static_cast<size_t>(config_.goal_dim);
+  if (goal_dim > 0) {
+    COW_ASSERT(observation.goal_row >= 0 &&
+               static_cast<size_t>(observation.goal_row) <= config_.goals.size());
+    const std::span<const float> goal(
+        goal_embedding_.data() + static_cast<size_t>(observation.goal_row) * goal_dim, goal_dim);
+    addProduct(goal, gru_input_.weight_t.data() + static_cast<size_t>(config_.fc) * gru_input_.out,
+               gru_input_.out, gi);
+  }
   if (previous_action >= 0) {
-    const float* row = gru_input_.weight_t.data() +
-                       static_cast<size_t>(config_.fc + previous_action) * gru_input_.out;
+    const float* row = gru_input_.weight_t.data() + (static_cast<size_t>(config_.fc) + goal_dim +
+                                                     static_cast<size_t>(previous_action)) *
+                                                        gru_input_.out;
     for (int32_t o = 0; o < gru_input_.out; ++o) gi[o] += row[o];
   }
   std::copy(gru_hidden_.bias.begin(), gru_hidden_.bias.end(), gh);
@@ -336,30 +383,36 @@ ExplorerOutput ExplorerNetwork::step(const ExplorerObservation& observation,
   std::copy(next, next + h, hidden.begin());
 
   ExplorerOutput output;
-  for (size_t a = 0; a < output.logits.size(); ++a)
+  for (size_t a = 0; a < config_.actions.size(); ++a)
     output.logits[a] =
         actor_bias_[a] + dot(actor_weight_.data() + a * static_cast<size_t>(h), hidden.data(), h);
   output.value = critic_bias_ + dot(critic_weight_.data(), hidden.data(), h);
   return output;
 }
 
-int32_t sampleExplorerAction(const std::array<float, kExplorerActions.size()>& logits, float u,
-                             bool forward_masked) {
-  static_assert(kExplorerActions[0] == static_cast<int32_t>(Action::kMoveForward));
-  const size_t first = forward_masked ? 1 : 0;
-  // The peak of the actions in the draw, so that a masked forward far above the turns does not
-  // underflow their weights.
-  const float peak = *std::max_element(logits.begin() + first, logits.end());
-  std::array<float, kExplorerActions.size()> weights{};
+int32_t sampleNetworkAction(std::span<const float> logits, std::span<const int32_t> actions,
+                            float u, bool forward_masked) {
+  COW_ASSERT(logits.size() == actions.size() && actions.size() <= kNavigatorActions.size());
+  const auto drawn = [&](size_t a) {
+    return !(forward_masked && actions[a] == static_cast<int32_t>(Action::kMoveForward));
+  };
+  // The peak of the actions in the draw, so that a masked forward far above the others does
+  // not underflow their weights.
+  float peak = -std::numeric_limits<float>::infinity();
+  size_t last = 0;
+  for (size_t a = 0; a < logits.size(); ++a)
+    if (drawn(a)) peak = std::max(peak, logits[a]), last = a;
+  std::array<float, kNavigatorActions.size()> weights{};
   float total = 0.0f;
-  for (size_t a = first; a < logits.size(); ++a) total += weights[a] = std::exp(logits[a] - peak);
+  for (size_t a = 0; a < logits.size(); ++a)
+    if (drawn(a)) total += weights[a] = std::exp(logits[a] - peak);
   const float target = u * total;
   float cumulative = 0.0f;
-  for (size_t a = first; a + 1 < logits.size(); ++a) {
+  for (size_t a = 0; a < last; ++a) {
     cumulative += weights[a];
-    if (target < cumulative) return kExplorerActions[a];
+    if (drawn(a) && target < cumulative) return actions[a];
   }
-  return kExplorerActions.back();
+  return actions[last];
 }
 
 LearnedExplorer::LearnedExplorer(const std::filesystem::path& network, const FbeConfig& config,
@@ -383,6 +436,11 @@ void LearnedExplorer::reset(Table& table, int32_t slot) {
   table.get(kExplorerPrevAction)[static_cast<size_t>(slot)] = kNoAction;
 }
 
+void LearnedExplorer::setGoals(std::span<const std::string> goals) {
+  goal_rows_.clear();
+  for (const std::string& goal : goals) goal_rows_.push_back(network_.goalRow(goal));
+}
+
 int64_t LearnedExplorer::act(Table& table) {
   const bool depth_cnn = network_.config().backbone == ExplorerBackbone::kDepthCnn;
   const ColumnKey<float> observed = depth_cnn ? kDepth : kClipFeatures;
@@ -404,8 +462,16 @@ int64_t LearnedExplorer::act(Table& table) {
                     " CLIP features, the run's CLIP model gives " + shapeText(shape));
   }
 
-  const int64_t processed = fbe_.exploit(table, slots_);
   const std::span<const int32_t> active = table.get(kActive);
+  int64_t processed = 0;
+  if (network_.navigator()) {  // no exploit: the network drives every slot to its STOP
+    slots_.clear();
+    for (size_t s = 0; s < active.size(); ++s)
+      if (active[s] != 0) slots_.push_back(static_cast<int32_t>(s));
+    processed = static_cast<int64_t>(slots_.size());
+  } else {
+    processed = fbe_.exploit(table, slots_);
+  }
   const std::span<int32_t> action = table.get(kAction);
 
   const Table& read = table;
@@ -414,6 +480,12 @@ int64_t LearnedExplorer::act(Table& table) {
   const std::span<int32_t> previous = table.get(kExplorerPrevAction);
   const std::span<Rng> rng = table.get(kPolicyRng);
   const ForwardFailures forward_failed(table);
+  const bool goals = !network_.config().goals.empty();
+  const std::span<const int32_t> goal_index =
+      goals ? read.get(kGoalIndex) : std::span<const int32_t>{};
+  if (goals && goal_rows_.empty())
+    throw Error(network_.path().string(), "a navigator needs the run's goal texts");
+  const std::span<const int32_t> network_actions = network_.config().actions;
   const auto per_slot = observations.size() / action.size();
   const auto hidden_size = static_cast<size_t>(network_.hiddenSize());
   tbb::parallel_for(
@@ -425,9 +497,12 @@ int64_t LearnedExplorer::act(Table& table) {
         for (size_t i = r.begin(); i != r.end(); ++i) {
           const auto s = static_cast<size_t>(slots_[i]);
           slot_frame.values = observations.subspan(s * per_slot, per_slot);
+          if (goals) slot_frame.goal_row = goal_rows_[static_cast<size_t>(goal_index[s])];
           const ExplorerOutput out = network_.step(
               slot_frame, previous[s], hidden.subspan(s * hidden_size, hidden_size), scratch);
-          action[s] = sampleExplorerAction(out.logits, rng[s].uniformFloat(), forward_failed(s));
+          action[s] =
+              sampleNetworkAction(std::span(out.logits).first(network_actions.size()),
+                                  network_actions, rng[s].uniformFloat(), forward_failed(s));
         }
       });
   // What the slot does this tick, exploit included, is the next tick's previous action.

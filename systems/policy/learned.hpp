@@ -5,9 +5,12 @@
 //   centres, no hit or beyond depth_max_m read as depth_max_m, divided by it; convolutions with
 //   ReLU (no padding), flattened channel-major, `fc` and ReLU;
 // - backbone clip: the CLIP image features (kClipFeatures), `fc` and ReLU;
-// - the features and the previous action's one-hot (all 0 for none) into a GRU cell (torch's
-//   gates r, z, n);
-// - `actor`: logits over MOVE_FORWARD, TURN_LEFT, TURN_RIGHT; `critic`: the state's value.
+// - a navigator's (a network with `goals`, EmbCLIP's layout) goal embedding: row i + 1 of
+//   goal_embedding for goals[i], row 0 for a goal it was not trained on;
+// - the features, the goal embedding and the previous action's one-hot (all 0 for none) into a
+//   GRU cell (torch's gates r, z, n);
+// - `actor`: logits over the network's actions (an explorer's MOVE_FORWARD, TURN_LEFT,
+//   TURN_RIGHT; a navigator's STOP first); `critic`: the state's value.
 // Every slot is computed alone in a fixed order, so its result depends neither on the batch nor
 // on the thread count.
 #pragma once
@@ -42,24 +45,30 @@ struct ExplorerNetworkConfig {
   int32_t fc = 0;
   int32_t hidden = 0;
   int32_t clip_dim = 0;
+  std::vector<int32_t> actions;    // kExplorerActions or kNavigatorActions
+  std::vector<std::string> goals;  // a navigator's goal texts; empty: no goal input
+  int32_t goal_dim = 0;            // the goal embedding's width (0 without goals)
 };
 
-// The actor's outputs are these engine actions (an explorer never stops).
+// An explorer's actor outputs these engine actions (it never stops; CoW's exploit does) ...
 inline constexpr std::array<int32_t, 3> kExplorerActions = {1, 2, 3};
+// ... a navigator's these: it drives the whole episode and ends it by STOP.
+inline constexpr std::array<int32_t, 4> kNavigatorActions = {0, 1, 2, 3};
 // The previous action's one-hot covers every engine action, STOP included.
 inline constexpr int32_t kExplorerPreviousActions = 4;
 
 struct ExplorerOutput {
-  std::array<float, kExplorerActions.size()> logits{};
+  std::array<float, kNavigatorActions.size()> logits{};  // the first config().actions.size()
   float value = 0.0f;
 };
 
 // One slot's observation: depth [height, width] metres (0: nothing hit) for depth-cnn, the CLIP
-// features [clip_dim] for clip (height and width unused).
+// features [clip_dim] for clip (height and width unused); a navigator's goal embedding row.
 struct ExplorerObservation {
   std::span<const float> values;
   int32_t height = 0;
   int32_t width = 0;
+  int32_t goal_row = 0;
 };
 
 class ExplorerScratch;
@@ -74,6 +83,9 @@ class ExplorerNetwork {
   const ExplorerNetworkConfig& config() const { return config_; }
   const std::string& configJson() const { return config_json_; }
   int32_t hiddenSize() const { return config_.hidden; }
+  bool navigator() const { return config_.actions.front() == 0; }
+  // The embedding row of a goal text: i + 1 for goals[i], 0 for any other.
+  int32_t goalRow(const std::string& goal) const;
 
   // One slot's tick: previous_action is an engine action, -1 for none (an episode's start);
   // `hidden` [hidden] is the GRU state in and the new state out (zero it at an episode's start).
@@ -106,6 +118,7 @@ class ExplorerNetwork {
   std::string config_json_;
   std::vector<Conv> convs_;
   Linear fc_, gru_input_, gru_hidden_;
+  std::vector<float> goal_embedding_;                             // [goals + 1, goal_dim]
   std::vector<float> actor_weight_, actor_bias_, critic_weight_;  // [actions, hidden], [hidden]
   float critic_bias_ = 0.0f;
 };
@@ -128,16 +141,19 @@ inline constexpr ColumnKey<int32_t> kExplorerPrevAction{"explorer_prev_action"};
 
 // The learned explorer behind the Policy interface, for `capacity` slots: the network's action
 // (sampled from its softmax with kPolicyRng, one draw a tick; after a forward step the failure
-// check flagged, ForwardFailures, from the softmax over the two turns) until the localizer fires,
-// then CoW's exploit exactly as FBE runs it (as RandomExplorer: FbePolicy::exploit decides every
-// slot's mode and exploits; the network runs on the rest, which request no map reset). Backbone
-// depth-cnn reads kDepth, clip reads kClipFeatures (cow::Error when the table has none).
+// check flagged, ForwardFailures, from the softmax over the other actions) until the localizer
+// fires, then CoW's exploit exactly as FBE runs it (as RandomExplorer: FbePolicy::exploit
+// decides every slot's mode and exploits; the network runs on the rest, which request no map
+// reset). A navigator's network acts on every slot from start to STOP, the localizer unused.
+// Backbone depth-cnn reads kDepth, clip reads kClipFeatures (cow::Error when the table has
+// none); a navigator reads kGoalIndex.
 class LearnedExplorer final : public Policy {
  public:
   LearnedExplorer(const std::filesystem::path& network, const FbeConfig& config, int32_t capacity);
   const char* name() const override { return "learned"; }
   void addColumns(Table& table) override;
   void reset(Table& table, int32_t slot) override;
+  void setGoals(std::span<const std::string> goals) override;
   int64_t act(Table& table) override;
   bool readsClipFeatures() const override {
     return network_.config().backbone == ExplorerBackbone::kClip;
@@ -150,12 +166,13 @@ class LearnedExplorer final : public Policy {
   ExplorerNetwork network_;
   std::vector<std::unique_ptr<ExplorerScratch>> scratch_;  // by TBB thread index in the arena
   std::vector<int32_t> slots_;                             // this tick's exploring slots
+  std::vector<int32_t> goal_rows_;                         // by kGoalIndex
 };
 
-// The engine action for uniform draw u in [0, 1) from softmax(logits): the first whose
-// cumulative probability exceeds u. With forward_masked, MOVE_FORWARD has probability 0 and the
-// turns their softmax renormalized over the two.
-int32_t sampleExplorerAction(const std::array<float, kExplorerActions.size()>& logits, float u,
-                             bool forward_masked = false);
+// The engine action for uniform draw u in [0, 1) from softmax(logits) over `actions` (logits[i]
+// is actions[i]'s): the first whose cumulative probability exceeds u. With forward_masked,
+// MOVE_FORWARD has probability 0 and the others their softmax renormalized.
+int32_t sampleNetworkAction(std::span<const float> logits, std::span<const int32_t> actions,
+                            float u, bool forward_masked = false);
 
 }  // namespace cow

@@ -7,6 +7,8 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
+#include <string>
 
 #include "engine/rng.hpp"
 #include "engine/table.hpp"
@@ -26,6 +28,8 @@ class Policy {
   virtual void addColumns(Table& table) = 0;
   // A new episode starts in `slot`.
   virtual void reset(Table& table, int32_t slot) = 0;
+  // The run's goal texts, which kGoalIndex indexes: once, before the first episode.
+  virtual void setGoals(std::span<const std::string> goals) { (void)goals; }
   // Writes kAction of every active slot; returns the number of slots processed.
   virtual int64_t act(Table& table) = 0;
   // True when act() reads every frame's CLIP image features (kClipFeatures): the run then

@@ -11,8 +11,12 @@ The engine runs the same network in its tick (systems/policy/learned.hpp) from t
 - the features joined with the previous action one-hot (4 values, all 0 at an episode's
   start), a GRU cell (``hidden``; torch's gate order r, z, n) whose state is zeroed at an
   episode's start;
-- ``actor``: logits over ``actions`` (the engine's action numbers: MOVE_FORWARD, TURN_LEFT,
-  TURN_RIGHT; an explorer never stops); ``critic``: the state's value.
+- with ``goals`` (a navigator, EmbCLIP's layout): the episode's goal as a learned embedding
+  (``goal_dim``) joined between the features and the one-hot; row 0 stands for any goal not
+  in ``goals`` (a held-out category), row i + 1 for ``goals[i]``;
+- ``actor``: logits over ``actions`` (the engine's action numbers: an explorer's are
+  MOVE_FORWARD, TURN_LEFT, TURN_RIGHT, as an explorer never stops; a navigator's start with
+  STOP and train on ``task="objectnav"``); ``critic``: the state's value.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from torch import nn
 
 ENV_ACTIONS = 4  # STOP, MOVE_FORWARD, TURN_LEFT, TURN_RIGHT: the previous-action one-hot
 EXPLORER_ACTIONS = (1, 2, 3)  # the actor's outputs, as engine actions
+NAVIGATOR_ACTIONS = (0, 1, 2, 3)  # a navigator's: STOP ends the episode
 
 DEFAULT_NETWORK = {
     "backbone": "depth-cnn",
@@ -38,14 +43,24 @@ DEFAULT_NETWORK = {
     "actions": list(EXPLORER_ACTIONS),
 }
 BACKBONES = ("depth-cnn", "clip")
+# Keys only a navigator's config holds (absent from an explorer's, whose config stays as it was):
+# the goal texts it embeds, the embedding's width, and the chance that a training episode shows
+# its goal as unknown (row 0), which teaches the network what to do for a held-out goal.
+GOAL_DEFAULTS = {"goals": [], "goal_dim": 32, "goal_dropout": 0.0}
 
 
 def network_config(overrides: Optional[Mapping] = None) -> dict:
     """DEFAULT_NETWORK with `overrides`, checked: unknown keys and bad values are ValueErrors."""
     config = copy.deepcopy(DEFAULT_NETWORK)
-    for key, value in (overrides or {}).items():
-        if key not in config:
-            raise ValueError(f"network: unknown key '{key}' (known: {', '.join(config)})")
+    overrides = dict(overrides or {})
+    if "goals" in overrides:
+        config.update(copy.deepcopy(GOAL_DEFAULTS))
+    for key, value in overrides.items():
+        if key not in config and key not in GOAL_DEFAULTS:
+            known = ", ".join([*config, *(k for k in GOAL_DEFAULTS if k not in config)])
+            raise ValueError(f"network: unknown key '{key}' (known: {known})")
+        if key in GOAL_DEFAULTS and key not in config:
+            raise ValueError(f"network.{key}: only a network with goals has it")
         config[key] = value
     if config["backbone"] not in BACKBONES:
         raise ValueError(f"network.backbone: '{config['backbone']}' is not one of "
@@ -55,8 +70,21 @@ def network_config(overrides: Optional[Mapping] = None) -> dict:
             raise ValueError(f"network.{key}: expected a positive integer, got {config[key]!r}")
     if not float(config["depth_max_m"]) > 0:
         raise ValueError("network.depth_max_m: expected a positive number of metres")
-    if list(config["actions"]) != list(EXPLORER_ACTIONS):
-        raise ValueError("network.actions: an explorer's actions are [1, 2, 3]")
+    if list(config["actions"]) not in (list(EXPLORER_ACTIONS), list(NAVIGATOR_ACTIONS)):
+        raise ValueError("network.actions: an explorer's actions are [1, 2, 3], a navigator's "
+                         f"[0, 1, 2, 3]; got {config['actions']!r}")
+    config["actions"] = list(config["actions"])
+    if "goals" in config:
+        goals = config["goals"]
+        if (not isinstance(goals, list) or not all(isinstance(g, str) and g for g in goals)
+                or len(set(goals)) != len(goals)):
+            raise ValueError(f"network.goals: expected distinct goal texts, got {goals!r}")
+        if not isinstance(config["goal_dim"], int) or config["goal_dim"] < 1:
+            raise ValueError("network.goal_dim: expected a positive integer, got "
+                             f"{config['goal_dim']!r}")
+        if not 0.0 <= float(config["goal_dropout"]) < 1.0:
+            raise ValueError("network.goal_dropout: expected a probability below 1, got "
+                             f"{config['goal_dropout']!r}")
     size = config["input_size"]
     for layer in config["conv"]:
         if len(layer) != 3 or min(layer) < 1:
@@ -73,6 +101,18 @@ def conv_output_side(config: Mapping) -> int:
     for _, kernel, stride in config["conv"]:
         size = (size - kernel) // stride + 1
     return size
+
+
+def is_navigator(config: Mapping) -> bool:
+    """A navigator stops (and trains on ObjectNav); an explorer hands over to CoW's exploit."""
+    return config["actions"][0] == 0
+
+
+def goal_rows(config: Mapping, goal_texts) -> np.ndarray:
+    """For each of an env's goal texts, the network's embedding row: i + 1 for goals[i], 0 for
+    a goal the network was not trained on."""
+    goals = list(config.get("goals", []))
+    return np.array([goals.index(t) + 1 if t in goals else 0 for t in goal_texts], dtype=np.int64)
 
 
 def sample_rows(source: int, target: int) -> np.ndarray:
@@ -107,9 +147,12 @@ class ExplorerNetwork(nn.Module):
         else:
             features = c["clip_dim"]
         self.fc = nn.Linear(features, c["fc"])
-        self.gru = nn.GRU(c["fc"] + ENV_ACTIONS, c["hidden"])
+        self.goal_width = c["goal_dim"] if c.get("goals") else 0
+        self.gru = nn.GRU(c["fc"] + self.goal_width + ENV_ACTIONS, c["hidden"])
         self.actor = nn.Linear(c["hidden"], len(c["actions"]))
         self.critic = nn.Linear(c["hidden"], 1)
+        if self.goal_width:  # registered last: an explorer's initial weights stay as they were
+            self.goal_embedding = nn.Embedding(len(c["goals"]) + 1, self.goal_width)
         # Orthogonal initialization as in common PPO practice (ReLU layers sqrt(2)); the actor's
         # small gain starts the policy near uniform.
         gains = {"actor": 0.01, "critic": 1.0, "gru": 1.0}
@@ -131,17 +174,23 @@ class ExplorerNetwork(nn.Module):
             x = x.flatten(1)
         return torch.relu(self.fc(x))
 
-    def recur(self, features, previous_action, episode_start, hidden):
-        """features [T, N, fc], previous_action [T, N], episode_start [T, N], hidden [N, H] ->
-        (logits [T, N, A], values [T, N], hidden): the GRU over T steps, its state zeroed
-        wherever an episode starts. It runs in one call over each stretch with no start in it
-        (the common case: all envs start together), step by step only across starts."""
+    def recur(self, features, previous_action, episode_start, hidden, goal=None):
+        """features [T, N, fc], previous_action [T, N], episode_start [T, N], hidden [N, H],
+        goal [T, N] embedding rows (a network with goals) -> (logits [T, N, A], values [T, N],
+        hidden): the GRU over T steps, its state zeroed wherever an episode starts. It runs in
+        one call over each stretch with no start in it (the common case: all envs start
+        together), step by step only across starts."""
         start = episode_start.bool()
         one_hot = torch.zeros(*features.shape[:2], ENV_ACTIONS, dtype=features.dtype)
         valid = (previous_action >= 0) & ~start
         one_hot[valid] = nn.functional.one_hot(previous_action[valid].long(),
                                                ENV_ACTIONS).to(features.dtype)
-        x = torch.cat([features, one_hot], dim=2)
+        parts = [features]
+        if self.goal_width:
+            if goal is None:
+                raise ValueError("a network with goals needs the episodes' goals")
+            parts.append(self.goal_embedding(goal.long()))
+        x = torch.cat([*parts, one_hot], dim=2)
         bounds = [0] + [t for t in range(1, x.shape[0]) if start[t].any()] + [x.shape[0]]
         outputs = []
         h = hidden[None]
@@ -153,20 +202,22 @@ class ExplorerNetwork(nn.Module):
         return self.actor(out), self.critic(out).squeeze(2), h[0]
 
     def step(self, observation: torch.Tensor, previous_action: torch.Tensor,
-             episode_start: torch.Tensor, hidden: torch.Tensor):
+             episode_start: torch.Tensor, hidden: torch.Tensor, goal=None):
         """One tick for N slots: previous_action [N] int (-1: none), episode_start [N] bool,
-        hidden [N, hidden] -> (logits [N, actions], value [N], new hidden)."""
+        hidden [N, hidden], goal [N] embedding rows -> (logits [N, actions], value [N], new
+        hidden)."""
         features = self.encode(observation)[None]
         logits, value, hidden = self.recur(features, previous_action[None], episode_start[None],
-                                           hidden)
+                                           hidden, None if goal is None else goal[None])
         return logits[0], value[0], hidden
 
-    def unroll(self, observations, previous_actions, episode_starts, hidden):
+    def unroll(self, observations, previous_actions, episode_starts, hidden, goals=None):
         """T steps of N envs: observations [T, N, ...] through the encoder at once, then the
         GRU -> (logits [T, N, A], values [T, N], hidden)."""
         t, n = previous_actions.shape
         features = self.encode(observations.reshape(t * n, *observations.shape[2:]))
-        return self.recur(features.reshape(t, n, -1), previous_actions, episode_starts, hidden)
+        return self.recur(features.reshape(t, n, -1), previous_actions, episode_starts, hidden,
+                          goals)
 
     def engine_state_dict(self) -> dict:
         """The weights under the engine's names (the GRU's as torch.nn.GRUCell names them)."""

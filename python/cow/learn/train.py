@@ -31,7 +31,8 @@ import numpy as np
 import torch
 
 from cow.learn import curves, export, ppo
-from cow.learn.network import ExplorerNetwork, network_config, preprocess_depth
+from cow.learn.network import (ExplorerNetwork, goal_rows, is_navigator, network_config,
+                               preprocess_depth)
 
 DEFAULTS = Path(__file__).with_name("defaults.json")
 CHECKPOINT = "checkpoint.pt"
@@ -170,18 +171,26 @@ def observation_name(network_config: Mapping) -> str:
     return "depth" if network_config["backbone"] == "depth-cnn" else "clip"
 
 
-def make_env(config: Mapping, rank: int = 0, task: str = "explore", **extra):
+def env_observations(network_config: Mapping) -> tuple:
+    names = (observation_name(network_config),)
+    return names + ("goal",) if network_config.get("goals") else names
+
+
+def make_env(config: Mapping, rank: int = 0, **extra):
     """The vector env a config trains on: the engine runs no policy (the learner acts); the
-    reward keys go to the engine's own reward system."""
+    reward keys go to the engine's own reward system. An explorer trains on the count reward
+    (task explore), a navigator on ObjectNav's (task objectnav, the engine's reward.objectnav_*
+    keys, settable in env.set)."""
     import cow
 
     e = config["env"]
     overrides = dict(e["set"])
+    network = network_config(config["network"])
+    task = "objectnav" if is_navigator(network) else "explore"
     overrides.update({f"reward.{k}": v for k, v in config["reward"].items()})
-    network = ExplorerNetwork(config["network"]).config
     return cow.VectorEnv(
         preset=e["preset"], split=e["split"], num_envs=e["num_envs"], task=task,
-        observations=(observation_name(network),), width=e["camera_size"],
+        observations=env_observations(network), width=e["camera_size"],
         height=e["camera_size"], max_steps=e["max_steps"], seed=_mix(config["train"]["seed"], rank),
         threads=e["threads"], houses=e["houses"], episodes=e["episodes"], set=overrides,
         policy="none", **extra)
@@ -235,6 +244,7 @@ class Trainer:
         if self.out is not None and self.rank == 0:  # a resumed run's train.updates may differ
             (self.out / "config.json").write_text(json.dumps(self.config, indent=2) + "\n")
         self.env = make_env(self.config, self.rank)
+        self.goal_rows = torch.from_numpy(goal_rows(self.network.config, self.env.goal_texts))
 
     # Checkpoints ---------------------------------------------------------------------------
     def state(self) -> dict:
@@ -268,6 +278,7 @@ class Trainer:
             raise ValueError(f"{path}: written by {state['world']} processes, resumed by "
                              f"{self.world}")
         saved = dict(state["config"])
+        saved["network"] = network_config(saved["network"])
         saved["train"] = dict(saved["train"], updates=self.config["train"]["updates"])
         if saved != self.config:
             raise ValueError(f"{path}: the checkpoint's config differs from this run's "
@@ -289,25 +300,35 @@ class Trainer:
         p, n = self.config["ppo"], self.env.num_envs
         steps = p["rollout_steps"]
         name = observation_name(self.network.config)
-        observation = self.env.reset(seed=_mix(self.config["train"]["seed"], self.rank,
-                                               self.update, 2))[0][name]
-        first = prepare(self.network, observation)
+        obs = self.env.reset(seed=_mix(self.config["train"]["seed"], self.rank, self.update,
+                                       2))[0]
+        first = prepare(self.network, obs[name])
         # Each step's tensors go into lists stacked at the end: an indexed write into a
         # preallocated tensor costs more than the policy's forward pass at small batches.
         keys = ("observations", "previous", "starts", "valid", "actions", "log_probs", "values",
-                "rewards", "terminated", "truncated")
+                "rewards", "terminated", "truncated", "goals")
+        navigator = bool(self.network.goal_width)
+        dropout = float(self.network.config.get("goal_dropout", 0.0))
+        hidden_goal = torch.zeros(n, dtype=torch.bool)  # this episode shows its goal as unknown
         steps_of = {k: [] for k in keys}
         previous = torch.full((n,), -1, dtype=torch.int64)
         start = torch.ones(n, dtype=torch.bool)
         valid = torch.ones(n, dtype=torch.bool)
         hidden = torch.zeros(n, self.network.config["hidden"])
-        ended = {"episodes": 0, "return": 0.0, "cells": 0.0}
+        ended = {"episodes": 0, "return": 0.0, "cells": 0.0, "success": 0.0, "spl": 0.0}
         env_seconds = 0.0
         x = first
         actions_table = torch.tensor(self.network.config["actions"], dtype=torch.int64)
         with torch.no_grad():
             for _ in range(steps):
-                logits, value, hidden = self.network.step(x, previous, start, hidden)
+                goal = None
+                if navigator:
+                    if dropout > 0:
+                        drawn = torch.rand(n, generator=self.generator) < dropout
+                        hidden_goal = torch.where(start, drawn, hidden_goal)
+                    goal = self.goal_rows[torch.from_numpy(np.array(obs["goal"], np.int64))]
+                    goal = torch.where(hidden_goal, torch.zeros_like(goal), goal)
+                logits, value, hidden = self.network.step(x, previous, start, hidden, goal)
                 action = sample_actions(logits, self.generator)
                 log_prob = torch.log_softmax(logits, 1).gather(1, action[:, None])[:, 0]
                 engine_action = actions_table[action]
@@ -319,17 +340,25 @@ class Trainer:
                 truncated = torch.from_numpy(np.array(truncated, dtype=bool))
                 for key, v in zip(keys, (x, previous, start, valid, action, log_prob, value,
                                          torch.from_numpy(np.array(reward, dtype=np.float32)),
-                                         terminated, truncated)):
+                                         terminated, truncated, goal)):
                     steps_of[key].append(v)
                 for i in np.flatnonzero(info.get("_episode_return", [])):
                     ended["episodes"] += 1
                     ended["return"] += float(info["episode_return"][i])
                     ended["cells"] += float(info["visited_cells"][i])
+                    ended["success"] += float(info["success"][i])
+                    ended["spl"] += float(info["spl"][i])
                 previous, start, valid = next_step_flags(valid, engine_action, terminated,
                                                          truncated)
                 x = prepare(self.network, obs[name])
+            if not navigator:
+                del steps_of["goals"]
             r = {k: torch.stack(v) for k, v in steps_of.items()}
-            r["next_value"] = self.network.step(x, previous, start, hidden)[1]
+            goal = None
+            if navigator:
+                goal = self.goal_rows[torch.from_numpy(np.array(obs["goal"], np.int64))]
+                goal = torch.where(hidden_goal & ~start, torch.zeros_like(goal), goal)
+            r["next_value"] = self.network.step(x, previous, start, hidden, goal)[1]
         r["env_seconds"] = env_seconds
         r["ended"] = ended
         return r
@@ -349,7 +378,8 @@ class Trainer:
             for envs in torch.tensor_split(order, p["minibatches"]):
                 logits, values, _ = self.network.unroll(
                     r["observations"][:, envs], r["previous"][:, envs], r["starts"][:, envs],
-                    torch.zeros(len(envs), self.network.config["hidden"]))
+                    torch.zeros(len(envs), self.network.config["hidden"]),
+                    r["goals"][:, envs] if "goals" in r else None)
                 terms = ppo.ppo_loss(logits, r["actions"][:, envs], r["log_probs"][:, envs],
                                      advantages[:, envs], returns[:, envs], values,
                                      r["valid"][:, envs], p["clip"], p["value_loss_coef"],
@@ -403,9 +433,10 @@ class Trainer:
             finished = time.perf_counter()
             self.update += 1
             valid = rollout["valid"]
+            ended = rollout["ended"]
             local = torch.tensor([float(valid.sum()), float(rollout["rewards"][valid].sum()),
-                                  rollout["ended"]["episodes"], rollout["ended"]["return"],
-                                  rollout["ended"]["cells"], valid.numel()],
+                                  ended["episodes"], ended["return"], ended["cells"],
+                                  valid.numel(), ended["success"], ended["spl"]],
                                  dtype=torch.float64)
             total = _all_reduce_sum(local, self.world)
             self._check_ranks_agree()
@@ -421,11 +452,16 @@ class Trainer:
                     "episodes": int(total[2]), "episode_return": float(total[3]) / episodes,
                     "coverage_cells": float(total[4]) / episodes,
                     "coverage_m2": float(total[4]) / episodes * cell_area, **losses}
+            navigator = is_navigator(self.network.config)
+            if navigator:  # the headline success and SPL of the episodes that ended
+                line["success"] = float(total[6]) / episodes
+                line["spl"] = float(total[7]) / episodes
             lines.append(line)
             self.log(f"update {self.update}/{t['updates']}  steps {self.env_steps}  "
                      f"{line['steps_per_s']:.0f} steps/s (env {line['env_steps_per_s']:.0f})  "
                      f"reward {line['mean_reward']:+.4f}  coverage {line['coverage_m2']:.2f} m2  "
-                     f"entropy {line['entropy']:.3f}")
+                     + (f"success {line['success']:.3f}  " if navigator else "")
+                     + f"entropy {line['entropy']:.3f}")
             if self.out is not None and self.rank == 0:
                 with open(self.out / LOG, "a") as f:
                     f.write(json.dumps(line, sort_keys=True) + "\n")

@@ -267,12 +267,12 @@ TEST(ExplorerNetwork, DepthIsSampledAtPixelCentresAndClampedToTheRange) {
 
 TEST(ExplorerNetwork, SampleFollowsTheSoftmax) {
   const std::array<float, 3> logits = {0.0f, std::log(2.0f), std::log(5.0f)};  // 1/8, 2/8, 5/8
-  EXPECT_EQ(sampleExplorerAction(logits, 0.0f), 1);
-  EXPECT_EQ(sampleExplorerAction(logits, 0.124f), 1);
-  EXPECT_EQ(sampleExplorerAction(logits, 0.126f), 2);
-  EXPECT_EQ(sampleExplorerAction(logits, 0.374f), 2);
-  EXPECT_EQ(sampleExplorerAction(logits, 0.376f), 3);
-  EXPECT_EQ(sampleExplorerAction(logits, 0.9999f), 3);
+  EXPECT_EQ(sampleNetworkAction(logits, kExplorerActions, 0.0f), 1);
+  EXPECT_EQ(sampleNetworkAction(logits, kExplorerActions, 0.124f), 1);
+  EXPECT_EQ(sampleNetworkAction(logits, kExplorerActions, 0.126f), 2);
+  EXPECT_EQ(sampleNetworkAction(logits, kExplorerActions, 0.374f), 2);
+  EXPECT_EQ(sampleNetworkAction(logits, kExplorerActions, 0.376f), 3);
+  EXPECT_EQ(sampleNetworkAction(logits, kExplorerActions, 0.9999f), 3);
 }
 
 TEST(ExplorerNetwork, SampleWithForwardMaskedFollowsTheTurnsSoftmax) {
@@ -287,18 +287,35 @@ TEST(ExplorerNetwork, SampleWithForwardMaskedFollowsTheTurnsSoftmax) {
     Rng rng(3);
     constexpr int32_t kDraws = 100000;
     for (int32_t i = 0; i < kDraws; ++i)
-      ++counts[static_cast<size_t>(sampleExplorerAction(logits, rng.uniformFloat(), masked) - 1)];
+      ++counts[static_cast<size_t>(
+          sampleNetworkAction(logits, kExplorerActions, rng.uniformFloat(), masked) - 1)];
     if (masked) {
       EXPECT_EQ(counts[0], 0);
     }
     for (size_t a = 0; a < 3; ++a)
       EXPECT_NEAR(counts[a] / static_cast<double>(kDraws), expected[a], 0.005) << a;
   }
-  EXPECT_EQ(sampleExplorerAction(logits, 0.249f, true), 2);
-  EXPECT_EQ(sampleExplorerAction(logits, 0.251f, true), 3);
+  EXPECT_EQ(sampleNetworkAction(logits, kExplorerActions, 0.249f, true), 2);
+  EXPECT_EQ(sampleNetworkAction(logits, kExplorerActions, 0.251f, true), 3);
   // Forward far above the turns: their weights do not vanish with it.
-  EXPECT_EQ(sampleExplorerAction({200.0f, 0.0f, 0.0f}, 0.25f, true), 2);
-  EXPECT_EQ(sampleExplorerAction({200.0f, 0.0f, 0.0f}, 0.75f, true), 3);
+  const std::array<float, 3> forward_high = {200.0f, 0.0f, 0.0f};
+  EXPECT_EQ(sampleNetworkAction(forward_high, kExplorerActions, 0.25f, true), 2);
+  EXPECT_EQ(sampleNetworkAction(forward_high, kExplorerActions, 0.75f, true), 3);
+}
+
+TEST(ExplorerNetwork, NavigatorSampleCoversStop) {
+  // STOP 1/10, forward 2/10, left 3/10, right 4/10; with forward masked STOP 1/8, left 3/8,
+  // right 4/8.
+  const std::array<float, 4> logits = {0.0f, std::log(2.0f), std::log(3.0f), std::log(4.0f)};
+  EXPECT_EQ(sampleNetworkAction(logits, kNavigatorActions, 0.09f), 0);
+  EXPECT_EQ(sampleNetworkAction(logits, kNavigatorActions, 0.11f), 1);
+  EXPECT_EQ(sampleNetworkAction(logits, kNavigatorActions, 0.29f), 1);
+  EXPECT_EQ(sampleNetworkAction(logits, kNavigatorActions, 0.31f), 2);
+  EXPECT_EQ(sampleNetworkAction(logits, kNavigatorActions, 0.61f), 3);
+  EXPECT_EQ(sampleNetworkAction(logits, kNavigatorActions, 0.124f, true), 0);
+  EXPECT_EQ(sampleNetworkAction(logits, kNavigatorActions, 0.126f, true), 2);
+  EXPECT_EQ(sampleNetworkAction(logits, kNavigatorActions, 0.499f, true), 2);
+  EXPECT_EQ(sampleNetworkAction(logits, kNavigatorActions, 0.501f, true), 3);
 }
 
 const MapGrid kGrid;
