@@ -81,8 +81,9 @@ Pipeline makeAgentPipeline(const TickInputs& in) {
           in.localizer.localize({in.scenes, in.goals}, c.table);
           return activeSlots(c.table);
         });
-  // For a learner only: CLIP's embedding of each frame drawn this tick.
-  if (in.clip_features != nullptr)
+  // For a learner only: CLIP's embedding of each frame drawn this tick, unless the localizer
+  // wrote it from its own pass.
+  if (in.clip_features != nullptr && !in.localizer.writesClipFeatures())
     p.add("clip_features", "reads rgb; writes clip features", [in](const StepContext& c) {
       return in.clip_features->run(in.setup.camera.width, in.setup.camera.height, in.render_mask,
                                    c.table);

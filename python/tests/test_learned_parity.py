@@ -314,10 +314,10 @@ def test_commands_run_a_network(robothor_dataset, tmp_path):
 TINY_CLIP = Path(__file__).resolve().parents[2] / "tests" / "data" / "clip" / "tiny-hf.safetensors"
 
 
-def test_eval_feeds_a_clip_backbone_the_frames_features(robothor_dataset, tmp_path):
-    """cow eval computes every frame's CLIP features for a clip-backbone explorer (from the
-    oracle run's localizer.weights here: a tiny random model with 64 features). The same network
-    with its feature layer zeroed ignores them; the two runs must differ, and each must repeat."""
+def seeing_and_blind_runs(robothor_dataset, tmp_path, localizer="oracle", extra=()):
+    """cow eval with a clip-backbone explorer ("seeing", twice) and the same network with its
+    feature layer zeroed ("blind"), on the tiny random CLIP model (64 features) of
+    localizer.weights -> {name: episode lines}; the networks are left in tmp_path/NAME.safetensors."""
     episodes, houses = robothor_dataset
     config = {"backbone": "clip", "clip_dim": 64, "fc": 48, "hidden": 32}
     net, blind = make_network(config, seed=3), make_network(config, seed=3)
@@ -332,17 +332,41 @@ def test_eval_feeds_a_clip_backbone_the_frames_features(robothor_dataset, tmp_pa
     for name, network in (("seeing", net), ("again", net), ("blind", blind)):
         path = tmp_path / f"{name}.safetensors"
         export_network(network, path)
-        out = tmp_path / name
+        out = tmp_path / f"{localizer}-{name}"
         result = subprocess.run(
             [str(COW), "eval", "--preset", "robothor-like", "--episodes", episodes, "--houses",
              houses, "--limit", "3", "--max-steps", "40", "--no-report", "--out", str(out),
-             "--explorer", f"learned:{path}", "--set", f"localizer.weights={TINY_CLIP}",
-             "--set", "camera.width=80", "--set", "camera.height=60"],
-            capture_output=True, text=True)
+             "--explorer", f"learned:{path}", "--localizer", localizer, "--set",
+             f"localizer.weights={TINY_CLIP}", "--set", "camera.width=80", "--set",
+             "camera.height=60", *extra], capture_output=True, text=True)
         assert result.returncode == 0, result.stderr
         runs[name] = [json.loads(l) for l in (out / "episodes.jsonl").read_text().splitlines()]
         for r in runs[name]:
             r.pop("seconds", None)
+    return runs
+
+
+@pytest.mark.parametrize("localizer", ["clip-lang", "clip-gradcam", "clip-patch"])
+def test_clip_localizers_feed_the_explorer(robothor_dataset, tmp_path, localizer):
+    """With a CLIP localizer the explorer's features come from the localizer's own pass
+    (clip-lang, clip-gradcam) or from one more pass of its model (clip-patch): either way they
+    reach the network (seeing differs from blind) and repeat. The localizer never fires here, so
+    the explorer acts throughout."""
+    never = ["--set", "localizer.lang_threshold=1", "--set", "localizer.patch_threshold=1",
+             "--set", "localizer.gradcam_threshold=1000"]
+    runs = seeing_and_blind_runs(robothor_dataset, tmp_path, localizer, never)
+    assert len(runs["seeing"]) == 3
+    assert all(r["steps"] == 40 for r in runs["seeing"])
+    assert runs["seeing"] == runs["again"]
+    assert runs["seeing"] != runs["blind"]
+
+
+def test_eval_feeds_a_clip_backbone_the_frames_features(robothor_dataset, tmp_path):
+    """cow eval computes every frame's CLIP features for a clip-backbone explorer (from the
+    oracle run's localizer.weights here). The same network with its feature layer zeroed ignores
+    them; the two runs must differ, and each must repeat."""
+    episodes, houses = robothor_dataset
+    runs = seeing_and_blind_runs(robothor_dataset, tmp_path)
     assert len(runs["seeing"]) == 3
     assert runs["seeing"] == runs["again"]
     assert runs["seeing"] != runs["blind"]

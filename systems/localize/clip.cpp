@@ -13,6 +13,7 @@
 #include "components/saliency.hpp"
 #include "engine/error.hpp"
 #include "nn/image_preprocess.hpp"
+#include "systems/clip_features.hpp"
 
 namespace cow {
 namespace {
@@ -157,7 +158,8 @@ ClipLocalizer::ClipLocalizer(nn::ClipModel& model, nn::TextFeatureCache& texts,
     : model_(model), texts_(texts), settings_(settings) {}
 
 void ClipLocalizer::run(std::span<const ClipFrame> frames, std::span<const ClipQuery> queries,
-                        std::span<float> maps, std::span<ClipAnswer> answers, bool masked) {
+                        std::span<float> maps, std::span<ClipAnswer> answers, bool masked,
+                        std::span<float> frame_features) {
   if (queries.empty()) return;
   const int32_t width = frames[0].width, height = frames[0].height;
   for (const ClipFrame& f : frames)
@@ -165,15 +167,19 @@ void ClipLocalizer::run(std::span<const ClipFrame> frames, std::span<const ClipQ
                f.rgb.size() == static_cast<size_t>(width) * static_cast<size_t>(height) * 3);
   COW_ASSERT(maps.size() == queries.size() * static_cast<size_t>(width) * height);
   COW_ASSERT(answers.size() == queries.size());
+  COW_ASSERT(frame_features.empty() ||
+             (writesClipFeatures() &&
+              frame_features.size() == frames.size() * static_cast<size_t>(model_.embedDim())));
   if (settings_.method == ClipMethod::kGradCam)
-    runGradCam(frames, queries, maps, answers, masked);
+    runGradCam(frames, queries, maps, answers, masked, frame_features);
   else
-    runNinths(frames, queries, maps, answers, masked);
+    runNinths(frames, queries, maps, answers, masked, frame_features);
 }
 
 void ClipLocalizer::runGradCam(std::span<const ClipFrame> frames,
                                std::span<const ClipQuery> queries, std::span<float> maps,
-                               std::span<ClipAnswer> answers, bool masked) {
+                               std::span<ClipAnswer> answers, bool masked,
+                               std::span<float> frame_features) {
   const int32_t size = model_.imageSize(), dim = model_.embedDim();
   const int32_t g = model_.architecture().grid();
   const size_t image_floats = 3 * static_cast<size_t>(size) * static_cast<size_t>(size);
@@ -205,6 +211,13 @@ void ClipLocalizer::runGradCam(std::span<const ClipFrame> frames,
                    std::span(relevance_).first(un * static_cast<size_t>(g * g)),
                    std::span(scores_).first(un),
                    std::span(features_).first(un * static_cast<size_t>(dim)));
+    // The image features do not depend on the text: any query of a frame gives its own.
+    if (!frame_features.empty())
+      for (size_t i = 0; i < un; ++i)
+        std::copy_n(features_.begin() + static_cast<ptrdiff_t>(i * dim), dim,
+                    frame_features.begin() +
+                        static_cast<ptrdiff_t>(
+                            static_cast<size_t>(queries[static_cast<size_t>(q0) + i].frame) * dim));
     tbb::parallel_for(int64_t{0}, n, [&](int64_t i) {
       const size_t q = static_cast<size_t>(q0 + i);
       const std::span<float> map = maps.subspan(q * frame_pixels, frame_pixels);
@@ -220,7 +233,8 @@ void ClipLocalizer::runGradCam(std::span<const ClipFrame> frames,
 }
 
 void ClipLocalizer::runNinths(std::span<const ClipFrame> frames, std::span<const ClipQuery> queries,
-                              std::span<float> maps, std::span<ClipAnswer> answers, bool masked) {
+                              std::span<float> maps, std::span<ClipAnswer> answers, bool masked,
+                              std::span<float> frame_features) {
   const bool patch = settings_.method == ClipMethod::kPatch;
   const int32_t size = model_.imageSize(), dim = model_.embedDim();
   const size_t image_floats = 3 * static_cast<size_t>(size) * static_cast<size_t>(size);
@@ -250,6 +264,8 @@ void ClipLocalizer::runNinths(std::span<const ClipFrame> frames, std::span<const
         std::span(pixels_).first(static_cast<size_t>(n) * image_floats), n,
         std::span(features_).subspan(static_cast<size_t>(i0) * dim, static_cast<size_t>(n) * dim));
   }
+  if (!frame_features.empty())  // k-Lang: the whole frame's pass
+    std::copy_n(features_.begin(), frame_features.size(), frame_features.begin());
   const float scale = model_.logitScale();
   float logits[kNinths];
   for (size_t q = 0; q < queries.size(); ++q) {
@@ -304,13 +320,19 @@ void ClipLocalizer::localize(const LocalizeInputs& inputs, Table& table) {
   // Saliency is written in place when the active slots are the first ones (the usual case with
   // a full batch); the answers' maps are gathered otherwise.
   std::span<float> all = table.get(kSaliency);
-  run(frames_, queries_, all.first(queries_.size() * pixels), answers_);
+  const bool features = writesClipFeatures() && table.has(kClipFeatures.name);
+  const auto dim = static_cast<size_t>(model_.embedDim());
+  frame_features_.resize(features ? frames_.size() * dim : 0);
+  run(frames_, queries_, all.first(queries_.size() * pixels), answers_, true, frame_features_);
   for (size_t i = queries_.size(); i-- > 0;) {
     const int32_t slot = slots_[i];
     if (static_cast<size_t>(slot) != i)
       std::memcpy(table.slot(kSaliency, slot).data(), all.data() + i * pixels,
                   pixels * sizeof(float));
     fired[slot] = answers_[i].fired;
+    if (features)
+      std::copy_n(frame_features_.begin() + static_cast<ptrdiff_t>(i * dim), dim,
+                  table.slot(kClipFeatures, slot).begin());
   }
 }
 

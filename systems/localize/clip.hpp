@@ -79,25 +79,33 @@ class ClipLocalizer final : public Localizer {
 
   // Every active slot's frame against its goal, in one batched run.
   void localize(const LocalizeInputs& inputs, Table& table) override;
+  // Grad-CAM's forward pass and k-Lang's image pass see the whole frame as ClipFeatureSystem
+  // does; k-Patch's nine crops do not.
+  bool writesClipFeatures() const override { return settings_.method != ClipMethod::kPatch; }
 
   // The batched core. All frames have the same size; maps holds one [height, width] map per
   // query, in query order. masked: the saliency the agent maps (zero unless fired, and then only
   // the fired region, values in [0, 1]); otherwise the method's raw map over the whole frame
-  // (10 x relevance, or each ninth's softmax), for pictures.
+  // (10 x relevance, or each ninth's softmax), for pictures. frame_features, when not empty
+  // ([frames, embed_dim], writesClipFeatures() methods only): each frame's L2-normalized image
+  // features from the same pass, for every frame a query asks of.
   void run(std::span<const ClipFrame> frames, std::span<const ClipQuery> queries,
-           std::span<float> maps, std::span<ClipAnswer> answers, bool masked = true);
+           std::span<float> maps, std::span<ClipAnswer> answers, bool masked = true,
+           std::span<float> frame_features = {});
 
  private:
   void runGradCam(std::span<const ClipFrame> frames, std::span<const ClipQuery> queries,
-                  std::span<float> maps, std::span<ClipAnswer> answers, bool masked);
+                  std::span<float> maps, std::span<ClipAnswer> answers, bool masked,
+                  std::span<float> frame_features);
   void runNinths(std::span<const ClipFrame> frames, std::span<const ClipQuery> queries,
-                 std::span<float> maps, std::span<ClipAnswer> answers, bool masked);
+                 std::span<float> maps, std::span<ClipAnswer> answers, bool masked,
+                 std::span<float> frame_features);
 
   nn::ClipModel& model_;
   nn::TextFeatureCache& texts_;
   ClipLocalizerSettings settings_;
   // Scratch, grown once to the largest chunk.
-  std::vector<float> pixels_, features_, text_features_, relevance_, scores_;
+  std::vector<float> pixels_, features_, text_features_, relevance_, scores_, frame_features_;
   std::vector<std::string> goal_texts_;  // per goal index, for localize()
   std::vector<ClipFrame> frames_;
   std::vector<ClipQuery> queries_;

@@ -25,6 +25,10 @@ class Localizer {
   // Reads kActive, kSceneIndex, kGoalIndex and the observation columns it needs; writes kSaliency
   // and kLocalizerFired of every active slot.
   virtual void localize(const LocalizeInputs& inputs, Table& table) = 0;
+  // True when localize() also writes kClipFeatures (systems/clip_features.hpp) of every active
+  // slot, from its own pass over the frame, whenever the table has that column: a clip-backbone
+  // explorer then needs no second ViT pass.
+  virtual bool writesClipFeatures() const { return false; }
 };
 
 // Adds kSaliency [height, width] and kLocalizerFired.

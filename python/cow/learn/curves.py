@@ -31,6 +31,9 @@ CHARTS = (("coverage_m2", "Episode coverage (m\u00b2 visited)"),
           ("value_loss", "Value loss"),
           ("approx_kl", "Approximate KL"),
           ("clip_fraction", "Clipped fraction"))
+# A navigator's log (ObjectNav) has these too, drawn first.
+NAVIGATOR_CHARTS = (("success", "Success (episodes that ended)"),
+                    ("spl", "SPL (episodes that ended)"))
 
 
 def read_log(path) -> list:
@@ -105,8 +108,9 @@ def line_chart(xs: Sequence[float], ys: Sequence[float], title: str, x_label: st
 def write_page(log_path, out_path, config: Optional[Mapping] = None) -> None:
     lines = read_log(log_path)
     xs = [line["env_steps"] for line in lines]
+    shown = (NAVIGATOR_CHARTS if lines and "success" in lines[0] else ()) + CHARTS
     charts = "".join(line_chart(xs, [line.get(key) for line in lines], title, "env steps")
-                     for key, title in CHARTS)
+                     for key, title in shown)
     last = lines[-1] if lines else {}
     summary = (f"{len(lines)} updates, {last.get('env_steps', 0)} env steps; last coverage "
                f"{last.get('coverage_m2', float('nan')):.2f} m\u00b2" if lines else "no updates")

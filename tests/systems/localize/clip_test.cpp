@@ -21,6 +21,7 @@
 #include "engine/error.hpp"
 #include "engine/threads.hpp"
 #include "nn/image_preprocess.hpp"
+#include "systems/clip_features.hpp"
 
 namespace cow {
 namespace {
@@ -324,6 +325,59 @@ TEST_F(ClipLocalizerTest, SlotsDoNotDependOnTheirBatchOrThreads) {
           << clipMethodName(method) << " slot " << s;
       EXPECT_EQ(alone->get(kLocalizerFired)[0],
                 batch->get(kLocalizerFired)[static_cast<size_t>(s)]);
+    }
+  }
+}
+
+TEST_F(ClipLocalizerTest, GradCamAndLangShareTheirPassWithTheExplorersFeatures) {
+  // A clip-backbone explorer's kClipFeatures: Grad-CAM and k-Lang write them from their own
+  // pass, equal to ClipFeatureSystem's; k-Patch (nine crops) writes none, and the pipeline runs
+  // the feature system instead.
+  const std::vector<std::string> goal_texts = {"plant", "Television"};
+  const std::vector<const Scene*> scenes = {nullptr};
+  ClipFeatureSystem reference(*model_);
+  for (ClipMethod method : {ClipMethod::kGradCam, ClipMethod::kPatch, ClipMethod::kLang}) {
+    SCOPED_TRACE(clipMethodName(method));
+    ClipLocalizer l = localizer(method, 0.2f);
+    EXPECT_EQ(l.writesClipFeatures(), method != ClipMethod::kPatch);
+    Table table(4);
+    table.add(kActive);
+    table.add(kSceneIndex);
+    table.add(kGoalIndex);
+    table.add(kRgb, {kHeight, kWidth, 3});
+    addLocalizerColumns(kWidth, kHeight, table);
+    reference.addColumns(table);
+    std::vector<int32_t> drawn(4, 0);
+    for (int32_t s = 0; s < 4; ++s) {
+      const bool active = s != 2;
+      table.get(kActive)[static_cast<size_t>(s)] = active;
+      drawn[static_cast<size_t>(s)] = active;
+      table.get(kGoalIndex)[static_cast<size_t>(s)] = s % 2;
+      const std::vector<uint8_t> rgb = syntheticFrame(kWidth, kHeight, 30 + s);
+      std::copy(rgb.begin(), rgb.end(), table.slot(kRgb, s).begin());
+    }
+    const float kUnwritten = -7.0f;
+    std::fill(table.get(kClipFeatures).begin(), table.get(kClipFeatures).end(), kUnwritten);
+    l.localize({scenes, goal_texts}, table);
+    const std::vector<float> written(table.get(kClipFeatures).begin(),
+                                     table.get(kClipFeatures).end());
+    reference.run(kWidth, kHeight, drawn, table);
+    for (int32_t s = 0; s < 4; ++s) {
+      const std::span<const float> want = table.slot(kClipFeatures, s);
+      const auto begin = written.begin() + static_cast<ptrdiff_t>(s * want.size());
+      double norm = 0;
+      for (size_t k = 0; k < want.size(); ++k) {
+        const float got = begin[static_cast<ptrdiff_t>(k)];
+        if (method == ClipMethod::kPatch || s == 2) {
+          ASSERT_EQ(got, kUnwritten) << "slot " << s;
+        } else {
+          ASSERT_NEAR(got, want[k], 1e-5f) << "slot " << s << " feature " << k;
+          norm += static_cast<double>(got) * got;
+        }
+      }
+      if (method != ClipMethod::kPatch && s != 2) {
+        EXPECT_NEAR(norm, 1.0, 1e-4) << s;
+      }
     }
   }
 }
