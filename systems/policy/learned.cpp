@@ -465,9 +465,7 @@ int64_t LearnedExplorer::act(Table& table) {
   const std::span<const int32_t> active = table.get(kActive);
   int64_t processed = 0;
   if (network_.navigator()) {  // no exploit: the network drives every slot to its STOP
-    slots_.clear();
-    for (size_t s = 0; s < active.size(); ++s)
-      if (active[s] != 0) slots_.push_back(static_cast<int32_t>(s));
+    collectActiveSlots(active, slots_);
     processed = static_cast<int64_t>(slots_.size());
   } else {
     processed = fbe_.exploit(table, slots_);

@@ -307,9 +307,16 @@ class Trainer:
         # preallocated tensor costs more than the policy's forward pass at small batches.
         keys = ("observations", "previous", "starts", "valid", "actions", "log_probs", "values",
                 "rewards", "terminated", "truncated", "goals")
-        navigator = bool(self.network.goal_width)
+        has_goals = bool(self.network.goal_width)
         dropout = float(self.network.config.get("goal_dropout", 0.0))
         hidden_goal = torch.zeros(n, dtype=torch.bool)  # this episode shows its goal as unknown
+
+        def goal_input(obs, unknown):
+            """The envs' goals as embedding rows, row 0 where `unknown`; None without goals."""
+            if not has_goals:
+                return None
+            rows = self.goal_rows[torch.from_numpy(np.array(obs["goal"], np.int64))]
+            return torch.where(unknown, torch.zeros_like(rows), rows)
         steps_of = {k: [] for k in keys}
         previous = torch.full((n,), -1, dtype=torch.int64)
         start = torch.ones(n, dtype=torch.bool)
@@ -321,13 +328,10 @@ class Trainer:
         actions_table = torch.tensor(self.network.config["actions"], dtype=torch.int64)
         with torch.no_grad():
             for _ in range(steps):
-                goal = None
-                if navigator:
-                    if dropout > 0:
-                        drawn = torch.rand(n, generator=self.generator) < dropout
-                        hidden_goal = torch.where(start, drawn, hidden_goal)
-                    goal = self.goal_rows[torch.from_numpy(np.array(obs["goal"], np.int64))]
-                    goal = torch.where(hidden_goal, torch.zeros_like(goal), goal)
+                if has_goals and dropout > 0:
+                    drawn = torch.rand(n, generator=self.generator) < dropout
+                    hidden_goal = torch.where(start, drawn, hidden_goal)
+                goal = goal_input(obs, hidden_goal)
                 logits, value, hidden = self.network.step(x, previous, start, hidden, goal)
                 action = sample_actions(logits, self.generator)
                 log_prob = torch.log_softmax(logits, 1).gather(1, action[:, None])[:, 0]
@@ -351,14 +355,12 @@ class Trainer:
                 previous, start, valid = next_step_flags(valid, engine_action, terminated,
                                                          truncated)
                 x = prepare(self.network, obs[name])
-            if not navigator:
+            if not has_goals:
                 del steps_of["goals"]
             r = {k: torch.stack(v) for k, v in steps_of.items()}
-            goal = None
-            if navigator:
-                goal = self.goal_rows[torch.from_numpy(np.array(obs["goal"], np.int64))]
-                goal = torch.where(hidden_goal & ~start, torch.zeros_like(goal), goal)
-            r["next_value"] = self.network.step(x, previous, start, hidden, goal)[1]
+            # An episode starting here has not drawn its dropout yet: its goal shows.
+            r["next_value"] = self.network.step(x, previous, start, hidden,
+                                                goal_input(obs, hidden_goal & ~start))[1]
         r["env_seconds"] = env_seconds
         r["ended"] = ended
         return r
