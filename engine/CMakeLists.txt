@@ -2,6 +2,7 @@
 add_library(cow_engine
   config.cpp
   data_dir.cpp
+  shared_files.cpp
   episode_stream.cpp
   log.cpp
   pipeline.cpp

@@ -6,10 +6,13 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
+#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <memory>
+#include <mutex>
+#include <optional>
 #include <set>
 #include <string>
 #include <string_view>
@@ -91,13 +94,33 @@ std::set<int64_t> videoEpisodes(const EvaluationOptions& options, const ObjectNa
   return indices;
 }
 
-}  // namespace
+// What every process of a run prepares alike, before anything is written: the config, the
+// localizer, the dataset and the explorer. Bad input raises cow::Error.
+struct PreparedRun {
+  Config config;
+  std::unique_ptr<ThreadLimit> thread_limit;
+  LoadedLocalizer loaded;
+  std::unique_ptr<Catalog> catalog;
+  fs::path episodes_file, houses_dir;
+  ObjectNavDataset dataset;
+  RunSource source;
+  NavigationSetup setup;
+  std::unique_ptr<Policy> explorer;
+  Policy* policy = nullptr;
+  std::unique_ptr<ClipStack> feature_clip;
+  std::unique_ptr<ClipFeatureSystem> clip_features;
+  std::set<int64_t> video_ids;
+  VideoCodec video_codec = VideoCodec::kH264;
+};
 
-EvaluationOutcome runEvaluation(const EvaluationOptions& options, const EvaluationHooks& hooks) {
+std::unique_ptr<PreparedRun> prepareRun(const EvaluationOptions& options,
+                                        const EvaluationHooks& hooks) {
+  auto run = std::make_unique<PreparedRun>();
   if (options.limit != kEveryEpisode && options.limit < 1)
     throw Error("--limit", "must be at least 1 (leave it out to run every episode)");
-  const VideoCodec video_codec = parseVideoCodec(options.video_codec, "--video-codec");
-  Config config = presetConfig(options.preset);
+  run->video_codec = parseVideoCodec(options.video_codec, "--video-codec");
+  Config& config = run->config;
+  config = presetConfig(options.preset);
   setConfigValue(config, "batch_size", std::to_string(options.batch), "--batch");
   setConfigValue(config, "threads", std::to_string(options.threads), "--threads");
   setConfigValue(config, "max_steps", std::to_string(options.max_steps), "--max-steps");
@@ -110,20 +133,20 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
                     ? "a policy function runs as explorer python, not " + config.explorer
                     : "python is the explorer of cow.evaluate (a Python policy "
                       "function); cow eval runs fbe, random or learned:FILE");
-  const ThreadLimit thread_limit(config.threads);
+  run->thread_limit = std::make_unique<ThreadLimit>(config.threads);
   // The localizer first: missing CLIP weights fail before anything is written.
-  const bool oracle = config.localizer.method == "oracle";
-  LoadedLocalizer loaded = loadLocalizer(config.localizer, OracleLocalizer{}.minFraction());
+  run->loaded = loadLocalizer(config.localizer, OracleLocalizer{}.minFraction());
   CatalogPaths catalog_paths;
   catalog_paths.furniture_dir = options.furniture_dir;
-  const Catalog catalog = Catalog::open(catalog_paths);
+  run->catalog = std::make_unique<Catalog>(Catalog::open(catalog_paths));
   const DefaultBenchmark dataset_files =
-      chooseDataset(catalog, options.preset, options.episodes, options.houses);
-  const fs::path& episodes_file = dataset_files.episodes;
-  const fs::path& houses_dir = dataset_files.houses;
-  ObjectNavDataset dataset = readObjectNavDataset(episodes_file);
-  keepEpisodeCategories(dataset, config.episode_categories, config.categories, episodes_file);
-  const RunSource source = runSourceOf(episodes_file, houses_dir, dataset);
+      chooseDataset(*run->catalog, options.preset, options.episodes, options.houses);
+  run->episodes_file = dataset_files.episodes;
+  run->houses_dir = dataset_files.houses;
+  ObjectNavDataset& dataset = run->dataset;
+  dataset = readObjectNavDataset(run->episodes_file);
+  keepEpisodeCategories(dataset, config.episode_categories, config.categories, run->episodes_file);
+  run->source = runSourceOf(run->episodes_file, run->houses_dir, dataset);
   if (options.limit != kEveryEpisode &&
       static_cast<int64_t>(dataset.episodes.size()) > options.limit)
     dataset.episodes.resize(static_cast<size_t>(options.limit));
@@ -132,92 +155,209 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
       std::min<int64_t>(config.batch_size, std::max<size_t>(dataset.episodes.size(), 1)));
 
   // The explorer before anything is written: a bad network file ends the run here.
-  const NavigationSetup setup = navigationSetupFor(config);
-  std::unique_ptr<Policy> explorer;
-  if (hooks.policy == nullptr) explorer = makeExplorer(setup, config.batch_size);
-  Policy& policy = hooks.policy != nullptr ? *hooks.policy : *explorer;
+  run->setup = navigationSetupFor(config);
+  if (hooks.policy == nullptr) run->explorer = makeExplorer(run->setup, config.batch_size);
+  run->policy = hooks.policy != nullptr ? hooks.policy : run->explorer.get();
   // A clip-backbone explorer's features: the CLIP localizer's model encodes each frame once
   // more, or with the oracle the model of localizer.weights (loaded before anything is written).
-  std::unique_ptr<ClipStack> feature_clip;
-  std::unique_ptr<ClipFeatureSystem> clip_features;
-  if (policy.readsClipFeatures())
-    clip_features =
-        std::make_unique<ClipFeatureSystem>(featureModel(loaded, config.localizer, feature_clip));
+  if (run->policy->readsClipFeatures())
+    run->clip_features = std::make_unique<ClipFeatureSystem>(
+        featureModel(run->loaded, config.localizer, run->feature_clip));
+  run->video_ids = videoEpisodes(options, dataset);
+  return run;
+}
 
-  const std::set<int64_t> video_ids = videoEpisodes(options, dataset);
+// The writer's hold on the run folder: its lock, and the results an earlier run left
+// (--resume), checked against this run's dataset.
+struct OpenRunFolder {
+  std::unique_ptr<RunFolderLock> lock;
+  std::vector<EpisodeResult> results;
+};
+
+OpenRunFolder openRunFolder(const EvaluationOptions& options, const PreparedRun& run) {
+  OpenRunFolder folder;
   const fs::path run_dir = options.out;
   prepareOutputDir(run_dir, "--out");
-  const RunFolderLock lock(run_dir);  // before reading or appending anything
+  folder.lock = std::make_unique<RunFolderLock>(run_dir);  // before reading or appending anything
   const fs::path log_path = run_dir / "episodes.jsonl";
-  std::vector<EpisodeResult> results;
   if (fs::exists(log_path)) {
     if (!options.resume)
       throw Error(log_path.string(),
                   "already holds results: pass --resume to go on, or another --out");
-    checkResumable(run_dir, config, source);
+    checkResumable(run_dir, run.config, run.source);
     dropTornLastLine(log_path);
     // Results of episodes past this run's --limit stay in the file, out of this summary.
     for (EpisodeResult& r : readEpisodes(log_path)) {
-      if (r.index >= static_cast<int64_t>(dataset.episodes.size())) continue;
-      const std::string& id = dataset.episodes[static_cast<size_t>(r.index)].episode_id;
+      if (r.index >= static_cast<int64_t>(run.dataset.episodes.size())) continue;
+      const std::string& id = run.dataset.episodes[static_cast<size_t>(r.index)].episode_id;
       if (r.episode_id != id)
         throw Error(log_path.string(), "the result of index " + std::to_string(r.index) +
                                            " is episode '" + r.episode_id +
                                            "', the dataset's is '" + id + "'");
-      results.push_back(std::move(r));
+      folder.results.push_back(std::move(r));
     }
   }
-  recordRun(run_dir, config, source);
-  logInfo("cow eval: preset " + config.preset + ", " + std::to_string(dataset.episodes.size()) +
-          " episodes from " + episodes_file.string() + ", localizer " + loaded.localizer->name() +
-          (oracle ? " (ground-truth masks: the upper bound of localization; no CLIP weights "
-                    "are used)"
-                  : " (prompts " + config.localizer.prompts + ")") +
-          ", explorer " + config.explorer + ", batch " + std::to_string(config.batch_size));
+  recordRun(run_dir, run.config, run.source);
+  return folder;
+}
+
+// The failures of several processes, one a line: all but the last printed as the command prints
+// an error, the last raised.
+[[noreturn]] void raiseFailures(const std::string& failures) {
+  std::string_view rest = failures;
+  for (size_t end; (end = rest.find('\n')) != std::string_view::npos; rest.remove_prefix(end + 1))
+    std::fprintf(stderr, "cow: %.*s\n", static_cast<int>(end), rest.data());
+  throw Error("", std::string(rest));
+}
+
+}  // namespace
+
+EvaluationOutcome runEvaluation(const EvaluationOptions& options, const EvaluationHooks& hooks) {
+  EvaluationPeers* const peers = hooks.peers;
+  const bool writer = peers == nullptr || peers->writer();
+  std::unique_ptr<PreparedRun> prepared;
+  OpenRunFolder folder;
+  if (peers == nullptr) {
+    prepared = prepareRun(options, hooks);
+    folder = openRunFolder(options, *prepared);
+  } else {
+    // Every process prepares; a failure anywhere ends them all, reported by the writer.
+    std::string error;
+    try {
+      prepared = prepareRun(options, hooks);
+      if (writer) folder = openRunFolder(options, *prepared);
+    } catch (const Error& e) {
+      error = e.what();
+    }
+    const std::string failures = peers->agree(error);
+    if (!failures.empty()) {
+      if (writer) raiseFailures(failures);
+      return {{}, 0, kUserErrorExitCode};
+    }
+  }
+  PreparedRun& run = *prepared;
+  const Config& config = run.config;
+  const ObjectNavDataset& dataset = run.dataset;
+  const fs::path run_dir = options.out;
+  std::vector<EpisodeResult>& results = folder.results;
+  const bool oracle = config.localizer.method == "oracle";
+  if (writer)
+    logInfo("cow eval: preset " + config.preset + ", " + std::to_string(dataset.episodes.size()) +
+            " episodes from " + run.episodes_file.string() + ", localizer " +
+            run.loaded.localizer->name() +
+            (oracle ? " (ground-truth masks: the upper bound of localization; no CLIP weights "
+                      "are used)"
+                    : " (prompts " + config.localizer.prompts + ")") +
+            ", explorer " + config.explorer + ", batch " + std::to_string(config.batch_size));
 
   std::vector<int64_t> done_ids;
   for (const EpisodeResult& r : results) done_ids.push_back(r.index);
 
-  HouseLoader loader = houseLoaderFor(houses_dir, catalog);
-  NavigationWorld world(setup, loader, *loaded.localizer, config.categories, &policy,
-                        clip_features.get());
-  const SuccessDefinition headline = setup.headline;
+  HouseLoader loader = houseLoaderFor(run.houses_dir, *run.catalog);
+  NavigationWorld world(run.setup, loader, *run.loaded.localizer, config.categories, run.policy,
+                        run.clip_features.get());
+  const SuccessDefinition headline = run.setup.headline;
   VideoConfig video_config;
   video_config.dir = run_dir / "videos";
   video_config.headline = headline;
-  video_config.encoding.codec = video_codec;
-  EpisodeVideoRecorder videos(video_config, video_ids, world.capacity());
+  video_config.encoding.codec = run.video_codec;
+  EpisodeVideoRecorder videos(video_config, run.video_ids, world.capacity());
 
-  EpisodeLog log(log_path);
-  int64_t successes = 0;
+  // The writer's results: its own episodes' and, with peers, those the others send (from the
+  // thread that receives them).
+  std::unique_ptr<EpisodeLog> log;
+  if (writer) log = std::make_unique<EpisodeLog>(run_dir / "episodes.jsonl");
+  std::mutex results_mutex;
+  int64_t successes = 0, finished_steps = 0, finished_here = 0;
+  const auto record = [&](const EpisodeResult& result) {
+    const std::lock_guard<std::mutex> hold(results_mutex);
+    log->write(result);
+    results.push_back(result);
+    successes += headline == SuccessDefinition::kCow ? result.success_cow : result.success_habitat;
+    finished_steps += result.steps;
+    ++finished_here;
+  };
   EvaluatorObserver observer;
   observer.started = [&](int32_t slot) { videos.begin(world, slot); };
   observer.ticked = [&] { videos.record(world); };
   observer.finished = [&](int32_t slot, const EpisodeResult& result) {
     videos.finish(slot, result);
-    log.write(result);
-    results.push_back(result);
-    successes += headline == SuccessDefinition::kCow ? result.success_cow : result.success_habitat;
+    if (writer)
+      record(result);
+    else
+      peers->send(toJsonLine(result));
   };
-  Evaluator evaluator(world, datasetEpisodes(dataset), done_ids, observer);
+  const std::vector<EpisodeToRun> episodes = datasetEpisodes(dataset);
+  int64_t planned = static_cast<int64_t>(episodes.size()) - static_cast<int64_t>(done_ids.size());
+  std::unique_ptr<Evaluator> evaluator;
+  std::deque<int64_t> handed;  // ids the peers gave this process, not yet started
+  if (peers == nullptr) {
+    evaluator = std::make_unique<Evaluator>(world, episodes, done_ids, observer);
+    planned = evaluator->total();
+  } else {
+    if (writer) {
+      const std::set<int64_t> done(done_ids.begin(), done_ids.end());
+      std::vector<int64_t> todo;
+      for (const EpisodeToRun& e : episodes)
+        if (done.count(e.id) == 0) todo.push_back(e.id);
+      planned = static_cast<int64_t>(todo.size());
+      peers->serve(std::move(todo), [&](const std::string& line) {
+        record(parseJsonLine(line, "a result line from another process"));
+      });
+    }
+    EpisodeFeed feed;
+    feed.next = [&](int32_t) -> std::optional<EpisodeToRun> {
+      if (handed.empty())
+        for (int64_t id : peers->take(config.batch_size)) handed.push_back(id);
+      if (handed.empty()) return std::nullopt;
+      const int64_t id = handed.front();
+      handed.pop_front();
+      COW_ASSERT(id >= 0 && id < static_cast<int64_t>(episodes.size()));
+      return episodes[static_cast<size_t>(id)];
+    };
+    evaluator = std::make_unique<Evaluator>(world, std::move(feed), observer);
+  }
   const auto t0 = std::chrono::steady_clock::now();
   double last_report = -1;
   const bool tty = ::isatty(STDERR_FILENO) != 0;
+  const auto report = [&](bool final_line) {
+    const std::lock_guard<std::mutex> hold(results_mutex);
+    // Alone, the steps of the episodes in flight count too; with peers only finished ones do.
+    progress(finished_here, planned, peers == nullptr ? evaluator->steps() : finished_steps,
+             seconds(t0), successes, final_line);
+  };
   // Ctrl-C or a TERM stops filling slots: the episodes in flight are dropped (a resumed run
   // reruns them) and the summary of those done is written.
   const auto interrupted = [&hooks] { return hooks.interrupted ? hooks.interrupted() : 0; };
-  int signal = 0;
-  while (!evaluator.done() && (signal = interrupted()) == 0) {
-    evaluator.tick();
-    const double elapsed = seconds(t0);
-    if (elapsed - last_report >= (tty ? 0.5 : 10.0)) {
-      progress(evaluator.finished(), evaluator.total(), evaluator.steps(), elapsed, successes,
-               !tty);
-      last_report = elapsed;
+  int signal = 0, stop_code = 0;
+  std::string failure;
+  try {
+    while (!evaluator->done() && (signal = interrupted()) == 0 &&
+           (peers == nullptr || (stop_code = peers->stopping()) == 0)) {
+      evaluator->tick();
+      const double elapsed = seconds(t0);
+      if (writer && elapsed - last_report >= (tty ? 0.5 : 10.0)) {
+        report(!tty);
+        last_report = elapsed;
+      }
     }
+  } catch (const Error& e) {
+    if (peers == nullptr) throw;
+    failure = e.what();  // the others stop too; the writer reports it
   }
-  progress(evaluator.finished(), evaluator.total(), evaluator.steps(), seconds(t0), successes,
-           true);
+  if (peers != nullptr) {
+    const std::string failed = peers->finish(failure, signal);
+    if (!writer) {
+      const int code = !failure.empty() ? kUserErrorExitCode
+                       : signal != 0    ? 128 + signal
+                                        : stop_code;
+      return {{}, signal, code};
+    }
+    if (!failure.empty()) throw Error("", failure);
+    if (!failed.empty()) raiseFailures(failed);
+    if (signal == 0 && stop_code != 0) signal = stop_code - 128;
+  }
+  report(true);
   logInfo("houses in memory at the end: " + std::to_string(world.loadedHouses()) + " (" +
           std::to_string(world.loadedHouseBytes() >> 20) + " MB of geometry and textures)");
   logInfo(formatTimings(world.timings()));

@@ -41,6 +41,34 @@ struct EvaluationOptions {
   LocalizerConfig clip;  // --clip-weights, --prompts, --precision
 };
 
+// The other processes one run's episodes are shared with (dist/: the MPI ranks of `mpirun -np N
+// cow eval`). Each prepares the same run; exactly one, the writer, owns the run folder (its
+// lock, episodes.jsonl, summary, report) and hands the episodes out, and every one runs them.
+class EvaluationPeers {
+ public:
+  virtual ~EvaluationPeers() = default;
+  virtual bool writer() const = 0;
+  // Collective, once every process has prepared (the writer has also opened the run folder):
+  // `error` is this process's failure, "" when it is ready. Returns "" when all are ready, else
+  // the failures, one line each, for the writer to report.
+  virtual std::string agree(const std::string& error) = 0;
+  // Writer: hands `todo` out from now on (episode ids, in dataset order); each result line
+  // another process finishes reaches `deliver`, from another thread, one call at a time.
+  virtual void serve(std::vector<int64_t> todo,
+                     std::function<void(const std::string& line)> deliver) = 0;
+  // At most `wanted` episode ids for this process to run next; empty once none are left.
+  virtual std::vector<int64_t> take(int32_t wanted) = 0;
+  // Not the writer: one finished episode's result line, for the writer.
+  virtual void send(const std::string& line) = 0;
+  // Asked after every tick: the exit code every process ends with when the run must stop now
+  // (a process failed: kUserErrorExitCode; or the writer was interrupted: 128 + signal), else 0.
+  virtual int stopping() = 0;
+  // This process is done running: it ran dry, stopped, failed (`error`, one line) or was
+  // interrupted (`signal`). The writer waits for every other process to end and returns the
+  // first failure among them ("" when none); another process returns its exit code.
+  virtual std::string finish(const std::string& error, int signal) = 0;
+};
+
 struct EvaluationHooks {
   // Runs in the explorer's place (explorer "python": cow.evaluate's policy); nullptr: the
   // explorer the options name.
@@ -48,16 +76,21 @@ struct EvaluationHooks {
   // Asked after every tick: a signal number stops the run (the episodes in flight dropped, the
   // summary of those done written, "interrupted": true); 0 goes on.
   std::function<int()> interrupted;
+  // The processes this run is shared with; nullptr: every episode runs here.
+  EvaluationPeers* peers = nullptr;
 };
 
 struct EvaluationOutcome {
   Summary summary;
   int signal = 0;  // the signal that stopped the run, 0 when it ran to the end
+  // A process that is not the writer: the code it exits with (its summary is the writer's).
+  int exit_code = 0;
 };
 
 // Runs the evaluation, printing a progress line on stderr and the summary table on stdout.
 // Bad options, files or a run folder that cannot be continued: cow::Error naming what is wrong,
-// before anything is written.
+// before anything is written. With peers, the writer raises every process's errors and the
+// others return their exit code instead.
 EvaluationOutcome runEvaluation(const EvaluationOptions& options,
                                 const EvaluationHooks& hooks = {});
 

@@ -7,6 +7,7 @@
 #include "engine/error.hpp"
 #include "engine/log.hpp"
 #include "engine/rng.hpp"
+#include "engine/shared_files.hpp"
 #include "run/houses.hpp"
 #include "scenes/categories.hpp"
 #include "scenes/house.hpp"
@@ -113,6 +114,12 @@ DefaultBenchmark defaultBenchmark(const Catalog& catalog, const std::string& pre
       cowCacheDir() / "benchmark" / ("v1-" + preset + (split == "val" ? "" : "-" + split));
   const DefaultBenchmark benchmark{dir / "episodes.json.gz", dir / "houses"};
   if (fs::exists(benchmark.episodes)) return benchmark;
+  // One process generates it; others started at the same time (MPI ranks, parallel runs) wait
+  // for it and then reuse its files.
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  const BuildLock generating(dir / ".generating");
+  if (fs::exists(benchmark.episodes)) return benchmark;
   logInfo("generating the built-in " + preset + " " + split + " episodes into " + dir.string() +
           " (once; later runs reuse it)");
   fs::create_directories(benchmark.houses);
@@ -128,7 +135,8 @@ DefaultBenchmark defaultBenchmark(const Catalog& catalog, const std::string& pre
   const ObjectNavDataset dataset =
       generateEpisodes(catalog, files, preset, split, kDefaultBenchmarkEpisodes, 0);
   // Written under a temporary name and renamed: an interrupted generation leaves no half file.
-  const fs::path partial = dir / "episodes.partial.json.gz";
+  // (still ending in .json.gz, which says it is compressed)
+  const fs::path partial = uniqueTempPath(dir / "episodes") += ".json.gz";
   writeObjectNavDataset(partial, dataset);
   fs::rename(partial, benchmark.episodes);
   return benchmark;

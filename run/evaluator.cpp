@@ -1,5 +1,7 @@
 #include "run/evaluator.hpp"
 
+#include <algorithm>
+
 #include "components/action.hpp"
 #include "components/actuation.hpp"
 #include "components/episode.hpp"
@@ -47,8 +49,37 @@ Evaluator::Evaluator(NavigationWorld& world, EpisodeSampler sampler, EvaluatorOb
   COW_ASSERT(sampler_);
 }
 
+Evaluator::Evaluator(NavigationWorld& world, EpisodeFeed feed, EvaluatorObserver observer)
+    : world_(world),
+      stream_({}, world.capacity()),
+      feed_(std::move(feed)),
+      observer_(std::move(observer)) {
+  COW_ASSERT(feed_.next);
+}
+
+bool Evaluator::done() const {
+  if (sampler_) return false;
+  if (!feed_.next) return stream_.done();
+  if (!feed_dry_) return false;
+  const std::span<const int32_t> active = world_.table().get(kActive);
+  return std::none_of(active.begin(), active.end(), [](int32_t a) { return a != 0; });
+}
+
 int64_t Evaluator::tick() {
-  if (sampler_) {
+  if (feed_.next) {
+    const std::span<const int32_t> active = world_.table().get(kActive);
+    for (int32_t slot = 0; slot < world_.capacity() && !feed_dry_; ++slot) {
+      if (active[slot] != 0) continue;
+      const std::optional<EpisodeToRun> e = feed_.next(slot);
+      if (!e) {
+        feed_dry_ = true;
+        break;
+      }
+      ++fed_;
+      world_.start(slot, e->id, *e->episode, e->goals);
+      if (observer_.started) observer_.started(slot);
+    }
+  } else if (sampler_) {
     const std::span<const int32_t> active = world_.table().get(kActive);
     for (int32_t slot = 0; slot < world_.capacity(); ++slot) {
       if (active[slot] != 0) continue;
@@ -79,7 +110,10 @@ int64_t Evaluator::tick() {
       if (invalid_starts_only && end[slot] != static_cast<int32_t>(EpisodeEnd::kInvalidStart))
         continue;
       const EpisodeResult result = world_.finish(slot);
-      if (!sampler_) stream_.finish(slot);
+      if (feed_.next)
+        ++fed_finished_;
+      else if (!sampler_)
+        stream_.finish(slot);
       if (observer_.finished) observer_.finished(slot, result);
     }
   };

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <span>
 #include <unordered_map>
 #include <vector>
@@ -50,6 +51,13 @@ struct EvaluatorObserver {
 // once per episode the slot starts, in ascending slot order within a tick.
 using EpisodeSampler = std::function<EpisodeToRun(int32_t slot)>;
 
+// A source that runs dry (the episodes another process hands out): the next episode for the
+// free `slot`, asked as the sampler is, or nothing once none is left to start (it is not asked
+// again then).
+struct EpisodeFeed {
+  std::function<std::optional<EpisodeToRun>(int32_t slot)> next;
+};
+
 class Evaluator {
  public:
   // `done_ids`: episodes an earlier run finished (--resume), never started again.
@@ -58,9 +66,11 @@ class Evaluator {
   // Endless: every free slot takes `sampler`'s next episode at the start of each tick, so a slot
   // whose episode ended in one tick starts the next in the following one (never done()).
   Evaluator(NavigationWorld& world, EpisodeSampler sampler, EvaluatorObserver observer = {});
+  // Fed: done() once the feed ran dry and every episode it gave has finished.
+  Evaluator(NavigationWorld& world, EpisodeFeed feed, EvaluatorObserver observer = {});
 
   // Nothing running and nothing left to start.
-  bool done() const { return !sampler_ && stream_.done(); }
+  bool done() const;
   // One tick: start episodes in the free slots, simulate (execute the chosen actions), finish
   // the episodes that ended, let the agents decide. Returns the actions executed (a new
   // episode's first tick executes none: it renders its first frame and chooses).
@@ -71,9 +81,10 @@ class Evaluator {
   // new ones in every slot.
   void abandonRunning();
 
-  // Episodes this evaluator runs (those done before excluded), and finished so far.
-  int64_t total() const { return stream_.total(); }
-  int64_t finished() const { return stream_.finishedCount(); }
+  // Episodes this evaluator runs (those done before excluded; a fed one counts those it was given
+  // so far), and finished so far.
+  int64_t total() const { return feed_.next ? fed_ : stream_.total(); }
+  int64_t finished() const { return feed_.next ? fed_finished_ : stream_.finishedCount(); }
   // Steps taken so far, over every episode.
   int64_t steps() const { return steps_; }
   const EpisodeStream& stream() const { return stream_; }
@@ -84,6 +95,9 @@ class Evaluator {
   std::unordered_map<int64_t, size_t> index_of_;  // episode id -> index in episodes_
   EpisodeStream stream_;
   EpisodeSampler sampler_;
+  EpisodeFeed feed_;
+  bool feed_dry_ = false;
+  int64_t fed_ = 0, fed_finished_ = 0;
   EvaluatorObserver observer_;
   int64_t steps_ = 0;
 };

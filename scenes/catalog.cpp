@@ -12,6 +12,7 @@
 #include "engine/error.hpp"
 #include "engine/hash.hpp"
 #include "engine/log.hpp"
+#include "engine/shared_files.hpp"
 #include "scenes/java_properties.hpp"
 #include "scenes/model_cache.hpp"
 #include "scenes/obj_model.hpp"
@@ -132,9 +133,18 @@ struct Catalog::Impl {
       return std::make_shared<const Model>(std::move(*model));
     }
     const fs::path file = cacheFile(item.id);
-    if (std::optional<Model> cached = readCachedModel(file); cached && cached->item_id == item.id) {
-      return std::make_shared<const Model>(std::move(*cached));
-    }
+    const auto cached = [&]() -> std::shared_ptr<const Model> {
+      std::optional<Model> model = readCachedModel(file);
+      if (!model || model->item_id != item.id) return nullptr;
+      return std::make_shared<const Model>(std::move(*model));
+    };
+    if (std::shared_ptr<const Model> model = cached()) return model;
+    // A miss: one process converts the model while the others (other ranks, parallel runs)
+    // wait for its file rather than convert it too.
+    std::error_code ec;
+    fs::create_directories(file.parent_path(), ec);
+    const BuildLock converting(fs::path(file) += ".lock");
+    if (std::shared_ptr<const Model> model = cached()) return model;
     try {
       Model model = loadObjModel(*sources[source].zip, item);
       writeCachedModel(file, model);

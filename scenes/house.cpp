@@ -8,6 +8,7 @@
 
 #include "engine/config.hpp"
 #include "engine/error.hpp"
+#include "engine/shared_files.hpp"
 #include "json/json.hpp"
 #include "scenes/categories.hpp"
 
@@ -290,11 +291,8 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
 }
 
 void writeHouse(const std::filesystem::path& path, const HouseSpec& spec) {
-  const std::string text = houseToJson(spec);
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) throw Error(path.string(), "cannot write the house file");
-  out.write(text.data(), static_cast<std::streamsize>(text.size()));
-  if (!out) throw Error(path.string(), "write failed");
+  // Renamed into place: a rank reading the built-in benchmark never sees half a house.
+  writeFileAtomically(path, houseToJson(spec));
 }
 
 HouseSpec readHouse(const std::filesystem::path& path) {

@@ -1,13 +1,12 @@
 #include "scenes/model_cache.hpp"
 
-#include <unistd.h>
-
 #include <atomic>
 #include <cstring>
 #include <fstream>
 #include <type_traits>
 
 #include "engine/log.hpp"
+#include "engine/shared_files.hpp"
 
 namespace cow {
 namespace {
@@ -183,11 +182,9 @@ bool writeCachedModel(const std::filesystem::path& path, const Model& model) {
 
   // A unique temporary name per process and call, renamed over the target: readers in other
   // processes see either no file or a whole one.
-  static std::atomic<uint64_t> counter{0};
   std::error_code ec;
   std::filesystem::create_directories(path.parent_path(), ec);
-  std::filesystem::path temp = path;
-  temp += ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
+  const std::filesystem::path temp = uniqueTempPath(path);
   {
     std::ofstream file(temp, std::ios::binary | std::ios::trunc);
     file.write(reinterpret_cast<const char*>(&h), sizeof(h));

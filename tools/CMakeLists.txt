@@ -15,3 +15,7 @@ add_executable(cow
 target_include_directories(cow PRIVATE ${CMAKE_SOURCE_DIR})
 target_link_libraries(cow PRIVATE cow_io cow_run cow_systems cow_scenes cow_image cow_engine CLI11::CLI11
                       opencv_core opencv_imgproc opencv_imgcodecs)
+if(COW_MPI)
+  target_link_libraries(cow PRIVATE cow_dist)
+  target_compile_definitions(cow PRIVATE COW_HAVE_MPI)
+endif()

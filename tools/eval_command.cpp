@@ -2,11 +2,16 @@
 // (the run itself is io/evaluation.hpp's, which cow.evaluate runs too). Each finished episode's
 // line is appended to RUN/episodes.jsonl and flushed at once, so a killed run loses only the
 // episodes in flight and --resume goes on from there.
+#include <cstdlib>
 #include <memory>
 
+#include "engine/error.hpp"
 #include "io/evaluation.hpp"
 #include "tools/commands.hpp"
 #include "tools/common.hpp"
+#ifdef COW_HAVE_MPI
+#include "dist/mpi_peers.hpp"
+#endif
 
 namespace cow::tools {
 namespace {
@@ -16,6 +21,17 @@ struct EvalOptions {
   CatalogOptions catalog;
 };
 
+// Whether an MPI launcher (mpirun, srun) started this process as one of several ranks: its
+// environment says so (OpenMPI's, PMIx's or PMI's variables), so that a plain `cow eval` never
+// initializes MPI.
+bool startedAsRanks() {
+  for (const char* size : {"OMPI_COMM_WORLD_SIZE", "PMIX_SIZE", "PMI_SIZE"}) {
+    const char* value = std::getenv(size);
+    if (value != nullptr && std::atoi(value) > 1) return true;
+  }
+  return false;
+}
+
 void run(EvalOptions& options) {
   options.run.furniture_dir = options.catalog.furniture_dir;
   // Ctrl-C or a TERM stops filling slots: the episodes in flight are dropped (a resumed run
@@ -23,7 +39,23 @@ void run(EvalOptions& options) {
   const InterruptGuard interrupt;
   EvaluationHooks hooks;
   hooks.interrupted = [&interrupt] { return interrupt.signal(); };
-  const EvaluationOutcome outcome = runEvaluation(options.run, hooks);
+  EvaluationOutcome outcome;
+  if (startedAsRanks()) {
+#ifdef COW_HAVE_MPI
+    // One batched evaluator per rank; rank 0 hands the episodes out and writes the run folder.
+    const dist::MpiSession session;
+    dist::MpiPeers peers(session);
+    hooks.peers = &peers;
+    outcome = runEvaluation(options.run, hooks);
+    if (outcome.exit_code != 0) throw QuietExit{outcome.exit_code};
+#else
+    throw Error("mpirun",
+                "this cow was built without MPI (no OpenMPI found at build time): "
+                "rebuild with libopenmpi-dev installed, or run cow eval alone");
+#endif
+  } else {
+    outcome = runEvaluation(options.run, hooks);
+  }
   if (outcome.signal != 0) throw Interrupted{outcome.signal};
 }
 

@@ -25,6 +25,8 @@ PACKAGES=(
   # with OpenBLAS as the system BLAS (OpenMP build, as torch's own threads): Debian's torch does
   # its matrix products through libblas.so.3, whose reference implementation is 30x slower.
   python3 python3-dev pybind11-dev python3-numpy python3-pytest python3-torch libopenblas0-openmp
+  # Scale-out (cow eval under mpirun or srun): OpenMPI's library, headers and launcher.
+  libopenmpi-dev openmpi-bin
   # Tests and benchmarks: GoogleTest, GoogleMock, Google Benchmark.
   libgtest-dev libgmock-dev libbenchmark-dev
   # Fuzzing the input readers: clang with libFuzzer and the sanitizer runtimes (compiler-rt),

@@ -107,6 +107,60 @@ TEST(Evaluator, SkipsTheEpisodesDoneBefore) {
   EXPECT_EQ(rest.lines, expected);
 }
 
+// Fed in chunks, out of order, as an MPI rank is (ids handed out by rank 0): the same lines as the
+// whole dataset in one stream, each episode once, and done only when the feed ran dry and the
+// last episode it gave has finished.
+TEST(Evaluator, AFedEvaluatorRunsWhatItIsGivenWithTheSameResults) {
+  const RunRecord whole = evaluate(4);
+  const testing::Apartment& a = apartment();
+  Config config = presetConfig("robothor-like");
+  config.batch_size = 3;
+  config.max_steps = 60;
+  OracleLocalizer oracle;
+  NavigationWorld world(
+      navigationSetupFor(config), [&](const std::string&) { return a.scene; }, oracle,
+      config.categories);
+  const ObjectNavDataset dataset = a.dataset();
+  const std::vector<EpisodeToRun> episodes = datasetEpisodes(dataset);
+  // Chunks of 4, 1 and 3 ids: 9 of the 10 episodes, 6 left out.
+  std::vector<std::vector<int64_t>> chunks = {{9, 2, 7, 0}, {5}, {1, 3, 8}, {4}};
+  std::vector<int64_t> queue;
+  int64_t asked_dry = 0;
+  EpisodeFeed feed;
+  feed.next = [&](int32_t slot) -> std::optional<EpisodeToRun> {
+    EXPECT_EQ(world.table().get(kActive)[slot], 0) << "asked for a free slot only";
+    if (queue.empty() && !chunks.empty()) {
+      queue = chunks.front();
+      chunks.erase(chunks.begin());
+    }
+    if (queue.empty()) {
+      ++asked_dry;
+      return std::nullopt;
+    }
+    const int64_t id = queue.front();
+    queue.erase(queue.begin());
+    return episodes[static_cast<size_t>(id)];
+  };
+  std::map<int64_t, std::string> lines;
+  EvaluatorObserver observer;
+  observer.finished = [&](int32_t, const EpisodeResult& r) {
+    EXPECT_TRUE(lines.emplace(r.index, toJsonLine(r)).second) << r.index << " finished twice";
+  };
+  Evaluator evaluator(world, std::move(feed), observer);
+  EXPECT_FALSE(evaluator.done()) << "not before the feed is asked";
+  int64_t ticks = 0;
+  while (!evaluator.done()) {
+    evaluator.tick();
+    ASSERT_LT(++ticks, 10000);
+  }
+  EXPECT_EQ(asked_dry, 1) << "a dry feed is asked once";
+  EXPECT_EQ(evaluator.total(), 9);
+  EXPECT_EQ(evaluator.finished(), 9);
+  std::map<int64_t, std::string> expected = whole.lines;
+  expected.erase(6);
+  EXPECT_EQ(lines, expected);
+}
+
 // A start outside the house (once evaluated as a normal episode) or far above its floor is
 // recorded as failed with its reason before any step, never simulated, left out of the means,
 // and the other episodes run as before.

@@ -22,3 +22,9 @@ target_sources(cow_tools_tests PRIVATE
   video_test.cpp
 )
 target_link_libraries(cow_tools_tests PRIVATE opencv_videoio)
+
+# cow eval under mpirun (rank 0 coordinating), when cow is built with MPI.
+if(COW_MPI)
+  target_sources(cow_tools_tests PRIVATE mpi_eval_test.cpp)
+  target_compile_definitions(cow_tools_tests PRIVATE COW_MPIRUN="${MPIEXEC_EXECUTABLE}")
+endif()

@@ -5,11 +5,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -27,6 +29,20 @@ inline std::string readFile(const fs::path& path) {
   std::stringstream ss;
   ss << in.rdbuf();
   return ss.str();
+}
+
+// An episodes.jsonl's lines sorted by episode index (they are written in finishing order).
+inline std::vector<std::string> sortedResultLines(const fs::path& log) {
+  std::istringstream in(readFile(log));
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(in, line);)
+    if (!line.empty()) lines.push_back(line);
+  const auto index = [](const std::string& line) {
+    return std::stoll(line.substr(line.find("\"index\":") + 8));
+  };
+  std::sort(lines.begin(), lines.end(),
+            [&](const std::string& a, const std::string& b) { return index(a) < index(b); });
+  return lines;
 }
 
 class CliTest : public ::testing::Test {

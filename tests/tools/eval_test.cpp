@@ -37,16 +37,7 @@ class EvalTest : public cow::testing::SmallDatasetTest {
   }
   // The run's result lines sorted by episode id (they are written in finishing order).
   std::vector<std::string> sortedResults(const std::string& run) {
-    std::istringstream in(readFile(dir_ / run / "episodes.jsonl"));
-    std::vector<std::string> lines;
-    for (std::string line; std::getline(in, line);)
-      if (!line.empty()) lines.push_back(line);
-    const auto index = [](const std::string& line) {
-      return std::stoll(line.substr(line.find("\"index\":") + 8));
-    };
-    std::sort(lines.begin(), lines.end(),
-              [&](const std::string& a, const std::string& b) { return index(a) < index(b); });
-    return lines;
+    return cow::testing::sortedResultLines(dir_ / run / "episodes.jsonl");
   }
 };
 

@@ -1,0 +1,189 @@
+// `mpirun -np N cow eval` against one process on the same episodes: byte-identical result lines
+// and summary whatever the ranks, batch and threads; a killed mpirun resumes to the same
+// results; a rank's malformed house stops the job with exit 2 and its file named; the run
+// folder's lock refuses a second run. OpenMPI runs as root here only with its two variables.
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/file.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "tests/tools/cli_runner.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using cow::testing::readFile;
+using cow::testing::Result;
+using cow::testing::sortedResultLines;
+
+const std::string kMpiEnv = "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1";
+
+// 2 houses x 10 episodes: enough for a kill to land mid-run.
+class MpiEvalTest : public cow::testing::SmallDatasetTest {
+ protected:
+  MpiEvalTest() : SmallDatasetTest(2, 10) {}
+
+  std::string evalArgs(const fs::path& episodes, const std::string& run,
+                       const std::string& extra) const {
+    return "eval --preset robothor-like --episodes " + episodes.string() + " --out " +
+           (dir_ / run).string() + " --no-report " + extra;
+  }
+  // `mpirun -np RANKS cow eval ...` as a shell command (mpirun replacing the shell, so that a
+  // signal to the shell's pid reaches mpirun).
+  std::string mpirunCommand(int ranks, const fs::path& episodes, const std::string& run,
+                            const std::string& extra) const {
+    return kMpiEnv + " exec " + COW_MPIRUN + " -np " + std::to_string(ranks) + " --oversubscribe " +
+           COW_BINARY + " " + evalArgs(episodes, run, extra);
+  }
+  Result mpirun(int ranks, const std::string& run, const std::string& extra,
+                const fs::path& episodes = {}) {
+    const fs::path out = dir_ / "mpi_out.txt", err = dir_ / "mpi_err.txt";
+    const std::string command =
+        mpirunCommand(ranks, episodes.empty() ? dataset() : episodes, run, extra) + " >" +
+        out.string() + " 2>" + err.string() + " </dev/null";
+    const int status = std::system(command.c_str());
+    Result r;
+    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    r.out = readFile(out);
+    r.err = readFile(err);
+    return r;
+  }
+  std::vector<std::string> sortedResults(const std::string& run) const {
+    return sortedResultLines(dir_ / run / "episodes.jsonl");
+  }
+};
+
+TEST_F(MpiEvalTest, RanksGiveTheResultsOfOneProcess) {
+  const Result one = cow(evalArgs(dataset(), "one", "--batch 2 --threads 1"));
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  const std::vector<std::string> expected = sortedResults("one");
+  ASSERT_EQ(expected.size(), 20u);
+  const std::string summary = readFile(dir_ / "one" / "summary.json");
+  struct Layout {
+    int ranks;
+    std::string flags;
+  };
+  const std::vector<Layout> layouts = {
+      {3, "--batch 1 --threads 1"}, {2, "--batch 4 --threads 2"}, {3, "--batch 3 --threads 1"}};
+  for (size_t i = 0; i < layouts.size(); ++i) {
+    const Layout& layout = layouts[i];
+    const std::string run = "layout" + std::to_string(i);
+    const Result r = mpirun(layout.ranks, run, layout.flags);
+    ASSERT_EQ(r.exit_code, 0) << layout.flags << "\n" << r.err;
+    EXPECT_EQ(sortedResults(run), expected) << layout.ranks << " ranks, " << layout.flags;
+    EXPECT_EQ(readFile(dir_ / run / "summary.json"), summary) << layout.flags;
+    // One progress and summary, from rank 0; the others ran episodes too.
+    EXPECT_NE(r.err.find("ranks: " + std::to_string(layout.ranks) + "; the others ran "),
+              std::string::npos)
+        << r.err;
+    EXPECT_EQ(r.err.find("the others ran 0 episodes"), std::string::npos) << r.err;
+    size_t tables = 0;
+    for (size_t at = 0; (at = r.out.find("| overall |", at)) != std::string::npos; ++at) ++tables;
+    EXPECT_EQ(tables, 1u) << r.out;
+    EXPECT_EQ(readFile(dir_ / run / ".lock"), "") << "released at the end";
+  }
+}
+
+TEST_F(MpiEvalTest, AKilledMpirunResumesToTheResultsOfAnUninterruptedRun) {
+  ASSERT_EQ(cow(evalArgs(dataset(), "whole", "--batch 2 --threads 1")).exit_code, 0);
+  const std::vector<std::string> whole = sortedResults("whole");
+  const fs::path run = dir_ / "killed";
+  const std::string command = mpirunCommand(3, dataset(), "killed", "--batch 1 --threads 1") +
+                              " >" + (dir_ / "out.txt").string() + " 2>" +
+                              (dir_ / "err.txt").string() + " </dev/null";
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    ::execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  size_t written = 0;
+  while (std::chrono::steady_clock::now() < deadline && written < 2) {
+    const std::string log =
+        fs::exists(run / "episodes.jsonl") ? readFile(run / "episodes.jsonl") : std::string();
+    written = static_cast<size_t>(std::count(log.begin(), log.end(), '\n'));
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_EQ(::kill(pid, SIGTERM), 0);
+  int status = 0;
+  ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+  EXPECT_FALSE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "mpirun reports the kill";
+  const size_t done = sortedResults("killed").size();
+  ASSERT_GE(done, 2u);
+  ASSERT_LT(done, 20u) << "the run finished before the kill";
+
+  // No rank outlives mpirun: the folder is free again, and --resume completes it.
+  const Result resumed = mpirun(3, "killed", "--batch 2 --threads 1 --resume");
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
+  EXPECT_EQ(sortedResults("killed"), whole);
+  EXPECT_EQ(readFile(run / "summary.json"), readFile(dir_ / "whole" / "summary.json"));
+}
+
+TEST_F(MpiEvalTest, AMalformedHouseOnARankEndsTheJobWithItsFileNamed) {
+  const Result good = cow(evalArgs(dataset(), "good", "--batch 2 --threads 1"));
+  ASSERT_EQ(good.exit_code, 0) << good.err;
+  const std::vector<std::string> expected = sortedResults("good");
+  // The same episodes with the second house broken: whichever rank is handed one of its
+  // episodes fails on it.
+  const fs::path bad = dir_ / "bad";
+  fs::create_directories(bad);
+  fs::copy(houses(), bad / "houses");
+  fs::copy_file(dataset(), bad / "episodes.json.gz");
+  const fs::path broken = bad / "houses" / "robothor-like_val_0001.json";
+  ASSERT_TRUE(fs::exists(broken));
+  std::ofstream(broken, std::ios::trunc) << "{\"rooms\": [";
+  const Result r = mpirun(3, "broken", "--batch 1 --threads 1", bad / "episodes.json.gz");
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("cow: " + broken.string() + ": malformed JSON"), std::string::npos) << r.err;
+  // Every line written is whole and is the line of that episode in a clean run.
+  const std::vector<std::string> written = sortedResults("broken");
+  EXPECT_LT(written.size(), expected.size());
+  for (const std::string& line : written)
+    EXPECT_NE(std::find(expected.begin(), expected.end(), line), expected.end()) << line;
+  const std::string log = readFile(dir_ / "broken" / "episodes.jsonl");
+  EXPECT_TRUE(log.empty() || log.back() == '\n');
+}
+
+TEST_F(MpiEvalTest, TheRunFolderLockRefusesASecondRun) {
+  const fs::path run = dir_ / "locked";
+  fs::create_directories(run);
+  const int fd = ::open((run / ".lock").c_str(), O_RDWR | O_CREAT, 0644);
+  ASSERT_GE(fd, 0);
+  const std::string holder = "pid 4242 on elsewhere\n";
+  ASSERT_EQ(::write(fd, holder.data(), holder.size()), static_cast<ssize_t>(holder.size()));
+  ASSERT_EQ(::flock(fd, LOCK_EX | LOCK_NB), 0);
+  const Result r = mpirun(3, "locked", "--limit 4");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find(".lock: another cow eval (pid 4242 on elsewhere) is writing this run "
+                       "folder"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(run / "episodes.jsonl"));
+  ::close(fd);
+}
+
+// Setup errors on every rank (weights missing everywhere) are reported once, by rank 0.
+TEST_F(MpiEvalTest, AnErrorEveryRankHasIsReportedOnce) {
+  const Result r =
+      mpirun(3, "noweights",
+             "--localizer clip-lang --clip-weights " + (dir_ / "none.safetensors").string());
+  EXPECT_EQ(r.exit_code, 2);
+  const std::string line = "cow: --clip-weights: no CLIP weights at";
+  const size_t first = r.err.find(line);
+  EXPECT_NE(first, std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find(line, first + 1), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir_ / "noweights" / "episodes.jsonl"));
+}
+
+}  // namespace
