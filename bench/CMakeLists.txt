@@ -26,3 +26,9 @@ target_include_directories(bench_clip PRIVATE ${CMAKE_SOURCE_DIR})
 # The learned explorer's act() per slot against FBE's.
 add_executable(bench_explorer explorer.cpp)
 target_link_libraries(bench_explorer PRIVATE cow_bench_scenes cow_run)
+
+# MPI scale-out: rank 0's hand-out capacity with no-op workers (bench/mpi_eval.py runs it).
+if(COW_MPI)
+  add_executable(bench_hand_out hand_out.cpp)
+  target_link_libraries(bench_hand_out PRIVATE cow_dist)
+endif()

@@ -2,6 +2,7 @@
 
 #include <mpi.h>
 
+#include <algorithm>
 #include <chrono>
 #include <set>
 
@@ -100,10 +101,10 @@ std::string MpiPeers::agree(const std::string& error) {
   return failures;
 }
 
-void MpiPeers::serve(std::vector<int64_t> todo,
+void MpiPeers::serve(const std::vector<int64_t>& todo, const std::vector<int32_t>& houses,
                      std::function<void(const std::string& line)> deliver) {
   COW_ASSERT(rank_ == 0);
-  hand_out_ = std::make_unique<EpisodeHandOut>(std::move(todo), size_);
+  hand_out_ = std::make_unique<EpisodeHandOut>(todo, houses, size_);
   deliver_ = std::move(deliver);
   coordinator_ = std::thread([this] { coordinate(); });
 }
@@ -112,7 +113,7 @@ std::vector<int64_t> MpiPeers::take(int32_t wanted) {
   if (rank_ == 0) {
     if (stop_code_.load() != 0) return {};
     const std::lock_guard<std::mutex> hold(hand_out_mutex_);
-    return hand_out_->take(wanted);
+    return hand_out_->take(0, wanted);
   }
   MPI_Send(&wanted, 1, MPI_INT32_T, 0, tag(Message::kTake), MPI_COMM_WORLD);
   bytes_sent_ += sizeof wanted;
@@ -177,6 +178,7 @@ void MpiPeers::coordinate() {
   std::vector<bool> stopped(static_cast<size_t>(size_), false);
   int32_t finished_count = 0;
   int64_t bytes = 0, chunks = 0, results = 0;
+  int idle_us = 20;
   const auto stop = [&](int rank, int32_t code) {
     if (stopped[static_cast<size_t>(rank)]) return;
     MPI_Send(&code, 1, MPI_INT32_T, rank, tag(Message::kStop), MPI_COMM_WORLD);
@@ -194,9 +196,13 @@ void MpiPeers::coordinate() {
     MPI_Status status;
     MPI_Iprobe(MPI_ANY_SOURCE, MPI_ANY_TAG, MPI_COMM_WORLD, &ready, &status);
     if (!ready) {
-      std::this_thread::sleep_for(std::chrono::microseconds(50));
+      // Idle: back off up to a millisecond, so that waiting costs the rank's own evaluation
+      // next to nothing; a chunk request waits at most that long.
+      std::this_thread::sleep_for(std::chrono::microseconds(idle_us));
+      idle_us = std::min(idle_us * 2, 1000);
       continue;
     }
+    idle_us = 20;
     const int from = status.MPI_SOURCE;
     switch (static_cast<Message>(status.MPI_TAG)) {
       case Message::kTake: {
@@ -204,7 +210,7 @@ void MpiPeers::coordinate() {
         std::vector<int64_t> ids;
         if (stop_code_.load() == 0) {
           const std::lock_guard<std::mutex> hold(hand_out_mutex_);
-          ids = hand_out_->take(wanted);
+          ids = hand_out_->take(from, wanted);
         }
         MPI_Send(ids.data(), static_cast<int>(ids.size()), MPI_INT64_T, from, tag(Message::kChunk),
                  MPI_COMM_WORLD);

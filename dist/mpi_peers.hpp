@@ -51,7 +51,7 @@ class MpiPeers final : public EvaluationPeers {
 
   bool writer() const override { return rank_ == 0; }
   std::string agree(const std::string& error) override;
-  void serve(std::vector<int64_t> todo,
+  void serve(const std::vector<int64_t>& todo, const std::vector<int32_t>& houses,
              std::function<void(const std::string& line)> deliver) override;
   std::vector<int64_t> take(int32_t wanted) override;
   void send(const std::string& line) override;

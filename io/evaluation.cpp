@@ -298,10 +298,17 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
     if (writer) {
       const std::set<int64_t> done(done_ids.begin(), done_ids.end());
       std::vector<int64_t> todo;
-      for (const EpisodeToRun& e : episodes)
-        if (done.count(e.id) == 0) todo.push_back(e.id);
+      std::vector<int32_t> houses;
+      std::map<std::string_view, int32_t> house_index;
+      for (const EpisodeToRun& e : episodes) {
+        if (done.count(e.id) != 0) continue;
+        todo.push_back(e.id);
+        houses.push_back(
+            house_index.emplace(e.episode->scene_id, static_cast<int32_t>(house_index.size()))
+                .first->second);
+      }
       planned = static_cast<int64_t>(todo.size());
-      peers->serve(std::move(todo), [&](const std::string& line) {
+      peers->serve(todo, houses, [&](const std::string& line) {
         record(parseJsonLine(line, "a result line from another process"));
       });
     }

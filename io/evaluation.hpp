@@ -52,9 +52,10 @@ class EvaluationPeers {
   // `error` is this process's failure, "" when it is ready. Returns "" when all are ready, else
   // the failures, one line each, for the writer to report.
   virtual std::string agree(const std::string& error) = 0;
-  // Writer: hands `todo` out from now on (episode ids, in dataset order); each result line
-  // another process finishes reaches `deliver`, from another thread, one call at a time.
-  virtual void serve(std::vector<int64_t> todo,
+  // Writer: hands `todo` out from now on (episode ids, in dataset order; `houses`: the house of
+  // each, as an index, so that a process can keep to one); each result line another process
+  // finishes reaches `deliver`, from another thread, one call at a time.
+  virtual void serve(const std::vector<int64_t>& todo, const std::vector<int32_t>& houses,
                      std::function<void(const std::string& line)> deliver) = 0;
   // At most `wanted` episode ids for this process to run next; empty once none are left.
   virtual std::vector<int64_t> take(int32_t wanted) = 0;

@@ -7,7 +7,8 @@ cow_add_test_binary(cow_tools_tests
   reference_test.cpp
 )
 target_include_directories(cow_tools_tests PRIVATE ${CMAKE_SOURCE_DIR})
-target_link_libraries(cow_tools_tests PRIVATE opencv_core opencv_imgcodecs ZLIB::ZLIB)
+# The shared-cache test reads back what the runs left in the cache (models, houses, episodes).
+target_link_libraries(cow_tools_tests PRIVATE cow_run cow_scenes opencv_core opencv_imgcodecs ZLIB::ZLIB)
 target_compile_definitions(cow_tools_tests PRIVATE COW_BINARY="$<TARGET_FILE:cow>"
                            COW_REFERENCE_DIR="${CMAKE_SOURCE_DIR}/tests/data/reference"
                            COW_CLIP_FIXTURES="${CMAKE_SOURCE_DIR}/tests/data/clip")

@@ -21,6 +21,11 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "run/benchmark.hpp"
+#include "scenes/catalog.hpp"
+#include "scenes/episodes.hpp"
+#include "scenes/house.hpp"
+#include "scenes/model_cache.hpp"
 #include "tests/tools/cli_runner.hpp"
 
 namespace {
@@ -563,6 +568,69 @@ TEST_F(EvalTest, RandomExplorerRunsInExploreBenchAndEval) {
   EXPECT_NE(python.err.find("--explorer: python is the explorer of cow.evaluate"),
             std::string::npos)
       << python.err;
+}
+
+// Three runs started at once on a fresh cache (as MPI ranks or parallel jobs on one machine are):
+// one of them generates the built-in benchmark while the others wait for it, and every file
+// the three leave in the cache is whole (no torn or temporary file).
+using SharedCacheTest = cow::testing::CliTest;
+
+TEST_F(SharedCacheTest, ThreeProcessesFillTheCachesAtOnce) {
+  const fs::path cache = dir_ / "cache";
+  fs::create_directories(cache);
+  // The application resources setup.sh extracted, shared with the user's cache.
+  fs::create_directory_symlink(cow::cowCacheDir() / "sweethome3d", cache / "sweethome3d");
+  std::string command;
+  for (int k = 0; k < 3; ++k) {
+    const std::string n = std::to_string(k);
+    command += "(" +
+               cowCommand("eval --preset robothor-like --limit 3 --batch 3 --threads 1 "
+                          "--no-report --out " +
+                              (dir_ / ("run" + n)).string(),
+                          "COW_CACHE=" + cache.string()) +
+               " >/dev/null 2>" + (dir_ / ("err" + n)).string() + "; echo $? >" +
+               (dir_ / ("rc" + n)).string() + ") & ";
+  }
+  ASSERT_EQ(std::system((command + "wait").c_str()), 0);
+  int generated = 0;
+  for (int k = 0; k < 3; ++k) {
+    const std::string n = std::to_string(k);
+    const std::string err = readFile(dir_ / ("err" + n));
+    EXPECT_EQ(readFile(dir_ / ("rc" + n)), "0\n") << err;
+    generated += err.find("generating the built-in robothor-like val episodes") != std::string::npos;
+  }
+  EXPECT_EQ(generated, 1) << "one process builds the benchmark, the others reuse it";
+  const auto results = [&](const std::string& run) {
+    return cow::testing::sortedResultLines(dir_ / run / "episodes.jsonl");
+  };
+  EXPECT_EQ(results("run1"), results("run0"));
+  EXPECT_EQ(results("run2"), results("run0"));
+  ASSERT_EQ(results("run0").size(), 3u);
+
+  size_t models = 0, houses = 0;
+  for (const fs::directory_entry& e : fs::recursive_directory_iterator(cache / "models")) {
+    if (!e.is_regular_file()) continue;
+    const std::string name = e.path().filename().string();
+    EXPECT_EQ(name.find(".tmp."), std::string::npos) << e.path();
+    if (e.path().extension() == ".lock") continue;
+    EXPECT_TRUE(cow::readCachedModel(e.path()).has_value()) << "torn: " << e.path();
+    ++models;
+  }
+  EXPECT_GT(models, 20u) << "the houses' furniture was converted into the cache";
+  const fs::path benchmark = cache / "benchmark" / "v1-robothor-like";
+  for (const fs::directory_entry& e : fs::recursive_directory_iterator(benchmark)) {
+    if (!e.is_regular_file()) continue;
+    EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
+    if (e.path().extension() == ".json" && e.path().parent_path().filename() == "houses") {
+      EXPECT_NO_THROW(cow::readHouse(e.path())) << e.path();
+      ++houses;
+    }
+  }
+  EXPECT_EQ(houses, static_cast<size_t>(cow::kDefaultBenchmarkHouses));
+  const size_t episodes = cow::readObjectNavDataset(benchmark / "episodes.json.gz").episodes.size();
+  EXPECT_GT(episodes, 3u);
+  EXPECT_LE(episodes,
+            static_cast<size_t>(cow::kDefaultBenchmarkHouses * cow::kDefaultBenchmarkEpisodes));
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
@@ -94,40 +95,71 @@ TEST_F(MpiEvalTest, RanksGiveTheResultsOfOneProcess) {
   }
 }
 
-TEST_F(MpiEvalTest, AKilledMpirunResumesToTheResultsOfAnUninterruptedRun) {
+// The pid of rank `rank` of the job writing `run` (its environment names its rank), or 0.
+pid_t rankPid(const fs::path& run, int rank) {
+  const std::string wanted_rank = "OMPI_COMM_WORLD_RANK=" + std::to_string(rank);
+  for (const fs::directory_entry& e : fs::directory_iterator("/proc")) {
+    const std::string name = e.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::string cmdline = readFile(e.path() / "cmdline");
+    std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
+    if (cmdline.find(COW_BINARY) != 0 ||
+        cmdline.find(" " + run.string() + " ") == std::string::npos)
+      continue;
+    std::string environ = readFile(e.path() / "environ");
+    std::replace(environ.begin(), environ.end(), '\0', '\n');
+    if (("\n" + environ).find("\n" + wanted_rank + "\n") != std::string::npos)
+      return static_cast<pid_t>(std::stol(name));
+  }
+  return 0;
+}
+
+// Killing the job, whether mpirun (SIGTERM, as Ctrl-C or scancel do) or one rank (SIGKILL, as a
+// lost node), loses only the episodes in flight: --resume completes the run with the results of
+// an uninterrupted one, and no rank outlives the job.
+TEST_F(MpiEvalTest, AKilledJobResumesToTheResultsOfAnUninterruptedRun) {
   ASSERT_EQ(cow(evalArgs(dataset(), "whole", "--batch 2 --threads 1")).exit_code, 0);
   const std::vector<std::string> whole = sortedResults("whole");
-  const fs::path run = dir_ / "killed";
-  const std::string command = mpirunCommand(3, dataset(), "killed", "--batch 1 --threads 1") +
-                              " >" + (dir_ / "out.txt").string() + " 2>" +
-                              (dir_ / "err.txt").string() + " </dev/null";
-  const pid_t pid = ::fork();
-  ASSERT_GE(pid, 0);
-  if (pid == 0) {
-    ::execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
-    ::_exit(127);
-  }
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-  size_t written = 0;
-  while (std::chrono::steady_clock::now() < deadline && written < 2) {
-    const std::string log =
-        fs::exists(run / "episodes.jsonl") ? readFile(run / "episodes.jsonl") : std::string();
-    written = static_cast<size_t>(std::count(log.begin(), log.end(), '\n'));
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  ASSERT_EQ(::kill(pid, SIGTERM), 0);
-  int status = 0;
-  ASSERT_EQ(::waitpid(pid, &status, 0), pid);
-  EXPECT_FALSE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "mpirun reports the kill";
-  const size_t done = sortedResults("killed").size();
-  ASSERT_GE(done, 2u);
-  ASSERT_LT(done, 20u) << "the run finished before the kill";
+  for (const bool kill_a_rank : {false, true}) {
+    const std::string name = kill_a_rank ? "rank_killed" : "mpirun_killed";
+    const fs::path run = dir_ / name;
+    const std::string command = mpirunCommand(3, dataset(), name, "--batch 1 --threads 1") + " >" +
+                                (dir_ / "out.txt").string() + " 2>" + (dir_ / "err.txt").string() +
+                                " </dev/null";
+    const pid_t pid = ::fork();
+    ASSERT_GE(pid, 0);
+    if (pid == 0) {
+      ::execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+    size_t written = 0;
+    while (std::chrono::steady_clock::now() < deadline && written < 2) {
+      const std::string log =
+          fs::exists(run / "episodes.jsonl") ? readFile(run / "episodes.jsonl") : std::string();
+      written = static_cast<size_t>(std::count(log.begin(), log.end(), '\n'));
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    if (kill_a_rank) {
+      const pid_t rank = rankPid(run, 1);
+      ASSERT_GT(rank, 0) << "rank 1 of " << run;
+      ASSERT_EQ(::kill(rank, SIGKILL), 0);
+    } else {
+      ASSERT_EQ(::kill(pid, SIGTERM), 0);
+    }
+    int status = 0;
+    ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+    EXPECT_FALSE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << name << ": reported";
+    EXPECT_EQ(rankPid(run, 0), 0) << name << ": rank 0 outlived mpirun";
+    const size_t done = sortedResults(name).size();
+    ASSERT_GE(done, 2u) << name;
+    ASSERT_LT(done, 20u) << name << ": the run finished before the kill";
 
-  // No rank outlives mpirun: the folder is free again, and --resume completes it.
-  const Result resumed = mpirun(3, "killed", "--batch 2 --threads 1 --resume");
-  ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
-  EXPECT_EQ(sortedResults("killed"), whole);
-  EXPECT_EQ(readFile(run / "summary.json"), readFile(dir_ / "whole" / "summary.json"));
+    const Result resumed = mpirun(3, name, "--batch 2 --threads 1 --resume");
+    ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
+    EXPECT_EQ(sortedResults(name), whole) << name;
+    EXPECT_EQ(readFile(run / "summary.json"), readFile(dir_ / "whole" / "summary.json")) << name;
+  }
 }
 
 TEST_F(MpiEvalTest, AMalformedHouseOnARankEndsTheJobWithItsFileNamed) {
