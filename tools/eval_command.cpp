@@ -21,15 +21,16 @@ struct EvalOptions {
   CatalogOptions catalog;
 };
 
-// Whether an MPI launcher (mpirun, srun) started this process as one of several ranks: its
-// environment says so (OpenMPI's, PMIx's or PMI's variables), so that a plain `cow eval` never
+// Whether an MPI launcher started this process as one of several ranks, by what it puts in the
+// environment: mpirun (OpenMPI's variables), srun with PMIx or PMI-2. A plain `cow eval` never
 // initializes MPI.
 bool startedAsRanks() {
-  for (const char* size : {"OMPI_COMM_WORLD_SIZE", "PMIX_SIZE", "PMI_SIZE"}) {
-    const char* value = std::getenv(size);
-    if (value != nullptr && std::atoi(value) > 1) return true;
-  }
-  return false;
+  const auto number = [](const char* name) {
+    const char* value = std::getenv(name);
+    return value == nullptr ? 0 : std::atoi(value);
+  };
+  return number("OMPI_COMM_WORLD_SIZE") > 1 || number("PMI_SIZE") > 1 ||
+         (std::getenv("PMIX_RANK") != nullptr && number("SLURM_STEP_NUM_TASKS") != 1);
 }
 
 void run(EvalOptions& options) {
@@ -45,7 +46,7 @@ void run(EvalOptions& options) {
     // One batched evaluator per rank; rank 0 hands the episodes out and writes the run folder.
     const dist::MpiSession session;
     dist::MpiPeers peers(session);
-    hooks.peers = &peers;
+    if (session.size() > 1) hooks.peers = &peers;
     outcome = runEvaluation(options.run, hooks);
     if (outcome.exit_code != 0) throw QuietExit{outcome.exit_code};
 #else
