@@ -218,10 +218,17 @@ void MpiPeers::coordinate() {
         ++chunks;
         break;
       }
-      case Message::kResult:
-        deliver_(receiveText(status));
-        ++results;
+      case Message::kResult: {
+        const std::string line = receiveText(status);
+        try {
+          deliver_(line);
+          ++results;
+        } catch (const Error& e) {  // the line unreadable or the log unwritable: the run stops
+          if (first_failure_.empty()) first_failure_ = e.what();
+          stopWith(kUserErrorExitCode);
+        }
         break;
+      }
       case Message::kFailed: {
         const std::string text = receiveText(status);
         if (first_failure_.empty()) first_failure_ = text + " (rank " + std::to_string(from) + ")";

@@ -42,7 +42,7 @@ void writeFileAtomically(const std::filesystem::path& path, std::string_view byt
   }
 }
 
-BuildLock::BuildLock(const std::filesystem::path& path) {
+BuildLock::BuildLock(const std::filesystem::path& path) : path_(path) {
   fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
   if (fd_ < 0) return;
   while (::flock(fd_, LOCK_EX) != 0) {
@@ -55,6 +55,7 @@ BuildLock::BuildLock(const std::filesystem::path& path) {
 
 BuildLock::~BuildLock() {
   if (fd_ < 0) return;
+  ::unlink(path_.c_str());
   ::flock(fd_, LOCK_UN);
   ::close(fd_);
 }

@@ -18,7 +18,9 @@ std::filesystem::path uniqueTempPath(const std::filesystem::path& target);
 void writeFileAtomically(const std::filesystem::path& path, std::string_view bytes);
 
 // Holds an exclusive advisory lock on `path` (created if needed) for its lifetime, waiting for
-// any other holder: the system releases it when its process ends, however it ends.
+// any other holder: the system releases it when its process ends, however it ends. The file is
+// removed when released: whoever takes a lock checks again for what it was to build (a waiter
+// on the removed file, or a newcomer on a new one, finds it built), so none is left behind.
 class BuildLock {
  public:
   explicit BuildLock(const std::filesystem::path& path);
@@ -30,6 +32,7 @@ class BuildLock {
   bool held() const { return fd_ >= 0; }
 
  private:
+  std::filesystem::path path_;
   int fd_ = -1;
 };
 

@@ -232,7 +232,7 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
     const std::string failures = peers->agree(error);
     if (!failures.empty()) {
       if (writer) raiseFailures(failures);
-      return {{}, 0, kUserErrorExitCode};
+      return {};
     }
   }
   PreparedRun& run = *prepared;
@@ -354,15 +354,12 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
   }
   if (peers != nullptr) {
     const std::string failed = peers->finish(failure, signal);
-    if (!writer) {
-      const int code = !failure.empty() ? kUserErrorExitCode
-                       : signal != 0    ? 128 + signal
-                                        : stop_code;
-      return {{}, signal, code};
-    }
+    if (!writer) return {};
     if (!failure.empty()) throw Error("", failure);
     if (!failed.empty()) raiseFailures(failed);
-    if (signal == 0 && stop_code != 0) signal = stop_code - 128;
+    // A rank interrupted on its own, perhaps after this one ran dry: the run is incomplete.
+    stop_code = peers->stopping();
+    if (signal == 0 && stop_code > 128) signal = stop_code - 128;
   }
   report(true);
   logInfo("houses in memory at the end: " + std::to_string(world.loadedHouses()) + " (" +

@@ -66,7 +66,7 @@ class EvaluationPeers {
   virtual int stopping() = 0;
   // This process is done running: it ran dry, stopped, failed (`error`, one line) or was
   // interrupted (`signal`). The writer waits for every other process to end and returns the
-  // first failure among them ("" when none); another process returns its exit code.
+  // first failure among them ("" when none); another process returns "".
   virtual std::string finish(const std::string& error, int signal) = 0;
 };
 
@@ -84,14 +84,14 @@ struct EvaluationHooks {
 struct EvaluationOutcome {
   Summary summary;
   int signal = 0;  // the signal that stopped the run, 0 when it ran to the end
-  // A process that is not the writer: the code it exits with (its summary is the writer's).
-  int exit_code = 0;
 };
 
 // Runs the evaluation, printing a progress line on stderr and the summary table on stdout.
 // Bad options, files or a run folder that cannot be continued: cow::Error naming what is wrong,
-// before anything is written. With peers, the writer raises every process's errors and the
-// others return their exit code instead.
+// before anything is written. With peers, the writer raises every process's errors and reports
+// the interruption of any; the others return an empty outcome, whatever stopped them (the
+// writer's exit code is the job's: a launcher that ends the job when one process fails must not
+// end it before the writer has said why).
 EvaluationOutcome runEvaluation(const EvaluationOptions& options,
                                 const EvaluationHooks& hooks = {});
 

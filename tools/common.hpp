@@ -42,9 +42,4 @@ struct Interrupted {
   int signal = 0;
 };
 
-// Thrown by an MPI rank other than 0 that stops with `code`: rank 0 has reported why.
-struct QuietExit {
-  int code = 0;
-};
-
 }  // namespace cow::tools

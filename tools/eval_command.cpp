@@ -48,7 +48,6 @@ void run(EvalOptions& options) {
     dist::MpiPeers peers(session);
     if (session.size() > 1) hooks.peers = &peers;
     outcome = runEvaluation(options.run, hooks);
-    if (outcome.exit_code != 0) throw QuietExit{outcome.exit_code};
 #else
     throw Error("mpirun",
                 "this cow was built without MPI (no OpenMPI found at build time): "

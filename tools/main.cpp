@@ -33,8 +33,6 @@ int main(int argc, char** argv) {
     return code == 0 ? 0 : cow::kUserErrorExitCode;
   } catch (const cow::tools::Interrupted& e) {
     return 128 + e.signal;
-  } catch (const cow::tools::QuietExit& e) {
-    return e.code;
   } catch (const cow::Error& e) {
     std::fprintf(stderr, "cow: %s\n", e.what());
     return cow::kUserErrorExitCode;

@@ -2,15 +2,19 @@
 // exit code, stdout and stderr.
 #pragma once
 
+#include <fcntl.h>
+#include <sys/file.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -64,15 +68,58 @@ class CliTest : public ::testing::Test {
 
   // Runs `cow ARGS` and waits for it.
   Result cow(const std::string& args, const std::string& env = "") {
+    return shell(cowCommand(args, env));
+  }
+
+  // Runs a shell command and waits for it.
+  Result shell(const std::string& command) {
     const fs::path out = dir_ / "stdout.txt", err = dir_ / "stderr.txt";
-    const std::string command =
-        cowCommand(args, env) + " >" + out.string() + " 2>" + err.string() + " </dev/null";
-    const int status = std::system(command.c_str());
+    const int status =
+        std::system((command + " >" + out.string() + " 2>" + err.string() + " </dev/null").c_str());
     Result r;
     r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
     r.out = readFile(out);
     r.err = readFile(err);
     return r;
+  }
+
+  // Starts `sh -c "exec COMMAND"` in the background, its output in dir_/out.txt and err.txt;
+  // returns its pid (the command's own, for a signal to reach it).
+  pid_t start(const std::string& command) {
+    const std::string line = "exec " + command + " >" + (dir_ / "out.txt").string() + " 2>" +
+                             (dir_ / "err.txt").string() + " </dev/null";
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      ::execl("/bin/sh", "sh", "-c", line.c_str(), static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    return pid;
+  }
+
+  // Holds RUN/.lock as a live cow eval does, the file naming `holder`; returns its descriptor
+  // (closing it releases the lock, the file still naming the holder, as if it died), -1 if not.
+  static int holdRunLock(const fs::path& run, const std::string& holder) {
+    fs::create_directories(run);
+    const int fd = ::open((run / ".lock").c_str(), O_RDWR | O_CREAT, 0644);
+    if (fd < 0) return -1;
+    const bool held =
+        ::write(fd, holder.data(), holder.size()) == static_cast<ssize_t>(holder.size()) &&
+        ::flock(fd, LOCK_EX | LOCK_NB) == 0;
+    if (!held) ::close(fd);
+    return held ? fd : -1;
+  }
+
+  // Waits (at most 120 s) until RUN/episodes.jsonl holds `lines` lines; returns how many it has.
+  static size_t waitForResults(const fs::path& run, size_t lines) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+    size_t written = 0;
+    while (std::chrono::steady_clock::now() < deadline && written < lines) {
+      const std::string log =
+          fs::exists(run / "episodes.jsonl") ? readFile(run / "episodes.jsonl") : std::string();
+      written = static_cast<size_t>(std::count(log.begin(), log.end(), '\n'));
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    return written;
   }
 
   static int lineCount(const std::string& text) {

@@ -109,25 +109,11 @@ TEST_F(EvalTest, ASignalStopsTheRunWithTheSummaryOfWhatIsDone) {
   for (const int signal : {SIGINT, SIGTERM}) {
     const std::string name = "signalled_" + std::to_string(signal);
     const fs::path run = dir_ / name;
-    const std::string command =
-        "exec " +
-        cowCommand("eval --preset robothor-like --episodes " + dataset().string() + " --out " +
-                   run.string() + " --batch 2 --threads 1 --video 10 --no-report") +
-        " >" + (dir_ / "out.txt").string() + " 2>" + (dir_ / "err.txt").string();
-    const pid_t pid = ::fork();
+    const pid_t pid = start(cowCommand("eval --preset robothor-like --episodes " +
+                                       dataset().string() + " --out " + run.string() +
+                                       " --batch 2 --threads 1 --video 10 --no-report"));
     ASSERT_GE(pid, 0);
-    if (pid == 0) {
-      ::execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
-      ::_exit(127);
-    }
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-    size_t written = 0;
-    while (std::chrono::steady_clock::now() < deadline && written < 3) {
-      const std::string log =
-          fs::exists(run / "episodes.jsonl") ? readFile(run / "episodes.jsonl") : std::string();
-      written = static_cast<size_t>(std::count(log.begin(), log.end(), '\n'));
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
+    waitForResults(run, 3);
     ASSERT_EQ(::kill(pid, signal), 0);
     int status = 0;
     ASSERT_EQ(::waitpid(pid, &status, 0), pid);
@@ -330,14 +316,10 @@ TEST_F(EvalTest, ResultsCarryTheDatasetsOwnEpisodeIds) {
 // lock left by a process that died is taken over.
 TEST_F(EvalTest, OneProcessPerRunFolder) {
   const fs::path run = dir_ / "locked";
-  fs::create_directories(run);
   {
     // A live holder: this test process, as another cow eval would be.
-    const int fd = ::open((run / ".lock").c_str(), O_RDWR | O_CREAT, 0644);
+    const int fd = holdRunLock(run, "pid 4242 on elsewhere\n");
     ASSERT_GE(fd, 0);
-    const std::string holder = "pid 4242 on elsewhere\n";
-    ASSERT_EQ(::write(fd, holder.data(), holder.size()), static_cast<ssize_t>(holder.size()));
-    ASSERT_EQ(::flock(fd, LOCK_EX | LOCK_NB), 0);
     const Result r = eval("locked", "--limit 2");
     EXPECT_EQ(r.exit_code, 2);
     EXPECT_NE(r.err.find(".lock: another cow eval (pid 4242 on elsewhere) is writing this run "
@@ -584,10 +566,11 @@ TEST_F(SharedCacheTest, ThreeProcessesFillTheCachesAtOnce) {
   for (int k = 0; k < 3; ++k) {
     const std::string n = std::to_string(k);
     command += "(" +
-               cowCommand("eval --preset robothor-like --limit 3 --batch 3 --threads 1 "
-                          "--no-report --out " +
-                              (dir_ / ("run" + n)).string(),
-                          "COW_CACHE=" + cache.string()) +
+               cowCommand(
+                   "eval --preset robothor-like --limit 3 --batch 3 --threads 1 "
+                   "--no-report --out " +
+                       (dir_ / ("run" + n)).string(),
+                   "COW_CACHE=" + cache.string()) +
                " >/dev/null 2>" + (dir_ / ("err" + n)).string() + "; echo $? >" +
                (dir_ / ("rc" + n)).string() + ") & ";
   }
@@ -597,7 +580,8 @@ TEST_F(SharedCacheTest, ThreeProcessesFillTheCachesAtOnce) {
     const std::string n = std::to_string(k);
     const std::string err = readFile(dir_ / ("err" + n));
     EXPECT_EQ(readFile(dir_ / ("rc" + n)), "0\n") << err;
-    generated += err.find("generating the built-in robothor-like val episodes") != std::string::npos;
+    generated +=
+        err.find("generating the built-in robothor-like val episodes") != std::string::npos;
   }
   EXPECT_EQ(generated, 1) << "one process builds the benchmark, the others reuse it";
   const auto results = [&](const std::string& run) {
@@ -612,7 +596,7 @@ TEST_F(SharedCacheTest, ThreeProcessesFillTheCachesAtOnce) {
     if (!e.is_regular_file()) continue;
     const std::string name = e.path().filename().string();
     EXPECT_EQ(name.find(".tmp."), std::string::npos) << e.path();
-    if (e.path().extension() == ".lock") continue;
+    EXPECT_NE(e.path().extension(), ".lock") << "left behind: " << e.path();
     EXPECT_TRUE(cow::readCachedModel(e.path()).has_value()) << "torn: " << e.path();
     ++models;
   }

@@ -27,7 +27,7 @@ using cow::testing::readFile;
 using cow::testing::Result;
 using cow::testing::sortedResultLines;
 
-const std::string kMpiEnv = "OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1";
+const std::string kMpiEnv = "env OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1";
 
 // 2 houses x 10 episodes: enough for a kill to land mid-run.
 class MpiEvalTest : public cow::testing::SmallDatasetTest {
@@ -39,25 +39,15 @@ class MpiEvalTest : public cow::testing::SmallDatasetTest {
     return "eval --preset robothor-like --episodes " + episodes.string() + " --out " +
            (dir_ / run).string() + " --no-report " + extra;
   }
-  // `mpirun -np RANKS cow eval ...` as a shell command (mpirun replacing the shell, so that a
-  // signal to the shell's pid reaches mpirun).
+  // `mpirun -np RANKS cow eval ...` as a shell command.
   std::string mpirunCommand(int ranks, const fs::path& episodes, const std::string& run,
                             const std::string& extra) const {
-    return kMpiEnv + " exec " + COW_MPIRUN + " -np " + std::to_string(ranks) + " --oversubscribe " +
+    return kMpiEnv + " " + COW_MPIRUN + " -np " + std::to_string(ranks) + " --oversubscribe " +
            COW_BINARY + " " + evalArgs(episodes, run, extra);
   }
   Result mpirun(int ranks, const std::string& run, const std::string& extra,
                 const fs::path& episodes = {}) {
-    const fs::path out = dir_ / "mpi_out.txt", err = dir_ / "mpi_err.txt";
-    const std::string command =
-        mpirunCommand(ranks, episodes.empty() ? dataset() : episodes, run, extra) + " >" +
-        out.string() + " 2>" + err.string() + " </dev/null";
-    const int status = std::system(command.c_str());
-    Result r;
-    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = readFile(out);
-    r.err = readFile(err);
-    return r;
+    return shell(mpirunCommand(ranks, episodes.empty() ? dataset() : episodes, run, extra));
   }
   std::vector<std::string> sortedResults(const std::string& run) const {
     return sortedResultLines(dir_ / run / "episodes.jsonl");
@@ -123,23 +113,10 @@ TEST_F(MpiEvalTest, AKilledJobResumesToTheResultsOfAnUninterruptedRun) {
   for (const bool kill_a_rank : {false, true}) {
     const std::string name = kill_a_rank ? "rank_killed" : "mpirun_killed";
     const fs::path run = dir_ / name;
-    const std::string command = mpirunCommand(3, dataset(), name, "--batch 1 --threads 1") + " >" +
-                                (dir_ / "out.txt").string() + " 2>" + (dir_ / "err.txt").string() +
-                                " </dev/null";
-    const pid_t pid = ::fork();
+    // (mpirun replaces the shell, so that the signal reaches it)
+    const pid_t pid = start(mpirunCommand(3, dataset(), name, "--batch 1 --threads 1"));
     ASSERT_GE(pid, 0);
-    if (pid == 0) {
-      ::execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
-      ::_exit(127);
-    }
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);
-    size_t written = 0;
-    while (std::chrono::steady_clock::now() < deadline && written < 2) {
-      const std::string log =
-          fs::exists(run / "episodes.jsonl") ? readFile(run / "episodes.jsonl") : std::string();
-      written = static_cast<size_t>(std::count(log.begin(), log.end(), '\n'));
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    }
+    waitForResults(run, 2);
     if (kill_a_rank) {
       const pid_t rank = rankPid(run, 1);
       ASSERT_GT(rank, 0) << "rank 1 of " << run;
@@ -189,12 +166,8 @@ TEST_F(MpiEvalTest, AMalformedHouseOnARankEndsTheJobWithItsFileNamed) {
 
 TEST_F(MpiEvalTest, TheRunFolderLockRefusesASecondRun) {
   const fs::path run = dir_ / "locked";
-  fs::create_directories(run);
-  const int fd = ::open((run / ".lock").c_str(), O_RDWR | O_CREAT, 0644);
+  const int fd = holdRunLock(run, "pid 4242 on elsewhere\n");
   ASSERT_GE(fd, 0);
-  const std::string holder = "pid 4242 on elsewhere\n";
-  ASSERT_EQ(::write(fd, holder.data(), holder.size()), static_cast<ssize_t>(holder.size()));
-  ASSERT_EQ(::flock(fd, LOCK_EX | LOCK_NB), 0);
   const Result r = mpirun(3, "locked", "--limit 4");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find(".lock: another cow eval (pid 4242 on elsewhere) is writing this run "
