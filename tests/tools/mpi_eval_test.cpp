@@ -64,8 +64,9 @@ TEST_F(MpiEvalTest, RanksGiveTheResultsOfOneProcess) {
     int ranks;
     std::string flags;
   };
-  const std::vector<Layout> layouts = {
-      {3, "--batch 1 --threads 1"}, {2, "--batch 4 --threads 2"}, {3, "--batch 3 --threads 1"}};
+  const std::vector<Layout> layouts = {{3, "--batch 1 --threads 1 --video 6"},
+                                       {2, "--batch 4 --threads 2"},
+                                       {3, "--batch 3 --threads 1"}};
   for (size_t i = 0; i < layouts.size(); ++i) {
     const Layout& layout = layouts[i];
     const std::string run = "layout" + std::to_string(i);
@@ -82,6 +83,12 @@ TEST_F(MpiEvalTest, RanksGiveTheResultsOfOneProcess) {
     for (size_t at = 0; (at = r.out.find("| overall |", at)) != std::string::npos; ++at) ++tables;
     EXPECT_EQ(tables, 1u) << r.out;
     EXPECT_EQ(readFile(dir_ / run / ".lock"), "") << "released at the end";
+    // Each rank writes the videos of the episodes it ran into RUN/videos.
+    if (i == 0)
+      for (int episode = 0; episode < 6; ++episode)
+        EXPECT_TRUE(
+            fs::exists(dir_ / run / "videos" / ("episode_" + std::to_string(episode) + ".mp4")))
+            << episode;
   }
 }
 
