@@ -84,11 +84,12 @@ TEST_F(MpiEvalTest, RanksGiveTheResultsOfOneProcess) {
     EXPECT_EQ(tables, 1u) << r.out;
     EXPECT_EQ(readFile(dir_ / run / ".lock"), "") << "released at the end";
     // Each rank writes the videos of the episodes it ran into RUN/videos.
-    if (i == 0)
+    if (i == 0) {
       for (int episode = 0; episode < 6; ++episode)
         EXPECT_TRUE(
             fs::exists(dir_ / run / "videos" / ("episode_" + std::to_string(episode) + ".mp4")))
             << episode;
+    }
   }
 }
 
