@@ -64,8 +64,13 @@ MpiSession::~MpiSession() { MPI_Finalize(); }
 MpiPeers::MpiPeers(const MpiSession& session) : rank_(session.rank()), size_(session.size()) {}
 
 MpiPeers::~MpiPeers() {
-  // Only reached without finish() when setup failed before serve(); never with a live thread.
-  COW_ASSERT(!coordinator_.joinable());
+  // Rank 0 left its run without finish() (an exception the run does not catch): the others
+  // are stopped and waited for, so that MPI ends in order.
+  if (coordinator_.joinable()) {
+    int expected = 0;
+    stop_code_.compare_exchange_strong(expected, 1);
+    coordinator_.join();
+  }
 }
 
 std::string MpiPeers::agree(const std::string& error) {
