@@ -199,4 +199,36 @@ TEST_F(MpiEvalTest, AnErrorEveryRankHasIsReportedOnce) {
   EXPECT_FALSE(fs::exists(dir_ / "noweights" / "episodes.jsonl"));
 }
 
+// tools/slurm/eval.sbatch, run as sbatch would run it, with an srun that records its arguments
+// and starts the tasks with mpirun (no Slurm here): cow eval gets the script's arguments and
+// --threads from --cpus-per-task, and the run gives one process's results.
+TEST_F(MpiEvalTest, TheSlurmScriptStartsARankPerTaskThroughSrun) {
+  const Result one = cow(evalArgs(dataset(), "one", "--batch 2 --threads 1"));
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  const fs::path script =
+      fs::path(__FILE__).parent_path().parent_path().parent_path() / "tools/slurm/eval.sbatch";
+  ASSERT_TRUE(fs::exists(script)) << script;
+  const fs::path bin = dir_ / "bin";
+  fs::create_directories(bin);
+  const fs::path args = dir_ / "srun_args.txt";
+  std::ofstream(bin / "srun")
+      << "#!/bin/sh\necho \"$@\" > " << args.string()
+      << "\nwhile [ \"${1#--}\" != \"$1\" ]; do shift; done\n"  // srun's own options
+      << "exec " << kMpiEnv << " " << COW_MPIRUN
+      << " -np \"$SLURM_NTASKS\" --oversubscribe \"$@\"\n";
+  fs::permissions(bin / "srun", fs::perms::owner_all);
+  const Result r = shell(
+      "PATH=" + bin.string() + ":$PATH SLURM_NTASKS=3 SLURM_CPUS_PER_TASK=2 COW=" + COW_BINARY +
+      " bash " + script.string() + " " + evalArgs(dataset(), "slurm", "--batch 2").substr(5));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string recorded = readFile(args);
+  EXPECT_EQ(recorded.rfind("--mpi=pmix --kill-on-bad-exit=1 --cpu-bind=cores " +
+                               std::string(COW_BINARY) + " eval --threads 2 --preset robothor-like",
+                           0),
+            0u)
+      << recorded;
+  EXPECT_NE(r.err.find("ranks: 3;"), std::string::npos) << r.err;
+  EXPECT_EQ(sortedResults("slurm"), sortedResults("one"));
+}
+
 }  // namespace
