@@ -83,6 +83,13 @@ foreach(lib Recast Detour)
                         INTERFACE_INCLUDE_DIRECTORIES ${RECAST_INCLUDE_DIR})
 endforeach()
 
+# CHOLMOD (SuiteSparse) ships no CMake config in Debian 12 either.
+find_path(CHOLMOD_INCLUDE_DIR cholmod.h PATH_SUFFIXES suitesparse REQUIRED)
+find_library(CHOLMOD_LIBRARY cholmod REQUIRED)
+add_library(suitesparse::cholmod UNKNOWN IMPORTED)
+set_target_properties(suitesparse::cholmod PROPERTIES IMPORTED_LOCATION ${CHOLMOD_LIBRARY}
+                      INTERFACE_INCLUDE_DIRECTORIES ${CHOLMOD_INCLUDE_DIR})
+
 # The data folder (category table, CLIP vocabulary...) is found next to the sources when run
 # from a build tree, next to the binary when installed.
 add_compile_definitions(COW_SOURCE_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
@@ -99,6 +106,7 @@ if(COW_BUILD_FUZZERS)
   return()
 endif()
 add_subdirectory(video)
+add_subdirectory(slam)
 add_subdirectory(systems)
 add_subdirectory(run)
 add_subdirectory(io)

@@ -1,0 +1,4 @@
+cow_add_test_binary(cow_slam_tests
+  pose_graph_test.cpp
+)
+target_link_libraries(cow_slam_tests PRIVATE cow_slam)
