@@ -58,14 +58,11 @@ class MpiPeers final : public EvaluationPeers {
   int stopping() override;
   std::string finish(const std::string& error, int signal) override;
 
-  // Bytes this rank sent, over the whole run.
-  int64_t bytesSent() const { return bytes_sent_; }
-
  private:
   void coordinate();  // rank 0's coordinator thread, until every other rank has finished
 
   int32_t rank_, size_;
-  int64_t bytes_sent_ = 0;
+  int64_t bytes_sent_ = 0;  // by this rank, reported to rank 0 at its end
   // Rank 0.
   std::unique_ptr<EpisodeHandOut> hand_out_;
   std::mutex hand_out_mutex_;

@@ -288,7 +288,7 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
       peers->send(toJsonLine(result));
   };
   const std::vector<EpisodeToRun> episodes = datasetEpisodes(dataset);
-  int64_t planned = static_cast<int64_t>(episodes.size()) - static_cast<int64_t>(done_ids.size());
+  int64_t planned = 0;  // episodes this run starts (the writer's count, over every process)
   std::unique_ptr<Evaluator> evaluator;
   std::deque<int64_t> handed;  // ids the peers gave this process, not yet started
   if (peers == nullptr) {
@@ -336,11 +336,11 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
   // Ctrl-C or a TERM stops filling slots: the episodes in flight are dropped (a resumed run
   // reruns them) and the summary of those done is written.
   const auto interrupted = [&hooks] { return hooks.interrupted ? hooks.interrupted() : 0; };
-  int signal = 0, stop_code = 0;
+  int signal = 0;
   std::string failure;
   try {
     while (!evaluator->done() && (signal = interrupted()) == 0 &&
-           (peers == nullptr || (stop_code = peers->stopping()) == 0)) {
+           (peers == nullptr || peers->stopping() == 0)) {
       evaluator->tick();
       const double elapsed = seconds(t0);
       if (writer && elapsed - last_report >= (tty ? 0.5 : 10.0)) {
@@ -358,7 +358,7 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
     if (!failure.empty()) throw Error("", failure);
     if (!failed.empty()) raiseFailures(failed);
     // A rank interrupted on its own, perhaps after this one ran dry: the run is incomplete.
-    stop_code = peers->stopping();
+    const int stop_code = peers->stopping();
     if (signal == 0 && stop_code > 128) signal = stop_code - 128;
   }
   report(true);

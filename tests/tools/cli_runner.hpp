@@ -109,6 +109,17 @@ class CliTest : public ::testing::Test {
     return held ? fd : -1;
   }
 
+  // `r` is the refusal of a run whose folder holdRunLock(run, "pid 4242 on elsewhere\n") holds:
+  // exit 2, the holder named, nothing written.
+  static void expectRefusedByTheLock(const Result& r, const fs::path& run) {
+    EXPECT_EQ(r.exit_code, 2);
+    EXPECT_NE(r.err.find(".lock: another cow eval (pid 4242 on elsewhere) is writing this run "
+                         "folder"),
+              std::string::npos)
+        << r.err;
+    EXPECT_FALSE(fs::exists(run / "episodes.jsonl"));
+  }
+
   // Waits (at most 120 s) until RUN/episodes.jsonl holds `lines` lines; returns how many it has.
   static size_t waitForResults(const fs::path& run, size_t lines) {
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(120);

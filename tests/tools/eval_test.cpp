@@ -320,13 +320,7 @@ TEST_F(EvalTest, OneProcessPerRunFolder) {
     // A live holder: this test process, as another cow eval would be.
     const int fd = holdRunLock(run, "pid 4242 on elsewhere\n");
     ASSERT_GE(fd, 0);
-    const Result r = eval("locked", "--limit 2");
-    EXPECT_EQ(r.exit_code, 2);
-    EXPECT_NE(r.err.find(".lock: another cow eval (pid 4242 on elsewhere) is writing this run "
-                         "folder"),
-              std::string::npos)
-        << r.err;
-    EXPECT_FALSE(fs::exists(run / "episodes.jsonl"));
+    expectRefusedByTheLock(eval("locked", "--limit 2"), run);
     ::close(fd);  // as if it died: the file still names it
   }
   const Result r = eval("locked", "--limit 2 --no-report");

@@ -176,13 +176,7 @@ TEST_F(MpiEvalTest, TheRunFolderLockRefusesASecondRun) {
   const fs::path run = dir_ / "locked";
   const int fd = holdRunLock(run, "pid 4242 on elsewhere\n");
   ASSERT_GE(fd, 0);
-  const Result r = mpirun(3, "locked", "--limit 4");
-  EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find(".lock: another cow eval (pid 4242 on elsewhere) is writing this run "
-                       "folder"),
-            std::string::npos)
-      << r.err;
-  EXPECT_FALSE(fs::exists(run / "episodes.jsonl"));
+  expectRefusedByTheLock(mpirun(3, "locked", "--limit 4"), run);
   ::close(fd);
 }
 
