@@ -4,9 +4,12 @@
 // per batch size. Then the same loop at batch 64 with an episode video (io/video) recorded
 // for every episode, against the loop without: one "eval_video" line per codec (H.264, MPEG-4)
 // with both steps/s (medians of three alternating runs each) and the recording's time per
-// frame, composing and encoding.
+// frame, composing and encoding. Last, the cost of the sensor noise step (habitat-like's RGB and
+// depth noise) in steps/s: the loop with and without it, medians of three alternating runs, and
+// the step's own share of the noisy tick (the episodes themselves differ with noise, and so does
+// the work of the other steps), one "eval_sensor_noise" line per noise batch.
 // Usage: bench_eval [seconds per batch, default 3] [batches, default 1,16,64,256]
-//        [video batches, default 64; 0: none]
+//        [video batches, default 64; 0: none] [noise batches, default 256; 0: none]
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -40,16 +43,17 @@ int main(int argc, char** argv) {
     if (!parsed) return 2;
     batches = *parsed;
   }
-  std::vector<int32_t> video_batches = {64};
-  if (argc > 3) {
-    if (std::string(argv[3]) == "0") {
-      video_batches.clear();
-    } else {
-      const auto parsed = bench::parseBatchList("bench_eval", argv[3]);
-      if (!parsed) return 2;
-      video_batches = *parsed;
-    }
-  }
+  // A batch list argument where "0" means none; absent, the default.
+  const auto optionalBatches = [&](int index, std::vector<int32_t> fallback) {
+    if (argc <= index) return std::optional(fallback);
+    if (std::string(argv[index]) == "0") return std::optional(std::vector<int32_t>{});
+    return bench::parseBatchList("bench_eval", argv[index]);
+  };
+  const auto video_parsed = optionalBatches(3, {64});
+  const auto noise_parsed = optionalBatches(4, {256});
+  if (!video_parsed || !noise_parsed) return 2;
+  const std::vector<int32_t> video_batches = *video_parsed;
+  const std::vector<int32_t> noise_batches = *noise_parsed;
   const std::string preset = "habitat-like";
   const bench::BenchHouse house = bench::benchHouse(preset, 0);
   const SampledEpisodes sampled = bench::benchEpisodes(house, preset, 1024);
@@ -60,10 +64,11 @@ int main(int argc, char** argv) {
   const std::filesystem::path video_dir =
       std::filesystem::temp_directory_path() / "cow_bench_videos";
   // One measurement: steps/s of the loop at `batch`, with videos of every episode in `filmed`'s
-  // codec, or without.
-  const auto measure = [&](int32_t batch, std::optional<VideoCodec> filmed) {
+  // codec, or without; with the preset's sensor noise or without.
+  const auto measure = [&](int32_t batch, std::optional<VideoCodec> filmed, bool noisy = true) {
     Config config = presetConfig(preset);
     config.batch_size = batch;
+    if (!noisy) config.sensor_noise.rgb = config.sensor_noise.depth = false;
     NavigationSetup setup = navigationSetupFor(config);
     HouseLoader loader = [&](const std::string&) { return house.scene; };
     OracleLocalizer oracle;
@@ -129,6 +134,24 @@ int main(int argc, char** argv) {
     std::sort(v.begin(), v.end());
     return v[v.size() / 2];
   };
+  for (int32_t batch : noise_batches) {
+    std::vector<double> clean, noisy, share;
+    for (int round = 0; round < kRounds; ++round) {
+      clean.push_back(measure(batch, std::nullopt, false)["steps_per_s"].get<double>());
+      const nlohmann::json with = measure(batch, std::nullopt, true);
+      noisy.push_back(with["steps_per_s"].get<double>());
+      share.push_back(with["share"]["sensor_noise"].get<double>());
+    }
+    const double without = median(clean), with_noise = median(noisy);
+    const nlohmann::json line = {{"bench", "eval_sensor_noise"},
+                                 {"batch", batch},
+                                 {"steps_per_s_clean", without},
+                                 {"steps_per_s_noisy", with_noise},
+                                 {"noise_cost", without > 0 ? 1.0 - with_noise / without : 0.0},
+                                 {"noise_step_share", median(share)}};
+    std::printf("%s\n", line.dump().c_str());
+    std::fflush(stdout);
+  }
   for (int32_t batch : video_batches) {
     std::vector<double> plain;
     std::map<VideoCodec, std::vector<double>> filmed;

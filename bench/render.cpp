@@ -1,8 +1,10 @@
 // Render throughput: full RGB + depth + instance frames/s against batch size, and on the same
 // rays the intersect-only rate, so the cost of shading and writing is a ratio from one run.
-// Runs on a generated house (bench/bench_scene.hpp). Prints one JSON line per batch size.
+// Then the sensor noise step on the rendered frames (habitat-like: RGB and depth), its time per
+// frame against render's, RGB and depth apart. Runs on a generated house
+// (bench/bench_scene.hpp). Prints two JSON lines per batch size.
 // Usage: bench_render [seconds per measurement, default 1] [batch sizes, default 1,16,64,256]
-// With COW_BENCH_PORTABLE=1 in the environment it measures the portable pixel kernels.
+// With COW_BENCH_PORTABLE=1 in the environment it measures the portable pixel and noise kernels.
 #include <tbb/info.h>
 
 #include <time.h>
@@ -18,8 +20,10 @@
 #include "components/camera.hpp"
 #include "components/episode.hpp"
 #include "components/pose.hpp"
+#include "engine/config.hpp"
 #include "engine/table.hpp"
 #include "systems/render.hpp"
+#include "systems/sensor_noise.hpp"
 
 namespace {
 
@@ -43,7 +47,10 @@ int main(int argc, char** argv) {
     batches = *parsed;
   }
   const char* portable = std::getenv("COW_BENCH_PORTABLE");
-  if (portable != nullptr && std::strcmp(portable, "1") == 0) setPortableRenderKernels(true);
+  if (portable != nullptr && std::strcmp(portable, "1") == 0) {
+    setPortableRenderKernels(true);
+    setPortableSensorNoiseKernels(true);
+  }
   const bench::BenchHouse house = bench::benchHouse();
   const double t_build = bench::now();
   const RenderScene render_scene(house.scene);
@@ -98,6 +105,39 @@ int main(int argc, char** argv) {
         render_fps * rays_per_frame * 1e-6, intersect_fps, intersect_fps * rays_per_frame * 1e-6,
         render_fps / intersect_fps, intersect_cpu / render_cpu,
         static_cast<double>(hits) / (static_cast<double>(frames + batch) * rays_per_frame));
+    std::fflush(stdout);
+
+    // The noise is drawn into freshly rendered frames each round, as in the tick.
+    const SensorNoiseConfig noise = presetConfig("habitat-like").sensor_noise;
+    SensorNoiseConfig rgb_only = noise, depth_only = noise;
+    rgb_only.depth = false;
+    depth_only.rgb = false;
+    addSensorNoiseColumns(noise, table);
+    for (int32_t s = 0; s < batch; ++s) resetSensorNoise(table, s, 1, s);
+    SensorNoiseSystem rgb_noise(rgb_only, camera), depth_noise(depth_only, camera);
+    double drawn_s = 0, rgb_s = 0, depth_s = 0;
+    int64_t noisy_frames = 0;
+    while (drawn_s < seconds || noisy_frames < 4 * batch) {
+      const double t0 = bench::now();
+      renderSystem(camera, scenes, table);
+      const double t1 = bench::now();
+      rgb_noise.run(table);
+      const double t2 = bench::now();
+      depth_noise.run(table);
+      const double t3 = bench::now();
+      drawn_s += t1 - t0;
+      rgb_s += t2 - t1;
+      depth_s += t3 - t2;
+      noisy_frames += batch;
+    }
+    std::printf(
+        "{\"bench\":\"sensor_noise\",\"batch\":%d,\"kernel\":\"%s\",\"frames\":%lld,"
+        "\"render_us_per_frame\":%.1f,\"rgb_noise_us_per_frame\":%.1f,"
+        "\"depth_noise_us_per_frame\":%.1f,\"noise_over_render\":%.4f}\n",
+        batch, sensorNoiseKernelName(), static_cast<long long>(noisy_frames),
+        1e6 * drawn_s / static_cast<double>(noisy_frames),
+        1e6 * rgb_s / static_cast<double>(noisy_frames),
+        1e6 * depth_s / static_cast<double>(noisy_frames), (rgb_s + depth_s) / drawn_s);
     std::fflush(stdout);
   }
   return 0;

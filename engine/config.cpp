@@ -36,7 +36,6 @@ const std::vector<std::string> kPresetNames = {"habitat-like", "robothor-like", 
 constexpr std::string_view kCollisionNames[] = {"slide", "fail"};
 constexpr std::string_view kActuationNames[] = {"none", "robothor"};
 constexpr std::string_view kSuccessNames[] = {"cow", "habitat"};
-constexpr const char* kNoSensorNoise = "not yet available (the engine has no sensor noise step)";
 constexpr std::string_view kLocalizerMethods[] = {"oracle", "clip-gradcam", "clip-patch",
                                                   "clip-lang"};
 constexpr std::string_view kPromptSets[] = {"openai", "vg", "simple"};
@@ -61,7 +60,6 @@ struct FloatField {
 };
 struct BoolField {
   bool& (*ref)(Config&);
-  const char* unavailable = nullptr;  // set: true is refused with this reason
 };
 struct StringField {
   std::string& (*ref)(Config&);
@@ -122,10 +120,20 @@ const std::vector<Field>& fields() {
        EnumField{[](const Config& c) { return static_cast<int32_t>(c.actuation_noise); },
                  [](Config& c, int32_t v) { c.actuation_noise = static_cast<ActuationNoise>(v); },
                  kActuationNames}},
-      {"sensor_noise.rgb",
-       BoolField{[](Config& c) -> bool& { return c.sensor_noise.rgb; }, kNoSensorNoise}},
-      {"sensor_noise.depth",
-       BoolField{[](Config& c) -> bool& { return c.sensor_noise.depth; }, kNoSensorNoise}},
+      {"sensor_noise.rgb", BoolField{[](Config& c) -> bool& { return c.sensor_noise.rgb; }}},
+      {"sensor_noise.rgb_intensity",
+       FloatField{[](Config& c) -> float& { return c.sensor_noise.rgb_intensity; }, 0, 1, false}},
+      {"sensor_noise.depth", BoolField{[](Config& c) -> bool& { return c.sensor_noise.depth; }}},
+      {"sensor_noise.depth_scale",
+       FloatField{[](Config& c) -> float& { return c.sensor_noise.depth_scale; }, 0, 10, false}},
+      {"sensor_noise.depth_min_m",
+       FloatField{[](Config& c) -> float& { return c.sensor_noise.depth_min_m; }, 0, 100, false}},
+      {"sensor_noise.depth_max_m",
+       FloatField{[](Config& c) -> float& { return c.sensor_noise.depth_max_m; }, 0, 1000, true}},
+      {"sensor_noise.depth_dropout",
+       FloatField{[](Config& c) -> float& { return c.sensor_noise.depth_dropout; }, 0, 1, false}},
+      {"sensor_noise.keep_clean",
+       BoolField{[](Config& c) -> bool& { return c.sensor_noise.keep_clean; }}},
       {"threads", IntField{[](Config& c) -> int32_t& { return c.threads; }, 0, 4096}},
       {"batch_size", IntField{[](Config& c) -> int32_t& { return c.batch_size; }, 1, 1 << 20}},
       {"map_cell_m",
@@ -268,7 +276,6 @@ void setField(const Field& f, Config& c, const json& v) {
           k.ref(c) = static_cast<float>(x);
         } else if constexpr (std::is_same_v<K, BoolField>) {
           if (!v.is_boolean()) throw FieldError{"expected true or false, got " + describe(v)};
-          if (k.unavailable != nullptr && v.get<bool>()) throw FieldError{k.unavailable};
           k.ref(c) = v.get<bool>();
         } else if constexpr (std::is_same_v<K, StringField>) {
           if (!v.is_string()) throw FieldError{"expected a string, got " + describe(v)};
@@ -385,6 +392,8 @@ Config presetConfig(std::string_view name) {
     c.collision = CollisionMode::kSlide;
     c.actuation_noise = ActuationNoise::kNone;
     c.headline_success = SuccessDefinition::kHabitat;
+    c.sensor_noise.rgb = true;  // as Habitat's challenges render RGB-D
+    c.sensor_noise.depth = true;
   } else if (name == "robothor-like" || name == "challenge-2021") {
     c.categories = kRobothorCategories;
     c.collision = CollisionMode::kFail;

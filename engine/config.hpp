@@ -46,10 +46,21 @@ struct ActionConfig {
   bool operator==(const ActionConfig&) const = default;
 };
 
-// Sensor noise: not yet available, so both must stay false (setting one is refused).
+// Noise drawn into each frame after it is rendered (systems/sensor_noise.hpp), from the slot's
+// sensor stream. RGB: habitat-sim's GaussianNoiseModel (value/255 + intensity * N(0, 1), clipped
+// to [0, 1], truncated back to 8 bits). Depth: a structured-light model, lateral jitter and axial
+// noise as Nguyen et al. (2012) measured for the Kinect, disparity quantized as in the Redwood
+// model, readings outside [min, max] and random dropouts returned as 0 (no reading).
 struct SensorNoiseConfig {
-  bool rgb = false;    // Gaussian noise on colour
-  bool depth = false;  // depth noise
+  bool rgb = false;              // Gaussian noise on colour
+  float rgb_intensity = 0.1f;    // std of the noise as a fraction of full scale (255)
+  bool depth = false;            // the depth model
+  float depth_scale = 1.0f;      // multiplies the lateral and axial std (0: quantization only)
+  float depth_min_m = 0.1f;      // nearer readings are dropped
+  float depth_max_m = 10.0f;     // farther readings are dropped (the Redwood model's range)
+  float depth_dropout = 0.005f;  // probability a pixel returns no reading
+  // Keep the rendered frame in the clean_rgb / clean_depth columns beside the noisy one.
+  bool keep_clean = false;
 
   bool operator==(const SensorNoiseConfig&) const = default;
 };

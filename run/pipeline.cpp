@@ -2,8 +2,8 @@
 // reads and writes; every system processes all active slots in one call.
 // - Simulation: act executes the action the policy chose, metrics counts the step and ends the
 //   episode (STOP, step limit), reward (training only) rewards it, render draws the frame at the
-//   new true pose of every episode still running. The Evaluator finishes the ended episodes here,
-//   before the agents decide.
+//   new true pose of every episode still running and sensor noise (when on) corrupts it. The
+//   Evaluator finishes the ended episodes here, before the agents decide.
 // - Agents: failure check and odometry judge that action from the new frame, the localizer and
 //   mapping read it, and the policy chooses the next action.
 // Between ticks every column of an active slot describes one instant.
@@ -57,6 +57,15 @@ Pipeline makeSimulationPipeline(const TickInputs& in) {
           renderSystem(in.setup.camera, in.render_scenes, c.table, in.render_mask);
           return drawn * in.setup.camera.width * in.setup.camera.height;
         });
+  // Into the frames just drawn, in place: every later step sees what a real camera would give.
+  if (in.sensor_noise.enabled())
+    p.add("sensor_noise", "reads rgb, depth, sensor stream; writes rgb, depth (clean copies)",
+          [in](const StepContext& c) {
+            in.sensor_noise.run(c.table, in.render_mask);
+            int64_t drawn = 0;
+            for (int32_t m : in.render_mask) drawn += m;
+            return drawn * in.setup.camera.width * in.setup.camera.height;
+          });
   return p;
 }
 

@@ -29,6 +29,7 @@ struct NavigationWorld::HouseSlot {
 };
 
 NavigationSetup navigationSetupFor(const Config& config) {
+  checkSensorNoiseConfig(config.sensor_noise);  // before a driver writes anything
   NavigationSetup setup;
   setup.config = config;
   setup.camera.width = config.camera.width;
@@ -63,6 +64,7 @@ void addTickColumns(const NavigationSetup& setup, Policy& policy,
   table.add(kPolicyRng);
   addActColumns(table);
   addRenderColumns(setup.camera, table);
+  addSensorNoiseColumns(setup.config.sensor_noise, table);
   addFailureCheckColumns(table);
   addOdometryColumns(table);
   addLocalizerColumns(setup.camera.width, setup.camera.height, table);
@@ -132,6 +134,7 @@ NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loade
       localizer_(localizer),
       goals_(std::move(goals)),
       table_(setup.config.batch_size),
+      sensor_noise_(setup.config.sensor_noise, setup.camera),
       slot_episodes_(static_cast<size_t>(setup.config.batch_size)),
       slot_view_points_(static_cast<size_t>(setup.config.batch_size)) {
   checkCamera(setup_.camera);
@@ -150,9 +153,9 @@ NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loade
   addTickColumns(setup_, *policy_, clip_features_, table_);
   rebuildSceneLists();
   render_mask_.assign(static_cast<size_t>(table_.capacity()), 0);
-  const TickInputs inputs{setup_,     render_scenes_, navmeshes_,    scenes_,
-                          goals_,     act_scratch_,   render_mask_,  slot_view_points_,
-                          localizer_, *policy_,       clip_features_};
+  const TickInputs inputs{setup_,       render_scenes_, navmeshes_,   scenes_,           goals_,
+                          act_scratch_, sensor_noise_,  render_mask_, slot_view_points_, localizer_,
+                          *policy_,     clip_features_};
   simulation_ = makeSimulationPipeline(inputs);
   agents_ = makeAgentPipeline(inputs);
 }
@@ -224,6 +227,7 @@ void NavigationWorld::start(int32_t slot, int64_t index, const ObjectNavEpisode&
   table_.get(kLocalizerFired)[slot] = 0;
   table_.get(kAction)[slot] = kNoAction;
   resetActuationStream(table_, slot, setup_.config.seed, index);
+  resetSensorNoise(table_, slot, setup_.config.seed, index);
   table_.get(kPolicyRng)[slot] = Rng(setup_.config.seed, index, rng_streams::kPolicy);
   resetFailureCheck(table_, slot);
   resetOdometry(table_, slot, start);

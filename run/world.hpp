@@ -30,6 +30,7 @@
 #include "systems/policy/policy.hpp"
 #include "systems/render.hpp"
 #include "systems/reward.hpp"
+#include "systems/sensor_noise.hpp"
 
 namespace cow {
 
@@ -148,6 +149,7 @@ class NavigationWorld {
   std::vector<const NavMesh*> navmeshes_;
   std::vector<const Scene*> scenes_;
   ActScratch act_scratch_;
+  SensorNoiseSystem sensor_noise_;
   std::unique_ptr<Policy> owned_policy_;
   Policy* policy_ = nullptr;
   ClipFeatureSystem* clip_features_ = nullptr;
@@ -172,6 +174,7 @@ struct TickInputs {
   const std::vector<const Scene*>& scenes;
   const std::vector<std::string>& goals;
   ActScratch& act_scratch;
+  SensorNoiseSystem& sensor_noise;
   std::vector<int32_t>& render_mask;                   // per slot: drawn this tick
   const std::vector<std::vector<Vec3f>>& view_points;  // per slot: its goals' view points
   Localizer& localizer;

@@ -6,10 +6,13 @@ target_link_libraries(cow_systems PUBLIC cow_scenes cow_components cow_engine co
 # Rendering.
 target_sources(cow_systems PRIVATE
   render.cpp
+  sensor_noise.cpp
 )
 # No fused multiply-adds, so that the AVX-512 and the portable pixel kernels round alike and
 # give the same images on every x86-64 CPU; sqrt needs no errno (its argument is never < 0).
 set_source_files_properties(render.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno")
+# The same for the sensor noise kernels, cloned for AVX-512, AVX2 and the baseline.
+set_source_files_properties(sensor_noise.cpp PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-math-errno")
 
 # Actions: act, failure_check, odometry.
 target_sources(cow_systems PRIVATE

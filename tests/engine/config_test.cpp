@@ -80,9 +80,16 @@ TEST(Config, PresetsDifferWhereTheyShould) {
     EXPECT_FLOAT_EQ(c->map_cell_m, 0.125f);
     EXPECT_FLOAT_EQ(c->failure_threshold_m, 0.1f);
     EXPECT_FLOAT_EQ(c->map_obstacle_top_m, 1.3f);
-    EXPECT_FALSE(c->sensor_noise.rgb);
-    EXPECT_FALSE(c->sensor_noise.depth);
+    EXPECT_FLOAT_EQ(c->sensor_noise.rgb_intensity, 0.1f);
+    EXPECT_FLOAT_EQ(c->sensor_noise.depth_max_m, 10.0f);
   }
+  // Habitat's setting renders noisy RGB-D; RoboTHOR's noise is in the actuation.
+  EXPECT_TRUE(habitat.sensor_noise.rgb);
+  EXPECT_TRUE(habitat.sensor_noise.depth);
+  EXPECT_EQ(habitat.actuation_noise, ActuationNoise::kNone);
+  EXPECT_FALSE(robothor.sensor_noise.rgb);
+  EXPECT_FALSE(robothor.sensor_noise.depth);
+  EXPECT_EQ(robothor.actuation_noise, ActuationNoise::kRobothor);
   EXPECT_NE(habitat, robothor);
   EXPECT_NE(robothor, challenge);
 }
@@ -157,8 +164,8 @@ TEST(Config, BadJsonNamesTheKey) {
   EXPECT_TRUE(contains(m, "camera.hfov_deg: must be")) << m;
   m = bad(R"({"collision": "bounce"})");
   EXPECT_TRUE(contains(m, "collision: unknown value 'bounce' (known: slide, fail)")) << m;
-  m = bad(R"({"sensor_noise": {"depth": true}})");
-  EXPECT_TRUE(contains(m, "sensor_noise.depth: not yet available")) << m;
+  m = bad(R"({"sensor_noise": {"depth_dropout": 1.5}})");
+  EXPECT_TRUE(contains(m, "sensor_noise.depth_dropout: must be >= 0 and <= 1, got 1.5")) << m;
   m = bad(R"({"sensor_noise": {"rgb": 1}})");
   EXPECT_TRUE(contains(m, "sensor_noise.rgb: expected true or false")) << m;
   m = bad(R"({"seed": -4})");
@@ -223,11 +230,8 @@ TEST(Config, BadOverridesErrorAndLeaveTheConfigAlone) {
   EXPECT_TRUE(contains(m, "unknown key 'camera.\\xC3'")) << m;
   EXPECT_EQ(c, original) << "nothing of a refused override is kept";
   EXPECT_TRUE(contains(m, "camera.hfov_deg")) << m;
-  // Sensor noise does not exist yet: turning it on is refused, not silently ignored.
-  m = bad("sensor_noise.rgb=true");
-  EXPECT_TRUE(contains(m, "override 'sensor_noise.rgb=true': not yet available")) << m;
-  m = bad("sensor_noise.depth=true");
-  EXPECT_TRUE(contains(m, "override 'sensor_noise.depth=true': not yet available")) << m;
+  m = bad("sensor_noise.rgb_intensity=-0.1");
+  EXPECT_TRUE(contains(m, "override 'sensor_noise.rgb_intensity=-0.1': must be >= 0")) << m;
   m = bad("map_cell_m=0.02");
   EXPECT_TRUE(contains(m, "override 'map_cell_m=0.02': must be >= 0.05 and <= 0.5")) << m;
   m = bad("map_cell_m=1");

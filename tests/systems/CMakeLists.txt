@@ -8,6 +8,11 @@ target_sources(cow_systems_tests PRIVATE
   render_test.cpp
 )
 
+# Sensor noise.
+target_sources(cow_systems_tests PRIVATE
+  sensor_noise_test.cpp
+)
+
 # The renderer on generated houses.
 target_sources(cow_systems_tests PRIVATE
   render_house_test.cpp

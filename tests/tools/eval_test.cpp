@@ -188,9 +188,11 @@ TEST_F(EvalTest, BadInputIsOneClearLine) {
   EXPECT_NE(r.err.find("--explorer: python is the explorer of cow.evaluate"), std::string::npos)
       << r.err;
   EXPECT_FALSE(fs::exists(dir_ / "python_explorer"));
-  r = eval("noisy", "--set sensor_noise.rgb=true");
+  r = eval("noisy", "--set sensor_noise.depth_min_m=20");
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find("sensor_noise.rgb=true': not yet available"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("sensor_noise: depth_min_m (20) must be below depth_max_m (10)"),
+            std::string::npos)
+      << r.err;
   EXPECT_FALSE(fs::exists(dir_ / "noisy"));
 
   // A CLIP localizer with no weights in the cache says how to get them, before writing anything.
