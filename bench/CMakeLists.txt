@@ -18,6 +18,10 @@ target_include_directories(bench_catalog PRIVATE ${CMAKE_SOURCE_DIR})
 add_executable(bench_eval eval.cpp)
 target_link_libraries(bench_eval PRIVATE cow_bench_scenes cow_io cow_run)
 
+# Drift-corrected mapping: trajectory error, Success / SPL by odometry, and its cost.
+add_executable(bench_slam slam.cpp)
+target_link_libraries(bench_slam PRIVATE cow_bench_scenes cow_io cow_run)
+
 # CLIP encoders: images/s, raw GEMM GFLOP/s, Grad-CAM over forward, texts/s.
 add_executable(bench_clip clip.cpp)
 target_link_libraries(bench_clip PRIVATE cow_nn)

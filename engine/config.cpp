@@ -35,6 +35,7 @@ const std::vector<std::string> kPresetNames = {"habitat-like", "robothor-like", 
 
 constexpr std::string_view kCollisionNames[] = {"slide", "fail"};
 constexpr std::string_view kActuationNames[] = {"none", "robothor"};
+constexpr std::string_view kOdometryNames[] = {"dead-reckoning", "slam", "true-pose"};
 constexpr std::string_view kSuccessNames[] = {"cow", "habitat"};
 constexpr std::string_view kLocalizerMethods[] = {"oracle", "clip-gradcam", "clip-patch",
                                                   "clip-lang"};
@@ -120,6 +121,12 @@ const std::vector<Field>& fields() {
        EnumField{[](const Config& c) { return static_cast<int32_t>(c.actuation_noise); },
                  [](Config& c, int32_t v) { c.actuation_noise = static_cast<ActuationNoise>(v); },
                  kActuationNames}},
+      {"actuation_noise_scale",
+       FloatField{[](Config& c) -> float& { return c.actuation_noise_scale; }, 0, 100, false}},
+      {"odometry",
+       EnumField{[](const Config& c) { return static_cast<int32_t>(c.odometry); },
+                 [](Config& c, int32_t v) { c.odometry = static_cast<OdometryMode>(v); },
+                 kOdometryNames}},
       {"sensor_noise.rgb", BoolField{[](Config& c) -> bool& { return c.sensor_noise.rgb; }}},
       {"sensor_noise.rgb_intensity",
        FloatField{[](Config& c) -> float& { return c.sensor_noise.rgb_intensity; }, 0, 1, false}},
@@ -489,6 +496,7 @@ void setConfigValue(Config& config, std::string_view key, std::string_view text,
 }
 
 std::string_view toString(CollisionMode mode) { return kCollisionNames[static_cast<int>(mode)]; }
+std::string_view toString(OdometryMode mode) { return kOdometryNames[static_cast<int>(mode)]; }
 std::string_view toString(ActuationNoise noise) { return kActuationNames[static_cast<int>(noise)]; }
 std::string_view toString(SuccessDefinition definition) {
   return kSuccessNames[static_cast<int>(definition)];

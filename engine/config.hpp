@@ -17,6 +17,10 @@ namespace cow {
 enum class CollisionMode : int32_t { kSlide = 0, kFail = 1 };
 // Noise added to the executed action: none, or RoboTHOR's LoCoBot-like Gaussian noise.
 enum class ActuationNoise : int32_t { kNone = 0, kRobothor = 1 };
+// Where the agent believes it is (kEstimatedPose): dead reckoning from the intended actions;
+// slam, dead reckoning corrected by scan matching and a pose graph (systems/slam.hpp); or the
+// true pose (the upper bound a perfect localizer would give).
+enum class OdometryMode : int32_t { kDeadReckoning = 0, kSlam = 1, kTruePose = 2 };
 // Which success definition a run reports as its headline "Success" (and uses for SPL): CoW's
 // (STOP near a visible goal instance, RoboTHOR's) or Habitat's (STOP near a goal view point).
 enum class SuccessDefinition : int32_t { kCow = 0, kHabitat = 1 };
@@ -103,6 +107,8 @@ struct Config {
   SuccessDefinition headline_success = SuccessDefinition::kHabitat;  // what "Success" and SPL mean
   CollisionMode collision = CollisionMode::kSlide;
   ActuationNoise actuation_noise = ActuationNoise::kNone;
+  float actuation_noise_scale = 1.0f;  // multiplies the actuation noise's mean and std devs
+  OdometryMode odometry = OdometryMode::kDeadReckoning;
   SensorNoiseConfig sensor_noise;
   int32_t threads = 0;        // worker threads; 0: every hardware thread
   int32_t batch_size = 64;    // slots in the agent table
@@ -155,6 +161,7 @@ void setConfigValue(Config& config, std::string_view key, std::string_view value
 
 std::string_view toString(CollisionMode mode);
 std::string_view toString(ActuationNoise noise);
+std::string_view toString(OdometryMode mode);             // "dead-reckoning", "slam", "true-pose"
 std::string_view toString(SuccessDefinition definition);  // "cow", "habitat"
 
 }  // namespace cow

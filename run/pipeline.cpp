@@ -4,8 +4,9 @@
 //   episode (STOP, step limit), reward (training only) rewards it, render draws the frame at the
 //   new true pose of every episode still running and sensor noise (when on) corrupts it. The
 //   Evaluator finishes the ended episodes here, before the agents decide.
-// - Agents: failure check and odometry judge that action from the new frame, the localizer and
-//   mapping read it, and the policy chooses the next action.
+// - Agents: failure check and odometry judge that action from the new frame, the localizer reads
+//   it, slam (when on) corrects the estimate with it, mapping folds it in, and the policy chooses
+//   the next action.
 // Between ticks every column of an active slot describes one instant.
 #include "components/action.hpp"
 #include "components/episode.hpp"
@@ -97,6 +98,14 @@ Pipeline makeAgentPipeline(const TickInputs& in) {
       return in.clip_features->run(in.setup.camera.width, in.setup.camera.height, in.render_mask,
                                    c.table);
     });
+  // Corrects the dead-reckoned estimate from the frame before mapping folds the frame in.
+  if (in.slam != nullptr)
+    p.add("slam",
+          "reads depth, saliency, estimated pose, reset request; writes estimated pose, map",
+          [in](const StepContext& c) {
+            in.slam->run(c.table);
+            return activeSlots(c.table);
+          });
   p.add("mapping", "reads depth, saliency, estimated pose, reset request; writes the slot's map",
         [in](const StepContext& c) {
           mappingSystem(in.setup.camera, in.setup.mapping, c.table);

@@ -139,6 +139,9 @@ NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loade
       slot_view_points_(static_cast<size_t>(setup.config.batch_size)) {
   checkCamera(setup_.camera);
   checkMappingConfig(setup_.mapping);
+  if (setup_.config.odometry == OdometryMode::kSlam)
+    slam_ =
+        std::make_unique<SlamSystem>(setup_.slam, setup_.camera, setup_.mapping, table_.capacity());
   if (policy == nullptr) {
     owned_policy_ = makeExplorer(setup_, table_.capacity());
     policy = owned_policy_.get();
@@ -155,7 +158,7 @@ NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loade
   render_mask_.assign(static_cast<size_t>(table_.capacity()), 0);
   const TickInputs inputs{setup_,       render_scenes_, navmeshes_,   scenes_,           goals_,
                           act_scratch_, sensor_noise_,  render_mask_, slot_view_points_, localizer_,
-                          *policy_,     clip_features_};
+                          *policy_,     clip_features_, slam_.get()};
   simulation_ = makeSimulationPipeline(inputs);
   agents_ = makeAgentPipeline(inputs);
 }
@@ -232,6 +235,7 @@ void NavigationWorld::start(int32_t slot, int64_t index, const ObjectNavEpisode&
   resetFailureCheck(table_, slot);
   resetOdometry(table_, slot, start);
   resetMap(table_, slot, start, setup_.mapping.grid);
+  if (slam_ != nullptr) slam_->start(slot);
   policy_->reset(table_, slot);
   resetEpisodeMetrics(table_, slot, episode.geodesic_distance);
   std::vector<Vec3f>& view_points = slot_view_points_[static_cast<size_t>(slot)];

@@ -31,6 +31,7 @@
 #include "systems/render.hpp"
 #include "systems/reward.hpp"
 #include "systems/sensor_noise.hpp"
+#include "systems/slam.hpp"
 
 namespace cow {
 
@@ -45,6 +46,7 @@ struct NavigationSetup {
   NavMeshParams navmesh;  // the agent's body
   FbeConfig fbe;
   MappingConfig mapping;
+  SlamConfig slam;  // drift correction, when config.odometry is slam
   SuccessThresholds success;
   int32_t max_loaded_houses = 4;  // houses kept in memory (more while more are in use)
   // Off: no action is ever judged failed, so odometry integrates every intended action (the
@@ -104,7 +106,8 @@ class NavigationWorld {
   // The simulation half for every active slot: act (the chosen action), metrics, render (the
   // episodes still running).
   void simulate();
-  // The agent half for every active slot: failure check, odometry, localize, mapping, policy.
+  // The agent half for every active slot: failure check, odometry, localize, slam (when on),
+  // mapping, policy.
   void decide();
   // Whether the slot's episode ended in the last simulate() (STOP or the step limit).
   bool ended(int32_t slot) const;
@@ -115,6 +118,8 @@ class NavigationWorld {
   // The run seed of the episodes started from now on (their random streams).
   void setSeed(uint64_t seed) { setup_.config.seed = seed; }
 
+  // The slam system's state (odometry=slam), else nullptr: its keyframes and counters.
+  const SlamSystem* slam() const { return slam_.get(); }
   // The setup the world runs with (its camera, for readers of the image columns).
   const NavigationSetup& setup() const { return setup_; }
   // The episode started in `slot` (its index in the dataset, the dataset's id for it, goal
@@ -150,6 +155,7 @@ class NavigationWorld {
   std::vector<const Scene*> scenes_;
   ActScratch act_scratch_;
   SensorNoiseSystem sensor_noise_;
+  std::unique_ptr<SlamSystem> slam_;  // odometry=slam only
   std::unique_ptr<Policy> owned_policy_;
   Policy* policy_ = nullptr;
   ClipFeatureSystem* clip_features_ = nullptr;
@@ -180,6 +186,7 @@ struct TickInputs {
   Localizer& localizer;
   Policy& policy;
   ClipFeatureSystem* clip_features;  // nullptr: no CLIP features step
+  SlamSystem* slam;                  // nullptr: no slam step (dead reckoning or the true pose)
 };
 
 // The two halves of the tick, in order, each step saying what it reads and writes

@@ -87,6 +87,14 @@ PoseGraph::PoseGraph(LinearSolver solver)
 
 PoseGraph::~PoseGraph() = default;
 
+void PoseGraph::clear() {
+  poses_.clear();
+  edges_.clear();
+  // The next graph may reach the same counts with other edges: its analysis is its own.
+  if (cholmod_->factor != nullptr) cholmod_free_factor(&cholmod_->factor, &cholmod_->common);
+  cholmod_->analysed_nodes = cholmod_->analysed_edges = 0;
+}
+
 int32_t PoseGraph::addNode(const Pose2& initial) {
   poses_.push_back({initial.x, initial.y, normalizeAngle(initial.theta)});
   return static_cast<int32_t>(poses_.size()) - 1;

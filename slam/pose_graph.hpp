@@ -50,6 +50,8 @@ class PoseGraph {
   PoseGraph(const PoseGraph&) = delete;
   PoseGraph& operator=(const PoseGraph&) = delete;
 
+  // Forgets every node and edge (a new episode); buffers and CHOLMOD's workspace are kept.
+  void clear();
   // Adds a node at its initial estimate; returns its index. Node 0 is held fixed (the gauge).
   int32_t addNode(const Pose2& initial);
   void addEdge(const PoseEdge& edge);

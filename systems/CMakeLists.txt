@@ -1,7 +1,7 @@
 # Systems: free functions over the agent table, one per file pair.
 add_library(cow_systems)
 target_include_directories(cow_systems PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(cow_systems PUBLIC cow_scenes cow_components cow_engine cow_nn PRIVATE cow_json embree Eigen3::Eigen TBB::tbb)
+target_link_libraries(cow_systems PUBLIC cow_scenes cow_components cow_engine cow_nn cow_slam PRIVATE cow_json embree Eigen3::Eigen TBB::tbb)
 
 # Rendering.
 target_sources(cow_systems PRIVATE
@@ -21,9 +21,10 @@ target_sources(cow_systems PRIVATE
   odometry.cpp
 )
 
-# Mapping.
+# Mapping, and its drift correction.
 target_sources(cow_systems PRIVATE
   mapping.cpp
+  slam.cpp
 )
 
 # Exploration.

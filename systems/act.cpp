@@ -124,8 +124,10 @@ void actSystem(const Config& config, std::span<const NavMesh* const> navmeshes, 
   const float forward_m = config.actions.forward_m;
   const float turn_rad = degToRad(config.actions.turn_deg);
   const bool slide = config.collision == CollisionMode::kSlide;
-  const double move_drift_std = degToRadD(kMoveYawDriftStdDeg);
-  const double turn_noise_std = degToRadD(kTurnNoiseStdDeg);
+  const double scale = config.actuation_noise_scale;
+  const double forward_mean = kForwardNoiseMean * scale, forward_std = kForwardNoiseStd * scale;
+  const double move_drift_std = degToRadD(kMoveYawDriftStdDeg) * scale;
+  const double turn_noise_std = degToRadD(kTurnNoiseStdDeg) * scale;
 
   tbb::parallel_for(
       tbb::blocked_range<int32_t>(0, capacity, kGrain), [&](const tbb::blocked_range<int32_t>& r) {
@@ -142,7 +144,7 @@ void actSystem(const Config& config, std::span<const NavMesh* const> navmeshes, 
               float drift = 0;
               if (noisy) {
                 // Always both draws, so the stream advances alike whether or not it collides.
-                distance += static_cast<float>(rngs[s].normal(kForwardNoiseMean, kForwardNoiseStd));
+                distance += static_cast<float>(rngs[s].normal(forward_mean, forward_std));
                 drift = static_cast<float>(rngs[s].normal(0.0, move_drift_std));
               }
               const int32_t scene = scene_index.empty() ? 0 : scene_index[s];

@@ -92,17 +92,38 @@ void walkFree(const SlotMap& m, float u0, float v0, float u1, float v1) {
   });
 }
 
+// A pose seen on the map: the agent in cell units (u = column, v = row; the camera is straight
+// above it) and the top-down direction of an image column's rays.
+struct MapView {
+  float au, av;
+  float fx, fz, rx, rz;  // forward and right, per metre
+  float cells_per_metre;
+  // Cells per metre of z-depth along the column whose rays have lateral slope cx.
+  float du(float cx) const { return (fx + rx * cx) * cells_per_metre; }
+  float dv(float cx) const { return (fz + rz * cx) * cells_per_metre; }
+};
+
+// The view from `pose`; frees the agent's own cell, as every frame does.
+MapView viewFrom(const Pose& pose, Vec2f origin, const SlotMap& m) {
+  const float s = std::sin(pose.yaw), c = std::cos(pose.yaw);
+  MapView v{};
+  // forwardOf(yaw) = (-sin, 0, -cos); right = forward x up = (cos, 0, -sin).
+  v.fx = -s;
+  v.fz = -c;
+  v.rx = c;
+  v.rz = -s;
+  v.cells_per_metre = 1.0f / m.grid.cell_m;
+  v.au = (pose.position.x - origin.x) * v.cells_per_metre;
+  v.av = (pose.position.z - origin.y) * v.cells_per_metre;
+  const MapIndex agent = cellAt(v.au, v.av);
+  if (inMap(m.grid, agent)) markFree(m, cellOffset(m.grid, agent));
+  return v;
+}
+
 void mapSlot(const Lens& lens, const MappingConfig& config, const Disc& disc, const Pose& pose,
              Vec2f origin, const float* depth, const float* saliency, const SlotMap& m) {
-  const float s = std::sin(pose.yaw), c = std::cos(pose.yaw);
-  // forwardOf(yaw) = (-sin, 0, -cos); right = forward x up = (cos, 0, -sin).
-  const float fx = -s, fz = -c, rx = c, rz = -s;
-  // The agent in cell units; the camera is straight above it.
-  const float cells_per_metre = 1.0f / m.grid.cell_m;
-  const float au = (pose.position.x - origin.x) * cells_per_metre;
-  const float av = (pose.position.z - origin.y) * cells_per_metre;
-  const MapIndex agent = cellAt(au, av);
-  if (inMap(m.grid, agent)) markFree(m, cellOffset(m.grid, agent));
+  const MapView view = viewFrom(pose, origin, m);
+  const float au = view.au, av = view.av;
 
   const int32_t ps = config.pixel_stride, rs = config.ray_stride;
   for (int32_t px = 0; px < lens.width; ++px) {
@@ -110,7 +131,7 @@ void mapSlot(const Lens& lens, const MappingConfig& config, const Disc& disc, co
     if (!points && !walk) continue;
     const float cx = lens.cx(px);
     // Top-down direction of the column's plane, per metre of z-depth, in cells.
-    const float du = (fx + rx * cx) * cells_per_metre, dv = (fz + rz * cx) * cells_per_metre;
+    const float du = view.du(cx), dv = view.dv(cx);
     float farthest_floor = 0;
     // Consecutive pixels of a column mostly land in one cell (a wall's pixels all do), so the
     // map is written once per run of them: occupied if any was, the run's largest saliency.
@@ -246,6 +267,101 @@ void mappingSystem(const Camera& camera, const MappingConfig& config, Table& tab
                   saliency != nullptr ? saliency + image : nullptr, m);
         }
       });
+}
+
+int32_t scanColumnCount(const Camera& camera, const MappingConfig& config) {
+  return (camera.width + config.ray_stride - 1) / config.ray_stride;
+}
+
+float scanColumnSlope(const Camera& camera, const MappingConfig& config, int32_t column) {
+  return lensOf(camera).cx(column * config.ray_stride);
+}
+
+void scanFrame(const Camera& camera, const MappingConfig& config, const float* depth,
+               const float* saliency, std::span<ScanColumn> out) {
+  const Lens lens = lensOf(camera);
+  COW_ASSERT(static_cast<int32_t>(out.size()) == scanColumnCount(camera, config));
+  const auto millimetres = [](float d) {
+    return static_cast<uint16_t>(std::clamp(std::lround(d * 1000.0f), 1L, 65535L));
+  };
+  // Row by row (the image's order), every column's running extremes side by side.
+  constexpr size_t kMaxColumns = 8192;  // checkCamera's widest image
+  COW_ASSERT(out.size() <= kMaxColumns);
+  float obstacles[kMaxColumns], floors[kMaxColumns], best_saliency[kMaxColumns],
+      best_at[kMaxColumns];
+  const size_t n = out.size();
+  std::fill_n(obstacles, n, std::numeric_limits<float>::infinity());
+  std::fill_n(floors, n, 0.0f);
+  std::fill_n(best_saliency, n, -1.0f);
+  std::fill_n(best_at, n, 0.0f);
+  for (int32_t py = 0; py < lens.height; ++py) {
+    const float slope = lens.cy(py);
+    const float* row = depth + static_cast<size_t>(py) * lens.width;
+    const float* sal_row =
+        saliency != nullptr ? saliency + static_cast<size_t>(py) * lens.width : nullptr;
+    for (size_t k = 0; k < n; ++k) {
+      const size_t px = k * static_cast<size_t>(config.ray_stride);
+      const float d = row[px];
+      if (!(d > 0.0f && d <= config.max_depth)) continue;
+      const float h = lens.camera_height + slope * d;
+      const bool is_floor = std::abs(h) < config.floor_band;
+      if (!is_floor && !(h >= config.floor_band && h <= config.ceiling)) continue;
+      if (is_floor)
+        floors[k] = std::max(floors[k], d);
+      else
+        obstacles[k] = std::min(obstacles[k], d);
+      const float sal = sal_row != nullptr ? sal_row[px] : 0.0f;
+      if (sal > best_saliency[k]) {
+        best_saliency[k] = sal;
+        best_at[k] = d;
+      }
+    }
+  }
+  for (size_t k = 0; k < n; ++k) {
+    const float obstacle = obstacles[k], floor = floors[k];
+    ScanColumn& column = out[k];
+    column.obstacle_mm = std::isfinite(obstacle) ? millimetres(obstacle) : 0;
+    column.floor_mm = floor > 0.0f ? millimetres(floor) : 0;
+    column.saliency_mm = best_saliency[k] > 0.0f ? millimetres(best_at[k]) : 0;
+    column.saliency =
+        best_saliency[k] > 0.0f
+            ? static_cast<uint16_t>(std::lround(std::min(best_saliency[k], 1.0f) * 65535))
+            : 0;
+  }
+}
+
+void fuseScan(const Camera& camera, const MappingConfig& config, std::span<const ScanColumn> scan,
+              const Pose& pose, Table& table, int32_t slot) {
+  const Lens lens = lensOf(camera);
+  const Disc disc = discOf(config.agent_radius, config.grid);
+  const SlotMap m{config.grid, table.slot(kMapOccupancy, slot).data(),
+                  table.slot(kMapBlocked, slot).data(), table.slot(kMapSaliency, slot).data()};
+  const MapView view = viewFrom(pose, table.get(kMapOrigin)[static_cast<size_t>(slot)], m);
+  const float au = view.au, av = view.av;
+  for (size_t k = 0; k < scan.size(); ++k) {
+    const ScanColumn& column = scan[k];
+    const float cx = lens.cx(static_cast<int32_t>(k) * config.ray_stride);
+    const float du = view.du(cx), dv = view.dv(cx);
+    const auto cellAtDepth = [&](uint16_t mm) {
+      const float d = static_cast<float>(mm) * 0.001f;
+      return cellAt(au + du * d, av + dv * d);
+    };
+    if (column.floor_mm != 0) {
+      const float d = static_cast<float>(column.floor_mm) * 0.001f;
+      walkFree(m, au, av, au + du * d, av + dv * d);
+    }
+    if (column.obstacle_mm != 0) {
+      const MapIndex cell = cellAtDepth(column.obstacle_mm);
+      if (inMap(m.grid, cell)) markOccupied(m, disc, cell);
+    }
+    if (column.saliency_mm != 0) {
+      const MapIndex cell = cellAtDepth(column.saliency_mm);
+      if (inMap(m.grid, cell)) {
+        float& cell_saliency = m.saliency[cellOffset(m.grid, cell)];
+        cell_saliency = std::max(cell_saliency, static_cast<float>(column.saliency) / 65535.0f);
+      }
+    }
+  }
 }
 
 void inflateOccupancy(const MapGrid& grid, std::span<const uint8_t> occupancy, float agent_radius,

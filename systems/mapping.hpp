@@ -109,6 +109,32 @@ void resetSlotMap(Table& table, int32_t slot);
 // is the same for any thread count or batch. The config is expected to pass checkMappingConfig.
 void mappingSystem(const Camera& camera, const MappingConfig& config, Table& table);
 
+// A frame reduced to one record per free-space ray column (every ray_stride-th image column),
+// what drift-corrected mapping keeps of a keyframe to fuse it again at a corrected pose and
+// what scan matching aligns. Depths are z-depths in millimetres (0: none), saliency in 1/65535.
+struct ScanColumn {
+  uint16_t obstacle_mm = 0;  // the column's nearest obstacle point (floor band .. ceiling)
+  uint16_t floor_mm = 0;     // its farthest floor point: the free-space ray's end
+  uint16_t saliency_mm = 0;  // its most salient point not ignored
+  uint16_t saliency = 0;
+};
+static_assert(sizeof(ScanColumn) == 8);
+
+// Columns in a frame's scan: ceil(width / ray_stride).
+int32_t scanColumnCount(const Camera& camera, const MappingConfig& config);
+// Column k's ray: a point at z-depth d lies at (d, d * slope) in the agent's frame (forward,
+// right).
+float scanColumnSlope(const Camera& camera, const MappingConfig& config, int32_t column);
+// The scan of one frame (depth and optional saliency, [height, width] each) into `out`
+// (scanColumnCount records), with mappingSystem's rules for which points count.
+void scanFrame(const Camera& camera, const MappingConfig& config, const float* depth,
+               const float* saliency, std::span<ScanColumn> out);
+// Folds a scan seen from `pose` into the slot's map as mappingSystem folds a frame: the agent's
+// cell and every column's ray out to its floor point free, its obstacle occupied (and blocked
+// around), its salient point's saliency kept if larger.
+void fuseScan(const Camera& camera, const MappingConfig& config, std::span<const ScanColumn> scan,
+              const Pose& pose, Table& table, int32_t slot);
+
 // Recomputes a whole blocked layer from an occupancy layer (both [size, size]) with the same
 // disc as mappingSystem, for callers that edit occupancy or want another radius.
 void inflateOccupancy(const MapGrid& grid, std::span<const uint8_t> occupancy, float agent_radius,

@@ -28,6 +28,12 @@ void odometrySystem(const Config& config, Table& table) {
   const std::span<const int32_t> executed = table.get(kExecutedAction);
   const std::span<const int32_t> failed = table.get(kActionFailed);
   const std::span<Pose> estimate = table.get(kEstimatedPose);
+  if (config.odometry == OdometryMode::kTruePose) {
+    const std::span<const Pose> truth = table.get(kTruePose);
+    for (int32_t s = 0; s < table.capacity(); ++s)
+      if (active.empty() || active[s] != 0) estimate[s] = truth[s];
+    return;
+  }
   const float forward_m = config.actions.forward_m;
   const float turn_rad = degToRad(config.actions.turn_deg);
 

@@ -22,6 +22,8 @@ void resetOdometry(Table& table, int32_t slot, const Pose& start);
 // of kExecutedAction: MOVE_FORWARD config.actions.forward_m along the estimated heading,
 // TURN_LEFT / TURN_RIGHT +/- config.actions.turn_deg (yaw kept in (-pi, pi]); nothing for STOP,
 // kNoAction, or when failure_check set kActionFailed. Run after failure_check, once per tick.
+// With config.odometry true-pose it copies kTruePose instead (the upper bound); with slam the
+// slam system corrects this dead-reckoned estimate afterwards (systems/slam.hpp).
 void odometrySystem(const Config& config, Table& table);
 
 }  // namespace cow

@@ -125,6 +125,8 @@ TEST(Config, JsonIsNestedAndReadable) {
   EXPECT_EQ(j["collision"], "fail");
   EXPECT_EQ(j["actuation_noise"], "robothor");
   EXPECT_EQ(j["sensor_noise"]["rgb"], false);
+  EXPECT_EQ(j["odometry"], "dead-reckoning");
+  EXPECT_EQ(j["actuation_noise_scale"], 1.0);
   EXPECT_EQ(j["categories"].size(), 12u);
   // Floats print as the decimal a person wrote, not the float's binary expansion.
   const std::string text = j.dump();
@@ -193,6 +195,10 @@ TEST(Config, OverridesSetTypedValues) {
   applyOverride(c, "seed=18446744073709551615");
   applyOverride(c, "categories=chair, bed,sofa");
   applyOverride(c, "threads=0");
+  applyOverride(c, "odometry=slam");
+  applyOverride(c, "actuation_noise_scale=2");
+  EXPECT_EQ(c.odometry, OdometryMode::kSlam);
+  EXPECT_FLOAT_EQ(c.actuation_noise_scale, 2.0f);
   EXPECT_EQ(c.camera.width, 320);
   EXPECT_FLOAT_EQ(c.camera.hfov_deg, 79.5f);
   EXPECT_EQ(c.collision, CollisionMode::kFail);
@@ -244,6 +250,10 @@ TEST(Config, BadOverridesErrorAndLeaveTheConfigAlone) {
   EXPECT_TRUE(contains(m, "expected a number, got 'fast'")) << m;
   m = bad("actuation_noise=loud");
   EXPECT_TRUE(contains(m, "(known: none, robothor)")) << m;
+  m = bad("odometry=gps");
+  EXPECT_TRUE(contains(m, "(known: dead-reckoning, slam, true-pose)")) << m;
+  m = bad("actuation_noise_scale=-1");
+  EXPECT_TRUE(contains(m, "actuation_noise_scale")) << m;
   m = bad("categories=chair,,bed");
   EXPECT_TRUE(contains(m, "non-empty")) << m;
   m = bad("preset=robothor-like");

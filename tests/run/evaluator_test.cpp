@@ -3,9 +3,12 @@
 #include "run/evaluator.hpp"
 
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 
 #include <algorithm>
+#include <functional>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -30,11 +33,17 @@ struct RunRecord {
   int64_t steps_of_results = 0;
 };
 
-RunRecord evaluate(int32_t batch, std::vector<int64_t> done_ids = {}) {
+// `tune` changes the config (noise, odometry); `threads` 0: every hardware thread.
+RunRecord evaluate(int32_t batch, std::vector<int64_t> done_ids = {},
+                   const std::function<void(Config&)>& tune = {}, int32_t threads = 0) {
+  std::optional<tbb::global_control> limit;
+  if (threads > 0)
+    limit.emplace(tbb::global_control::max_allowed_parallelism, static_cast<size_t>(threads));
   const testing::Apartment& a = apartment();
   Config config = presetConfig("robothor-like");
   config.batch_size = batch;
   config.max_steps = 60;
+  if (tune) tune(config);
   RunRecord run;
   const HouseLoader loader = [&](const std::string&) {
     ++run.house_loads;
@@ -96,6 +105,21 @@ TEST(Evaluator, RunsEveryEpisodeOnceWithTheSameResultsWhateverTheBatch) {
     EXPECT_EQ(batched.steps, one.steps);
     EXPECT_LT(batched.ticks, one.ticks) << "batch " << batch << " steps episodes together";
   }
+}
+
+// Noise everywhere (RGB, depth, twice the actuation noise) and drift-corrected mapping: still
+// the same lines for one slot on one thread as for a batch on two.
+TEST(Evaluator, NoisyRunsWithSlamGiveTheSameResultsWhateverTheBatchAndThreads) {
+  const auto noisy = [](Config& c) {
+    c.actuation_noise_scale = 2;
+    c.sensor_noise.rgb = c.sensor_noise.depth = true;
+    c.odometry = OdometryMode::kSlam;
+  };
+  const RunRecord one = evaluate(1, {}, noisy, 1);
+  ASSERT_EQ(one.lines.size(), static_cast<size_t>(kEpisodes));
+  const RunRecord batched = evaluate(4, {}, noisy, 2);
+  EXPECT_EQ(batched.lines, one.lines);
+  EXPECT_NE(one.lines, evaluate(4).lines) << "the noise and slam change the episodes";
 }
 
 TEST(Evaluator, SkipsTheEpisodesDoneBefore) {

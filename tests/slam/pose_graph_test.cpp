@@ -134,5 +134,24 @@ TEST(PoseGraph, TheSymbolicAnalysisIsReusedUntilTheGraphChanges) {
   EXPECT_EQ(graph.analyses(), 2) << "a new node and edge: analysed again";
 }
 
+// A new episode reuses the graph: cleared, it solves a new graph exactly as a fresh one does.
+TEST(PoseGraph, AClearedGraphSolvesLikeANewOne) {
+  PoseGraph reused, fresh;
+  randomGraph(reused, 4);
+  reused.optimize();
+  reused.clear();
+  EXPECT_EQ(reused.nodeCount(), 0);
+  EXPECT_EQ(reused.error(), 0.0);
+  randomGraph(reused, 5);
+  randomGraph(fresh, 5);
+  const OptimizeResult a = reused.optimize(), b = fresh.optimize();
+  EXPECT_EQ(a.iterations, b.iterations);
+  EXPECT_EQ(a.final_error, b.final_error);
+  for (int k = 0; k < fresh.nodeCount(); ++k) {
+    EXPECT_EQ(reused.pose(k).x, fresh.pose(k).x) << k;
+    EXPECT_EQ(reused.pose(k).theta, fresh.pose(k).theta) << k;
+  }
+}
+
 }  // namespace
 }  // namespace cow::slam

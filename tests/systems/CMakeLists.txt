@@ -25,9 +25,10 @@ target_sources(cow_systems_tests PRIVATE
   odometry_test.cpp
 )
 
-# Mapping.
+# Mapping, and its drift correction.
 target_sources(cow_systems_tests PRIVATE
   mapping_test.cpp
+  slam_test.cpp
 )
 
 # Exploration.

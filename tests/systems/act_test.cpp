@@ -242,10 +242,12 @@ struct Moments {
   double std() const { return std::sqrt(sum_sq / static_cast<double>(n) - mean() * mean()); }
 };
 
-TEST(Act, RobothorNoiseMatchesPreset) {
+// The preset's noise times `scale` (actuation_noise_scale): means and standard deviations.
+void expectRobothorNoise(float scale) {
   constexpr int32_t kSlots = 64, kSteps = 64;  // 4096 samples of each
   World w(kSlots, openMesh());
   w.config.actuation_noise = ActuationNoise::kRobothor;
+  w.config.actuation_noise_scale = scale;
   for (int32_t s = 0; s < kSlots; ++s) resetActuationStream(w.table, s, 2026, 1000 + s);
   const Pose start{{3.0f, 0.0f, 2.0f}, 0.4f};
   const double deg = kPi / 180.0;
@@ -271,13 +273,19 @@ TEST(Act, RobothorNoiseMatchesPreset) {
   }
   // Means within 4 standard errors (sigma / sqrt(4096) = sigma / 64), stds within 6 %
   // (the standard error of a std is sigma / sqrt(2n), 1.1 %).
-  EXPECT_NEAR(forward.mean(), 0.001, 4 * 0.005 / 64);
-  EXPECT_NEAR(forward.std(), 0.005, 0.06 * 0.005);
-  EXPECT_NEAR(drift.mean(), 0.0, 4 * 0.25 * deg / 64);
-  EXPECT_NEAR(drift.std(), 0.25 * deg, 0.06 * 0.25 * deg);
-  EXPECT_NEAR(turn.mean(), 0.0, 4 * 0.5 * deg / 64);
-  EXPECT_NEAR(turn.std(), 0.5 * deg, 0.06 * 0.5 * deg);
+  const double k = scale;
+  EXPECT_NEAR(forward.mean(), 0.001 * k, 4 * 0.005 * k / 64);
+  EXPECT_NEAR(forward.std(), 0.005 * k, 0.06 * 0.005 * k);
+  EXPECT_NEAR(drift.mean(), 0.0, 4 * 0.25 * deg * k / 64);
+  EXPECT_NEAR(drift.std(), 0.25 * deg * k, 0.06 * 0.25 * deg * k);
+  EXPECT_NEAR(turn.mean(), 0.0, 4 * 0.5 * deg * k / 64);
+  EXPECT_NEAR(turn.std(), 0.5 * deg * k, 0.06 * 0.5 * deg * k);
 }
+
+TEST(Act, RobothorNoiseMatchesPreset) { expectRobothorNoise(1.0f); }
+
+// Twice the preset's noise, the "2x stronger" setting drift correction is measured under.
+TEST(Act, NoiseScaleMultipliesMeansAndDeviations) { expectRobothorNoise(2.0f); }
 
 // A fixed, varied action sequence (mostly forward, so it bumps into the divider and walls).
 Action scriptedAction(int32_t t) {

@@ -265,6 +265,59 @@ TEST(MappingTest, SpinInABoxRoomMapsTheWallsOccupiedTheInsideFreeAndNothingBeyon
   }
 }
 
+// A keyframe's scan folded in again (drift correction's map rebuild) gives the map the frames
+// gave, up to what a scan leaves out (obstacles behind a column's nearest one): a spin's twelve
+// scans find the same walls and free space, and each column keeps its most salient point.
+TEST(MappingTest, ScansFoldedInAgainRebuildTheSpinsMap) {
+  const RenderScene room(boxRoom({Box{{0.6f, 0.0f, -2.1f}, {1.1f, 0.5f, -1.6f}}}));
+  World frames(1), scans(1);
+  resetMap(frames.table, 0, Pose{kStart, 0}, kGrid);
+  resetMap(scans.table, 0, Pose{kStart, 0}, kGrid);
+  const int32_t columns = scanColumnCount(frames.camera, frames.config);
+  EXPECT_EQ(columns, 112);  // 224 pixels, every second column
+  std::vector<ScanColumn> scan(static_cast<size_t>(columns));
+  for (int k = 0; k < 12; ++k) {
+    const Pose p{kStart, degToRad(30.0f * static_cast<float>(k))};
+    frames.observe(room, p, p);
+    // A salient stripe: pixel column 100 (scan column 50) at rows 150..160.
+    std::vector<float> saliency(224 * 224, 0.0f);
+    for (int32_t row = 150; row < 160; ++row)
+      saliency[static_cast<size_t>(row * 224 + 100)] = 0.25f + 0.01f * row - 1.5f;
+    scanFrame(frames.camera, frames.config, frames.table.slot(kDepth, 0).data(), saliency.data(),
+              scan);
+    EXPECT_NEAR(scan[50].saliency / 65535.0f, 0.34f, 1e-4f);  // row 159's, the largest
+    EXPECT_GT(scan[50].saliency_mm, 0);
+    EXPECT_EQ(scan[49].saliency, 0);
+    fuseScan(scans.camera, scans.config, scan, p, scans.table, 0);
+  }
+  int32_t occupied = 0, occupied_both = 0, free_cells = 0, free_both = 0, contradictions = 0;
+  for (int32_t r = 0; r < kGrid.size; ++r)
+    for (int32_t c = 0; c < kGrid.size; ++c) {
+      const MapCell a = frames.cell(0, r, c), b = scans.cell(0, r, c);
+      occupied += a == MapCell::kOccupied;
+      occupied_both += a == MapCell::kOccupied && b == MapCell::kOccupied;
+      free_cells += a == MapCell::kFree;
+      free_both += a == MapCell::kFree && b == MapCell::kFree;
+      // Nothing the scans map is unknown or the opposite in the frames' map, but for the odd
+      // cell at an obstacle's edge.
+      contradictions += b != MapCell::kUnknown && a != b;
+    }
+  EXPECT_GT(occupied, 150);
+  // A scan keeps a column's nearest obstacle only: the wall seen over the low box is left out.
+  EXPECT_GE(occupied_both, occupied * 8 / 10) << occupied_both << " of " << occupied;
+  EXPECT_GE(free_both, free_cells * 9 / 10) << free_both << " of " << free_cells;
+  EXPECT_LE(contradictions, occupied / 20);
+  // Blocked stays the inflation of occupied, as mappingSystem keeps it.
+  std::vector<uint8_t> recomputed(static_cast<size_t>(kGrid.cells()));
+  inflateOccupancy(kGrid, scans.table.slot(kMapOccupancy, 0), scans.config.agent_radius,
+                   recomputed);
+  const auto blocked = scans.table.slot(kMapBlocked, 0);
+  EXPECT_TRUE(std::equal(blocked.begin(), blocked.end(), recomputed.begin()));
+  // The stripe's saliency landed where its pixels look: 0.34 somewhere, nothing above it.
+  const auto saliency = scans.table.slot(kMapSaliency, 0);
+  EXPECT_NEAR(*std::max_element(saliency.begin(), saliency.end()), 0.34f, 1e-4f);
+}
+
 TEST(MappingTest, ABoxIsOccupiedWithABlockedRingAndHighThingsAreIgnored) {
   const Box box{{0.6f, 0.0f, -2.1f}, {1.1f, 0.5f, -1.6f}};
   // A wall cabinet at 1.45 - 2.1 m, above the 1.3 m limit: the agent passes under it.
