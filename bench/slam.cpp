@@ -7,7 +7,7 @@
 // episodes: the first drift_episodes of them with a localizer that never fires, so FBE explores
 // to the step limit ("slam_drift": ATE and final position error, medians). Last, the cost in
 // steps/s at each cost batch: slam against dead reckoning, medians of three alternating runs
-// ("slam_cost").
+// ("slam_cost", on 1024 episodes of the house).
 // Usage: bench_slam [episodes, default 128] [batch, default 32]
 //        [cost batches, default 256; 0: none] [seconds per cost run, default 4]
 //        [drift episodes, default 32]
@@ -77,6 +77,8 @@ int main(int argc, char** argv) {
   const std::string preset = "robothor-like";
   const bench::BenchHouse house = bench::benchHouse(preset, 0);
   const SampledEpisodes sampled = bench::benchEpisodes(house, preset, episode_count);
+  // The cost runs keep every slot of the largest batch busy for their seconds.
+  const SampledEpisodes many = bench::benchEpisodes(house, preset, cost_batches.empty() ? 1 : 1024);
   std::printf("{\"bench\":\"slam_setup\",\"house\":\"%s\",\"episodes\":%zu}\n",
               house.scene.name.c_str(), sampled.episodes.size());
 
@@ -91,7 +93,9 @@ int main(int argc, char** argv) {
   // Runs the first `limit` episodes (all of them, or for `budget_s` seconds when positive) at
   // `slots`, localized by `localizer`.
   const auto run = [&](float noise_scale, OdometryMode odometry, int32_t slots, double budget_s,
-                       Localizer& localizer, size_t limit = SIZE_MAX) {
+                       Localizer& localizer, size_t limit = SIZE_MAX,
+                       const SampledEpisodes* episodes = nullptr) {
+    const SampledEpisodes& pool = episodes != nullptr ? *episodes : sampled;
     Config config = presetConfig(preset);
     config.batch_size = slots;
     config.actuation_noise_scale = noise_scale;
@@ -100,10 +104,10 @@ int main(int argc, char** argv) {
     NavigationWorld world(
         setup, [&](const std::string&) { return house.scene; }, localizer, setup.config.categories);
     std::vector<EpisodeToRun> runs;
-    for (size_t i = 0; i < std::min(limit, sampled.episodes.size()); ++i) {
-      const ObjectNavEpisode& e = sampled.episodes[i];
+    for (size_t i = 0; i < std::min(limit, pool.episodes.size()); ++i) {
+      const ObjectNavEpisode& e = pool.episodes[i];
       runs.push_back({static_cast<int64_t>(i), &e,
-                      sampled.goals_by_category.at(goalsKey(e.scene_id, e.object_category))});
+                      pool.goals_by_category.at(goalsKey(e.scene_id, e.object_category))});
     }
     // Per slot: the squared position errors summed over the episode's instants, and their count.
     std::vector<double> squared(static_cast<size_t>(slots), 0.0);
@@ -210,8 +214,10 @@ int main(int argc, char** argv) {
   for (const int32_t slots : cost_batches) {
     std::vector<double> dead, corrected, share;
     for (int round = 0; round < kRounds; ++round) {
-      dead.push_back(run(1.0f, OdometryMode::kDeadReckoning, slots, seconds, oracle).steps_per_s);
-      const Outcome o = run(1.0f, OdometryMode::kSlam, slots, seconds, oracle);
+      dead.push_back(
+          run(1.0f, OdometryMode::kDeadReckoning, slots, seconds, oracle, SIZE_MAX, &many)
+              .steps_per_s);
+      const Outcome o = run(1.0f, OdometryMode::kSlam, slots, seconds, oracle, SIZE_MAX, &many);
       corrected.push_back(o.steps_per_s);
       share.push_back(o.slam_share);
     }
