@@ -118,8 +118,6 @@ class NavigationWorld {
   // The run seed of the episodes started from now on (their random streams).
   void setSeed(uint64_t seed) { setup_.config.seed = seed; }
 
-  // The slam system's state (odometry=slam), else nullptr: its keyframes and counters.
-  const SlamSystem* slam() const { return slam_.get(); }
   // The setup the world runs with (its camera, for readers of the image columns).
   const NavigationSetup& setup() const { return setup_; }
   // The episode started in `slot` (its index in the dataset, the dataset's id for it, goal

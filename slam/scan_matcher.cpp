@@ -2,12 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 
 #include <Eigen/Cholesky>
 
 namespace cow::slam {
-namespace {}  // namespace
 
 void ScanMatcher::clearReference() {
   grid_stale_ = true;
@@ -115,7 +113,6 @@ int32_t ScanMatcher::nearest(float px, float py, float gate) const {
 MatchResult ScanMatcher::match(const ScanPoints& scan, const Pose2& guess, double sigma_m,
                                double sigma_rad) {
   if (grid_stale_) buildGrid();
-  const auto n_ref = static_cast<int32_t>(ref_x_.size());
   const double point_weight = 1.0 / (config_.point_sigma_m * config_.point_sigma_m);
   Eigen::Matrix3d prior = Eigen::Matrix3d::Zero();
   if (!(sigma_m > 0)) sigma_m = config_.prior_sigma_m;
@@ -133,7 +130,6 @@ MatchResult ScanMatcher::match(const ScanPoints& scan, const Pose2& guess, doubl
   const double robust_scale2 = 1.0 / (config_.robust_m * config_.robust_m);
   const auto accumulate = [&](const Pose2& pose, float gate) {
     Normal out;
-    if (n_ref == 0) return out;
     const float c = static_cast<float>(std::cos(pose.theta));
     const float s = static_cast<float>(std::sin(pose.theta));
     const auto tx = static_cast<float>(pose.x), ty = static_cast<float>(pose.y);

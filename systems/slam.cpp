@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numbers>
 #include <string>
 #include <vector>
 
@@ -20,16 +21,14 @@
 namespace cow {
 namespace {
 
-constexpr double kPiD = 3.14159265358979323846;
-
-double radians(double deg) { return deg * (kPiD / 180.0); }
+double radians(double deg) { return deg * (std::numbers::pi / 180.0); }
 
 double distance(const slam::Pose2& a, const slam::Pose2& b) {
   return std::hypot(a.x - b.x, a.y - b.y);
 }
 
 double turn(const slam::Pose2& a, const slam::Pose2& b) {
-  return std::abs(std::remainder(a.theta - b.theta, 2.0 * kPiD));
+  return std::abs(std::remainder(a.theta - b.theta, 2.0 * std::numbers::pi));
 }
 
 }  // namespace
@@ -37,12 +36,13 @@ double turn(const slam::Pose2& a, const slam::Pose2& b) {
 slam::Pose2 toPose2(const Pose& pose) {
   // forwardOf(yaw) = (-sin yaw, -cos yaw) in (x, z) is (cos theta, sin theta) for
   // theta = -yaw - pi/2; the frame's second axis is then the camera's right.
-  return {pose.position.x, pose.position.z, std::remainder(-pose.yaw - kPiD / 2, 2.0 * kPiD)};
+  return {pose.position.x, pose.position.z,
+          std::remainder(-pose.yaw - std::numbers::pi / 2, 2.0 * std::numbers::pi)};
 }
 
 Pose fromPose2(const slam::Pose2& pose, float floor_y) {
   return {Vec3f{static_cast<float>(pose.x), floor_y, static_cast<float>(pose.y)},
-          wrapYaw(static_cast<float>(-pose.theta - kPiD / 2))};
+          wrapYaw(static_cast<float>(-pose.theta - std::numbers::pi / 2))};
 }
 
 void checkSlamConfig(const SlamConfig& config) {
@@ -107,14 +107,6 @@ const SlamStats& SlamSystem::stats(int32_t slot) const {
   return slots_[static_cast<size_t>(slot)]->stats;
 }
 
-int32_t SlamSystem::keyframeCount(int32_t slot) const {
-  return slots_[static_cast<size_t>(slot)]->count();
-}
-
-slam::Pose2 SlamSystem::keyframePose(int32_t slot, int32_t keyframe) const {
-  return slots_[static_cast<size_t>(slot)]->graph.pose(keyframe);
-}
-
 void SlamSystem::run(Table& table) {
   const int32_t columns = static_cast<int32_t>(slopes_.size());
   const std::vector<float>& slopes = slopes_;
@@ -130,7 +122,7 @@ void SlamSystem::run(Table& table) {
   // Half a cell at the map's edge of view (5 m): a keyframe moved less is where it was.
   const double moved_m = 0.5 * mapping_.grid.cell_m, moved_rad = moved_m / 5.0;
 
-  // The obstacle points of keyframe k's scan, in its own frame (x) or placed at `at` (run_).
+  // Adds keyframe k's obstacle points, placed at `at`, to the matcher's reference.
   const auto keyframePoints = [&](Slot& st, int32_t k, const slam::Pose2& at) {
     st.run_x.clear();
     st.run_y.clear();

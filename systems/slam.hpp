@@ -88,9 +88,6 @@ class SlamSystem {
   void run(Table& table);
 
   const SlamStats& stats(int32_t slot) const;
-  // The slot's keyframes this episode: their current (corrected) poses.
-  int32_t keyframeCount(int32_t slot) const;
-  slam::Pose2 keyframePose(int32_t slot, int32_t keyframe) const;
 
  private:
   struct Slot;

@@ -92,6 +92,22 @@ TEST(Odometry, FailedStopAndNoActionDoNotMoveTheEstimate) {
   EXPECT_NEAR(o.estimate(0).position.z, -1.0f - 0.5f * std::cos(yaw), 1e-5f);
 }
 
+// odometry=true-pose: the estimate is the true pose of every active slot, whatever was meant.
+TEST(Odometry, TruePoseModeCopiesTheTruthOfActiveSlots) {
+  Odometer o(2);
+  o.table.add(kTruePose);
+  o.config.odometry = OdometryMode::kTruePose;
+  const Pose start{{2.0f, 0.0f, -1.0f}, 0.4f}, truth{{2.3f, 0.0f, -1.1f}, 0.45f};
+  for (int32_t s = 0; s < 2; ++s) {
+    resetOdometry(o.table, s, start);
+    o.table.slot(kTruePose, s)[0] = truth;
+  }
+  o.table.slot(kActive, 1)[0] = 0;
+  o.step(0, Action::kTurnLeft);
+  EXPECT_EQ(std::memcmp(&o.estimate(0), &truth, sizeof(Pose)), 0);
+  EXPECT_EQ(std::memcmp(&o.estimate(1), &start, sizeof(Pose)), 0) << "inactive: untouched";
+}
+
 TEST(Odometry, InactiveSlotsAndResetWrap) {
   Odometer o(2);
   resetOdometry(o.table, 0, Pose{{0, 0, 0}, 0});
