@@ -1,7 +1,7 @@
 // Drift-corrected mapping against dead reckoning and the true pose, on the robothor-like bench
 // house with RoboTHOR's actuation noise and twice it: per (noise scale, odometry) one
 // "slam_quality" line with Success, SPL and SoftSPL (the headline, CoW's), and the absolute
-// trajectory error (the RMSE of estimated against true positions over an episode's steps, m):
+// trajectory error (EpisodeResult::ate, the RMSE of the estimated position over the steps, m):
 // its median and 90th percentile over the episodes, and its median over the episodes that ran
 // 300 steps or more. All six runs play the same episodes. Then the drift over whole 500-step
 // episodes: the first drift_episodes of them with a localizer that never fires, so FBE explores
@@ -109,16 +109,10 @@ int main(int argc, char** argv) {
       runs.push_back({static_cast<int64_t>(i), &e,
                       pool.goals_by_category.at(goalsKey(e.scene_id, e.object_category))});
     }
-    // Per slot: the squared position errors summed over the episode's instants, and their count.
-    std::vector<double> squared(static_cast<size_t>(slots), 0.0);
-    std::vector<int64_t> instants(static_cast<size_t>(slots), 0);
+    // Per slot: the position error after its last tick.
     std::vector<double> last_error(static_cast<size_t>(slots), 0.0);
     Outcome out;
     EvaluatorObserver observer;
-    observer.started = [&](int32_t slot) {
-      squared[static_cast<size_t>(slot)] = 0;
-      instants[static_cast<size_t>(slot)] = 0;
-    };
     observer.ticked = [&] {
       const auto active = world.table().get(kActive);
       const auto truth = world.table().get(kTruePose);
@@ -126,19 +120,14 @@ int main(int argc, char** argv) {
       for (int32_t s = 0; s < slots; ++s) {
         if (active[s] == 0) continue;
         const Vec3f d = estimate[s].position - truth[s].position;
-        const double e2 = static_cast<double>(d.x * d.x + d.z * d.z);
-        squared[static_cast<size_t>(s)] += e2;
-        last_error[static_cast<size_t>(s)] = std::sqrt(e2);
-        ++instants[static_cast<size_t>(s)];
+        last_error[static_cast<size_t>(s)] = std::sqrt(static_cast<double>(d.x * d.x + d.z * d.z));
       }
     };
     observer.finished = [&](int32_t slot, const EpisodeResult& r) {
       out.results.push_back(r);
-      const auto n = static_cast<double>(std::max<int64_t>(1, instants[static_cast<size_t>(slot)]));
-      const double ate = std::sqrt(squared[static_cast<size_t>(slot)] / n);
-      out.ate.push_back(ate);
+      out.ate.push_back(r.ate);
       out.final_error.push_back(last_error[static_cast<size_t>(slot)]);
-      if (r.steps >= 300) out.ate_long.push_back(ate);
+      if (r.steps >= 300) out.ate_long.push_back(r.ate);
     };
     Evaluator evaluator(world, std::move(runs), {}, observer);
     evaluator.tick();  // loads the house, warms the thread pool

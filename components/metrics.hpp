@@ -19,6 +19,10 @@ enum class EpisodeEnd : int32_t { kRunning = 0, kStopped = 1, kStepLimit = 2, kI
 inline constexpr ColumnKey<float> kMetricPathLength{"metric_path_length"};
 // True position at the end of the previous tick, for the next displacement.
 inline constexpr ColumnKey<Vec3f> kMetricPreviousPosition{"metric_previous_position"};
+// The squared horizontal error of the pose estimate the agent acted from, summed over its
+// steps (kEstimatedPose against the true position of the same instant), metres^2: the episode's
+// absolute trajectory error is sqrt(sum / steps).
+inline constexpr ColumnKey<float> kMetricPoseErrorSquared{"metric_pose_error_squared"};
 // Actions executed, STOP included (habitat's num_steps).
 inline constexpr ColumnKey<int32_t> kMetricSteps{"metric_steps"};
 // Movement actions executed (every action but STOP) and how many of them kActionSuccess marked.

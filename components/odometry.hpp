@@ -7,5 +7,9 @@
 namespace cow {
 
 inline constexpr ColumnKey<Pose> kEstimatedPose{"estimated_pose"};
+// The intended deltas alone, integrated from the start whatever corrects kEstimatedPose (slam,
+// the true pose): what dead reckoning would believe, kept to show the drift a correction
+// removed.
+inline constexpr ColumnKey<Pose> kDeadReckonedPose{"dead_reckoned_pose"};
 
 }  // namespace cow

@@ -1,11 +1,13 @@
 # What a run writes: episode results (episodes.jsonl), summaries (summary.json, summary.md), the
-# HTML report, episode videos; and cow eval's run itself (evaluation.*), which writes them.
+# HTML report, episode videos and trajectories; and cow eval's run itself (evaluation.*, sweep.* for several), which writes them.
 add_library(cow_io
   episodes.cpp
   evaluation.cpp
   report.cpp
   run_folder.cpp
   summary.cpp
+  sweep.cpp
+  trajectory.cpp
   video.cpp
 )
 target_include_directories(cow_io PUBLIC ${CMAKE_SOURCE_DIR})

@@ -44,6 +44,7 @@ constexpr std::string_view kKeys[] = {"episode_id",
                                       "path_length",
                                       "geodesic_start",
                                       "action_success_rate",
+                                      "ate",
                                       "stopped",
                                       "failure_reason",
                                       "retargets",
@@ -92,6 +93,8 @@ std::string toJsonLine(const EpisodeResult& r) {
   appendFloat(out, r.geodesic_start);
   appendKey(out, "action_success_rate");
   appendFloat(out, r.action_success_rate);
+  appendKey(out, "ate");
+  appendFloat(out, r.ate);
   appendKey(out, "stopped");
   out += r.stopped ? "true" : "false";
   appendKey(out, "failure_reason");
@@ -128,6 +131,7 @@ EpisodeResult parseJsonLine(std::string_view line, const std::string& where) {
   r.path_length = nonNegative(f, "path_length", false);
   r.geodesic_start = nonNegative(f, "geodesic_start", true);
   r.action_success_rate = nonNegative(f, "action_success_rate", false);
+  r.ate = nonNegative(f, "ate", false);
   r.stopped = f.boolean("stopped");
   const std::string reason = f.str("failure_reason");
   const std::optional<FailureReason> known = failureReasonFromString(reason);

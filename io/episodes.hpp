@@ -14,7 +14,7 @@ namespace cow {
 
 // One line of JSON, no newline, keys in this order: episode_id, index, scene, category,
 // success_cow, success_habitat, spl, soft_spl, distance_to_goal, steps, path_length,
-// geodesic_start, action_success_rate, stopped, failure_reason, then the policy's fallback
+// geodesic_start, action_success_rate, ate, stopped, failure_reason, then the policy's fallback
 // counts: retargets, goal_frontiers, map_resets (PolicyFallback). Floats are the shortest decimal
 // that reads back to the same float; infinite distances are null.
 std::string toJsonLine(const EpisodeResult& result);

@@ -24,6 +24,7 @@
 #include "io/episodes.hpp"
 #include "io/report.hpp"
 #include "io/run_folder.hpp"
+#include "io/trajectory.hpp"
 #include "io/video.hpp"
 #include "run/benchmark.hpp"
 #include "run/evaluator.hpp"
@@ -110,6 +111,7 @@ struct PreparedRun {
   std::unique_ptr<ClipStack> feature_clip;
   std::unique_ptr<ClipFeatureSystem> clip_features;
   std::set<int64_t> video_ids;
+  std::set<int64_t> trajectory_ids;
   VideoCodec video_codec = VideoCodec::kH264;
 };
 
@@ -164,6 +166,12 @@ std::unique_ptr<PreparedRun> prepareRun(const EvaluationOptions& options,
     run->clip_features = std::make_unique<ClipFeatureSystem>(
         featureModel(run->loaded, config.localizer, run->feature_clip));
   run->video_ids = videoEpisodes(options, dataset);
+  if (options.trajectories < 0) throw Error("--trajectories", "must be at least 0");
+  if (config.odometry != OdometryMode::kTruePose)
+    for (int64_t i = 0;
+         i < std::min<int64_t>(options.trajectories, static_cast<int64_t>(dataset.episodes.size()));
+         ++i)
+      run->trajectory_ids.insert(i);
   return run;
 }
 
@@ -262,6 +270,7 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
   video_config.headline = headline;
   video_config.encoding.codec = run.video_codec;
   EpisodeVideoRecorder videos(video_config, run.video_ids, world.capacity());
+  TrajectoryRecorder trajectories(run_dir / "trajectories", run.trajectory_ids, world.capacity());
 
   // The writer's results: its own episodes' and, with peers, those the others send (from the
   // thread that receives them).
@@ -278,10 +287,17 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
     ++finished_here;
   };
   EvaluatorObserver observer;
-  observer.started = [&](int32_t slot) { videos.begin(world, slot); };
-  observer.ticked = [&] { videos.record(world); };
+  observer.started = [&](int32_t slot) {
+    videos.begin(world, slot);
+    trajectories.begin(world, slot);
+  };
+  observer.ticked = [&] {
+    videos.record(world);
+    trajectories.record(world);
+  };
   observer.finished = [&](int32_t slot, const EpisodeResult& result) {
     videos.finish(slot, result);
+    trajectories.finish(world, slot, result);
     if (writer)
       record(result);
     else

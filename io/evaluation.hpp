@@ -36,6 +36,9 @@ struct EvaluationOptions {
   int64_t video = 0;      // videos of the first N episodes
   std::string video_ids;  // or of these, comma-separated
   std::string video_codec = "h264";
+  // RUN/trajectories/ for the first N episodes (io/trajectory.hpp), unless odometry is the
+  // true pose (nothing drifts then).
+  int64_t trajectories = 3;
   std::vector<std::string> overrides;  // --set key=value, in order
   std::string furniture_dir = CatalogPaths{}.furniture_dir.string();
   LocalizerConfig clip;  // --clip-weights, --prompts, --precision

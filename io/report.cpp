@@ -17,6 +17,7 @@
 #include "engine/error.hpp"
 #include "io/episodes.hpp"
 #include "io/summary.hpp"
+#include "io/trajectory.hpp"
 #include "io/video.hpp"
 #include "json/json.hpp"
 
@@ -81,6 +82,7 @@ struct Means {
   int64_t episodes = 0;
   double success = 0, success_cow = 0, success_habitat = 0, spl = 0, soft_spl = 0;
   double distance_to_goal = 0, steps = 0, action_success_rate = 0;
+  double ate = 0;
 };
 
 struct CategoryRow {
@@ -103,6 +105,7 @@ struct Run {
   bool has_episodes = false;
   std::vector<EpisodeResult> results;
   std::vector<fs::path> videos;
+  std::vector<EpisodeTrajectory> trajectories;  // trajectories/, by episode index
 };
 
 // The means of summary.json (io/summary.hpp); success null: no episode counted.
@@ -119,6 +122,8 @@ Means parseMeans(const JsonFields& f) {
   m.distance_to_goal = f.num("distance_to_goal");
   m.steps = f.num("steps");
   m.action_success_rate = f.num("action_success_rate");
+  // Summaries written before the trajectory error was recorded have none: 0.
+  m.ate = f.has("ate") ? f.num("ate") : 0.0;
   return m;
 }
 
@@ -198,6 +203,14 @@ Run readRun(const fs::path& dir) {
     for (const fs::directory_entry& e : fs::directory_iterator(videos))
       if (e.is_regular_file() && e.path().extension() == ".mp4") run.videos.push_back(e.path());
   std::sort(run.videos.begin(), run.videos.end());
+  const fs::path trajectories = dir / "trajectories";
+  if (fs::is_directory(trajectories))
+    for (const fs::directory_entry& e : fs::directory_iterator(trajectories))
+      if (e.is_regular_file() && e.path().extension() == ".json")
+        run.trajectories.push_back(parseTrajectory(readFileBytes(e.path()), e.path().string()));
+  std::sort(
+      run.trajectories.begin(), run.trajectories.end(),
+      [](const EpisodeTrajectory& a, const EpisodeTrajectory& b) { return a.index < b.index; });
   return run;
 }
 
@@ -370,6 +383,102 @@ std::string scatter(std::string_view title, const std::vector<Point>& points,
   return s + "</svg>";
 }
 
+// A polyline of points already in the chart's pixels.
+std::string svgPolyline(const std::vector<std::pair<double, double>>& points, const char* cls) {
+  std::string list;
+  for (const auto& [x, y] : points) list += (list.empty() ? "" : " ") + px(x) + "," + px(y);
+  return "<polyline class=\"" + std::string(cls) + "\" points=\"" + list + "\"/>";
+}
+
+// The colour key under a trajectory chart: its series by name, each in its colour.
+std::string pathKey(double x, double y, bool with_truth, const EpisodeTrajectory& t,
+                    bool corrected) {
+  return "<text x=\"" + px(x) + "\" y=\"" + px(y) + "\" class=\"label\">" +
+         (with_truth ? "<tspan class=\"key-true\">true</tspan>, " : "") +
+         "<tspan class=\"key-dead-reckoned\">dead reckoning</tspan>" +
+         (corrected ? ", <tspan class=\"key-corrected\">" + escape(t.odometry) + "</tspan>" : "") +
+         "</text>";
+}
+
+// A top-down plot of an episode's paths, metres, one scale on both axes (+x right, +z down,
+// as the maps are drawn): the truth, dead reckoning, and the corrected estimate unless it is
+// dead reckoning itself.
+std::string pathsPlot(const EpisodeTrajectory& t) {
+  const double size = 330, left = 44, top = 32, width = left + size + 16, height = top + size + 62;
+  const double bottom = top + size;
+  const bool corrected = t.odometry != "dead-reckoning";
+  std::string s =
+      svgOpen(width, height, "Episode " + t.episode_id + ": paths (ATE " + fixed(t.ate, 3) + " m)");
+  if (t.truth.empty()) return s + "</svg>";
+  double lo_x = t.truth[0].x, hi_x = lo_x, lo_z = t.truth[0].y, hi_z = lo_z;
+  for (const auto* path : {&t.truth, &t.estimated, &t.dead_reckoned})
+    for (const Vec2f& p : *path) {
+      lo_x = std::min<double>(lo_x, p.x), hi_x = std::max<double>(hi_x, p.x);
+      lo_z = std::min<double>(lo_z, p.y), hi_z = std::max<double>(hi_z, p.y);
+    }
+  const double span = std::max({hi_x - lo_x, hi_z - lo_z, 0.5}) * 1.08;
+  const double x0 = 0.5 * (lo_x + hi_x) - span / 2, z0 = 0.5 * (lo_z + hi_z) - span / 2;
+  const double scale = size / span, step = niceStep(span, 5);
+  for (double v = std::ceil(x0 / step) * step; v <= x0 + span; v += step) {
+    const double x = left + (v - x0) * scale;
+    s += svgLine(x, top, x, bottom, "grid") + svgText(x, bottom + 14, num(v), "middle", "tick");
+  }
+  for (double v = std::ceil(z0 / step) * step; v <= z0 + span; v += step) {
+    const double y = top + (v - z0) * scale;
+    s += svgLine(left, y, left + size, y, "grid") + svgText(left - 4, y + 4, num(v), "end", "tick");
+  }
+  const auto plotted = [&](const std::vector<Vec2f>& path) {
+    std::vector<std::pair<double, double>> points;
+    for (const Vec2f& p : path)
+      points.emplace_back(left + (p.x - x0) * scale, top + (p.y - z0) * scale);
+    return points;
+  };
+  s += svgPolyline(plotted(t.dead_reckoned), "path-dead-reckoned");
+  if (corrected) s += svgPolyline(plotted(t.estimated), "path-corrected");
+  s += svgPolyline(plotted(t.truth), "path-true");
+  s += svgText(left + size / 2, bottom + 32, "x (m) right, z (m) down", "middle", "axis-label");
+  return s + pathKey(left, bottom + 50, true, t, corrected) + "</svg>";
+}
+
+// The position errors of an episode's estimates over its steps, metres.
+std::string errorPlot(const EpisodeTrajectory& t) {
+  const double left = 50, top = 32, plot_w = 330, plot_h = 200;
+  const double width = left + plot_w + 16, height = top + plot_h + 62, bottom = top + plot_h;
+  const bool corrected = t.odometry != "dead-reckoning";
+  std::vector<double> dead, estimate;
+  double most = 0.05;
+  for (size_t i = 0; i < t.truth.size(); ++i) {
+    dead.push_back(length(t.dead_reckoned[i] - t.truth[i]));
+    estimate.push_back(length(t.estimated[i] - t.truth[i]));
+    most = std::max({most, dead.back(), estimate.back()});
+  }
+  std::string s = svgOpen(width, height, "Episode " + t.episode_id + ": position error");
+  const double step = niceStep(most, 4), top_value = step * std::ceil(most / step);
+  const double steps = std::max(1.0, static_cast<double>(t.truth.size()) - 1);
+  for (double v = 0; v <= top_value + 1e-9; v += step) {
+    const double y = bottom - v / top_value * plot_h;
+    s += svgLine(left, y, left + plot_w, y, "grid") +
+         svgText(left - 4, y + 4, num(v), "end", "tick");
+  }
+  const double step_x = niceStep(steps, 5);
+  for (double v = 0; v <= steps; v += step_x)
+    s += svgText(left + v / steps * plot_w, bottom + 14, num(v), "middle", "tick");
+  const auto plotted = [&](const std::vector<double>& values) {
+    std::vector<std::pair<double, double>> points;
+    for (size_t i = 0; i < values.size(); ++i)
+      points.emplace_back(left + static_cast<double>(i) / steps * plot_w,
+                          bottom - values[i] / top_value * plot_h);
+    return points;
+  };
+  s += svgLine(left, bottom, left + plot_w, bottom, "axis") +
+       svgLine(left, top, left, bottom, "axis");
+  s += svgPolyline(plotted(dead), "path-dead-reckoned");
+  if (corrected) s += svgPolyline(plotted(estimate), "path-corrected");
+  s += svgText(left + plot_w / 2, bottom + 32, "step; distance from the true position (m)",
+               "middle", "axis-label");
+  return s + pathKey(left, bottom + 50, false, t, corrected) + "</svg>";
+}
+
 // ---- HTML sections ----------------------------------------------------------------------------
 
 constexpr const char* kStyle = R"(
@@ -396,6 +505,11 @@ svg .grid{stroke:#e6e9ef}svg .axis{stroke:#5a6474}svg .bar{fill:#2f6db5}svg .bar
 svg .diagonal{stroke:#aab2bf;stroke-dasharray:4 4}svg .point{fill:#d9692b}
 svg .point.s1{fill:#2f6db5}svg .point.s2{fill:#3c9a5f}svg .point.s3{fill:#8a4fb0}
 svg .point.s4{fill:#b8a02a}svg .point.s5{fill:#4d5566}
+svg .path-true{stroke:#3ca028;fill:none;stroke-width:1.2}
+svg .path-dead-reckoned{stroke:#d7282a;fill:none;stroke-width:2}
+svg .path-corrected{stroke:#1e6ec8;fill:none;stroke-width:2}
+svg .key-true{fill:#3ca028}svg .key-dead-reckoned{fill:#d7282a}svg .key-corrected{fill:#1e6ec8}
+img.map{border:1px solid #e1e5ec;border-radius:4px;max-width:100%}
 .videos{display:flex;flex-wrap:wrap;gap:10px}
 .videos a{display:block;text-align:center;font-size:12px}
 .videos img{display:block;width:224px;border:1px solid #d8dde6}
@@ -409,19 +523,19 @@ std::string meansCells(const Means& m) {
 }
 
 // The headline row of summary.md: Episodes, Success, SPL, SoftSPL, DTG, Success CoW, Success
-// Habitat, Steps, Action success.
+// Habitat, Steps, Action success, ATE.
 std::string headlineCells(const Means& m) {
   return "<td>" + std::to_string(m.episodes) + "</td><td>" + percent(m.success) + "</td><td>" +
          percent(m.spl) + "</td><td>" + percent(m.soft_spl) + "</td><td>" +
          fixed(m.distance_to_goal, 2) + "</td><td>" + percent(m.success_cow) + "</td><td>" +
          percent(m.success_habitat) + "</td><td>" + fixed(m.steps, 1) + "</td><td>" +
-         percent(m.action_success_rate) + "</td>";
+         percent(m.action_success_rate) + "</td><td>" + fixed(m.ate, 3) + "</td>";
 }
 
 constexpr const char* kHeadlineHeader =
     "<th>Episodes</th><th>Success (%)</th><th>SPL (%)</th><th>SoftSPL (%)</th><th>DTG (m)</th>"
     "<th>Success CoW (%)</th><th>Success Habitat (%)</th><th>Steps</th>"
-    "<th>Action success (%)</th>";
+    "<th>Action success (%)</th><th>ATE (m)</th>";
 
 std::string comparisonTable(const std::vector<Run>& runs) {
   std::string h =
@@ -664,6 +778,39 @@ std::string failureAnalysis(const Run& r, const fs::path& page_dir) {
   return h;
 }
 
+// How far the agent's belief drifted: the trajectory error over the run's episodes, then for
+// each recorded episode its paths, its errors over the steps and, with slam, its map from the
+// same keyframes without and with correction.
+std::string driftSection(const Run& r) {
+  if (r.trajectories.empty()) return "";
+  std::vector<double> ate;
+  for (const EpisodeResult& e : r.results)
+    if (!e.unreachable()) ate.push_back(e.ate);
+  std::sort(ate.begin(), ate.end());
+  const auto rank = [&](double q) {
+    return ate.empty() ? std::nan("")
+                       : ate[static_cast<size_t>(q * static_cast<double>(ate.size() - 1) + 0.5)];
+  };
+  std::string h = "<h3>Odometry and drift</h3><p class=\"note\">Odometry " +
+                  escape(r.trajectories.front().odometry) +
+                  ". Absolute trajectory error (ATE: the RMSE of the position the agent believed "
+                  "it acted from) over " +
+                  std::to_string(ate.size()) + " episodes: median " + fixedOrDash(median(ate), 3) +
+                  " m, 90th percentile " + fixedOrDash(rank(0.9), 3) + " m, largest " +
+                  fixedOrDash(rank(1.0), 3) + " m.</p>";
+  for (const EpisodeTrajectory& t : r.trajectories) {
+    h += "<div class=\"charts\">" + pathsPlot(t) + errorPlot(t) + "</div>";
+    const fs::path map = trajectoryMapPath(r.dir / "trajectories", t.index);
+    if (fs::is_regular_file(map))
+      h += "<p class=\"note\">Episode " + escape(t.episode_id) +
+           ": the map made from its keyframes at their dead-reckoned poses (left) and at their "
+           "corrected ones (right), the true path in green.</p><img class=\"map\" alt=\"" +
+           escape(map.filename().string()) + "\" src=\"data:image/png;base64," +
+           base64(readFileBytes(map)) + "\">";
+  }
+  return h;
+}
+
 std::string runSection(const Run& r, const fs::path& page_dir) {
   std::string h = "<section class=\"run\"><h2>" + escape(r.name) + "</h2>";
   h += "<h3>Configuration</h3>" + configTable(r);
@@ -718,6 +865,7 @@ std::string runSection(const Run& r, const fs::path& page_dir) {
   const double step = niceStep(max_count, 5);
   h += horizontalBars("Outcomes", bars, step * std::ceil(max_count / step), "episodes") + "</div>";
   h += failureAnalysis(r, page_dir);
+  h += driftSection(r);
 
   if (!r.videos.empty()) {
     h += "<h3>Videos</h3><div class=\"videos\">";

@@ -20,7 +20,7 @@ struct Accumulator {
   int64_t episodes = 0;
   int64_t distance_episodes = 0;
   double success = 0, success_cow = 0, success_habitat = 0, spl = 0, soft_spl = 0;
-  double distance = 0, steps = 0, action_success = 0;
+  double distance = 0, steps = 0, action_success = 0, ate = 0;
 
   void add(const EpisodeResult& r, SuccessDefinition headline) {
     ++episodes;
@@ -36,6 +36,7 @@ struct Accumulator {
     }
     steps += r.steps;
     action_success += r.action_success_rate;
+    ate += r.ate;
   }
 
   MetricMeans means() const {
@@ -53,6 +54,7 @@ struct Accumulator {
         distance_episodes > 0 ? distance / static_cast<double>(distance_episodes) : 0.0;
     m.steps = steps / n;
     m.action_success_rate = action_success / n;
+    m.ate = ate / n;
     return m;
   }
 };
@@ -69,6 +71,7 @@ Json meansJson(const MetricMeans& m) {
   j["distance_episodes"] = m.distance_episodes;
   j["steps"] = m.steps;
   j["action_success_rate"] = m.action_success_rate;
+  j["ate"] = m.ate;
   return j;
 }
 
@@ -146,6 +149,7 @@ Summary summarize(std::span<const EpisodeResult> results, SuccessDefinition head
       cb.soft_spl += cs.means.soft_spl;
       cb.steps += cs.means.steps;
       cb.action_success_rate += cs.means.action_success_rate;
+      cb.ate += cs.means.ate;
       if (cs.means.distance_episodes > 0) {
         ++with_distance;
         cb.distance_to_goal += cs.means.distance_to_goal;
@@ -162,6 +166,7 @@ Summary summarize(std::span<const EpisodeResult> results, SuccessDefinition head
     cb.soft_spl /= n;
     cb.steps /= n;
     cb.action_success_rate /= n;
+    cb.ate /= n;
   }
   if (with_distance > 0) cb.distance_to_goal /= static_cast<double>(with_distance);
   cb.episodes = s.overall.episodes;
@@ -216,13 +221,14 @@ std::string summaryMarkdown(const Summary& s) {
 
   md +=
       "| Mean | Episodes | Success (%) | SPL (%) | SoftSPL (%) | DTG (m) | Success CoW (%) "
-      "| Success Habitat (%) | Steps | Action success (%) |\n";
-  md += "|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|\n";
+      "| Success Habitat (%) | Steps | Action success (%) | ATE (m) |\n";
+  md += "|---|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|\n";
   auto headline_row = [&](const std::string& label, const MetricMeans& m) {
     md += "| " + label + " | " + std::to_string(m.episodes) + " | " + percent(m.success) + " | " +
           percent(m.spl) + " | " + percent(m.soft_spl) + " | " + fixed(m.distance_to_goal, 2) +
           " | " + percent(m.success_cow) + " | " + percent(m.success_habitat) + " | " +
-          fixed(m.steps, 1) + " | " + percent(m.action_success_rate) + " |\n";
+          fixed(m.steps, 1) + " | " + percent(m.action_success_rate) + " | " + fixed(m.ate, 3) +
+          " |\n";
   };
   headline_row("overall", s.overall);
   headline_row("class-balanced", s.class_balanced);

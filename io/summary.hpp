@@ -30,6 +30,7 @@ struct MetricMeans {
   int64_t distance_episodes = 0;
   double steps = 0;
   double action_success_rate = 0;
+  double ate = 0;  // the mean of the episodes' absolute trajectory errors, metres
 };
 
 struct CategorySummary {
@@ -66,13 +67,13 @@ Summary summarize(std::span<const EpisodeResult> results, SuccessDefinition head
 // summary.json: {"headline_success", "episodes", "unreachable", "overall", "class_balanced",
 // "categories": [{"category", "unreachable", <means>}...], "failures": {"success": n, "step_limit":
 // n...}}, means as {"episodes", "success", "success_cow", "success_habitat", "spl", "soft_spl",
-// "distance_to_goal", "distance_episodes", "steps", "action_success_rate"}; fractions in 0..1,
-// metres, shortest round-trip doubles; a category's means are null when it has no episode. An
+// "distance_to_goal", "distance_episodes", "steps", "action_success_rate", "ate"}; fractions in
+// 0..1, metres, shortest round-trip doubles; a category's means are null when it has no episode. An
 // interrupted run's has "interrupted": true and "planned": <episodes it was to finish> too.
 std::string summaryJson(const Summary& summary);
 // summary.md: a headline table (overall and class-balanced rows), a per-category table and the
 // failure counts. Success, SPL, SoftSPL and action success in percent with one decimal;
-// distance to goal in metres with two; steps with one.
+// distance to goal in metres with two; steps with one; ATE (headline table) in metres with three.
 std::string summaryMarkdown(const Summary& summary);
 
 // The number formats of summary.md, for every other view of the same numbers (the HTML report):

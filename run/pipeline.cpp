@@ -81,7 +81,8 @@ Pipeline makeAgentPipeline(const TickInputs& in) {
           }
           return activeSlots(c.table);
         });
-  p.add("odometry", "reads executed action, action failed; writes estimated pose",
+  p.add("odometry",
+        "reads executed action, action failed; writes estimated pose, dead-reckoned pose",
         [in](const StepContext& c) {
           odometrySystem(in.setup.config, c.table);
           return activeSlots(c.table);
@@ -101,7 +102,8 @@ Pipeline makeAgentPipeline(const TickInputs& in) {
   // Corrects the dead-reckoned estimate from the frame before mapping folds the frame in.
   if (in.slam != nullptr)
     p.add("slam",
-          "reads depth, saliency, estimated pose, reset request; writes estimated pose, map",
+          "reads depth, saliency, estimated and dead-reckoned pose, reset request; writes "
+          "estimated pose, map",
           [in](const StepContext& c) {
             in.slam->run(c.table);
             return activeSlots(c.table);

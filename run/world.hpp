@@ -89,6 +89,8 @@ class NavigationWorld {
   int32_t capacity() const { return table_.capacity(); }
   Table& table() { return table_; }
   const Table& table() const { return table_; }
+  // The drift correction (odometry=slam), else nullptr.
+  const SlamSystem* slam() const { return slam_.get(); }
   // The two halves' steps, timed (simulation first, then the agents), and a fresh start.
   std::vector<StepTiming> timings() const;
   void resetTimings();

@@ -51,7 +51,9 @@ struct MatchConfig {
   // The guess's standard deviation when match() is given none: its prior's weight.
   double prior_sigma_m = 0.15, prior_sigma_rad = 0.1;
   int32_t min_inliers = 20;  // fewer matched points: the match is not trusted
-  double max_rms_m = 0.06;   // the inliers' RMS distance above this: not trusted
+  // The inliers' RMS distance above this: not trusted. A right match of a noiseless frame is
+  // off by millimetres; wrong minima among clutter leave 3 to 5 cm.
+  double max_rms_m = 0.025;
 };
 
 struct MatchResult {

@@ -8,6 +8,7 @@
 #include "components/actuation.hpp"
 #include "components/episode.hpp"
 #include "components/observation.hpp"
+#include "components/odometry.hpp"
 #include "components/pose.hpp"
 #include "engine/error.hpp"
 
@@ -77,6 +78,7 @@ EpisodeResult evaluateEpisode(const EpisodeMeasurements& m, SuccessDefinition he
   r.distance_to_goal = noNan(m.geodesic_end_m);
   r.stopped = m.stopped;
   r.fallbacks = m.fallbacks;
+  r.ate = m.steps > 0 ? std::sqrt(m.pose_error_squared_m2 / static_cast<float>(m.steps)) : 0.0f;
   r.action_success_rate =
       m.moves > 0 ? static_cast<float>(m.moves_succeeded) / static_cast<float>(m.moves) : 1.0f;
   if (m.invalid_start) {
@@ -109,6 +111,7 @@ EpisodeResult evaluateEpisode(const EpisodeMeasurements& m, SuccessDefinition he
 void addMetricsColumns(Table& table) {
   table.add(kMetricPathLength);
   table.add(kMetricPreviousPosition);
+  table.add(kMetricPoseErrorSquared);
   table.add(kMetricSteps);
   table.add(kMetricMoves);
   table.add(kMetricMovesSucceeded);
@@ -123,6 +126,7 @@ void resetEpisodeMetrics(Table& table, int32_t slot, float geodesic_start_m) {
   COW_ASSERT(slot >= 0 && slot < table.capacity());
   table.get(kMetricPathLength)[s] = 0.0f;
   table.get(kMetricPreviousPosition)[s] = table.get(kTruePose)[s].position;
+  table.get(kMetricPoseErrorSquared)[s] = 0.0f;
   table.get(kMetricSteps)[s] = 0;
   table.get(kMetricMoves)[s] = 0;
   table.get(kMetricMovesSucceeded)[s] = 0;
@@ -141,6 +145,12 @@ int64_t metricsSystem(int32_t max_steps, Table& table) {
   const std::span<const Pose> pose = std::as_const(table).get(kTruePose);
   const std::span<float> path = table.get(kMetricPathLength);
   const std::span<Vec3f> previous = table.get(kMetricPreviousPosition);
+  // The estimate the action was chosen from: act has moved the truth, odometry not yet the
+  // estimate, so it pairs with the previous true position.
+  const std::span<const Pose> estimate = table.has(kEstimatedPose.name)
+                                             ? std::span<const Pose>(table.get(kEstimatedPose))
+                                             : std::span<const Pose>();
+  const std::span<float> pose_error = table.get(kMetricPoseErrorSquared);
   const std::span<int32_t> steps = table.get(kMetricSteps);
   const std::span<int32_t> moves = table.get(kMetricMoves);
   const std::span<int32_t> moves_succeeded = table.get(kMetricMovesSucceeded);
@@ -157,6 +167,11 @@ int64_t metricsSystem(int32_t max_steps, Table& table) {
     if (!stop) {
       ++moves[s];
       moves_succeeded[s] += action_success[s] != 0 ? 1 : 0;
+    }
+    if (!estimate.empty()) {
+      const float dx = estimate[s].position.x - previous[s].x;
+      const float dz = estimate[s].position.z - previous[s].z;
+      pose_error[s] += dx * dx + dz * dz;
     }
     path[s] += length(pose[s].position - previous[s]);
     previous[s] = pose[s].position;
@@ -216,6 +231,7 @@ EpisodeMeasurements measurementsFromSlot(const Table& table, int32_t slot) {
   m.moves = table.get(kMetricMoves)[s];
   m.moves_succeeded = table.get(kMetricMovesSucceeded)[s];
   m.path_length_m = table.get(kMetricPathLength)[s];
+  m.pose_error_squared_m2 = table.get(kMetricPoseErrorSquared)[s];
   m.geodesic_start_m = table.get(kMetricStartGeodesic)[s];
   const std::span<const int32_t> fallbacks = table.slot(kMetricFallbacks, slot);
   std::copy(fallbacks.begin(), fallbacks.end(), m.fallbacks.begin());

@@ -85,6 +85,7 @@ struct EpisodeMeasurements {
   int32_t moves = 0;                           // actions other than STOP
   int32_t moves_succeeded = 0;                 // of those, the ones kActionSuccess marked
   float path_length_m = 0;                     // p
+  float pose_error_squared_m2 = 0;             // kMetricPoseErrorSquared
   float geodesic_start_m = kInfiniteDistance;  // l = d_0, to the nearest view point
   float geodesic_end_m = kInfiniteDistance;    // d_T, from the final position
   float goal_distance_m = kInfiniteDistance;   // final position to the nearest goal instance
@@ -108,6 +109,9 @@ struct EpisodeResult {
   float path_length = 0;          // metres
   float geodesic_start = 0;       // l, metres; +inf (null in JSON) when unreachable
   float action_success_rate = 1;  // moves_succeeded / moves; 1 with no moves (none failed)
+  // Absolute trajectory error: the RMSE, over the steps, of the horizontal position the agent
+  // believed it acted from against its true one, metres (0 with odometry=true-pose).
+  float ate = 0;
   bool stopped = false;
   FailureReason failure_reason = FailureReason::kNone;
   PolicyFallbackCounts fallbacks{};  // how often the policy fell back, by PolicyFallback
@@ -133,8 +137,10 @@ void resetEpisodeMetrics(Table& table, int32_t slot, float geodesic_start_m);
 // Once per tick after act, for every active slot still running whose kAction is an action (not
 // kNoAction, a new episode's first tick): steps += 1; for an action other
 // than STOP moves += 1 and moves_succeeded += kActionSuccess; path length += |true position -
-// previous|; then the episode ends (kMetricEpisodeEnd) by STOP, or by the step limit when steps
-// reaches max_steps. Reads kActive (absent: every slot), kAction, kActionSuccess, kTruePose.
+// previous|, and the squared horizontal distance from kEstimatedPose (when the table has it) to
+// that previous position, the instant the action was chosen at; then the episode ends
+// (kMetricEpisodeEnd) by STOP, or by the step limit when steps reaches max_steps. Reads kActive
+// (absent: every slot), kAction, kActionSuccess, kTruePose, kEstimatedPose.
 // Allocation-free. Returns the slots processed.
 int64_t metricsSystem(int32_t max_steps, Table& table);
 // The slot's accumulators as measurements (stopped, steps, moves, path length, start geodesic);

@@ -58,6 +58,7 @@ void checkSlamConfig(const SlamConfig& config) {
       !(config.odometry_sigma_per_m >= 0) || !(config.odometry_sigma_per_rad >= 0) ||
       !(config.odometry_sigma_rad_per_m >= 0))
     fail("odometry standard deviations must be positive");
+  if (!(config.match_gate_chi2 > 0)) fail("the match gate must be positive");
 }
 
 struct SlamSystem::Slot {
@@ -65,6 +66,7 @@ struct SlamSystem::Slot {
   slam::ScanMatcher matcher;
   std::vector<ScanColumn> scans;    // [keyframes, columns]
   std::vector<slam::Pose2> fused;   // the pose each keyframe's scan is in the map at
+  std::vector<Pose> dead_reckoned;  // kDeadReckonedPose when each keyframe was taken
   slam::ScanPoints current;         // this frame's obstacle points, in its own frame
   std::vector<float> run_x, run_y;  // one keyframe's obstacle points, in the map's frame
   slam::Pose2 anchor;               // the estimate as written at the last keyframe
@@ -96,6 +98,7 @@ void SlamSystem::start(int32_t slot) {
   st.graph.clear();
   st.scans.clear();
   st.fused.clear();
+  st.dead_reckoned.clear();
   st.map_first = 0;
   st.last_loop = std::numeric_limits<int32_t>::min() / 2;
   st.last_rebuild = 0;
@@ -105,6 +108,22 @@ void SlamSystem::start(int32_t slot) {
 
 const SlamStats& SlamSystem::stats(int32_t slot) const {
   return slots_[static_cast<size_t>(slot)]->stats;
+}
+
+void SlamSystem::fuseKeyframes(int32_t slot, KeyframePoses poses, Table& maps,
+                               int32_t map_slot) const {
+  const Slot& st = *slots_[static_cast<size_t>(slot)];
+  const auto columns = static_cast<size_t>(slopes_.size());
+  resetSlotMap(maps, map_slot);
+  for (int32_t k = st.map_first; k < st.count(); ++k) {
+    const Pose& at = st.dead_reckoned[static_cast<size_t>(k)];
+    const Pose pose =
+        poses == KeyframePoses::kCorrected ? fromPose2(st.graph.pose(k), at.position.y) : at;
+    fuseScan(
+        camera_, mapping_,
+        std::span<const ScanColumn>(st.scans.data() + static_cast<size_t>(k) * columns, columns),
+        pose, maps, map_slot);
+  }
 }
 
 void SlamSystem::run(Table& table) {
@@ -117,6 +136,7 @@ void SlamSystem::run(Table& table) {
   const float* saliency = table.has(kSaliency.name) ? table.get(kSaliency).data() : nullptr;
   const int32_t* reset_requests = table.get(kMapResetRequest).data();
   Pose* estimates = table.get(kEstimatedPose).data();
+  const Pose* dead_reckoned_poses = table.get(kDeadReckonedPose).data();
   const double keyframe_rad = radians(config_.keyframe_deg);
   const double loop_turn_rad = radians(config_.loop_turn_deg);
   // Half a cell at the map's edge of view (5 m): a keyframe moved less is where it was.
@@ -206,11 +226,16 @@ void SlamSystem::run(Table& table) {
       const slam::MatchResult local = st.matcher.match(st.current, guess, sigma_m, sigma_rad);
       const slam::Pose2 previous = st.graph.pose(k - 1);
       const slam::Pose2 dead_reckoned = slam::compose(previous, motion);
-      corrected = local.trusted && significant(slam::between(dead_reckoned, local.pose));
+      // A trusted match is used only when its shift of the guess is plausible under the prior.
+      const slam::Pose2 shift = slam::between(dead_reckoned, local.pose);
+      const double innovation = (shift.x * shift.x + shift.y * shift.y) / (sigma_m * sigma_m) +
+                                shift.theta * shift.theta / (sigma_rad * sigma_rad);
+      const bool plausible = local.trusted && innovation <= config_.match_gate_chi2;
+      corrected = plausible && significant(shift);
       pose = corrected ? local.pose : dead_reckoned;
       st.graph.addNode(pose);
       st.graph.addEdge({k - 1, k, motion, odometry_information});
-      if (local.trusted) {
+      if (plausible) {
         st.graph.addEdge({k - 1, k, slam::between(previous, local.pose), local.information});
         ++st.stats.trusted_matches;
       }
@@ -253,6 +278,7 @@ void SlamSystem::run(Table& table) {
       st.graph.addNode(guess);
     }
     st.fused.push_back(pose);
+    st.dead_reckoned.push_back(dead_reckoned_poses[slot]);
     ++st.stats.keyframes;
 
     if (corrected) estimate = fromPose2(pose, estimate.position.y);

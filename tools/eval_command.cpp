@@ -7,6 +7,7 @@
 
 #include "engine/error.hpp"
 #include "io/evaluation.hpp"
+#include "io/sweep.hpp"
 #include "tools/commands.hpp"
 #include "tools/common.hpp"
 #ifdef COW_HAVE_MPI
@@ -18,6 +19,7 @@ namespace {
 
 struct EvalOptions {
   EvaluationOptions run;
+  std::vector<std::string> sweeps;  // --sweep KEY=V1,V2,...
   CatalogOptions catalog;
 };
 
@@ -40,6 +42,13 @@ void run(EvalOptions& options) {
   const InterruptGuard interrupt;
   EvaluationHooks hooks;
   hooks.interrupted = [&interrupt] { return interrupt.signal(); };
+  if (!options.sweeps.empty()) {
+    if (startedAsRanks())
+      throw Error("--sweep", "runs in one process: under mpirun, run one cow eval per combination");
+    const int signal = runSweep(options.run, parseSweepAxes(options.sweeps), hooks);
+    if (signal != 0) throw Interrupted{signal};
+    return;
+  }
   EvaluationOutcome outcome;
   if (startedAsRanks()) {
 #ifdef COW_HAVE_MPI
@@ -97,6 +106,13 @@ void registerEvalCommand(CLI::App& app) {
                   "Write videos of these episodes (the dataset's episode_id, comma-separated)");
   cmd->add_option("--video-codec", options->video_codec,
                   "h264 (plays in browsers) or mpeg4 (faster to encode)")
+      ->capture_default_str();
+  cmd->add_option("--sweep", shared->sweeps,
+                  "KEY=V1,V2,...: a run per value (several --sweep: per combination) in "
+                  "OUT/KEY=VALUE,.../, compared in OUT/report.html and OUT/sweep.md");
+  cmd->add_option("--trajectories", options->trajectories,
+                  "Write RUN/trajectories/ (true, estimated and dead-reckoned paths; with "
+                  "odometry=slam the map with and without correction) for the first N episodes")
       ->capture_default_str();
   cmd->add_option("--set", options->overrides, "Config override key=value (repeatable)");
   addCatalogOptions(*cmd, shared->catalog);

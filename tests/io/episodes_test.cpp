@@ -35,6 +35,7 @@ EpisodeResult sampleResult() {
   r.path_length = 6.0f;
   r.geodesic_start = 3.0f;
   r.action_success_rate = 0.75f;
+  r.ate = 0.125f;
   r.stopped = true;
   r.failure_reason = FailureReason::kNone;
   r.fallbacks = {2, 1, 0};
@@ -49,7 +50,7 @@ TEST(EpisodesJsonLine, FixedKeyOrderAndShortestFloats) {
       "\\\"42\\\"\",\"index\":42,\"scene\":\"robothor-like/val/0003\",\"category\":\"AlarmClock\","
       "\"success_cow\":true,\"success_habitat\":false,\"spl\":0.5,\"soft_spl\":0.1,"
       "\"distance_to_goal\":1.25,\"steps\":37,\"path_length\":6,\"geodesic_start\":3,"
-      "\"action_success_rate\":0.75,\"stopped\":true,\"failure_reason\":\"\","
+      "\"action_success_rate\":0.75,\"ate\":0.125,\"stopped\":true,\"failure_reason\":\"\","
       "\"retargets\":2,\"goal_frontiers\":1,\"map_resets\":0}");
 }
 
@@ -83,6 +84,7 @@ TEST(EpisodesJsonLine, FloatsReadBackBitExact) {
     r.spl = unit(rng);
     r.soft_spl = unit(rng);
     r.action_success_rate = unit(rng);
+    r.ate = metres(rng) * 1e-2f;
     r.distance_to_goal = metres(rng);
     r.path_length = metres(rng) * 1e3f;
     r.geodesic_start = metres(rng) * 1e-6f;
@@ -91,6 +93,7 @@ TEST(EpisodesJsonLine, FloatsReadBackBitExact) {
     ASSERT_EQ(std::bit_cast<uint32_t>(back.soft_spl), std::bit_cast<uint32_t>(r.soft_spl));
     ASSERT_EQ(std::bit_cast<uint32_t>(back.action_success_rate),
               std::bit_cast<uint32_t>(r.action_success_rate));
+    ASSERT_EQ(std::bit_cast<uint32_t>(back.ate), std::bit_cast<uint32_t>(r.ate));
     ASSERT_EQ(std::bit_cast<uint32_t>(back.distance_to_goal),
               std::bit_cast<uint32_t>(r.distance_to_goal));
     ASSERT_EQ(std::bit_cast<uint32_t>(back.path_length), std::bit_cast<uint32_t>(r.path_length));
@@ -101,7 +104,7 @@ TEST(EpisodesJsonLine, FloatsReadBackBitExact) {
 
 TEST(EpisodesJsonLine, AcceptsAnyKeyOrderAndIntegersForFloats) {
   const EpisodeResult r = parseJsonLine(
-      "{\"failure_reason\":\"step_limit\",\"stopped\":false,\"action_success_rate\":1,"
+      "{\"failure_reason\":\"step_limit\",\"stopped\":false,\"action_success_rate\":1,\"ate\":0,"
       "\"geodesic_start\":2.5,\"path_length\":10,\"steps\":500,\"distance_to_goal\":2e0,"
       "\"soft_spl\":0.2,\"spl\":0,\"success_habitat\":false,\"success_cow\":false,"
       "\"category\":\"bed\",\"scene\":\"h\",\"index\":3,\"episode_id\":\"3\","

@@ -34,6 +34,7 @@ EpisodeResult make(int64_t id, const std::string& category, bool cow, bool habit
   r.path_length = 4;
   r.geodesic_start = 2;
   r.action_success_rate = asr;
+  r.ate = 0.002f * static_cast<float>(steps);  // 2 mm of drift a step
   r.stopped = reason != FailureReason::kStepLimit;
   r.failure_reason = reason;
   return r;
@@ -49,9 +50,9 @@ EpisodeResult make(int64_t id, const std::string& category, bool cow, bool habit
 // Per category: chair success 2/3, SPL 0.5, SoftSPL 1.75/3, DTG 0.7, steps 30, asr 0.75;
 //               bed success 0, SPL 0, SoftSPL 0.15, DTG 1.9, steps 100, asr 0.25.
 // Overall (4 episodes): success 0.5, habitat 0.25, SPL 0.375, SoftSPL 1.9/4 = 0.475,
-//   DTG 4.0/4 = 1.0, steps 47.5, asr 0.625.
+//   DTG 4.0/4 = 1.0, steps 47.5, asr 0.625, ATE (2 mm a step) 0.38/4 = 0.095.
 // Class-balanced (2 categories): success 1/3, habitat 1/6, SPL 0.25,
-//   SoftSPL (1.75/3 + 0.15)/2 = 0.366667, DTG 1.3, steps 65, asr 0.5.
+//   SoftSPL (1.75/3 + 0.15)/2 = 0.366667, DTG 1.3, steps 65, asr 0.5, ATE (0.06 + 0.2)/2 = 0.13.
 std::vector<EpisodeResult> handSet() {
   return {
       make(1, "chair", true, true, 0.5f, 0.5f, 0.6f, 10, 1.0f, FailureReason::kNone),
@@ -82,6 +83,7 @@ TEST(MetricsSummary, OverallAndPerCategoryMeans) {
   EXPECT_EQ(s.overall.distance_episodes, 4);
   EXPECT_DOUBLE_EQ(s.overall.steps, 47.5);
   EXPECT_DOUBLE_EQ(s.overall.action_success_rate, 0.625);
+  EXPECT_NEAR(s.overall.ate, 0.095, 1e-7);  // the unreachable episodes' 1 m is not counted
 
   // The benchmark's order; "table" had no episode and is left out.
   ASSERT_EQ(s.categories.size(), 3u);
@@ -97,6 +99,7 @@ TEST(MetricsSummary, OverallAndPerCategoryMeans) {
   EXPECT_NEAR(chair.distance_to_goal, 0.7, 1e-7);
   EXPECT_DOUBLE_EQ(chair.steps, 30.0);
   EXPECT_DOUBLE_EQ(chair.action_success_rate, 0.75);
+  EXPECT_NEAR(chair.ate, 0.06, 1e-7);
   EXPECT_EQ(s.categories[1].means.episodes, 1);
   EXPECT_EQ(s.categories[1].unreachable, 1);
   EXPECT_NEAR(s.categories[1].means.soft_spl, 0.15, 1e-7);
@@ -122,6 +125,7 @@ TEST(MetricsSummary, ClassBalancedDiffersFromOverallOnAnUnbalancedSet) {
   EXPECT_NEAR(cb.distance_to_goal, 1.3, 1e-7);
   EXPECT_DOUBLE_EQ(cb.steps, 65.0);
   EXPECT_DOUBLE_EQ(cb.action_success_rate, 0.5);
+  EXPECT_NEAR(cb.ate, 0.13, 1e-7);
   EXPECT_GT(std::abs(cb.success - s.overall.success), 0.1);
   EXPECT_GT(std::abs(cb.spl - s.overall.spl), 0.1);
 }
@@ -194,12 +198,13 @@ TEST(MetricsSummary, MarkdownTables) {
   const auto results = handSet();
   const std::string md = summaryMarkdown(summarize(results, SuccessDefinition::kCow, kOrder));
   // Columns: Episodes | Success | SPL | SoftSPL | DTG | Success CoW | Success Habitat | Steps |
-  // Action success, percentages to one decimal, metres to two (values from handSet()).
-  EXPECT_TRUE(
-      hasLine(md, "| overall | 4 | 50.0 | 37.5 | 47.5 | 1.00 | 50.0 | 25.0 | 47.5 | 62.5 |"))
+  // Action success | ATE, percentages to one decimal, metres to two (ATE three; values from
+  // handSet()).
+  EXPECT_TRUE(hasLine(
+      md, "| overall | 4 | 50.0 | 37.5 | 47.5 | 1.00 | 50.0 | 25.0 | 47.5 | 62.5 | 0.095 |"))
       << md;
-  EXPECT_TRUE(
-      hasLine(md, "| class-balanced | 4 | 33.3 | 25.0 | 36.7 | 1.30 | 33.3 | 16.7 | 65.0 | 50.0 |"))
+  EXPECT_TRUE(hasLine(
+      md, "| class-balanced | 4 | 33.3 | 25.0 | 36.7 | 1.30 | 33.3 | 16.7 | 65.0 | 50.0 | 0.130 |"))
       << md;
   // Per category: Episodes | Success | SPL | SoftSPL | DTG | Steps | Action success | Unreachable.
   EXPECT_TRUE(hasLine(md, "| chair | 3 | 66.7 | 50.0 | 58.3 | 0.70 | 30.0 | 75.0 | 0 |")) << md;

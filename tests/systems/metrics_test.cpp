@@ -15,6 +15,7 @@
 #include "components/episode.hpp"
 #include "components/metrics.hpp"
 #include "components/observation.hpp"
+#include "components/odometry.hpp"
 #include "components/pose.hpp"
 #include "engine/error.hpp"
 #include "tests/support/test_support.hpp"
@@ -276,6 +277,31 @@ TEST_F(MetricsSystemTest, AccumulatesAnEpisodeUntilStop) {
   EXPECT_EQ(m.steps, 1);
   EXPECT_FLOAT_EQ(m.path_length_m, 0.25f);
   EXPECT_EQ(m.geodesic_start_m, 2.0f);
+}
+
+// The estimate the agent acted from against the truth of that instant: an estimate that falls
+// 0.1 m further behind along X with each step (the truth walks, the belief stays), so the
+// errors at the three decision instants are 0, 0.1 and 0.2 m: ATE = sqrt(0.05 / 3).
+TEST_F(MetricsSystemTest, TrajectoryErrorOfTheEstimateActedFrom) {
+  table.add(kEstimatedPose);
+  table.get(kActive)[0] = 1;
+  table.get(kTruePose)[0].position = {1, 0.5f, 2};
+  table.get(kEstimatedPose)[0].position = {1, 0, 2};  // height is not counted
+  resetEpisodeMetrics(table, 0, 1.0f);
+  for (int i = 0; i < 3; ++i) {
+    act(0, Action::kMoveForward, true, {0.1f, 0, 0});
+    metricsSystem(500, table);
+  }
+  const EpisodeMeasurements m = measurementsFromSlot(table, 0);
+  EXPECT_NEAR(m.pose_error_squared_m2, 0.05f, 1e-6f);
+  EXPECT_NEAR(evaluateEpisode(m, SuccessDefinition::kCow).ate, std::sqrt(0.05 / 3), 1e-6);
+  // Reset for the next episode: no error carried over; none at all while the estimate holds.
+  resetEpisodeMetrics(table, 0, 1.0f);
+  table.get(kEstimatedPose)[0].position = table.get(kTruePose)[0].position;
+  act(0, Action::kTurnLeft, true);
+  metricsSystem(500, table);
+  EXPECT_EQ(measurementsFromSlot(table, 0).pose_error_squared_m2, 0.0f);
+  EXPECT_EQ(evaluateEpisode(measurementsFromSlot(table, 0), SuccessDefinition::kCow).ate, 0.0f);
 }
 
 TEST_F(MetricsSystemTest, StepLimitAndInactiveSlots) {

@@ -68,6 +68,8 @@ TEST(Odometry, SquarePathSumsTheIntendedDeltas) {
   EXPECT_NEAR(o.estimate(0).position.z, start.position.z, 1e-5f);
   EXPECT_EQ(o.estimate(0).position.y, start.position.y);
   EXPECT_NEAR(wrapYaw(o.estimate(0).yaw - start.yaw), 0.0f, 1e-5f);
+  // Uncorrected, the dead-reckoned pose is the estimate.
+  EXPECT_EQ(std::memcmp(&o.table.slot(kDeadReckonedPose, 0)[0], &o.estimate(0), sizeof(Pose)), 0);
 }
 
 TEST(Odometry, FailedStopAndNoActionDoNotMoveTheEstimate) {
@@ -106,6 +108,10 @@ TEST(Odometry, TruePoseModeCopiesTheTruthOfActiveSlots) {
   o.step(0, Action::kTurnLeft);
   EXPECT_EQ(std::memcmp(&o.estimate(0), &truth, sizeof(Pose)), 0);
   EXPECT_EQ(std::memcmp(&o.estimate(1), &start, sizeof(Pose)), 0) << "inactive: untouched";
+  // What dead reckoning would believe is still integrated from the start, for the drift plots.
+  const Pose& believed = o.table.slot(kDeadReckonedPose, 0)[0];
+  EXPECT_NEAR(believed.yaw, start.yaw + kPi / 6, 1e-6f);
+  EXPECT_EQ(believed.position.x, start.position.x);
 }
 
 TEST(Odometry, InactiveSlotsAndResetWrap) {

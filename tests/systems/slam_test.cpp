@@ -85,6 +85,8 @@ struct Drift {
 struct Drive {
   std::vector<std::vector<Pose>> truth, estimate, dead_reckoning;  // [slot][step]
   std::vector<std::vector<uint8_t>> maps;                          // [slot] final occupancy
+  // [slot] occupancy of the keyframes fused again at their corrected and dead-reckoned poses
+  std::vector<std::vector<uint8_t>> corrected_maps, uncorrected_maps;
   std::vector<SlamStats> stats;
 };
 
@@ -99,6 +101,7 @@ Drive drive(const std::vector<Drift>& drifts, int32_t threads) {
   addRenderColumns(camera, table);
   table.add(kTruePose);
   table.add(kEstimatedPose);
+  table.add(kDeadReckonedPose);
   table.add(kActive);
   addMapColumns(table, mapping.grid);
   SlamSystem slam(SlamConfig{}, camera, mapping, capacity);
@@ -107,11 +110,11 @@ Drive drive(const std::vector<Drift>& drifts, int32_t threads) {
   run.truth.resize(drifts.size());
   run.estimate.resize(drifts.size());
   run.dead_reckoning.resize(drifts.size());
-  std::vector<Pose> dead(drifts.size(), kStart);
   for (int32_t s = 0; s < capacity; ++s) {
     table.get(kActive)[s] = 1;
     table.get(kTruePose)[s] = kStart;
     table.get(kEstimatedPose)[s] = kStart;
+    table.get(kDeadReckonedPose)[s] = kStart;
     resetMap(table, s, kStart, mapping.grid);
     slam.start(s);
   }
@@ -122,7 +125,7 @@ Drive drive(const std::vector<Drift>& drifts, int32_t threads) {
     for (int32_t s = 0; s < capacity; ++s) {
       run.truth[static_cast<size_t>(s)].push_back(table.get(kTruePose)[s]);
       run.estimate[static_cast<size_t>(s)].push_back(table.get(kEstimatedPose)[s]);
-      run.dead_reckoning[static_cast<size_t>(s)].push_back(dead[static_cast<size_t>(s)]);
+      run.dead_reckoning[static_cast<size_t>(s)].push_back(table.get(kDeadReckonedPose)[s]);
     }
   };
   observe();
@@ -133,7 +136,8 @@ Drive drive(const std::vector<Drift>& drifts, int32_t threads) {
       truth = applied(truth, a, d.stretch, d.bias);
       Pose& estimate = table.get(kEstimatedPose)[s];
       estimate = applied(estimate, a);
-      dead[static_cast<size_t>(s)] = applied(dead[static_cast<size_t>(s)], a);
+      Pose& dead = table.get(kDeadReckonedPose)[s];
+      dead = applied(dead, a);
     }
     observe();
   }
@@ -141,6 +145,15 @@ Drive drive(const std::vector<Drift>& drifts, int32_t threads) {
     const auto map = table.slot(kMapOccupancy, s);
     run.maps.emplace_back(map.begin(), map.end());
     run.stats.push_back(slam.stats(s));
+    Table again(2);
+    addMapColumns(again, mapping.grid);
+    for (int32_t m = 0; m < 2; ++m) again.get(kMapOrigin)[m] = table.get(kMapOrigin)[s];
+    slam.fuseKeyframes(s, SlamSystem::KeyframePoses::kCorrected, again, 0);
+    slam.fuseKeyframes(s, SlamSystem::KeyframePoses::kDeadReckoned, again, 1);
+    run.corrected_maps.emplace_back(again.slot(kMapOccupancy, 0).begin(),
+                                    again.slot(kMapOccupancy, 0).end());
+    run.uncorrected_maps.emplace_back(again.slot(kMapOccupancy, 1).begin(),
+                                      again.slot(kMapOccupancy, 1).end());
   }
   return run;
 }
@@ -188,6 +201,30 @@ TEST(SlamTest, CorrectsTheDriftOfDeadReckoningAndClosesTheLoop) {
   EXPECT_LT(slam_ate, 0.02f) << "dead reckoning " << dead_ate;
   EXPECT_LT(positionError(run.estimate[0].back(), run.truth[0].back()), 0.02f);
   EXPECT_GE(run.stats[0].loop_closures, 1);
+}
+
+// Intersection over union of two maps' occupied cells.
+double occupiedIou(const std::vector<uint8_t>& a, const std::vector<uint8_t>& b) {
+  int64_t both = 0, either = 0;
+  const auto occupied = static_cast<uint8_t>(MapCell::kOccupied);
+  for (size_t i = 0; i < a.size(); ++i) {
+    both += a[i] == occupied && b[i] == occupied;
+    either += a[i] == occupied || b[i] == occupied;
+  }
+  return either > 0 ? static_cast<double>(both) / static_cast<double>(either) : 0.0;
+}
+
+// The same keyframes fused at corrected poses give the walls of the noiseless drive; at their
+// dead-reckoned poses, smeared ones.
+TEST(SlamTest, KeyframesFusedAtCorrectedPosesMatchTheNoiselessMap) {
+  const Drive exact = drive({Drift{}}, 2);
+  const Drive noisy = drive({Drift{1.03f, 0.026f}}, 2);
+  // Without noise both placements are the truth's.
+  EXPECT_EQ(exact.corrected_maps[0], exact.uncorrected_maps[0]);
+  const double corrected = occupiedIou(noisy.corrected_maps[0], exact.corrected_maps[0]);
+  const double uncorrected = occupiedIou(noisy.uncorrected_maps[0], exact.corrected_maps[0]);
+  EXPECT_GT(corrected, 0.8) << "uncorrected " << uncorrected;  // 0.91 and 0.24 measured
+  EXPECT_LT(uncorrected, 0.5) << "corrected " << corrected;
 }
 
 TEST(SlamTest, ResultsDoNotDependOnThreadsOrBatch) {

@@ -1,6 +1,7 @@
 # End-to-end tests of the `cow` command: run the built binary, check output and exit codes.
 cow_add_test_binary(cow_tools_tests
   cli_test.cpp
+  drift_test.cpp
   eval_test.cpp
   report_test.cpp
   render_map_test.cpp

@@ -2,7 +2,8 @@
 // the run layer was built (tests/data/reference/<preset>.jsonl: 2 val houses, 8 episodes each,
 // the default config). A change that moves any number of any episode fails here: if the change
 // means to (a fix of the navigator, say), record the lines again and say why in its log.
-// habitat-like's were recorded again when the preset turned RGB and depth noise on.
+// habitat-like's were recorded again when the preset turned RGB and depth noise on, and both
+// when the lines gained the trajectory error (every other field as it was).
 #include <algorithm>
 #include <filesystem>
 #include <sstream>

@@ -43,7 +43,8 @@ std::vector<std::string> expectedRows(const Json& summary) {
         cell(percent(m.at("spl"))) + cell(percent(m.at("soft_spl"))) +
         cell(fixed(m.at("distance_to_goal").get<double>(), 2)) +
         cell(percent(m.at("success_cow"))) + cell(percent(m.at("success_habitat"))) +
-        cell(fixed(m.at("steps").get<double>(), 1)) + cell(percent(m.at("action_success_rate"))));
+        cell(fixed(m.at("steps").get<double>(), 1)) + cell(percent(m.at("action_success_rate"))) +
+        cell(fixed(m.at("ate").get<double>(), 3)));
   }
   for (const Json& c : summary.at("categories")) {
     std::string row = "<th scope=\"row\">" + c.at("category").get<std::string>() + "</th>" +
@@ -98,9 +99,15 @@ TEST_F(ReportTest, PageHoldsTheSummaryAndItsCharts) {
   // The overall and class-balanced rows appear in the comparison and in the run's section.
   EXPECT_EQ(count(html, expectedRows(summary_)[0]), 2u);
 
-  // Category bars (SPL, Success), two histograms, the outcomes: five charts, drawn in SVG.
-  EXPECT_EQ(count(html, "<svg class=\"chart\""), 5u);
-  EXPECT_EQ(count(html, "</svg>"), 5u);
+  // Category bars (SPL, Success), two histograms, the outcomes: five charts, drawn in SVG; then
+  // the paths and the position error of each of the 3 episodes whose trajectories the run
+  // recorded (dead reckoning: no corrected path, no slam map).
+  EXPECT_EQ(count(html, "<svg class=\"chart\""), 5u + 2 * 3);
+  EXPECT_EQ(count(html, "</svg>"), 5u + 2 * 3);
+  EXPECT_EQ(count(html, "<h3>Odometry and drift</h3>"), 1u);
+  EXPECT_EQ(count(html, "class=\"path-dead-reckoned\""), 2u * 3);
+  EXPECT_EQ(count(html, "class=\"path-corrected\""), 0u);
+  EXPECT_EQ(count(html, "<img class=\"map\""), 0u);
   EXPECT_GE(count(html, "<rect "), summary_.at("categories").size() * 2);
   EXPECT_NE(html.find("SPL per category"), std::string::npos);
   EXPECT_NE(html.find("Distance to goal at failure"), std::string::npos);
@@ -288,7 +295,7 @@ TEST_F(ReportTest, RendersInHeadlessChromium) {
   ASSERT_NE(text.find("ObjectNav evaluation report"), std::string::npos) << text.substr(0, 500);
   for (const std::string& row : expectedRows(summary_))
     EXPECT_NE(text.find(row), std::string::npos) << row;
-  EXPECT_EQ(count(text, "<svg class=\"chart\""), 5u);
+  EXPECT_EQ(count(text, "<svg class=\"chart\""), 5u + 2 * 3);  // as above: 3 trajectories
 
   const std::string shot = cow::testing::headlessChromium(dir_ / "profile-shot") +
                            " --screenshot=" + screenshot.string() +
