@@ -1,10 +1,10 @@
-# Scene data, Sweet Home 3D catalog reader, house generator, navmesh and geodesics.
+# Scene data, Sweet Home 3D catalog and home readers, house generator, navmesh and geodesics.
 add_library(cow_scenes)
 target_include_directories(cow_scenes PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(cow_scenes
   PUBLIC cow_engine
   PRIVATE cow_json cow_image PkgConfig::LIBZIP tinyobjloader::tinyobjloader
-          recast::Recast recast::Detour)
+          recast::Recast recast::Detour pugixml::pugixml)
 
 # Catalog reader and model cache.
 target_sources(cow_scenes PRIVATE
@@ -22,6 +22,7 @@ target_sources(cow_scenes PRIVATE
   house.cpp
   house_generator.cpp
   scene_builder.cpp
+  sh3d_home.cpp
 )
 
 # Navmesh and geodesics.

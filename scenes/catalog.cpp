@@ -279,6 +279,10 @@ struct Catalog::Impl {
 };
 
 Catalog::Catalog(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+std::filesystem::path defaultApplicationJar() {
+  return cowCacheDir() / "sweethome3d" / "usr" / "share" / "sweethome3d" / "sweethome3d.jar";
+}
+
 Catalog::~Catalog() = default;
 Catalog::Catalog(Catalog&&) noexcept = default;
 Catalog& Catalog::operator=(Catalog&&) noexcept = default;
@@ -287,8 +291,7 @@ Catalog Catalog::open(const CatalogPaths& paths) {
   auto impl = std::make_unique<Impl>();
   impl->paths = paths;
   if (impl->paths.application_jar.empty()) {
-    impl->paths.application_jar =
-        cowCacheDir() / "sweethome3d" / "usr" / "share" / "sweethome3d" / "sweethome3d.jar";
+    impl->paths.application_jar = defaultApplicationJar();
   }
   if (impl->paths.cache_dir.empty()) impl->paths.cache_dir = cowCacheDir() / "models";
   const fs::path& dir = impl->paths.furniture_dir;

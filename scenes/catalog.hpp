@@ -52,6 +52,8 @@ struct CatalogPaths {
 
 // The cow cache directory: $COW_CACHE, else $XDG_CACHE_HOME/cow, else ~/.cache/cow.
 std::filesystem::path cowCacheDir();
+// Where the setup script unpacks sweethome3d.jar: <cow cache>/sweethome3d/usr/share/sweethome3d.
+std::filesystem::path defaultApplicationJar();
 
 class Catalog {
  public:

@@ -16,7 +16,10 @@ target_sources(cow_scenes_tests PRIVATE
   house_test.cpp
   house_generator_test.cpp
   scene_builder_test.cpp
+  sh3d_home_test.cpp
 )
+# sh3d_home_test writes .sh3d files as Sweet Home 3D does (zips).
+target_link_libraries(cow_scenes_tests PRIVATE PkgConfig::LIBZIP)
 
 # Navmesh and geodesics.
 target_sources(cow_scenes_tests PRIVATE
