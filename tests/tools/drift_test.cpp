@@ -86,6 +86,15 @@ TEST_F(DriftTest, SlamRunRecordsPathsWhoseErrorIsTheResultsAte) {
   EXPECT_GT(dead_reckoning_error, 0.0) << "2x actuation noise moves dead reckoning off";
   EXPECT_LT(slam_error, dead_reckoning_error);
 
+  // Recording only reads the world: the same results without it.
+  const fs::path unrecorded = dir_ / "unrecorded";
+  ASSERT_EQ(eval(unrecorded, "--set odometry=slam --set actuation_noise_scale=2 --trajectories 0")
+                .exit_code,
+            0);
+  EXPECT_FALSE(fs::exists(unrecorded / "trajectories"));
+  EXPECT_EQ(cow::testing::sortedResultLines(unrecorded / "episodes.jsonl"),
+            cow::testing::sortedResultLines(run / "episodes.jsonl"));
+
   const std::string report = readFile(run / "report.html");
   EXPECT_NE(report.find("<h3>Odometry and drift</h3>"), std::string::npos);
   EXPECT_NE(report.find("class=\"path-corrected\""), std::string::npos);
