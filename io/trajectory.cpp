@@ -23,8 +23,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-constexpr const char* kPathKeys[] = {"true", "estimated", "dead_reckoned"};
-
 double tenthOfMillimetre(float v) { return std::round(static_cast<double>(v) * 1e4) / 1e4; }
 
 Json pathJson(const std::vector<Vec2f>& path) {
@@ -183,9 +181,9 @@ EpisodeTrajectory parseTrajectory(std::string_view text, const std::string& wher
   t.index = f.integer("index", 0, std::numeric_limits<int64_t>::max());
   t.odometry = f.str("odometry");
   t.ate = f.flt("ate");
-  t.truth = parsePath(f, kPathKeys[0]);
-  t.estimated = parsePath(f, kPathKeys[1]);
-  t.dead_reckoned = parsePath(f, kPathKeys[2]);
+  t.truth = parsePath(f, "true");
+  t.estimated = parsePath(f, "estimated");
+  t.dead_reckoned = parsePath(f, "dead_reckoned");
   if (t.estimated.size() != t.truth.size() || t.dead_reckoned.size() != t.truth.size())
     throw Error(where, "the true, estimated and dead_reckoned paths differ in length");
   return t;

@@ -103,6 +103,15 @@ struct Reader {
   Sh3dHome home;
   int32_t walls = 0, rooms = 0, pieces = 0, levels = 0;
 
+  // An element's level: one of the home's (read first), or none in a home without levels.
+  void checkLevel(const Element& e, const std::string& level) const {
+    const bool known = level.empty()
+                           ? home.levels.empty()
+                           : std::any_of(home.levels.begin(), home.levels.end(),
+                                         [&](const Sh3dLevel& l) { return l.id == level; });
+    if (!known) e.fail("unknown level '" + level + "'");
+  }
+
   void level(pugi::xml_node node) {
     const Element e(node, where, ++levels);
     Sh3dLevel l;
@@ -122,6 +131,7 @@ struct Reader {
     Sh3dWall w;
     w.id = e.text("id");
     w.level = e.text("level");
+    checkLevel(e, w.level);
     w.start = {e.number("xStart"), e.number("yStart")};
     w.end = {e.number("xEnd"), e.number("yEnd")};
     w.wall_at_start = e.text("wallAtStart");
@@ -139,6 +149,7 @@ struct Reader {
     const Element e(node, where, ++rooms);
     Sh3dRoom r;
     r.level = e.text("level");
+    checkLevel(e, r.level);
     r.name = e.text("name");
     r.floor_visible = e.flag("floorVisible", true);
     r.ceiling_visible = e.flag("ceilingVisible", true);
@@ -158,6 +169,7 @@ struct Reader {
     Sh3dPiece p;
     p.kind = kind;
     p.level = e.has("level") ? e.text("level") : level;
+    checkLevel(e, p.level);
     p.catalog_id = e.text("catalogId");
     p.name = e.text("name");
     p.model = e.text("model");
@@ -234,19 +246,6 @@ Sh3dHome parseSh3dHome(std::string_view xml, const std::string& where) {
   for (pugi::xml_node node : root.children("wall")) reader.wall(node);
   for (pugi::xml_node node : root.children("room")) reader.room(node);
   reader.furniture(root, "", "");
-  const auto known = [&](const std::string& level) {
-    return level.empty() ? home.levels.empty()
-                         : std::any_of(home.levels.begin(), home.levels.end(),
-                                       [&](const Sh3dLevel& l) { return l.id == level; });
-  };
-  for (const Sh3dWall& w : home.walls)
-    if (!known(w.level)) throw Error(where, "wall '" + w.id + "': unknown level '" + w.level + "'");
-  for (const Sh3dRoom& r : home.rooms)
-    if (!known(r.level))
-      throw Error(where, "room '" + r.name + "': unknown level '" + r.level + "'");
-  for (const Sh3dPiece& p : home.pieces)
-    if (!known(p.level))
-      throw Error(where, "piece '" + p.name + "': unknown level '" + p.level + "'");
   return home;
 }
 

@@ -132,6 +132,16 @@ TEST(Sh3dHome, LevelsGroupsAndPieceDetails) {
   EXPECT_GT(turned, 0u);
 }
 
+// A zip holding one member, as Sweet Home 3D writes a .sh3d.
+void writeZip(const fs::path& path, const std::string& member, const std::string& bytes) {
+  int code = 0;
+  zip_t* z = zip_open(path.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &code);
+  ASSERT_NE(z, nullptr);
+  zip_source_t* src = zip_source_buffer(z, bytes.data(), bytes.size(), 0);
+  ASSERT_GE(zip_file_add(z, member.c_str(), src, ZIP_FL_OVERWRITE), 0);
+  ASSERT_EQ(zip_close(z), 0);
+}
+
 std::string parseError(const std::string& xml) {
   try {
     parseSh3dHome(xml, "Home.xml");
@@ -199,12 +209,7 @@ TEST(Sh3dHome, ReadsSh3dZipsAndRefusesBrokenOnes) {
       "yEnd='0' thickness='10'/></home>";
   // A .sh3d as Sweet Home 3D writes it: a zip whose Home.xml is the document.
   const fs::path sh3d = dir.path() / "Tiny.sh3d";
-  int code = 0;
-  zip_t* z = zip_open(sh3d.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &code);
-  ASSERT_NE(z, nullptr);
-  zip_source_t* src = zip_source_buffer(z, xml.data(), xml.size(), 0);
-  ASSERT_GE(zip_file_add(z, "Home.xml", src, ZIP_FL_OVERWRITE), 0);
-  ASSERT_EQ(zip_close(z), 0);
+  ASSERT_NO_FATAL_FAILURE(writeZip(sh3d, "Home.xml", xml));
   const Sh3dHome home = readSh3dHome(sh3d);
   EXPECT_EQ(home.name, "Tiny");
   ASSERT_EQ(home.walls.size(), 1u);
@@ -230,10 +235,7 @@ TEST(Sh3dHome, ReadsSh3dZipsAndRefusesBrokenOnes) {
   }
   // A zip without Home.xml.
   const fs::path empty = dir.path() / "Old.sh3d";
-  z = zip_open(empty.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &code);
-  src = zip_source_buffer(z, "x", 1, 0);
-  zip_file_add(z, "Home", src, ZIP_FL_OVERWRITE);
-  ASSERT_EQ(zip_close(z), 0);
+  ASSERT_NO_FATAL_FAILURE(writeZip(empty, "Home", "x"));
   try {
     readSh3dHome(empty);
     ADD_FAILURE() << "a .sh3d without Home.xml was read";
