@@ -10,6 +10,10 @@ add_executable(bench_render render.cpp)
 target_link_libraries(bench_render PRIVATE cow_bench_scenes cow_systems TBB::tbb)
 
 # Catalog model loading, cold against warm cache.
+# Sweet Home 3D homes: import time, and render throughput on imported against generated houses.
+add_executable(bench_import import.cpp)
+target_link_libraries(bench_import PRIVATE cow_bench_scenes cow_systems)
+
 add_executable(bench_catalog catalog.cpp)
 target_link_libraries(bench_catalog PRIVATE cow_scenes)
 target_include_directories(bench_catalog PRIVATE ${CMAKE_SOURCE_DIR})

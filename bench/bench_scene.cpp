@@ -2,6 +2,7 @@
 
 #include <optional>
 
+#include "components/episode.hpp"
 #include "engine/rng.hpp"
 #include "scenes/catalog.hpp"
 #include "scenes/categories.hpp"
@@ -39,6 +40,18 @@ std::vector<Pose> benchPoses(const NavMesh& navmesh, int32_t count, uint64_t see
     poses.push_back({*p, static_cast<float>(rng.uniform(0.0, 2.0 * kPi))});
   }
   return poses;
+}
+
+void addRenderSlots(const Camera& camera, const NavMesh& navmesh, Table& table) {
+  addRenderColumns(camera, table);
+  auto poses = table.add(kTruePose);
+  auto active = table.add(kActive);
+  table.add(kSceneIndex);
+  const std::vector<Pose> chosen = benchPoses(navmesh, table.capacity());
+  for (int32_t s = 0; s < table.capacity(); ++s) {
+    poses[s] = chosen[s];
+    active[s] = 1;
+  }
 }
 
 }  // namespace cow::bench

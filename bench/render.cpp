@@ -67,16 +67,7 @@ int main(int argc, char** argv) {
 
   for (int32_t batch : batches) {
     Table table(batch);
-    addRenderColumns(camera, table);
-    table.add(kTruePose);
-    auto active = table.add(kActive);
-    table.add(kSceneIndex);
-    const std::vector<Pose> poses = bench::benchPoses(house.navmesh, batch);
-    auto pose_column = table.get(kTruePose);
-    for (int32_t s = 0; s < batch; ++s) {
-      pose_column[s] = poses[s];
-      active[s] = 1;
-    }
+    bench::addRenderSlots(camera, house.navmesh, table);
     renderSystem(camera, scenes, table);  // warm caches and the thread pool
     int64_t hits = intersectSystem(camera, scenes, table);
 

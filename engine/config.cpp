@@ -31,7 +31,8 @@ const std::vector<std::string> kRobothorCategories = {
     "AlarmClock", "Apple",  "BaseballBat", "BasketBall",  "Bowl",       "GarbageCan",
     "HousePlant", "Laptop", "Mug",         "SprayBottle", "Television", "Vase"};
 
-const std::vector<std::string> kPresetNames = {"habitat-like", "robothor-like", "challenge-2021"};
+const std::vector<std::string> kPresetNames = {"habitat-like", "robothor-like", "challenge-2021",
+                                               "sh3d-examples"};
 
 constexpr std::string_view kCollisionNames[] = {"slide", "fail"};
 constexpr std::string_view kActuationNames[] = {"none", "robothor"};
@@ -394,7 +395,8 @@ const std::vector<std::string>& presetNames() { return kPresetNames; }
 Config presetConfig(std::string_view name) {
   Config c;
   c.preset = std::string(name);
-  if (name == "habitat-like") {
+  // sh3d-examples: Sweet Home 3D's example homes under Habitat's rules.
+  if (name == "habitat-like" || name == "sh3d-examples") {
     c.categories = kHabitatCategories;
     c.collision = CollisionMode::kSlide;
     c.actuation_noise = ActuationNoise::kNone;

@@ -1,6 +1,7 @@
 // Every value a run uses, starting from a named preset (habitat-like, robothor-like,
-// challenge-2021). A run directory's config.json is toJson() of this; `--set key=value`
-// overrides go through applyOverride(). Units: metres, degrees (converted to radians by users).
+// challenge-2021, sh3d-examples). A run directory's config.json is toJson() of this; `--set
+// key=value` overrides go through applyOverride(). Units: metres, degrees (converted to radians by
+// users).
 #pragma once
 
 #include <cstdint>

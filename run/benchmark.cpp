@@ -14,6 +14,7 @@
 #include "scenes/house_generator.hpp"
 #include "scenes/navmesh.hpp"
 #include "scenes/scene_builder.hpp"
+#include "scenes/sh3d_import.hpp"
 #include "systems/render.hpp"
 
 namespace cow {
@@ -110,6 +111,8 @@ ObjectNavDataset generateEpisodes(const Catalog& catalog, const std::vector<fs::
 DefaultBenchmark defaultBenchmark(const Catalog& catalog, const std::string& preset,
                                   const std::string& split) {
   houseSeedBase(split);  // an unknown split fails here, before anything is written
+  if (preset == kSh3dExamplesPreset && split != "val")
+    throw Error(split, "the sh3d-examples homes are one split, val");
   const fs::path dir =
       cowCacheDir() / "benchmark" / ("v1-" + preset + (split == "val" ? "" : "-" + split));
   const DefaultBenchmark benchmark{dir / "episodes.json.gz", dir / "houses"};
@@ -125,12 +128,18 @@ DefaultBenchmark defaultBenchmark(const Catalog& catalog, const std::string& pre
   fs::create_directories(benchmark.houses);
   const CategoryTable table = CategoryTable::load();
   std::vector<fs::path> files;
-  for (int32_t i = 0; i < kDefaultBenchmarkHouses; ++i) {
-    const HouseSpec spec = generateHouse(catalog, table, preset, split, i);
-    char name[96];
-    std::snprintf(name, sizeof name, "%s_%s_%04d.json", preset.c_str(), split.c_str(), i);
-    files.push_back(benchmark.houses / name);
-    writeHouse(files.back(), spec);
+  if (preset == kSh3dExamplesPreset) {
+    for (const ImportedHome& home :
+         writeSh3dExampleHouses(catalog, table, catalog.paths().application_jar, benchmark.houses))
+      files.insert(files.end(), home.files.begin(), home.files.end());
+  } else {
+    for (int32_t i = 0; i < kDefaultBenchmarkHouses; ++i) {
+      const HouseSpec spec = generateHouse(catalog, table, preset, split, i);
+      char name[96];
+      std::snprintf(name, sizeof name, "%s_%s_%04d.json", preset.c_str(), split.c_str(), i);
+      files.push_back(benchmark.houses / name);
+      writeHouse(files.back(), spec);
+    }
   }
   const ObjectNavDataset dataset =
       generateEpisodes(catalog, files, preset, split, kDefaultBenchmarkEpisodes, 0);

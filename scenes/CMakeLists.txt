@@ -21,8 +21,10 @@ target_sources(cow_scenes PRIVATE
   categories.cpp
   house.cpp
   house_generator.cpp
+  polygon.cpp
   scene_builder.cpp
   sh3d_home.cpp
+  sh3d_import.cpp
 )
 
 # Navmesh and geodesics.

@@ -342,6 +342,8 @@ Catalog Catalog::open(const CatalogPaths& paths) {
   return Catalog(std::move(impl));
 }
 
+const CatalogPaths& Catalog::paths() const { return impl_->paths; }
+
 const std::vector<CatalogItem>& Catalog::items() const { return impl_->items; }
 
 const CatalogItem* Catalog::find(std::string_view id) const {

@@ -65,6 +65,8 @@ class Catalog {
   Catalog& operator=(Catalog&&) noexcept;
 
   const std::vector<CatalogItem>& items() const;
+  // The paths it was opened with, defaults filled in (the jar's copy, the model cache).
+  const CatalogPaths& paths() const;
   const CatalogItem* find(std::string_view id) const;  // nullptr if absent
 
   // Loads and fits one item's model through the binary cache (converted once, keyed by the

@@ -125,9 +125,10 @@ bool contains(std::span<const std::string_view> list, std::string_view s) {
 }  // namespace
 
 std::string_view presetSet(std::string_view preset) {
-  if (preset == "habitat-like") return "habitat";
+  if (preset == "habitat-like" || preset == kSh3dExamplesPreset) return "habitat";
   if (preset == "robothor-like") return "robothor";
-  throw Error(std::string(preset), "unknown preset (expected habitat-like or robothor-like)");
+  throw Error(std::string(preset),
+              "unknown preset (expected habitat-like, robothor-like or sh3d-examples)");
 }
 
 std::span<const std::string_view> presetCategories(std::string_view preset) {

@@ -62,7 +62,12 @@ class CategoryTable {
   std::vector<CategoryEntry> entries_;
 };
 
-// "habitat-like" -> "habitat", "robothor-like" -> "robothor"; throws cow::Error otherwise.
+// The preset of Sweet Home 3D's example homes (scenes/sh3d_import.hpp): its houses are
+// imported, never generated, with the habitat-like categories and rules.
+inline constexpr std::string_view kSh3dExamplesPreset = "sh3d-examples";
+
+// "habitat-like" and "sh3d-examples" -> "habitat", "robothor-like" -> "robothor"; throws
+// cow::Error otherwise.
 std::string_view presetSet(std::string_view preset);
 
 }  // namespace cow

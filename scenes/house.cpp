@@ -23,6 +23,36 @@ double radians(float v) { return std::round(static_cast<double>(v) * 1e6) / 1e6;
 Json vec2(Vec2f v) { return Json::array({metres(v.x), metres(v.y)}); }
 Json vec3(Vec3f v) { return Json::array({metres(v.x), metres(v.y), metres(v.z)}); }
 
+// Optional fields are written only when set: generated houses never set them.
+void putColor(Json& o, const char* key, const HouseColor& c) {
+  if (c) o[key] = vec3(*c);
+}
+
+// [r, g, b], each 0..1; nullopt for anything else.
+HouseColor colorOf(const Json& j) {
+  if (!j.is_array() || j.size() != 3) return std::nullopt;
+  Vec3f c;
+  float* out[3] = {&c.x, &c.y, &c.z};
+  for (size_t k = 0; k < 3; ++k) {
+    if (!j[k].is_number()) return std::nullopt;
+    const double v = j[k].get<double>();
+    if (!(v >= 0 && v <= 1)) return std::nullopt;
+    *out[k] = static_cast<float>(v);
+  }
+  return c;
+}
+
+Vec3f requiredColor(const JsonFields& r, const std::string& key) {
+  const HouseColor c = colorOf(r.at(key));
+  if (!c) r.fail(key, "expected [r, g, b] with components 0..1");
+  return *c;
+}
+
+HouseColor readColor(const JsonFields& r, const std::string& key) {
+  if (!r.has(key)) return std::nullopt;
+  return requiredColor(r, key);
+}
+
 void checkCategory(const JsonFields& fields, std::span<const std::string_view> categories,
                    const std::string& category) {
   if (std::find(categories.begin(), categories.end(), category) == categories.end())
@@ -45,26 +75,35 @@ int32_t HouseSpec::maxInstance() const {
 namespace {
 bool eq(Vec2f a, Vec2f b) { return a.x == b.x && a.y == b.y; }
 bool eq(Vec3f a, Vec3f b) { return a.x == b.x && a.y == b.y && a.z == b.z; }
+bool eq(const HouseColor& a, const HouseColor& b) {
+  return a.has_value() == b.has_value() && (!a || eq(*a, *b));
+}
 }  // namespace
 
 bool operator==(const HouseDoor& a, const HouseDoor& b) {
-  return a.offset == b.offset && a.width == b.width && a.height == b.height;
+  return a.offset == b.offset && a.width == b.width && a.height == b.height && a.sill == b.sill;
+}
+bool operator==(const MaterialColor& a, const MaterialColor& b) {
+  return a.material == b.material && eq(a.color, b.color);
 }
 bool operator==(const HouseRoom& a, const HouseRoom& b) {
   return a.type == b.type &&
          std::equal(a.polygon.begin(), a.polygon.end(), b.polygon.begin(), b.polygon.end(),
                     [](Vec2f p, Vec2f q) { return eq(p, q); }) &&
          a.floor_texture == b.floor_texture && a.wall_texture == b.wall_texture &&
-         a.floor_instance == b.floor_instance && a.ceiling_instance == b.ceiling_instance;
+         a.floor_instance == b.floor_instance && a.ceiling_instance == b.ceiling_instance &&
+         eq(a.floor_color, b.floor_color) && eq(a.ceiling_color, b.ceiling_color);
 }
 bool operator==(const HouseWall& a, const HouseWall& b) {
   return eq(a.a, b.a) && eq(a.b, b.b) && a.thickness == b.thickness && a.height == b.height &&
-         a.rooms == b.rooms && a.doors == b.doors && a.instance == b.instance;
+         a.height_b == b.height_b && a.rooms == b.rooms && a.doors == b.doors &&
+         a.instance == b.instance && eq(a.colors[0], b.colors[0]) && eq(a.colors[1], b.colors[1]);
 }
 bool operator==(const PlacedItem& a, const PlacedItem& b) {
   return a.instance == b.instance && a.item_id == b.item_id && a.category == b.category &&
          a.role == b.role && a.room == b.room && eq(a.position, b.position) && a.yaw == b.yaw &&
-         eq(a.size, b.size) && a.support == b.support;
+         eq(a.size, b.size) && a.support == b.support && a.mirrored == b.mirrored &&
+         a.model_rotation == b.model_rotation && eq(a.color, b.color) && a.materials == b.materials;
 }
 bool operator==(const SubmeshInstance& a, const SubmeshInstance& b) {
   return a.instance == b.instance && a.item_instance == b.item_instance &&
@@ -74,7 +113,7 @@ bool operator==(const HouseSpec& a, const HouseSpec& b) {
   return a.version == b.version && a.preset == b.preset && a.split == b.split &&
          a.index == b.index && a.seed == b.seed && a.ceiling_height == b.ceiling_height &&
          a.rooms == b.rooms && a.walls == b.walls && a.items == b.items &&
-         a.submeshes == b.submeshes;
+         a.submeshes == b.submeshes && a.source == b.source;
 }
 
 std::string houseToJson(const HouseSpec& spec) {
@@ -85,6 +124,7 @@ std::string houseToJson(const HouseSpec& spec) {
   j["index"] = spec.index;
   j["seed"] = spec.seed;
   j["ceiling_height"] = metres(spec.ceiling_height);
+  if (!spec.source.empty()) j["source"] = spec.source;
   Json rooms = Json::array();
   for (const HouseRoom& r : spec.rooms) {
     Json o;
@@ -96,6 +136,8 @@ std::string houseToJson(const HouseSpec& spec) {
     o["wall_texture"] = r.wall_texture;
     o["floor_instance"] = r.floor_instance;
     o["ceiling_instance"] = r.ceiling_instance;
+    putColor(o, "floor_color", r.floor_color);
+    putColor(o, "ceiling_color", r.ceiling_color);
     rooms.push_back(std::move(o));
   }
   j["rooms"] = std::move(rooms);
@@ -107,12 +149,21 @@ std::string houseToJson(const HouseSpec& spec) {
     o["b"] = vec2(w.b);
     o["thickness"] = metres(w.thickness);
     o["height"] = metres(w.height);
+    if (w.height_b) o["height_b"] = metres(*w.height_b);
     o["rooms"] = Json::array({w.rooms[0], w.rooms[1]});
     Json doors = Json::array();
-    for (const HouseDoor& d : w.doors)
-      doors.push_back(Json{
-          {"offset", metres(d.offset)}, {"width", metres(d.width)}, {"height", metres(d.height)}});
+    for (const HouseDoor& d : w.doors) {
+      Json door{
+          {"offset", metres(d.offset)}, {"width", metres(d.width)}, {"height", metres(d.height)}};
+      if (d.sill != 0) door["sill"] = metres(d.sill);
+      doors.push_back(std::move(door));
+    }
     o["doors"] = std::move(doors);
+    if (w.colors[0] || w.colors[1]) {
+      Json colors = Json::array();
+      for (const HouseColor& c : w.colors) colors.push_back(c ? vec3(*c) : Json());
+      o["colors"] = std::move(colors);
+    }
     walls.push_back(std::move(o));
   }
   j["walls"] = std::move(walls);
@@ -128,6 +179,19 @@ std::string houseToJson(const HouseSpec& spec) {
     o["yaw"] = radians(p.yaw);
     o["size"] = vec3(p.size);
     o["support"] = p.support;
+    if (p.mirrored) o["mirrored"] = true;
+    if (p.model_rotation) {
+      Json m = Json::array();
+      for (float v : *p.model_rotation) m.push_back(radians(v));
+      o["model_rotation"] = std::move(m);
+    }
+    putColor(o, "color", p.color);
+    if (!p.materials.empty()) {
+      Json mats = Json::array();
+      for (const MaterialColor& mc : p.materials)
+        mats.push_back(Json{{"material", mc.material}, {"color", vec3(mc.color)}});
+      o["materials"] = std::move(mats);
+    }
     items.push_back(std::move(o));
   }
   j["items"] = std::move(items);
@@ -161,6 +225,7 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
   spec.index = root.i32("index");
   spec.seed = root.u64("seed");
   spec.ceiling_height = root.flt("ceiling_height");
+  if (root.has("source")) spec.source = root.str("source");
   // Beyond 2..20 m no agent stands in it (the camera is at 0.88 m) or no house is that tall.
   if (!(spec.ceiling_height >= 2.0f && spec.ceiling_height <= 20.0f))
     root.fail("ceiling_height", "must be 2..20 m");
@@ -186,6 +251,8 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
     room.wall_texture = r.str("wall_texture");
     room.floor_instance = r.i32("floor_instance");
     room.ceiling_instance = r.i32("ceiling_instance");
+    room.floor_color = readColor(r, "floor_color");
+    room.ceiling_color = readColor(r, "ceiling_color");
     spec.rooms.push_back(std::move(room));
   }
   const int32_t room_count = static_cast<int32_t>(spec.rooms.size());
@@ -198,6 +265,7 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
     w.b = r.v2("b");
     w.thickness = r.flt("thickness");
     w.height = r.flt("height");
+    if (r.has("height_b")) w.height_b = r.flt("height_b");
     const Json& wr = r.array("rooms");
     if (wr.size() != 2 || !wr[0].is_number_integer() || !wr[1].is_number_integer())
       r.fail("rooms", "expected two room indices");
@@ -208,7 +276,19 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
     const Json& doors = r.array("doors");
     for (size_t k = 0; k < doors.size(); ++k) {
       const JsonFields d = r.element(doors[k], indexed("doors", k));
-      w.doors.push_back({d.flt("offset"), d.flt("width"), d.flt("height")});
+      HouseDoor door{d.flt("offset"), d.flt("width"), d.flt("height")};
+      if (d.has("sill")) door.sill = d.flt("sill");
+      if (!(door.sill >= 0 && door.sill < door.height)) d.fail("sill", "must be 0..height");
+      w.doors.push_back(door);
+    }
+    if (r.has("colors")) {
+      const Json& colors = r.array("colors");
+      if (colors.size() != 2) r.fail("colors", "expected two colours (or null)");
+      for (size_t s = 0; s < 2; ++s) {
+        if (colors[s].is_null()) continue;
+        w.colors[s] = colorOf(colors[s]);
+        if (!w.colors[s]) r.fail(indexed("colors", s), "expected [r, g, b] 0..1 or null");
+      }
     }
     spec.walls.push_back(std::move(w));
   }
@@ -231,6 +311,20 @@ HouseSpec houseFromJson(const std::string& text, const std::string& where) {
           p.size.z <= 50))
       r.fail("size", "each side must be more than 0 and at most 50 m");
     p.support = r.i32("support");
+    if (r.has("mirrored")) p.mirrored = r.boolean("mirrored");
+    if (r.has("model_rotation")) {
+      const std::vector<float> m = r.floats("model_rotation", 9);
+      p.model_rotation.emplace();
+      std::copy(m.begin(), m.end(), p.model_rotation->begin());
+    }
+    p.color = readColor(r, "color");
+    if (r.has("materials")) {
+      const Json& mats = r.array("materials");
+      for (size_t k = 0; k < mats.size(); ++k) {
+        const JsonFields m = r.element(mats[k], indexed("materials", k));
+        p.materials.push_back({m.str("material"), requiredColor(m, "color")});
+      }
+    }
     spec.items.push_back(std::move(p));
   }
   const Json& subs = root.array("submeshes");

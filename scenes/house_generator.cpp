@@ -1209,17 +1209,7 @@ void Generator::finish() {
     const int32_t s = item_support_[i];
     spec_.items[i].support = s >= 0 ? first_item + s : 0;
   }
-  for (const PlacedItem& item : spec_.items) {
-    for (const CategoryEntry* e : table_.parts(preset_, item.item_id)) {
-      SubmeshInstance s;
-      s.instance = next++;
-      s.item_instance = item.instance;
-      s.category = e->category;
-      s.selector = e->selector;
-      s.parts = e->parts;
-      spec_.submeshes.push_back(std::move(s));
-    }
-  }
+  addSubmeshInstances(table_, spec_, next);
 }
 
 HouseSpec Generator::run() {
@@ -1241,6 +1231,20 @@ HouseSpec Generator::run() {
 
 }  // namespace
 
+void addSubmeshInstances(const CategoryTable& table, HouseSpec& spec, int32_t next) {
+  for (const PlacedItem& item : spec.items) {
+    for (const CategoryEntry* e : table.parts(spec.preset, item.item_id)) {
+      SubmeshInstance s;
+      s.instance = next++;
+      s.item_instance = item.instance;
+      s.category = e->category;
+      s.selector = e->selector;
+      s.parts = e->parts;
+      spec.submeshes.push_back(std::move(s));
+    }
+  }
+}
+
 uint64_t houseSeedBase(std::string_view split) {
   if (split == "train") return 0;
   if (split == "val") return 1'000'000;
@@ -1260,6 +1264,10 @@ HouseSpec generateHouse(std::span<const CatalogItem> items,
                         std::span<const Catalog::TileTexture> textures, const CategoryTable& table,
                         std::string_view preset, std::string_view split, int32_t index) {
   presetSet(preset);  // throws for an unknown preset
+  if (preset == kSh3dExamplesPreset)
+    throw Error(std::string(preset),
+                "houses are imported from Sweet Home 3D's example homes, "
+                "not generated (cow scenes gen --preset sh3d-examples)");
   houseSeed(split, index);
   ItemLookup lookup;
   lookup.by_id.reserve(items.size());

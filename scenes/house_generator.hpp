@@ -20,6 +20,10 @@ inline constexpr int32_t kHousesPerSplit = 1'000'000;
 uint64_t houseSeedBase(std::string_view split);  // throws cow::Error for an unknown split
 uint64_t houseSeed(std::string_view split, int32_t index);
 
+// The instances of the placed items' parts that the table lists for the spec's preset (a sofa's
+// cushions...), numbered from `next` in item order.
+void addSubmeshInstances(const CategoryTable& table, HouseSpec& spec, int32_t next);
+
 // Presets: "habitat-like" (houses of ~80-150 m^2, 5-9 rooms, the 21 Habitat categories) and
 // "robothor-like" (apartments of ~40-70 m^2, 3-5 rooms, several of the 12 RoboTHOR objects).
 // Throws cow::Error for an unknown preset or split or an index out of range.

@@ -16,6 +16,7 @@
 
 #include "engine/error.hpp"
 #include "engine/log.hpp"
+#include "scenes/polygon.hpp"
 
 namespace cow {
 
@@ -94,16 +95,6 @@ void checkParams(const NavMeshParams& p) {
   if (!(p.max_climb >= 0)) throw Error("navmesh", "max_climb must be >= 0");
   if (!(p.max_slope_deg >= 0 && p.max_slope_deg < 90))
     throw Error("navmesh", "max_slope_deg must be in [0, 90)");
-}
-
-bool pointInPolygon(const std::vector<Vec2f>& poly, Vec2f p) {
-  bool inside = false;
-  for (size_t i = 0, j = poly.size() - 1; i < poly.size(); j = i++) {
-    const Vec2f a = poly[i], b = poly[j];
-    if ((a.y > p.y) != (b.y > p.y) && p.x < (b.x - a.x) * (p.y - a.y) / (b.y - a.y) + a.x)
-      inside = !inside;
-  }
-  return inside;
 }
 
 // A fan triangle of one polygon, for area-weighted sampling.

@@ -8,6 +8,7 @@
 
 #include "engine/error.hpp"
 #include "engine/log.hpp"
+#include "scenes/polygon.hpp"
 
 namespace cow {
 namespace {
@@ -32,7 +33,7 @@ class Builder {
             int32_t material, int32_t instance);
   void floorAndCeiling(size_t room_index);
   void wall(const HouseWall& w);
-  void wallBox(const HouseWall& w, float s0, float s1, float y0, float y1);
+  void wallBox(const HouseWall& w, float s0, float s1, float y0, float y1, float y1_end);
   void item(const PlacedItem& p);
 
   const HouseSpec& spec_;
@@ -98,11 +99,11 @@ void Builder::quad(Vec3f p0, Vec3f p1, Vec3f p2, Vec3f p3, Vec2f t0, Vec2f t1, V
 
 void Builder::floorAndCeiling(size_t room_index) {
   const HouseRoom& r = spec_.rooms[room_index];
-  const TileMaterial floor = tile(r.floor_texture, {0.6f, 0.5f, 0.4f});
-  const TileMaterial ceiling = tile("", {0.92f, 0.92f, 0.9f});
+  const TileMaterial floor = tile(r.floor_texture, r.floor_color.value_or(Vec3f{0.6f, 0.5f, 0.4f}));
+  const TileMaterial ceiling = tile("", r.ceiling_color.value_or(Vec3f{0.92f, 0.92f, 0.9f}));
   SceneMesh& m = scene_.mesh;
   const float h = spec_.ceiling_height;
-  // The polygon is convex and counter-clockwise seen from above: a fan faces up (+Y).
+  // The polygon is counter-clockwise seen from above: its triangles face up (+Y).
   const uint32_t fb = static_cast<uint32_t>(m.positions.size());
   for (Vec2f p : r.polygon) {
     m.positions.push_back({p.x, 0, p.y});
@@ -113,19 +114,27 @@ void Builder::floorAndCeiling(size_t room_index) {
     m.positions.push_back({p.x, h, p.y});
     m.uvs.push_back({p.x, p.y});
   }
-  const uint32_t n = static_cast<uint32_t>(r.polygon.size());
-  for (uint32_t i = 1; i + 1 < n; ++i) {
-    m.triangles.push_back({fb, fb + i, fb + i + 1});
+  const auto triangles = triangulatePolygon(r.polygon);
+  float covered2 = 0;
+  for (const auto& t : triangles)
+    covered2 +=
+        std::abs(signedArea2(std::array{r.polygon[t[0]], r.polygon[t[1]], r.polygon[t[2]]}));
+  if (covered2 < 0.99f * std::abs(signedArea2(r.polygon)))
+    logWarning(spec_.name() + ": room " + std::to_string(room_index) +
+               "'s outline crosses itself; its floor has holes");
+  for (const auto& t : triangles) {
+    m.triangles.push_back({fb + t[0], fb + t[1], fb + t[2]});
     m.triangle_material.push_back(floor.material);
     m.triangle_instance.push_back(r.floor_instance);
-    m.triangles.push_back({cb, cb + i + 1, cb + i});  // reversed: the ceiling faces down
+    m.triangles.push_back({cb + t[0], cb + t[2], cb + t[1]});  // reversed: the ceiling faces down
     m.triangle_material.push_back(ceiling.material);
     m.triangle_instance.push_back(r.ceiling_instance);
   }
 }
 
-// One solid box of a wall: [s0, s1] metres along it from `a`, [y0, y1] up, the whole thickness.
-void Builder::wallBox(const HouseWall& w, float s0, float s1, float y0, float y1) {
+// One solid box of a wall: [s0, s1] metres along it from `a`, [y0, top] up, the whole
+// thickness, its top at y1 over s0 and y1_end over s1 (a sloping wall's).
+void Builder::wallBox(const HouseWall& w, float s0, float s1, float y0, float y1, float y1_end) {
   const Vec2f d = w.b - w.a;
   const float len = length(d);
   const Vec2f u = d * (1.0f / len);
@@ -133,9 +142,11 @@ void Builder::wallBox(const HouseWall& w, float s0, float s1, float y0, float y1
   const float ht = w.thickness / 2;
   const Vec3f colour = {0.85f, 0.84f, 0.8f};
   const TileMaterial side0 =
-      tile(w.rooms[0] >= 0 ? spec_.rooms[w.rooms[0]].wall_texture : std::string(), colour);
+      tile(w.rooms[0] >= 0 ? spec_.rooms[w.rooms[0]].wall_texture : std::string(),
+           w.colors[0].value_or(colour));
   const TileMaterial side1 =
-      tile(w.rooms[1] >= 0 ? spec_.rooms[w.rooms[1]].wall_texture : std::string(), colour);
+      tile(w.rooms[1] >= 0 ? spec_.rooms[w.rooms[1]].wall_texture : std::string(),
+           w.colors[1].value_or(colour));
   const TileMaterial& edge = w.rooms[0] >= 0 ? side0 : side1;
   auto at = [&](float s, float off, float y) {
     const Vec2f p = w.a + u * s + n * off;
@@ -147,13 +158,14 @@ void Builder::wallBox(const HouseWall& w, float s0, float s1, float y0, float y1
   };
   const int32_t id = w.instance;
   {  // the face towards rooms[0] (+n), seen from +n
-    const Vec3f p0 = at(s1, ht, y0), p1 = at(s0, ht, y0), p2 = at(s0, ht, y1), p3 = at(s1, ht, y1);
+    const Vec3f p0 = at(s1, ht, y0), p1 = at(s0, ht, y0), p2 = at(s0, ht, y1),
+                p3 = at(s1, ht, y1_end);
     const Vec2f ax = u * -1.0f;
     quad(p0, p1, p2, p3, uv(side0, p0, ax), uv(side0, p1, ax), uv(side0, p2, ax), uv(side0, p3, ax),
          side0.material, id);
   }
   {  // the face towards rooms[1] (-n)
-    const Vec3f p0 = at(s0, -ht, y0), p1 = at(s1, -ht, y0), p2 = at(s1, -ht, y1),
+    const Vec3f p0 = at(s0, -ht, y0), p1 = at(s1, -ht, y0), p2 = at(s1, -ht, y1_end),
                 p3 = at(s0, -ht, y1);
     quad(p0, p1, p2, p3, uv(side1, p0, u), uv(side1, p1, u), uv(side1, p2, u), uv(side1, p3, u),
          side1.material, id);
@@ -163,13 +175,13 @@ void Builder::wallBox(const HouseWall& w, float s0, float s1, float y0, float y1
                 a3 = at(s0, ht, y1);
     quad(a0, a1, a2, a3, uv(edge, a0, n), uv(edge, a1, n), uv(edge, a2, n), uv(edge, a3, n),
          edge.material, id);
-    const Vec3f b0 = at(s1, -ht, y0), b1 = at(s1, ht, y0), b2 = at(s1, ht, y1),
-                b3 = at(s1, -ht, y1);
+    const Vec3f b0 = at(s1, -ht, y0), b1 = at(s1, ht, y0), b2 = at(s1, ht, y1_end),
+                b3 = at(s1, -ht, y1_end);
     quad(b0, b1, b2, b3, uv(edge, b0, n), uv(edge, b1, n), uv(edge, b2, n), uv(edge, b3, n),
          edge.material, id);
   }
   {  // top (up) and bottom (down, the lintel's underside over a door)
-    const Vec3f t0 = at(s0, -ht, y1), t1 = at(s1, -ht, y1), t2 = at(s1, ht, y1),
+    const Vec3f t0 = at(s0, -ht, y1), t1 = at(s1, -ht, y1_end), t2 = at(s1, ht, y1_end),
                 t3 = at(s0, ht, y1);
     auto flat = [&](Vec3f p) { return Vec2f{p.x / edge.tile_w, p.z / edge.tile_h}; };
     quad(t0, t3, t2, t1, flat(t0), flat(t3), flat(t2), flat(t1), edge.material, id);
@@ -181,22 +193,26 @@ void Builder::wallBox(const HouseWall& w, float s0, float s1, float y0, float y1
 
 void Builder::wall(const HouseWall& w) {
   const float len = length(w.b - w.a);
-  if (!(len > 1e-4f) || !(w.thickness > 0) || !(w.height > 0))
+  const float height_b = w.height_b.value_or(w.height);
+  if (!(len > 1e-4f) || !(w.thickness > 0) || !(w.height > 0) || !(height_b > 0))
     throw Error(spec_.name(), "wall " + std::to_string(w.instance) + " is degenerate");
+  const auto top = [&](float s) { return w.height + (height_b - w.height) * (s / len); };
   float s = 0;
   std::vector<HouseDoor> doors = w.doors;
   std::sort(doors.begin(), doors.end(),
             [](const HouseDoor& a, const HouseDoor& b) { return a.offset < b.offset; });
   for (const HouseDoor& d : doors) {
     const float d0 = d.offset - d.width / 2, d1 = d.offset + d.width / 2;
-    if (d0 < s - 1e-4f || d1 > len + 1e-4f || !(d.width > 0) || !(d.height > 0))
+    if (d0 < s - 1e-4f || d1 > len + 1e-4f || !(d.width > 0) || !(d.height > d.sill))
       throw Error(spec_.name(), "wall " + std::to_string(w.instance) +
                                     ": door openings overlap or leave the wall");
-    if (d0 > s) wallBox(w, s, d0, 0, w.height);
-    if (d.height < w.height) wallBox(w, d0, d1, d.height, w.height);
+    if (d0 > s) wallBox(w, s, d0, 0, top(s), top(d0));
+    if (d.sill > 0) wallBox(w, d0, d1, 0, d.sill, d.sill);
+    // Under a sloping top an opening may reach above the wall at one end: no lintel there.
+    if (d.height < std::min(top(d0), top(d1))) wallBox(w, d0, d1, d.height, top(d0), top(d1));
     s = d1;
   }
-  if (s < len) wallBox(w, s, len, 0, w.height);
+  if (s < len) wallBox(w, s, len, 0, top(s), top(len));
 }
 
 // Loads, fits and places one catalog model; triangles of its sub-mesh parts get their ids.
@@ -208,9 +224,11 @@ void Builder::item(const PlacedItem& p) {
     return;
   }
   if (model->triangles.empty()) return;
+  // A model's materials are shared by its placements, unless a placement recolours them.
+  const bool recoloured = p.color.has_value() || !p.materials.empty();
   const auto known = model_materials_.find(model.get());
   int32_t material_base;
-  if (known != model_materials_.end()) {
+  if (known != model_materials_.end() && !recoloured) {
     material_base = known->second;
   } else {
     material_base = static_cast<int32_t>(scene_.materials.size());
@@ -220,9 +238,17 @@ void Builder::item(const PlacedItem& p) {
         m.texture = addTexture(model->textures[src.texture]);
       else
         m.texture = -1;
+      // As Sweet Home 3D paints a piece: its colour replaces every material's and texture.
+      const auto named =
+          std::find_if(p.materials.begin(), p.materials.end(),
+                       [&](const MaterialColor& mc) { return mc.material == src.name; });
+      if (p.color || named != p.materials.end()) {
+        m.diffuse = p.color ? *p.color : named->color;
+        m.texture = -1;
+      }
       scene_.materials.push_back(std::move(m));
     }
-    model_materials_.emplace(model.get(), material_base);
+    if (!recoloured) model_materials_.emplace(model.get(), material_base);
   }
   // Which triangles belong to a part: match group or material names exactly.
   std::vector<int32_t> group_instance(model->group_names.size(), 0);
@@ -252,8 +278,17 @@ void Builder::item(const PlacedItem& p) {
   }
   // Fit: bottom centre of the model's box at the origin, scaled to the placed size, turned by
   // the yaw about +Y, moved to the placed position.
+  std::vector<Vec3f> turned;  // the model under the placement's own model_rotation
+  if (p.model_rotation) {
+    const std::array<float, 9>& r = *p.model_rotation;
+    turned.reserve(model->positions.size());
+    for (Vec3f v : model->positions)
+      turned.push_back({r[0] * v.x + r[1] * v.y + r[2] * v.z, r[3] * v.x + r[4] * v.y + r[5] * v.z,
+                        r[6] * v.x + r[7] * v.y + r[8] * v.z});
+  }
+  const std::vector<Vec3f>& positions = p.model_rotation ? turned : model->positions;
   Aabb box;
-  for (Vec3f v : model->positions) box.extend(v);
+  for (Vec3f v : positions) box.extend(v);
   const Vec3f ext = box.size();
   const Vec3f scale = {ext.x > 1e-6f ? p.size.x / ext.x : 1.0f,
                        ext.y > 1e-6f ? p.size.y / ext.y : 1.0f,
@@ -263,8 +298,10 @@ void Builder::item(const PlacedItem& p) {
   SceneMesh& m = scene_.mesh;
   const uint32_t base = static_cast<uint32_t>(m.positions.size());
   int32_t fallback = -1;  // plain material for triangles the OBJ gave none
-  for (size_t i = 0; i < model->positions.size(); ++i) {
-    const Vec3f v = (model->positions[i] - origin) * scale;
+  const float mirror = p.mirrored ? -1.0f : 1.0f;
+  for (size_t i = 0; i < positions.size(); ++i) {
+    Vec3f v = (positions[i] - origin) * scale;
+    v.x *= mirror;
     m.positions.push_back(
         {p.position.x + c * v.x + s * v.z, p.position.y + v.y, p.position.z - s * v.x + c * v.z});
     m.uvs.push_back(i < model->uvs.size() ? model->uvs[i] : Vec2f{});
@@ -282,8 +319,12 @@ void Builder::item(const PlacedItem& p) {
         material_instance[mat] != 0)
       id = material_instance[mat];
     const auto& tri = model->triangles[t];
-    m.triangles.push_back({base + tri[0], base + tri[1], base + tri[2]});
-    if (mat < 0 && fallback < 0) fallback = tile("", {0.7f, 0.7f, 0.7f}).material;
+    if (p.mirrored)  // a mirror turns the winding: keep faces facing out
+      m.triangles.push_back({base + tri[0], base + tri[2], base + tri[1]});
+    else
+      m.triangles.push_back({base + tri[0], base + tri[1], base + tri[2]});
+    if (mat < 0 && fallback < 0)
+      fallback = tile("", p.color.value_or(Vec3f{0.7f, 0.7f, 0.7f})).material;
     m.triangle_material.push_back(mat >= 0 ? material_base + mat : fallback);
     m.triangle_instance.push_back(id);
   }
@@ -305,12 +346,7 @@ Scene Builder::run() {
     Room room;
     room.type = hr.type;
     room.polygon = hr.polygon;
-    float area2 = 0;  // shoelace; the sign only says which way the outline turns
-    for (size_t i = 0; i < hr.polygon.size(); ++i) {
-      const Vec2f a = hr.polygon[i], b = hr.polygon[(i + 1) % hr.polygon.size()];
-      area2 += a.x * b.y - b.x * a.y;
-    }
-    room.area = std::abs(area2) / 2;
+    room.area = std::abs(signedArea2(hr.polygon)) / 2;
     scene_.rooms.push_back(std::move(room));
     Instance& f = instance(hr.floor_instance);
     f.category = "floor";

@@ -122,7 +122,8 @@ struct Reader {
     l.height_cm = e.number("height", home.wall_height_cm);
     l.floor_thickness_cm = e.number("floorThickness", 0.0f);
     l.elevation_index = e.integer("elevationIndex", 0);
-    l.viewable = e.flag("viewable", true);
+    // Older homes (the examples) write "visible".
+    l.viewable = e.flag("viewable", e.flag("visible", true));
     home.levels.push_back(std::move(l));
   }
 
@@ -142,6 +143,8 @@ struct Reader {
     w.height_cm = e.number("height", home.wall_height_cm);
     w.height_at_end_cm = e.number("heightAtEnd", w.height_cm);
     w.arc_extent = e.number("arcExtent", 0.0f);
+    w.left_color = e.color("leftSideColor");
+    w.right_color = e.color("rightSideColor");
     home.walls.push_back(std::move(w));
   }
 
@@ -153,6 +156,8 @@ struct Reader {
     r.name = e.text("name");
     r.floor_visible = e.flag("floorVisible", true);
     r.ceiling_visible = e.flag("ceilingVisible", true);
+    r.floor_color = e.color("floorColor");
+    r.ceiling_color = e.color("ceilingColor");
     int32_t ordinal = 0;
     for (pugi::xml_node p : node.children("point")) {
       const Element point(p, where, ++ordinal);
@@ -178,6 +183,8 @@ struct Reader {
     p.position = {e.number("x"), e.number("y")};
     p.elevation_cm = e.number("elevation", 0.0f);
     p.angle = e.number("angle", 0.0f);
+    p.pitch = e.number("pitch", 0.0f);
+    p.roll = e.number("roll", 0.0f);
     p.width_cm = e.positive("width");
     p.depth_cm = e.positive("depth");
     p.height_cm = e.positive("height");

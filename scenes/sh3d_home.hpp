@@ -37,6 +37,8 @@ struct Sh3dWall {
   // A round wall: the angle of the arc from start to end (signed, radians); 0 when straight.
   float arc_extent = 0;
   std::string wall_at_start, wall_at_end;  // the walls joined at each end; "" for none
+  // Each side's colour (ARGB): left and right of the way from start to end, on the plan.
+  std::optional<uint32_t> left_color, right_color;
   // Start and end at one point: a joint between the two walls it joins, which Sweet Home 3D
   // draws as nothing (the example homes have one). Counted, and left out of a house.
   bool zeroLength() const { return start.x == end.x && start.y == end.y; }
@@ -48,6 +50,7 @@ struct Sh3dRoom {
   std::vector<Vec2f> points;  // the floor polygon, cm, as drawn
   bool floor_visible = true;
   bool ceiling_visible = true;
+  std::optional<uint32_t> floor_color, ceiling_color;  // ARGB
 };
 
 struct Sh3dMaterial {
@@ -63,11 +66,12 @@ struct Sh3dPiece {
   std::string level;
   std::string catalog_id;  // "eTeks#armchair"; "" when the piece names none
   std::string name;
-  std::string model;       // the model's path in the file (or the jar for the examples)
-  std::string group;       // the enclosing groups' names, outermost first, '/'-separated
-  Vec2f position;          // its centre on the plan, cm
-  float elevation_cm = 0;  // its bottom above its level's floor
-  float angle = 0;         // radians, clockwise on the plan
+  std::string model;          // the model's path in the file (or the jar for the examples)
+  std::string group;          // the enclosing groups' names, outermost first, '/'-separated
+  Vec2f position;             // its centre on the plan, cm
+  float elevation_cm = 0;     // its bottom above its level's floor
+  float angle = 0;            // radians, clockwise on the plan
+  float pitch = 0, roll = 0;  // radians: a piece tilted about its width or depth axis
   float width_cm = 0, depth_cm = 0, height_cm = 0;
   bool model_mirrored = false;
   bool visible = true;

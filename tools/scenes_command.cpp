@@ -1,5 +1,6 @@
-// cow scenes gen: write procedurally generated house specs; cow scenes stats: what a folder of
-// house specs holds (rooms, area, instances per category, triangles).
+// cow scenes gen: write procedurally generated house specs (or import the Sweet Home 3D
+// example homes); cow scenes import: Sweet Home 3D homes as house specs; cow scenes stats: what
+// a folder of house specs holds (rooms, area, instances per category, triangles).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -15,6 +16,7 @@
 #include "scenes/house_generator.hpp"
 #include "scenes/navmesh.hpp"
 #include "scenes/scene_builder.hpp"
+#include "scenes/sh3d_import.hpp"
 #include "tools/commands.hpp"
 #include "tools/common.hpp"
 
@@ -38,20 +40,82 @@ std::string houseFileName(const std::string& preset, const std::string& split, i
   return buffer;
 }
 
+double millisecondsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void printImported(const std::string& name, const Sh3dImport& imported,
+                   const std::vector<fs::path>& files, double ms) {
+  std::printf("%s: %s (%.0f ms)\n", name.c_str(), describeImport(imported).c_str(), ms);
+  for (size_t k = 0; k < files.size(); ++k) {
+    const HouseSpec& spec = imported.houses[k];
+    std::printf("  %s: %s%zu rooms, %zu walls, %zu items, %d instances\n",
+                files[k].string().c_str(),
+                imported.levels[k].empty() ? "" : ("level '" + imported.levels[k] + "', ").c_str(),
+                spec.rooms.size(), spec.walls.size(), spec.items.size(), spec.maxInstance());
+  }
+}
+
 void runGen(const GenOptions& options) {
   if (options.count < 1) throw Error("--count", "must be at least 1");
   const Catalog catalog = openCatalog(options.catalog);
   const CategoryTable table = CategoryTable::load();
   prepareOutputDir(options.out, "--out");
+  if (options.preset == kSh3dExamplesPreset) {
+    // The example homes are what they are: all of them, one split.
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::vector<ImportedHome> homes =
+        writeSh3dExampleHouses(catalog, table, catalog.paths().application_jar, options.out);
+    size_t houses = 0;
+    for (const ImportedHome& home : homes) {
+      printImported(home.name, home.imported, home.files, 0);
+      houses += home.files.size();
+    }
+    std::printf("%zu houses from %zu example homes (%.0f ms)\n", houses, homes.size(),
+                millisecondsSince(t0));
+    return;
+  }
   for (int32_t i = options.start; i < options.start + options.count; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
     const HouseSpec spec = generateHouse(catalog, table, options.preset, options.split, i);
     const fs::path path = fs::path(options.out) / houseFileName(options.preset, options.split, i);
     writeHouse(path, spec);
-    const double ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     std::printf("%s: %zu rooms, %zu items, %d instances (%.0f ms)\n", path.string().c_str(),
-                spec.rooms.size(), spec.items.size(), spec.maxInstance(), ms);
+                spec.rooms.size(), spec.items.size(), spec.maxInstance(), millisecondsSince(t0));
+  }
+}
+
+struct ImportOptions {
+  std::vector<std::string> files;
+  std::string preset = "habitat-like";
+  std::string split = "val";
+  int32_t start = 0;
+  std::string out;
+  CatalogOptions catalog;
+};
+
+// Each home's houses take the next indices, so the houses of one folder never share one.
+void runImport(const ImportOptions& options) {
+  const Catalog catalog = openCatalog(options.catalog);
+  const CategoryTable table = CategoryTable::load();
+  // Every file is read before anything is written: a bad one leaves the folder as it was.
+  std::vector<Sh3dHome> homes;
+  for (const std::string& file : options.files) homes.push_back(readSh3dHome(file));
+  prepareOutputDir(options.out, "--out");
+  int32_t next = options.start;
+  for (size_t i = 0; i < homes.size(); ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const fs::path file = options.files[i];
+    Sh3dImportOptions import;
+    import.preset = options.preset;
+    import.split = options.split;
+    import.first_index = next;
+    import.source = file.filename().string();
+    const Sh3dImport imported = importSh3dHome(homes[i], catalog, table, import);
+    const std::vector<fs::path> files =
+        writeImportedHouses(imported, file.stem().string(), options.out);
+    printImported(file.string(), imported, files, millisecondsSince(t0));
+    next += static_cast<int32_t>(imported.houses.size());
   }
 }
 
@@ -109,12 +173,14 @@ void runStats(const StatsOptions& options) {
 }  // namespace
 
 void registerScenesCommand(CLI::App& app) {
-  CLI::App* scenes = app.add_subcommand("scenes", "Generate houses and describe them");
+  CLI::App* scenes = app.add_subcommand("scenes", "Generate or import houses and describe them");
   scenes->require_subcommand(1);
 
   auto gen = std::make_shared<GenOptions>();
   CLI::App* gen_cmd = scenes->add_subcommand("gen", "Generate furnished house specs (JSON)");
-  gen_cmd->add_option("--preset", gen->preset, "habitat-like or robothor-like")
+  gen_cmd
+      ->add_option("--preset", gen->preset,
+                   "habitat-like, robothor-like, or sh3d-examples (imports the 9 example homes)")
       ->capture_default_str();
   gen_cmd->add_option("--split", gen->split, "train, val or test (disjoint seed ranges)")
       ->capture_default_str();
@@ -124,6 +190,21 @@ void registerScenesCommand(CLI::App& app) {
   gen_cmd->add_option("--out", gen->out, "Output folder")->required();
   addCatalogOptions(*gen_cmd, gen->catalog);
   gen_cmd->callback([gen] { runGen(*gen); });
+
+  auto import = std::make_shared<ImportOptions>();
+  CLI::App* import_cmd = scenes->add_subcommand(
+      "import", "Sweet Home 3D homes (.sh3d or Home.xml) as house specs, one per navigable level");
+  import_cmd->add_option("files", import->files, "Homes to import")->required();
+  import_cmd
+      ->add_option("--preset", import->preset,
+                   "Categories and rules: habitat-like or robothor-like")
+      ->capture_default_str();
+  import_cmd->add_option("--split", import->split, "train, val or test")->capture_default_str();
+  import_cmd->add_option("--start", import->start, "Index of the first house in the split")
+      ->capture_default_str();
+  import_cmd->add_option("--out", import->out, "Output folder")->required();
+  addCatalogOptions(*import_cmd, import->catalog);
+  import_cmd->callback([import] { runImport(*import); });
 
   auto stats = std::make_shared<StatsOptions>();
   CLI::App* stats_cmd =

@@ -95,12 +95,12 @@ TEST(Config, PresetsDifferWhereTheyShould) {
 }
 
 TEST(Config, PresetNamesAreListedAndUnknownNamesError) {
-  EXPECT_EQ(presetNames(),
-            (std::vector<std::string>{"habitat-like", "robothor-like", "challenge-2021"}));
+  EXPECT_EQ(presetNames(), (std::vector<std::string>{"habitat-like", "robothor-like",
+                                                     "challenge-2021", "sh3d-examples"}));
   for (const std::string& n : presetNames()) EXPECT_EQ(presetConfig(n).preset, n);
   const std::string msg = errorOf([] { presetConfig("habitat"); });
   EXPECT_TRUE(contains(msg, "unknown preset 'habitat'")) << msg;
-  EXPECT_TRUE(contains(msg, "habitat-like, robothor-like, challenge-2021")) << msg;
+  EXPECT_TRUE(contains(msg, "habitat-like, robothor-like, challenge-2021, sh3d-examples")) << msg;
 }
 
 TEST(Config, JsonRoundTripEqualsForEveryPreset) {

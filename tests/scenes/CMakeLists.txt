@@ -15,8 +15,10 @@ target_sources(cow_scenes_tests PRIVATE
   categories_test.cpp
   house_test.cpp
   house_generator_test.cpp
+  polygon_test.cpp
   scene_builder_test.cpp
   sh3d_home_test.cpp
+  sh3d_import_test.cpp
 )
 # sh3d_home_test writes .sh3d files as Sweet Home 3D does (zips).
 target_link_libraries(cow_scenes_tests PRIVATE PkgConfig::LIBZIP)

@@ -97,6 +97,50 @@ TEST(House, ChangedSpecsCompareUnequal) {
   EXPECT_FALSE(c == smallHouse());
 }
 
+// The fields only imported homes set survive the file, and a house without them writes none.
+TEST(House, ImportedHomesFieldsRoundTripAndAreOtherwiseAbsent) {
+  const std::string plain = houseToJson(smallHouse());
+  for (const char* key : {"source", "floor_color", "ceiling_color", "height_b", "sill", "colors",
+                          "mirrored", "model_rotation", "\"color\"", "materials"})
+    EXPECT_EQ(plain.find(key), std::string::npos) << key;
+  HouseSpec s = smallHouse();
+  s.source = "Studio.xml, level 'Level 0'";
+  s.rooms[0].floor_color = Vec3f{0.25f, 0.5f, 1};
+  s.rooms[0].ceiling_color = Vec3f{1, 1, 1};
+  s.walls[1].height_b = 1.5f;
+  s.walls[1].doors.push_back({1.5f, 1.0f, 2.1f, 0.9f});
+  s.walls[1].colors[1] = Vec3f{0.5f, 0.25f, 0};
+  s.items[0].mirrored = true;
+  s.items[0].model_rotation = std::array<float, 9>{1, 0, 0, 0, 0, 1, 0, -1, 0};
+  s.items[0].color = Vec3f{0, 0.5f, 0};
+  s.items[0].materials.push_back({"leg", {0.5f, 0.5f, 0.5f}});
+  const std::string text = houseToJson(s);
+  const HouseSpec back = houseFromJson(text, "imported.json");
+  EXPECT_EQ(back, s);
+  EXPECT_FLOAT_EQ(*back.walls[1].height_b, 1.5f);
+  EXPECT_FLOAT_EQ(back.walls[1].doors[0].sill, 0.9f);
+  EXPECT_FALSE(back.walls[1].colors[0].has_value());
+  EXPECT_EQ(houseToJson(back), text);
+  // Each differs from the plain house.
+  HouseSpec d = s;
+  d.items[0].mirrored = false;
+  EXPECT_FALSE(d == s);
+  d = s;
+  d.walls[1].doors[0].sill = 0.8f;
+  EXPECT_FALSE(d == s);
+
+  const std::string grey = edited([](auto& j) { j["rooms"][0]["floor_color"] = {0.5, 1.5, 0}; });
+  EXPECT_EQ(errorOf(grey),
+            "house.json: field rooms[0].floor_color: expected [r, g, b] with components 0..1");
+  const std::string sill = edited([](auto& j) { j["walls"][0]["doors"][0]["sill"] = 2.5; });
+  EXPECT_EQ(errorOf(sill), "house.json: field walls[0].doors[0].sill: must be 0..height");
+  const std::string sides = edited([](auto& j) { j["walls"][0]["colors"] = {nullptr, "red"}; });
+  EXPECT_EQ(errorOf(sides),
+            "house.json: field walls[0].colors[1]: expected [r, g, b] 0..1 or null");
+  const std::string turn = edited([](auto& j) { j["items"][0]["model_rotation"] = {1, 0, 0}; });
+  EXPECT_NE(errorOf(turn).find("items[0].model_rotation"), std::string::npos) << errorOf(turn);
+}
+
 TEST(House, MalformedJsonNamesTheFile) {
   const fs::path p = tempFile("broken.json");
   { std::ofstream(p) << "{\"version\": 1, \"rooms\": [ }"; }

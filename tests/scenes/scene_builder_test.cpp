@@ -7,6 +7,7 @@
 
 #include <atomic>
 #include <cmath>
+#include <numbers>
 
 #include "scenes/categories.hpp"
 #include "scenes/house_generator.hpp"
@@ -201,6 +202,157 @@ TEST(SceneBuilder, GeneratedHouseRebuildsIdenticallyFromItsFile) {
   }
   EXPECT_GT(checked, static_cast<int>(spec.items.size()) * 9 / 10);
   EXPECT_GT(exact, checked * 3 / 4);
+}
+
+// A window (an opening above a sill) leaves the wall below it; a sloping wall's top follows
+// its slope, openings under it included.
+TEST(SceneBuilder, WindowSillsAndSlopingWallsAreSolidWhereTheyShouldBe) {
+  HouseSpec spec = testing::oneRoomShell();
+  spec.walls[1].doors.push_back({1.5f, 1.0f, 2.0f, 0.9f});  // x = 4, z 1..2, y 0.9..2
+  spec.walls[2].height_b = 1.2f;                            // (4, 3) at 2.6 down to (0, 3) at 1.2
+  const Scene scene = buildScene(spec, fixture().catalog);
+  auto through = [&](float y, float z) { return hits(scene, {3.5f, y, z}, {4.5f, y, z}); };
+  EXPECT_EQ(through(0.5f, 1.4f), (std::vector<int32_t>{4, 4}));  // the sill
+  EXPECT_TRUE(through(1.5f, 1.5f).empty());                      // the window
+  EXPECT_EQ(through(2.2f, 1.4f), (std::vector<int32_t>{4, 4}));  // the lintel
+  EXPECT_EQ(through(1.5f, 0.5f), (std::vector<int32_t>{4, 4}));  // beside it
+  const Aabb& sloping = scene.instances[4].bounds;
+  EXPECT_NEAR(sloping.hi.y, 2.6f, 1e-5f);
+  // 1 m from its low end the top is at 1.2 + 1.4 / 4 = 1.55 m.
+  auto across = [&](float x, float y) { return hits(scene, {x, y, 2.5f}, {x, y, 3.5f}); };
+  EXPECT_EQ(across(1.0f, 1.5f), (std::vector<int32_t>{5, 5}));
+  EXPECT_TRUE(across(1.0f, 1.6f).empty());
+  EXPECT_EQ(across(3.0f, 2.0f), (std::vector<int32_t>{5, 5}));
+}
+
+// An L-shaped room: its floor covers the L and not the notch, every triangle facing up.
+TEST(SceneBuilder, ConcaveRoomFloorsCoverTheirOutline) {
+  HouseSpec spec = testing::oneRoomShell();
+  spec.walls.clear();
+  // Counter-clockwise seen from +Y: the (x, z) shoelace sum is negative.
+  spec.rooms[0].polygon = {{0, 0}, {0, 3}, {4, 3}, {4, 2}, {1, 2}, {1, 0}};
+  const Scene scene = buildScene(spec, fixture().catalog);
+  EXPECT_FLOAT_EQ(scene.rooms[0].area, 6.0f);
+  float floor_area = 0;
+  const SceneMesh& m = scene.mesh;
+  for (size_t t = 0; t < m.triangles.size(); ++t) {
+    if (m.triangle_instance[t] != 1) continue;
+    const Vec3f a = m.positions[m.triangles[t][0]], b = m.positions[m.triangles[t][1]],
+                c = m.positions[m.triangles[t][2]];
+    floor_area += 0.5f * length(cross(b - a, c - a));
+    EXPECT_GT(normalOf(m, t).y, 0.99f);
+  }
+  EXPECT_NEAR(floor_area, 6.0f, 1e-4f);
+  auto down = [&](float x, float z) { return hits(scene, {x, 1.0f, z}, {x, -1.0f, z}); };
+  EXPECT_EQ(down(0.5f, 0.5f), (std::vector<int32_t>{1}));
+  EXPECT_EQ(down(3.5f, 2.5f), (std::vector<int32_t>{1}));
+  EXPECT_TRUE(down(3.0f, 1.0f).empty());  // the notch
+}
+
+// Imported homes' colours: a room's floor and a wall side take theirs, the rest the defaults.
+TEST(SceneBuilder, RoomAndWallColoursBecomeTheirMaterials) {
+  HouseSpec spec = testing::oneRoomShell();
+  spec.rooms[0].floor_texture.clear();
+  spec.rooms[0].wall_texture.clear();
+  spec.rooms[0].floor_color = Vec3f{0.1f, 0.2f, 0.3f};
+  spec.walls[0].colors[0] = Vec3f{0.9f, 0.1f, 0.1f};
+  const Scene scene = buildScene(spec, fixture().catalog);
+  const SceneMesh& m = scene.mesh;
+  bool floor_seen = false, inner_seen = false, outer_seen = false;
+  for (size_t t = 0; t < m.triangles.size(); ++t) {
+    const Material& mat = scene.materials[m.triangle_material[t]];
+    // The wall's faces lie at z = +-5 cm, along x (unlike its jambs, top and bottom).
+    float z_lo = 1, z_hi = -1, y_lo = 9, y_hi = -9;
+    for (uint32_t v : m.triangles[t]) {
+      z_lo = std::min(z_lo, m.positions[v].z);
+      z_hi = std::max(z_hi, m.positions[v].z);
+      y_lo = std::min(y_lo, m.positions[v].y);
+      y_hi = std::max(y_hi, m.positions[v].y);
+    }
+    const bool face = z_hi - z_lo < 1e-6f && y_hi - y_lo > 0.1f;
+    if (m.triangle_instance[t] == 1) {
+      EXPECT_NEAR(mat.diffuse.z, 0.3f, 1e-6f);
+      floor_seen = true;
+    }
+    if (m.triangle_instance[t] == 3 && face && z_lo > 0.04f) {  // faces the room
+      EXPECT_NEAR(mat.diffuse.x, 0.9f, 1e-6f);
+      inner_seen = true;
+    }
+    if (m.triangle_instance[t] == 3 && face && z_lo < -0.04f) {  // faces outside: the default
+      EXPECT_NEAR(mat.diffuse.x, 0.85f, 1e-6f);
+      outer_seen = true;
+    }
+  }
+  EXPECT_TRUE(floor_seen && inner_seen && outer_seen);
+}
+
+// A placement's mirror, own model rotation and colour, against the same model placed plainly.
+TEST(SceneBuilder, MirroredTurnedAndRecolouredModels) {
+  const Catalog& catalog = fixture().catalog;
+  HouseSpec spec = testing::oneRoomShell();
+  PlacedItem chair;
+  chair.item_id = "eTeks#chair";
+  chair.room = 0;
+  chair.position = {2, 0, 1.5f};
+  chair.size = {0.4f, 0.9f, 0.42f};
+  ASSERT_NE(catalog.model(chair.item_id), nullptr);
+  const auto place = [&](PlacedItem p) {
+    HouseSpec h = spec;
+    p.instance = 7;
+    h.items.push_back(p);
+    return buildScene(h, catalog);
+  };
+  // The chair's vertices, relative to its position, in model vertex order.
+  const auto vertices = [](const Scene& scene) {
+    std::vector<Vec3f> out;
+    std::vector<bool> seen(scene.mesh.positions.size(), false);
+    for (size_t t = 0; t < scene.mesh.triangles.size(); ++t)
+      if (scene.mesh.triangle_instance[t] == 7)
+        for (uint32_t v : scene.mesh.triangles[t]) seen[v] = true;
+    for (size_t v = 0; v < seen.size(); ++v)
+      if (seen[v]) out.push_back(scene.mesh.positions[v] - Vec3f{2, 0, 1.5f});
+    return out;
+  };
+  const Scene plain = place(chair);
+  const std::vector<Vec3f> base = vertices(plain);
+  ASSERT_GT(base.size(), 10u);
+
+  PlacedItem mirrored = chair;
+  mirrored.mirrored = true;
+  const Scene mirror_scene = place(mirrored);
+  const std::vector<Vec3f> flipped = vertices(mirror_scene);
+  ASSERT_EQ(flipped.size(), base.size());
+  for (size_t i = 0; i < base.size(); ++i) {
+    EXPECT_NEAR(flipped[i].x, -base[i].x, 1e-5f);
+    EXPECT_NEAR(flipped[i].y, base[i].y, 1e-5f);
+    EXPECT_NEAR(flipped[i].z, base[i].z, 1e-5f);
+  }
+  // The mirror keeps faces facing out: each triangle's normal is the plain one's mirrored.
+  size_t first = 0;
+  while (plain.mesh.triangle_instance[first] != 7) ++first;
+  const Vec3f n0 = normalOf(plain.mesh, first), n1 = normalOf(mirror_scene.mesh, first);
+  EXPECT_NEAR(n1.x, -n0.x, 1e-4f);
+  EXPECT_NEAR(n1.z, n0.z, 1e-4f);
+
+  // Turned half round by its own rotation = placed with half a turn of yaw.
+  PlacedItem turned = chair;
+  turned.model_rotation = std::array<float, 9>{-1, 0, 0, 0, 1, 0, 0, 0, -1};
+  PlacedItem yawed = chair;
+  yawed.yaw = std::numbers::pi_v<float>;
+  const std::vector<Vec3f> a = vertices(place(turned)), b = vertices(place(yawed));
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_NEAR(length(a[i] - b[i]), 0, 1e-4f);
+
+  PlacedItem red = chair;
+  red.color = Vec3f{1, 0, 0};
+  const Scene red_scene = place(red);
+  for (size_t t = 0; t < red_scene.mesh.triangles.size(); ++t) {
+    if (red_scene.mesh.triangle_instance[t] != 7) continue;
+    const Material& mat = red_scene.materials[red_scene.mesh.triangle_material[t]];
+    EXPECT_EQ(mat.texture, -1);
+    EXPECT_FLOAT_EQ(mat.diffuse.x, 1);
+    EXPECT_FLOAT_EQ(mat.diffuse.y, 0);
+  }
 }
 
 }  // namespace

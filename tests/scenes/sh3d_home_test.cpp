@@ -11,6 +11,7 @@
 #include "engine/error.hpp"
 #include "scenes/catalog.hpp"
 #include "scenes/zip_archive.hpp"
+#include "tests/scenes/sh3d_examples.hpp"
 #include "tests/support/test_support.hpp"
 
 namespace cow {
@@ -18,22 +19,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-size_t occurrences(const std::string& text, const std::string& what) {
-  size_t n = 0;
-  for (size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
-  return n;
-}
-
-// Elements counted in the raw text, independently of the parser.
-size_t elements(const std::string& xml, const std::string& tag) {
-  return occurrences(xml, "<" + tag + " ") + occurrences(xml, "<" + tag + ">") +
-         occurrences(xml, "<" + tag + "/>");
-}
-
-std::string exampleXml(const std::string& name) {
-  const ZipArchive jar(defaultApplicationJar());
-  return *jar.read("com/eteks/sweethome3d/io/resources/examples/" + name + ".xml");
-}
+using testing::elements;
+using testing::exampleXml;
+using testing::occurrences;
 
 TEST(Sh3dHome, EveryExampleHomeIsReadWhole) {
   const std::vector<std::string> homes = sh3dExampleHomes(defaultApplicationJar());

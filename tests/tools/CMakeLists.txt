@@ -3,6 +3,7 @@ cow_add_test_binary(cow_tools_tests
   cli_test.cpp
   drift_test.cpp
   eval_test.cpp
+  import_test.cpp
   report_test.cpp
   render_map_test.cpp
   reference_test.cpp
@@ -18,6 +19,8 @@ add_dependencies(cow_tools_tests cow)
 target_compile_definitions(cow_tools_tests PRIVATE
                            COW_TEST_ARTIFACTS="${CMAKE_BINARY_DIR}/test-artifacts")
 target_link_libraries(cow_tools_tests PRIVATE nlohmann_json::nlohmann_json)
+# import_test.cpp writes .sh3d files as Sweet Home 3D does (zips).
+target_link_libraries(cow_tools_tests PRIVATE PkgConfig::LIBZIP)
 
 # Episode videos (cow eval --video).
 target_sources(cow_tools_tests PRIVATE

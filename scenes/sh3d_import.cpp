@@ -1,0 +1,510 @@
+#include "scenes/sh3d_import.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <map>
+#include <numbers>
+#include <optional>
+
+#include "engine/error.hpp"
+#include "engine/log.hpp"
+#include "scenes/house_generator.hpp"
+#include "scenes/polygon.hpp"
+#include "scenes/zip_archive.hpp"
+
+namespace cow {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr float kCm = 0.01f;
+constexpr float kMaxArcStep = std::numbers::pi_v<float> / 24;  // 7.5 degrees per segment
+constexpr float kDoorSillCm = 5;       // an opening starting lower than this reaches the floor
+constexpr float kMinOpeningM = 0.01f;  // narrower overlaps of an opening and a wall are not cut
+// A door or window stands in a wall whose direction is within this of its width's (cosine);
+// round walls turn under a wide window, so theirs is looser.
+const float kStraightAlignment = std::cos(15 * std::numbers::pi_v<float> / 180);
+const float kArcAlignment = std::cos(35 * std::numbers::pi_v<float> / 180);
+
+Vec3f rgb(uint32_t argb) {
+  return {static_cast<float>((argb >> 16) & 255) / 255, static_cast<float>((argb >> 8) & 255) / 255,
+          static_cast<float>(argb & 255) / 255};
+}
+HouseColor rgb(const std::optional<uint32_t>& argb) {
+  if (!argb) return std::nullopt;
+  return rgb(*argb);
+}
+
+float cross(Vec2f a, Vec2f b) { return a.x * b.y - a.y * b.x; }
+
+// A level as imported: the home's own, or one standing for a home without levels.
+struct LevelRef {
+  std::string id, name;
+  float height_cm = 0;
+  bool viewable = true;
+};
+
+// One straight piece of a home's wall on its way to a HouseWall.
+struct Segment {
+  Vec2f a, b;  // metres, ends included
+  float thickness = 0;
+  float height_a = 0, height_b = 0;  // metres
+  bool arc = false;                  // part of a round wall
+  const Sh3dWall* wall = nullptr;
+  struct Opening {
+    float s0, s1, sill, top;
+  };
+  std::vector<Opening> openings;
+};
+
+class Importer {
+ public:
+  Importer(const Sh3dHome& home, const Catalog& catalog, const CategoryTable& table,
+           const Sh3dImportOptions& options)
+      : home_(home), catalog_(catalog), table_(table), options_(options) {
+    for (const Sh3dWall& w : home.walls) walls_by_id_[w.id] = &w;
+    for (const CatalogItem& item : catalog.items()) items_by_model_.emplace(item.model, item.id);
+  }
+
+  Sh3dImport run();
+
+ private:
+  bool navigable(const LevelRef& level) const;
+  HouseSpec level(const LevelRef& level, int32_t index);
+  void wallSegments(const Sh3dWall& w, std::vector<Segment>& out);
+  float joinExtension(const Sh3dWall& w, const std::string& other_id, Vec2f u) const;
+  bool cutOpening(const Sh3dPiece& piece, std::vector<Segment>& segments) const;
+  std::optional<PlacedItem> item(const Sh3dPiece& piece, const std::vector<HouseRoom>& rooms);
+
+  const Sh3dHome& home_;
+  const Catalog& catalog_;
+  const CategoryTable& table_;
+  const Sh3dImportOptions& options_;
+  std::map<std::string, const Sh3dWall*> walls_by_id_;
+  std::map<std::string, std::string> items_by_model_;  // catalog model path -> item id
+  Sh3dImport result_;
+};
+
+bool Importer::navigable(const LevelRef& level) const {
+  return std::any_of(home_.rooms.begin(), home_.rooms.end(),
+                     [&](const Sh3dRoom& r) { return r.level == level.id && r.floor_visible; });
+}
+
+// How far a wall's end goes past the point where it meets `other_id`, so that the corner
+// between them is closed: half the other wall's thickness over the sine of their angle (none
+// for walls nearly in line, at most the other's whole thickness).
+float Importer::joinExtension(const Sh3dWall& w, const std::string& other_id, Vec2f u) const {
+  if (other_id.empty()) return 0;
+  const auto it = walls_by_id_.find(other_id);
+  if (it == walls_by_id_.end() || it->second->zeroLength() || it->second->level != w.level)
+    return 0;
+  const Sh3dWall& other = *it->second;
+  const Vec2f d = other.end - other.start;
+  const float sine = std::abs(cross(u, d * (1.0f / length(d))));
+  if (sine < 0.2f) return 0;
+  const float half = other.thickness_cm * kCm / 2;
+  return std::min(half / sine, 2 * half);
+}
+
+void Importer::wallSegments(const Sh3dWall& w, std::vector<Segment>& out) {
+  const Vec2f start = w.start * kCm, end = w.end * kCm;
+  const float t = w.thickness_cm * kCm;
+  const float h0 = w.height_cm * kCm, h1 = w.height_at_end_cm * kCm;
+  std::vector<Vec2f> points{start};
+  if (w.arc_extent != 0) {
+    // The arc from start to end bulges to the left of the chord (on the plan, y down) for a
+    // positive extent; its centre lies on the chord's perpendicular bisector.
+    const Vec2f chord = end - start;
+    const float len = length(chord);
+    const Vec2f left = Vec2f{chord.y, -chord.x} * (1.0f / len);
+    const float extent = std::abs(w.arc_extent);
+    const float side = w.arc_extent > 0 ? 1.0f : -1.0f;
+    const float radius = len / (2 * std::sin(extent / 2));
+    const Vec2f centre = (start + end) * 0.5f - left * (side * radius * std::cos(extent / 2));
+    const float a0 = std::atan2(start.y - centre.y, start.x - centre.x);
+    // Of the two ways round, the one whose middle lies on the bulge's side.
+    float sweep = extent;
+    const Vec2f mid = centre + Vec2f{std::cos(a0 + sweep / 2), std::sin(a0 + sweep / 2)} * radius;
+    if (side * dot(mid - (start + end) * 0.5f, left) < 0) sweep = -extent;
+    const int n = std::max(2, static_cast<int>(std::ceil(extent / kMaxArcStep)));
+    for (int k = 1; k < n; ++k) {
+      const float a = a0 + sweep * static_cast<float>(k) / static_cast<float>(n);
+      points.push_back(centre + Vec2f{std::cos(a), std::sin(a)} * radius);
+    }
+  }
+  points.push_back(end);
+  const size_t n = points.size() - 1;
+  // Between two segments of an arc each reaches a little past the joint, closing the wedge
+  // their outer faces would leave.
+  const float arc_overlap =
+      n > 1 ? t / 2 * std::tan(std::abs(w.arc_extent) / static_cast<float>(n) / 2) : 0;
+  for (size_t k = 0; k < n; ++k) {
+    Segment s;
+    s.a = points[k];
+    s.b = points[k + 1];
+    const Vec2f u = (s.b - s.a) * (1.0f / length(s.b - s.a));
+    const float ext_a = k == 0 ? joinExtension(w, w.wall_at_start, u) : arc_overlap;
+    const float ext_b = k + 1 == n ? joinExtension(w, w.wall_at_end, u) : arc_overlap;
+    s.a = s.a - u * ext_a;
+    s.b = s.b + u * ext_b;
+    s.thickness = t;
+    s.height_a = h0 + (h1 - h0) * static_cast<float>(k) / static_cast<float>(n);
+    s.height_b = h0 + (h1 - h0) * static_cast<float>(k + 1) / static_cast<float>(n);
+    s.arc = n > 1;
+    s.wall = &w;
+    out.push_back(std::move(s));
+  }
+}
+
+// Marks where a door or window cuts the walls it stands in; false when it stands in none.
+bool Importer::cutOpening(const Sh3dPiece& piece, std::vector<Segment>& segments) const {
+  const Vec2f centre = piece.position * kCm;
+  const Vec2f across = {std::cos(piece.angle), std::sin(piece.angle)};  // the piece's width axis
+  const float half_width = piece.width_cm * kCm / 2;
+  const float sill = piece.elevation_cm < kDoorSillCm ? 0 : piece.elevation_cm * kCm;
+  const float top = (piece.elevation_cm + piece.height_cm) * kCm;
+  bool cut = false;
+  for (Segment& s : segments) {
+    const float len = length(s.b - s.a);
+    const Vec2f u = (s.b - s.a) * (1.0f / len);
+    if (std::abs(dot(u, across)) < (s.arc ? kArcAlignment : kStraightAlignment)) continue;
+    const Vec2f rel = centre - s.a;
+    if (std::abs(cross(u, rel)) > s.thickness / 2 + piece.depth_cm * kCm / 2 + 0.02f) continue;
+    const float along = dot(rel, u);
+    const float s0 = std::max(0.0f, along - half_width), s1 = std::min(len, along + half_width);
+    if (s1 - s0 < kMinOpeningM) continue;
+    if (sill >= std::min(s.height_a, s.height_b)) continue;  // above the wall
+    s.openings.push_back({s0, s1, sill, top});
+    cut = true;
+  }
+  return cut;
+}
+
+std::optional<PlacedItem> Importer::item(const Sh3dPiece& piece,
+                                         const std::vector<HouseRoom>& rooms) {
+  const CatalogItem* ci = piece.catalog_id.empty() ? nullptr : catalog_.find(piece.catalog_id);
+  if (ci == nullptr) {
+    std::string model = piece.model;
+    while (!model.empty() && model.front() == '/') model.erase(0, 1);
+    if (const auto it = items_by_model_.find(model); it != items_by_model_.end())
+      ci = catalog_.find(it->second);
+  }
+  if (ci == nullptr) {
+    result_.unknown.push_back(piece.name +
+                              (piece.catalog_id.empty() ? "" : " (" + piece.catalog_id + ")"));
+    return std::nullopt;
+  }
+  PlacedItem p;
+  p.item_id = ci->id;
+  p.category = std::string(table_.categoryOf(options_.preset, ci->id));
+  p.role = "sh3d";
+  const Vec2f centre = piece.position * kCm;
+  for (size_t r = 0; r < rooms.size() && p.room < 0; ++r)
+    if (pointInPolygon(rooms[r].polygon, centre)) p.room = static_cast<int32_t>(r);
+  p.position = {centre.x, piece.elevation_cm * kCm, centre.y};
+  p.yaw = std::remainder(-piece.angle, 2 * std::numbers::pi_v<float>);
+  p.size = Vec3f{piece.width_cm, piece.height_cm, piece.depth_cm} * kCm;
+  p.mirrored = piece.model_mirrored;
+  // The catalogue's model is already turned by its item's rotation C; the piece wants its own,
+  // P: P * C^T turns the one into the other.
+  const std::array<float, 9>& pr = piece.model_rotation;
+  const std::array<float, 9>& cr = ci->model_rotation;
+  std::array<float, 9> m{};
+  bool identity = true;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) {
+      float v = 0;
+      for (int k = 0; k < 3; ++k) v += pr[i * 3 + k] * cr[j * 3 + k];
+      m[i * 3 + j] = v;
+      identity &= std::abs(v - (i == j ? 1.0f : 0.0f)) < 1e-4f;
+    }
+  if (!identity) p.model_rotation = m;
+  p.color = rgb(piece.color);
+  for (const Sh3dMaterial& mat : piece.materials) {
+    if (mat.color) p.materials.push_back({mat.name, rgb(*mat.color)});
+    if (!mat.texture.empty()) ++result_.counts.texture_overrides;
+  }
+  return p;
+}
+
+HouseSpec Importer::level(const LevelRef& level, int32_t index) {
+  Sh3dImportCounts& counts = result_.counts;
+  HouseSpec spec;
+  spec.preset = options_.preset;
+  spec.split = options_.split;
+  spec.index = index;
+  spec.source = options_.source + (level.name.empty() ? "" : ", level '" + level.name + "'");
+  spec.ceiling_height = std::clamp(level.height_cm * kCm, 2.0f, 20.0f);
+
+  for (const Sh3dRoom& r : home_.rooms) {
+    if (r.level != level.id) continue;
+    HouseRoom room;
+    room.type = sh3dRoomType(r.name);
+    for (Vec2f p : r.points) {
+      const Vec2f q = p * kCm;
+      if (room.polygon.empty() || length(q - room.polygon.back()) > 1e-4f)
+        room.polygon.push_back(q);
+    }
+    while (room.polygon.size() > 1 && length(room.polygon.front() - room.polygon.back()) <= 1e-4f)
+      room.polygon.pop_back();
+    const float area2 = room.polygon.size() >= 3 ? signedArea2(room.polygon) : 0;
+    if (!r.floor_visible || std::abs(area2) < 1e-4f) {
+      ++counts.floorless_rooms;
+      continue;
+    }
+    if (area2 > 0) std::reverse(room.polygon.begin(), room.polygon.end());
+    room.floor_color = rgb(r.floor_color);
+    room.ceiling_color = rgb(r.ceiling_color);
+    spec.rooms.push_back(std::move(room));
+    ++counts.rooms;
+  }
+
+  std::vector<Segment> segments;
+  for (const Sh3dWall& w : home_.walls) {
+    if (w.level != level.id) continue;
+    if (w.zeroLength()) {
+      ++counts.wall_joints;
+      continue;
+    }
+    wallSegments(w, segments);
+    ++counts.walls;
+  }
+
+  std::vector<const Sh3dPiece*> placed_pieces;
+  for (const Sh3dPiece& piece : home_.pieces) {
+    if (piece.level != level.id) continue;
+    if (!piece.visible) {
+      ++counts.hidden;
+      continue;
+    }
+    if (piece.pitch != 0 || piece.roll != 0) {
+      ++counts.tilted;
+      continue;
+    }
+    const bool opening = piece.kind == Sh3dPiece::Kind::kDoorOrWindow;
+    const bool door = opening && piece.elevation_cm < kDoorSillCm;
+    const bool in_wall = opening && cutOpening(piece, segments);
+    if (in_wall && door) {
+      ++counts.doors;
+      continue;
+    }
+    std::optional<PlacedItem> p = item(piece, spec.rooms);
+    if (in_wall)
+      ++counts.windows;
+    else if (p)
+      ++counts.furniture;
+    else
+      ++counts.unknown;
+    if (opening && !in_wall && p) ++counts.openings_in_no_wall;
+    if (!p) continue;
+    spec.items.push_back(std::move(*p));
+    placed_pieces.push_back(&piece);
+  }
+
+  for (Segment& s : segments) {
+    HouseWall w;
+    w.a = s.a;
+    w.b = s.b;
+    w.thickness = s.thickness;
+    w.height = s.height_a;
+    if (s.height_b != s.height_a) w.height_b = s.height_b;
+    // The house's rooms[0] side is the plan's right of the way from a to b.
+    w.colors = {rgb(s.wall->right_color), rgb(s.wall->left_color)};
+    const float len = length(s.b - s.a);
+    const Vec2f u = (s.b - s.a) * (1.0f / len);
+    const Vec2f n = {-u.y, u.x};
+    for (int side = 0; side < 2; ++side) {
+      // The room most of three points just off this face lie in.
+      std::map<int32_t, int> votes;
+      for (float f : {0.25f, 0.5f, 0.75f}) {
+        const Vec2f p =
+            s.a + u * (f * len) + n * ((side == 0 ? 1.0f : -1.0f) * (s.thickness / 2 + 0.05f));
+        for (size_t r = 0; r < spec.rooms.size(); ++r)
+          if (pointInPolygon(spec.rooms[r].polygon, p)) {
+            ++votes[static_cast<int32_t>(r)];
+            break;
+          }
+      }
+      int best = 0;
+      for (const auto& [room, v] : votes)
+        if (v > best) {
+          best = v;
+          w.rooms[side] = room;
+        }
+    }
+    // Openings overlapping along the wall become one.
+    std::sort(s.openings.begin(), s.openings.end(),
+              [](const Segment::Opening& x, const Segment::Opening& y) { return x.s0 < y.s0; });
+    std::vector<Segment::Opening> merged;
+    for (const Segment::Opening& o : s.openings) {
+      if (!merged.empty() && o.s0 <= merged.back().s1 + 1e-3f) {
+        Segment::Opening& m = merged.back();
+        m.s1 = std::max(m.s1, o.s1);
+        m.sill = std::min(m.sill, o.sill);
+        m.top = std::max(m.top, o.top);
+      } else {
+        merged.push_back(o);
+      }
+    }
+    for (const Segment::Opening& o : merged)
+      w.doors.push_back({(o.s0 + o.s1) / 2, o.s1 - o.s0, o.top, o.sill});
+    spec.walls.push_back(std::move(w));
+    ++counts.wall_segments;
+  }
+
+  // Instance ids as the generator numbers them: rooms' floors and ceilings, walls, items, parts.
+  int32_t next = 1;
+  for (HouseRoom& r : spec.rooms) {
+    r.floor_instance = next++;
+    r.ceiling_instance = next++;
+  }
+  for (HouseWall& w : spec.walls) w.instance = next++;
+  for (PlacedItem& p : spec.items) p.instance = next++;
+  // What a piece stands on: the highest other piece whose top is at its elevation (within
+  // 3 cm) and whose footprint holds its centre.
+  for (size_t i = 0; i < spec.items.size(); ++i) {
+    PlacedItem& p = spec.items[i];
+    if (p.position.y < 0.01f) continue;
+    float best = -1;
+    for (size_t j = 0; j < spec.items.size(); ++j) {
+      const PlacedItem& q = spec.items[j];
+      const float q_top = q.position.y + q.size.y;
+      if (j == i || std::abs(q_top - p.position.y) > 0.03f || q_top <= best) continue;
+      const Vec2f rel = {p.position.x - q.position.x, p.position.z - q.position.z};
+      const float c = std::cos(q.yaw), s = std::sin(q.yaw);
+      // Into q's own frame: undo its yaw (x' = c x + s z, z' = -s x + c z).
+      const float lx = c * rel.x - s * rel.y, lz = s * rel.x + c * rel.y;
+      if (std::abs(lx) > q.size.x / 2 || std::abs(lz) > q.size.z / 2) continue;
+      best = q_top;
+      p.support = q.instance;
+    }
+  }
+  addSubmeshInstances(table_, spec, next);
+  // As its file will say (lengths to 0.1 mm, colours to 1e-4): the spec equals the spec read back.
+  return houseFromJson(houseToJson(spec), spec.source);
+}
+
+Sh3dImport Importer::run() {
+  presetSet(options_.preset);  // throws for an unknown preset
+  houseSeed(options_.split, options_.first_index);
+  std::vector<LevelRef> levels;
+  if (home_.levels.empty()) {
+    levels.push_back({"", "", home_.wall_height_cm, true});
+  } else {
+    std::vector<const Sh3dLevel*> order;
+    for (const Sh3dLevel& l : home_.levels) order.push_back(&l);
+    std::stable_sort(order.begin(), order.end(), [](const Sh3dLevel* a, const Sh3dLevel* b) {
+      return a->elevation_cm != b->elevation_cm ? a->elevation_cm < b->elevation_cm
+                                                : a->elevation_index < b->elevation_index;
+    });
+    for (const Sh3dLevel* l : order) levels.push_back({l->id, l->name, l->height_cm, l->viewable});
+  }
+  for (const LevelRef& level : levels) {
+    const std::string label = level.name.empty() ? "the home" : "level '" + level.name + "'";
+    if (!level.viewable || !navigable(level)) {
+      result_.skipped.push_back(label + (level.viewable ? ": no room with a floor" : ": hidden"));
+      for (const Sh3dWall& w : home_.walls) result_.counts.other_level_walls += w.level == level.id;
+      for (const Sh3dRoom& r : home_.rooms) result_.counts.other_level_rooms += r.level == level.id;
+      for (const Sh3dPiece& p : home_.pieces)
+        result_.counts.other_level_pieces += p.level == level.id;
+      continue;
+    }
+    const int32_t index = options_.first_index + static_cast<int32_t>(result_.houses.size());
+    result_.houses.push_back(this->level(level, index));
+    result_.levels.push_back(level.name);
+  }
+  if (result_.houses.empty())
+    throw Error(options_.source, "no level of the home has a room with a visible floor");
+  std::sort(result_.unknown.begin(), result_.unknown.end());
+  return std::move(result_);
+}
+
+}  // namespace
+
+Sh3dImport importSh3dHome(const Sh3dHome& home, const Catalog& catalog, const CategoryTable& table,
+                          const Sh3dImportOptions& options) {
+  return Importer(home, catalog, table, options).run();
+}
+
+std::string sh3dRoomType(const std::string& name) {
+  std::string s;
+  for (char c : name) s += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  const auto has = [&](std::initializer_list<const char*> words) {
+    return std::any_of(words.begin(), words.end(),
+                       [&](const char* w) { return s.find(w) != std::string::npos; });
+  };
+  // Earlier rows win: "Dining room and kitchen" is a kitchen, "Living room" not a "room".
+  if (has({"kitchen"})) return "kitchen";
+  if (has({"living", "lounge", "salon"})) return "living";
+  if (has({"dining"})) return "dining";
+  if (has({"bath", "wc", "toilet", "shower"})) return "bathroom";
+  if (has({"bed", "bedrom", "nursery"})) return "bedroom";
+  if (has({"office", "study"})) return "office";
+  if (has({"hall", "corridor", "entrance", "landing", "lobby"})) return "hallway";
+  if (has({"garage"})) return "garage";
+  if (has({"terrace", "balcony", "exterior", "garden", "patio", "porch"})) return "outdoor";
+  return "room";
+}
+
+std::vector<fs::path> writeImportedHouses(const Sh3dImport& imported, const std::string& stem,
+                                          const fs::path& dir) {
+  std::vector<fs::path> files;
+  for (size_t k = 0; k < imported.houses.size(); ++k) {
+    files.push_back(dir / (imported.houses.size() == 1 ? stem + ".json"
+                                                       : stem + "_" + std::to_string(k) + ".json"));
+    writeHouse(files.back(), imported.houses[k]);
+  }
+  return files;
+}
+
+std::string describeImport(const Sh3dImport& imported) {
+  const Sh3dImportCounts& c = imported.counts;
+  std::string text = std::to_string(c.rooms) + " rooms, " + std::to_string(c.walls) + " walls (" +
+                     std::to_string(c.wall_segments) + " straight pieces), " +
+                     std::to_string(c.doors) + " doors and " + std::to_string(c.windows) +
+                     " windows cut, " + std::to_string(c.furniture) + " pieces placed";
+  const auto add = [&](int32_t n, const std::string& what) {
+    if (n > 0) text += ", " + std::to_string(n) + " " + what;
+  };
+  add(c.unknown, "unknown");
+  add(c.hidden, "hidden");
+  add(c.tilted, "tilted (left out)");
+  add(c.floorless_rooms, "rooms without a floor");
+  add(c.wall_joints, "wall joints");
+  add(c.openings_in_no_wall, "doors or windows in no wall (placed as furniture)");
+  add(c.texture_overrides, "material textures kept as the model's");
+  for (const std::string& level : imported.skipped) text += "; skipped " + level;
+  if (!imported.unknown.empty()) {
+    text += "\n  not in the catalogue: ";
+    for (size_t i = 0; i < imported.unknown.size(); ++i)
+      text += (i == 0 ? "" : ", ") + imported.unknown[i];
+  }
+  return text;
+}
+
+std::vector<ImportedHome> writeSh3dExampleHouses(const Catalog& catalog, const CategoryTable& table,
+                                                 const fs::path& jar, const fs::path& dir) {
+  const ZipArchive zip(jar);
+  std::vector<ImportedHome> homes;
+  int32_t next = 0;
+  for (const std::string& member : sh3dExampleHomes(jar)) {
+    ImportedHome home;
+    home.name = fs::path(member).stem().string();
+    const std::string where = jar.string() + ":" + member;
+    const std::optional<std::string> xml = zip.read(member);
+    if (!xml) throw Error(where, "cannot be read from the jar");
+    Sh3dImportOptions options;
+    options.preset = std::string(kSh3dExamplesPreset);
+    options.split = "val";
+    options.first_index = next;
+    options.source = home.name + ".xml";
+    home.imported = importSh3dHome(parseSh3dHome(*xml, where), catalog, table, options);
+    home.files = writeImportedHouses(home.imported, home.name, dir);
+    next += static_cast<int32_t>(home.imported.houses.size());
+    homes.push_back(std::move(home));
+  }
+  return homes;
+}
+
+}  // namespace cow
