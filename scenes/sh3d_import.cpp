@@ -75,6 +75,9 @@ class Importer {
   void wallSegments(const Sh3dWall& w, std::vector<Segment>& out);
   float joinExtension(const Sh3dWall& w, const std::string& other_id, Vec2f u) const;
   bool cutOpening(const Sh3dPiece& piece, std::vector<Segment>& segments) const;
+  bool betweenRooms(const Sh3dPiece& piece, const std::vector<HouseRoom>& rooms) const;
+  int32_t dropOpenAirRooms(std::vector<HouseRoom>& rooms, std::vector<std::string>& names,
+                           const std::vector<Segment>& segments);
   std::optional<PlacedItem> item(const Sh3dPiece& piece, const std::vector<HouseRoom>& rooms);
 
   const Sh3dHome& home_;
@@ -181,6 +184,75 @@ bool Importer::cutOpening(const Sh3dPiece& piece, std::vector<Segment>& segments
   return cut;
 }
 
+// Whether a door leads from one room's floor to another's: the points just beyond its two
+// faces both lie on floors. A door to the outside is not a way anywhere.
+bool Importer::betweenRooms(const Sh3dPiece& piece, const std::vector<HouseRoom>& rooms) const {
+  const Vec2f centre = piece.position * kCm;
+  const Vec2f normal = {-std::sin(piece.angle), std::cos(piece.angle)};  // the depth axis
+  const float reach = piece.depth_cm * kCm / 2 + 0.2f;
+  const auto on_floor = [&](Vec2f p) {
+    return std::any_of(rooms.begin(), rooms.end(),
+                       [&](const HouseRoom& r) { return pointInPolygon(r.polygon, p); });
+  };
+  return on_floor(centre + normal * reach) && on_floor(centre - normal * reach);
+}
+
+// Leaves out the rooms whose outline is open to the outside: less than 90% of it lies along a
+// wall or borders another room. An agent would drive off such a floor's open edge (a garden,
+// a balcony with railings) without ever seeing the edge. Repeated until every room left is
+// closed, as leaving one out can open its neighbours. Returns how many were left out.
+int32_t Importer::dropOpenAirRooms(std::vector<HouseRoom>& rooms, std::vector<std::string>& names,
+                                   const std::vector<Segment>& segments) {
+  constexpr float kStep = 0.1f;     // metres between samples of an outline
+  constexpr float kMargin = 0.05f;  // how far off a wall's face a sample still lies along it
+  constexpr float kClosed = 0.9f;
+  const auto along_wall = [&](Vec2f p) {
+    for (const Segment& s : segments) {
+      const Vec2f d = s.b - s.a;
+      const float t = std::clamp(dot(p - s.a, d) / dot(d, d), 0.0f, 1.0f);
+      if (length(p - (s.a + d * t)) <= s.thickness / 2 + kMargin) return true;
+    }
+    return false;
+  };
+  int32_t dropped = 0;
+  for (bool changed = true; changed;) {
+    changed = false;
+    for (size_t r = 0; r < rooms.size(); ++r) {
+      const std::vector<Vec2f>& poly = rooms[r].polygon;
+      int samples = 0, closed = 0;
+      for (size_t i = 0; i < poly.size(); ++i) {
+        const Vec2f a = poly[i], b = poly[(i + 1) % poly.size()];
+        const float len = length(b - a);
+        const Vec2f u = (b - a) * (1.0f / len), n = {-u.y, u.x};
+        for (float t = kStep / 2; t < len; t += kStep) {
+          const Vec2f p = a + u * t;
+          ++samples;
+          if (along_wall(p)) {
+            ++closed;
+            continue;
+          }
+          // The side of the edge away from this room: is it another room's floor?
+          const Vec2f out = pointInPolygon(poly, p + n * kStep) ? p - n * kStep : p + n * kStep;
+          for (size_t o = 0; o < rooms.size(); ++o)
+            if (o != r && pointInPolygon(rooms[o].polygon, out)) {
+              ++closed;
+              break;
+            }
+        }
+      }
+      if (samples == 0 || static_cast<float>(closed) >= kClosed * static_cast<float>(samples))
+        continue;
+      result_.open_air.push_back(names[r]);
+      rooms.erase(rooms.begin() + static_cast<std::ptrdiff_t>(r));
+      names.erase(names.begin() + static_cast<std::ptrdiff_t>(r));
+      ++dropped;
+      changed = true;
+      break;
+    }
+  }
+  return dropped;
+}
+
 std::optional<PlacedItem> Importer::item(const Sh3dPiece& piece,
                                          const std::vector<HouseRoom>& rooms) {
   const CatalogItem* ci = piece.catalog_id.empty() ? nullptr : catalog_.find(piece.catalog_id);
@@ -237,6 +309,7 @@ HouseSpec Importer::level(const LevelRef& level, int32_t index) {
   spec.source = options_.source + (level.name.empty() ? "" : ", level '" + level.name + "'");
   spec.ceiling_height = std::clamp(level.height_cm * kCm, 2.0f, 20.0f);
 
+  std::vector<std::string> room_names;  // as the home names them, for messages
   for (const Sh3dRoom& r : home_.rooms) {
     if (r.level != level.id) continue;
     HouseRoom room;
@@ -257,6 +330,7 @@ HouseSpec Importer::level(const LevelRef& level, int32_t index) {
     room.floor_color = rgb(r.floor_color);
     room.ceiling_color = rgb(r.ceiling_color);
     spec.rooms.push_back(std::move(room));
+    room_names.push_back(r.name.empty() ? "(unnamed)" : "'" + r.name + "'");
     ++counts.rooms;
   }
 
@@ -270,6 +344,10 @@ HouseSpec Importer::level(const LevelRef& level, int32_t index) {
     wallSegments(w, segments);
     ++counts.walls;
   }
+
+  const int32_t open_air = dropOpenAirRooms(spec.rooms, room_names, segments);
+  counts.rooms -= open_air;
+  counts.open_air_rooms += open_air;
 
   std::vector<const Sh3dPiece*> placed_pieces;
   for (const Sh3dPiece& piece : home_.pieces) {
@@ -285,12 +363,15 @@ HouseSpec Importer::level(const LevelRef& level, int32_t index) {
     const bool opening = piece.kind == Sh3dPiece::Kind::kDoorOrWindow;
     const bool door = opening && piece.elevation_cm < kDoorSillCm;
     const bool in_wall = opening && cutOpening(piece, segments);
-    if (in_wall && door) {
+    const bool doorway = in_wall && door && betweenRooms(piece, spec.rooms);
+    if (doorway) {
       ++counts.doors;
       continue;
     }
     std::optional<PlacedItem> p = item(piece, spec.rooms);
-    if (in_wall)
+    if (in_wall && door)
+      ++counts.closed_doors;
+    else if (in_wall)
       ++counts.windows;
     else if (p)
       ++counts.furniture;
@@ -460,20 +541,31 @@ std::vector<fs::path> writeImportedHouses(const Sh3dImport& imported, const std:
 
 std::string describeImport(const Sh3dImport& imported) {
   const Sh3dImportCounts& c = imported.counts;
-  std::string text = std::to_string(c.rooms) + " rooms, " + std::to_string(c.walls) + " walls (" +
-                     std::to_string(c.wall_segments) + " straight pieces), " +
-                     std::to_string(c.doors) + " doors and " + std::to_string(c.windows) +
-                     " windows cut, " + std::to_string(c.furniture) + " pieces placed";
-  const auto add = [&](int32_t n, const std::string& what) {
-    if (n > 0) text += ", " + std::to_string(n) + " " + what;
+  const auto n = [](int32_t k, const char* one, const char* many) {
+    return std::to_string(k) + " " + (k == 1 ? one : many);
   };
-  add(c.unknown, "unknown");
-  add(c.hidden, "hidden");
-  add(c.tilted, "tilted (left out)");
-  add(c.floorless_rooms, "rooms without a floor");
-  add(c.wall_joints, "wall joints");
-  add(c.openings_in_no_wall, "doors or windows in no wall (placed as furniture)");
-  add(c.texture_overrides, "material textures kept as the model's");
+  std::string text = n(c.rooms, "room", "rooms") + ", " + n(c.walls, "wall", "walls") + " (" +
+                     n(c.wall_segments, "straight piece", "straight pieces") + "), " +
+                     n(c.doors, "doorway", "doorways") + " and " +
+                     n(c.windows, "window", "windows") + " cut, " +
+                     n(c.furniture, "piece", "pieces") + " placed";
+  const auto add = [&](int32_t k, const char* one, const char* many) {
+    if (k > 0) text += ", " + n(k, one, many);
+  };
+  add(c.closed_doors, "door to the outside (closed)", "doors to the outside (closed)");
+  add(c.unknown, "unknown piece", "unknown pieces");
+  add(c.hidden, "hidden piece", "hidden pieces");
+  add(c.tilted, "tilted piece left out", "tilted pieces left out");
+  add(c.floorless_rooms, "room without a floor", "rooms without a floor");
+  add(c.wall_joints, "wall joint", "wall joints");
+  add(c.openings_in_no_wall, "door or window in no wall (placed as furniture)",
+      "doors or windows in no wall (placed as furniture)");
+  add(c.texture_overrides, "material texture kept as the model's",
+      "material textures kept as the model's");
+  if (!imported.open_air.empty()) {
+    text += ", open-air rooms left out:";
+    for (const std::string& name : imported.open_air) text += " " + name;
+  }
   for (const std::string& level : imported.skipped) text += "; skipped " + level;
   if (!imported.unknown.empty()) {
     text += "\n  not in the catalogue: ";

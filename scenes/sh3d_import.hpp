@@ -9,11 +9,14 @@
 // - walls: straight walls as they are, joined corners closed; a round wall (arcExtent) as
 //   straight segments of at most 7.5 degrees; a sloping one (heightAtEnd) keeps its slope.
 // - rooms: floor polygons (made counter-clockwise, duplicate corners dropped), their names as
-//   room types ("Bedroom #2" -> bedroom), floor and ceiling colours.
+//   room types ("Bedroom #2" -> bedroom), floor and ceiling colours. A room open to the outside
+//   (a garden, a balcony with railings: less than 90% of its outline along walls or other
+//   rooms) is left out, as an agent would drive off its open edge without seeing it.
 // - doors and windows: cut into the walls they stand in (the piece's width, from its elevation
 //   to its top; one within 5 cm of the floor is a door and reaches the floor). Window models
-//   are placed (their glass is left out when the scene is built); door models are not, since a
-//   closed door would bar the way the opening makes.
+//   are placed (their glass is left out when the scene is built). A door between two rooms is a
+//   doorway, its model left out (a closed door would bar the way); a door to the outside is
+//   placed closed.
 // - furniture and lights: by catalogId, else by model path, into the catalogue's items, with
 //   their size, elevation, angle, mirroring, model rotation and colours; benchmark categories
 //   from the category table, as the generator's. Pieces the catalogue lacks, hidden pieces and
@@ -46,7 +49,9 @@ struct Sh3dImportCounts {
   int32_t wall_joints = 0;    // zero-length joints, drawn as nothing
   int32_t rooms = 0;
   int32_t floorless_rooms = 0;  // rooms whose floor is hidden or has no area
-  int32_t doors = 0;            // cut into walls; their models not placed
+  int32_t open_air_rooms = 0;   // rooms open to the outside, left out
+  int32_t doors = 0;            // doorways between rooms: cut into walls, models not placed
+  int32_t closed_doors = 0;     // doors to the outside: cut, their models placed (closed)
   int32_t windows = 0;          // cut into walls; their models placed when the catalogue has them
   int32_t furniture = 0;        // other pieces placed (doors and windows in no wall included)
   int32_t unknown = 0;          // other pieces whose model the catalogue lacks
@@ -59,10 +64,11 @@ struct Sh3dImportCounts {
 };
 
 struct Sh3dImport {
-  std::vector<HouseSpec> houses;     // one per navigable level, by elevation
-  std::vector<std::string> levels;   // each house's level name ("" for a home without levels)
-  std::vector<std::string> skipped;  // levels left out, with the reason
-  std::vector<std::string> unknown;  // "Name (catalogId)" of each unknown piece, sorted
+  std::vector<HouseSpec> houses;      // one per navigable level, by elevation
+  std::vector<std::string> levels;    // each house's level name ("" for a home without levels)
+  std::vector<std::string> skipped;   // levels left out, with the reason
+  std::vector<std::string> unknown;   // "Name (catalogId)" of each unknown piece, sorted
+  std::vector<std::string> open_air;  // names of the rooms left out as open to the outside
   Sh3dImportCounts counts;
 };
 

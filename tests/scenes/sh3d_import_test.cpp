@@ -58,18 +58,21 @@ TEST(Sh3dImport, EveryElementOfEveryExampleHomeIsAccountedFor) {
     const Sh3dImportCounts& c = imported.counts;
     EXPECT_EQ(static_cast<size_t>(c.walls + c.wall_joints + c.other_level_walls),
               elements(xml, "wall"));
-    EXPECT_EQ(static_cast<size_t>(c.rooms + c.floorless_rooms + c.other_level_rooms),
-              elements(xml, "room"));
+    EXPECT_EQ(
+        static_cast<size_t>(c.rooms + c.floorless_rooms + c.open_air_rooms + c.other_level_rooms),
+        elements(xml, "room"));
+    EXPECT_EQ(imported.open_air.size(), static_cast<size_t>(c.open_air_rooms));
     const size_t pieces =
         elements(xml, "pieceOfFurniture") + elements(xml, "light") + elements(xml, "doorOrWindow");
-    EXPECT_EQ(static_cast<size_t>(c.doors + c.windows + c.furniture + c.unknown + c.hidden +
-                                  c.tilted + c.other_level_pieces),
+    EXPECT_EQ(static_cast<size_t>(c.doors + c.closed_doors + c.windows + c.furniture + c.unknown +
+                                  c.hidden + c.tilted + c.other_level_pieces),
               pieces);
     // Every piece's catalogId is in the catalogue, and every door and window stands in a wall.
     EXPECT_EQ(c.unknown, 0);
     EXPECT_TRUE(imported.unknown.empty());
     EXPECT_EQ(c.openings_in_no_wall, 0);
     EXPECT_GT(c.doors, 0);
+    EXPECT_GT(c.closed_doors, 0);  // every home has an entrance
     // The houses hold what the counts say.
     size_t rooms = 0, walls = 0, items = 0, openings = 0;
     for (const HouseSpec& h : imported.houses) {
@@ -86,9 +89,9 @@ TEST(Sh3dImport, EveryElementOfEveryExampleHomeIsAccountedFor) {
     }
     EXPECT_EQ(rooms, static_cast<size_t>(c.rooms));
     EXPECT_EQ(walls, static_cast<size_t>(c.wall_segments));
-    EXPECT_EQ(items, static_cast<size_t>(c.windows + c.furniture));
+    EXPECT_EQ(items, static_cast<size_t>(c.closed_doors + c.windows + c.furniture));
     // Each door and window cuts at least one wall (a wide one on a round wall, several pieces).
-    EXPECT_GE(openings, static_cast<size_t>(c.doors + c.windows) / 2);
+    EXPECT_GE(openings, static_cast<size_t>(c.doors + c.closed_doors + c.windows) / 2);
     houses += imported.houses.size();
   }
   // Two homes have a basement or a second floor of their own.
@@ -135,20 +138,23 @@ TEST(Sh3dImport, StudioLandsWhereItsXmlSays) {
     }
   }
   EXPECT_TRUE(door_found);
-  for (const PlacedItem& p : h.items) EXPECT_NE(p.item_id, "eTeks#door");  // a doorway only
+  EXPECT_EQ(imported.counts.doors, 1);
+  EXPECT_EQ(imported.counts.closed_doors, 1);
 
   // Every piece placed where its XML says: x, elevation, y in metres, yaw = -angle.
   const Sh3dHome home = parseSh3dHome(exampleXml("Studio"), "Studio");
   size_t checked = 0;
   for (const Sh3dPiece& piece : home.pieces) {
-    if (piece.kind == Sh3dPiece::Kind::kDoorOrWindow && piece.elevation_cm < 5) continue;
     const PlacedItem* match = nullptr;
     for (const PlacedItem& p : h.items)
       if (p.item_id == piece.catalog_id &&
           std::abs(p.position.x - piece.position.x / 100) < 1e-4f &&
           std::abs(p.position.z - piece.position.y / 100) < 1e-4f)
         match = &p;
-    ASSERT_NE(match, nullptr) << piece.name;
+    // The one doorway (the hall's) has no model; the front door is placed, closed.
+    const bool doorway = piece.catalog_id == "eTeks#door";
+    ASSERT_EQ(match == nullptr, doorway) << piece.name;
+    if (doorway) continue;
     EXPECT_NEAR(match->position.y, piece.elevation_cm / 100, 1e-4f) << piece.name;
     EXPECT_NEAR(std::remainder(match->yaw + piece.angle, 2 * std::numbers::pi), 0, 1e-5f)
         << piece.name;

@@ -46,7 +46,7 @@ TEST_F(ImportTest, ASweetHome3DHomeIsAHouseLikeAnyOther) {
   const Result imported = cow("scenes import " + home.string() + " --out " + houses.string());
   ASSERT_EQ(imported.exit_code, 0) << imported.err;
   EXPECT_NE(imported.out.find("5 rooms, 16 walls"), std::string::npos) << imported.out;
-  EXPECT_NE(imported.out.find("2 doors and 3 windows cut"), std::string::npos) << imported.out;
+  EXPECT_NE(imported.out.find("1 doorway and 3 windows cut"), std::string::npos) << imported.out;
   const fs::path house = houses / "Studio.json";
   ASSERT_TRUE(fs::exists(house));
   EXPECT_EQ(cow::readHouse(house).source, "Studio.sh3d");
