@@ -71,13 +71,14 @@ class Importer {
 
  private:
   bool navigable(const LevelRef& level) const;
-  HouseSpec level(const LevelRef& level, int32_t index);
+  std::optional<HouseSpec> level(const LevelRef& level, int32_t index);
   void wallSegments(const Sh3dWall& w, std::vector<Segment>& out);
   float joinExtension(const Sh3dWall& w, const std::string& other_id, Vec2f u) const;
   bool cutOpening(const Sh3dPiece& piece, std::vector<Segment>& segments) const;
   bool betweenRooms(const Sh3dPiece& piece, const std::vector<HouseRoom>& rooms) const;
-  int32_t dropOpenAirRooms(std::vector<HouseRoom>& rooms, std::vector<std::string>& names,
-                           const std::vector<Segment>& segments);
+  std::vector<std::string> dropOpenAirRooms(std::vector<HouseRoom>& rooms,
+                                            std::vector<std::string>& names,
+                                            const std::vector<Segment>& segments) const;
   std::optional<PlacedItem> item(const Sh3dPiece& piece, const std::vector<HouseRoom>& rooms);
 
   const Sh3dHome& home_;
@@ -200,9 +201,10 @@ bool Importer::betweenRooms(const Sh3dPiece& piece, const std::vector<HouseRoom>
 // Leaves out the rooms whose outline is open to the outside: less than 90% of it lies along a
 // wall or borders another room. An agent would drive off such a floor's open edge (a garden,
 // a balcony with railings) without ever seeing the edge. Repeated until every room left is
-// closed, as leaving one out can open its neighbours. Returns how many were left out.
-int32_t Importer::dropOpenAirRooms(std::vector<HouseRoom>& rooms, std::vector<std::string>& names,
-                                   const std::vector<Segment>& segments) {
+// closed, as leaving one out can open its neighbours. Returns the names of those left out.
+std::vector<std::string> Importer::dropOpenAirRooms(std::vector<HouseRoom>& rooms,
+                                                    std::vector<std::string>& names,
+                                                    const std::vector<Segment>& segments) const {
   constexpr float kStep = 0.1f;     // metres between samples of an outline
   constexpr float kMargin = 0.05f;  // how far off a wall's face a sample still lies along it
   constexpr float kClosed = 0.9f;
@@ -214,7 +216,7 @@ int32_t Importer::dropOpenAirRooms(std::vector<HouseRoom>& rooms, std::vector<st
     }
     return false;
   };
-  int32_t dropped = 0;
+  std::vector<std::string> dropped;
   for (bool changed = true; changed;) {
     changed = false;
     for (size_t r = 0; r < rooms.size(); ++r) {
@@ -242,10 +244,9 @@ int32_t Importer::dropOpenAirRooms(std::vector<HouseRoom>& rooms, std::vector<st
       }
       if (samples == 0 || static_cast<float>(closed) >= kClosed * static_cast<float>(samples))
         continue;
-      result_.open_air.push_back(names[r]);
+      dropped.push_back(names[r]);
       rooms.erase(rooms.begin() + static_cast<std::ptrdiff_t>(r));
       names.erase(names.begin() + static_cast<std::ptrdiff_t>(r));
-      ++dropped;
       changed = true;
       break;
     }
@@ -300,8 +301,7 @@ std::optional<PlacedItem> Importer::item(const Sh3dPiece& piece,
   return p;
 }
 
-HouseSpec Importer::level(const LevelRef& level, int32_t index) {
-  Sh3dImportCounts& counts = result_.counts;
+std::optional<HouseSpec> Importer::level(const LevelRef& level, int32_t index) {
   HouseSpec spec;
   spec.preset = options_.preset;
   spec.split = options_.split;
@@ -309,6 +309,9 @@ HouseSpec Importer::level(const LevelRef& level, int32_t index) {
   spec.source = options_.source + (level.name.empty() ? "" : ", level '" + level.name + "'");
   spec.ceiling_height = std::clamp(level.height_cm * kCm, 2.0f, 20.0f);
 
+  // Rooms and walls first: a level whose every room is open to the outside is no house, and
+  // then all of it counts as left out with the level.
+  int32_t floorless = 0, walls = 0, joints = 0;
   std::vector<std::string> room_names;  // as the home names them, for messages
   for (const Sh3dRoom& r : home_.rooms) {
     if (r.level != level.id) continue;
@@ -323,7 +326,7 @@ HouseSpec Importer::level(const LevelRef& level, int32_t index) {
       room.polygon.pop_back();
     const float area2 = room.polygon.size() >= 3 ? signedArea2(room.polygon) : 0;
     if (!r.floor_visible || std::abs(area2) < 1e-4f) {
-      ++counts.floorless_rooms;
+      ++floorless;
       continue;
     }
     if (area2 > 0) std::reverse(room.polygon.begin(), room.polygon.end());
@@ -331,23 +334,28 @@ HouseSpec Importer::level(const LevelRef& level, int32_t index) {
     room.ceiling_color = rgb(r.ceiling_color);
     spec.rooms.push_back(std::move(room));
     room_names.push_back(r.name.empty() ? "(unnamed)" : "'" + r.name + "'");
-    ++counts.rooms;
   }
 
   std::vector<Segment> segments;
   for (const Sh3dWall& w : home_.walls) {
     if (w.level != level.id) continue;
     if (w.zeroLength()) {
-      ++counts.wall_joints;
+      ++joints;
       continue;
     }
     wallSegments(w, segments);
-    ++counts.walls;
+    ++walls;
   }
 
-  const int32_t open_air = dropOpenAirRooms(spec.rooms, room_names, segments);
-  counts.rooms -= open_air;
-  counts.open_air_rooms += open_air;
+  const std::vector<std::string> open_air = dropOpenAirRooms(spec.rooms, room_names, segments);
+  if (spec.rooms.empty()) return std::nullopt;
+  Sh3dImportCounts& counts = result_.counts;
+  counts.rooms += static_cast<int32_t>(spec.rooms.size());
+  counts.floorless_rooms += floorless;
+  counts.open_air_rooms += static_cast<int32_t>(open_air.size());
+  counts.walls += walls;
+  counts.wall_joints += joints;
+  result_.open_air.insert(result_.open_air.end(), open_air.begin(), open_air.end());
 
   std::vector<const Sh3dPiece*> placed_pieces;
   for (const Sh3dPiece& piece : home_.pieces) {
@@ -483,20 +491,26 @@ Sh3dImport Importer::run() {
   }
   for (const LevelRef& level : levels) {
     const std::string label = level.name.empty() ? "the home" : "level '" + level.name + "'";
-    if (!level.viewable || !navigable(level)) {
-      result_.skipped.push_back(label + (level.viewable ? ": no room with a floor" : ": hidden"));
-      for (const Sh3dWall& w : home_.walls) result_.counts.other_level_walls += w.level == level.id;
-      for (const Sh3dRoom& r : home_.rooms) result_.counts.other_level_rooms += r.level == level.id;
-      for (const Sh3dPiece& p : home_.pieces)
-        result_.counts.other_level_pieces += p.level == level.id;
-      continue;
+    std::string why = !level.viewable ? "hidden" : !navigable(level) ? "no room with a floor" : "";
+    if (why.empty()) {
+      const int32_t index = options_.first_index + static_cast<int32_t>(result_.houses.size());
+      std::optional<HouseSpec> house = this->level(level, index);
+      if (house) {
+        result_.houses.push_back(std::move(*house));
+        result_.levels.push_back(level.name);
+        continue;
+      }
+      why = "every room is open to the outside";
     }
-    const int32_t index = options_.first_index + static_cast<int32_t>(result_.houses.size());
-    result_.houses.push_back(this->level(level, index));
-    result_.levels.push_back(level.name);
+    result_.skipped.push_back(label + ": " + why);
+    for (const Sh3dWall& w : home_.walls) result_.counts.other_level_walls += w.level == level.id;
+    for (const Sh3dRoom& r : home_.rooms) result_.counts.other_level_rooms += r.level == level.id;
+    for (const Sh3dPiece& p : home_.pieces)
+      result_.counts.other_level_pieces += p.level == level.id;
   }
   if (result_.houses.empty())
-    throw Error(options_.source, "no level of the home has a room with a visible floor");
+    throw Error(options_.source,
+                "no level of the home has a room with a visible floor inside its walls");
   std::sort(result_.unknown.begin(), result_.unknown.end());
   return std::move(result_);
 }

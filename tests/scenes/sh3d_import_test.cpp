@@ -300,17 +300,35 @@ TEST(Sh3dImport, UnknownPiecesAreListedAndLeftOut) {
 TEST(Sh3dImport, PiecesWithoutACatalogIdAreFoundByTheirModel) {
   const CatalogItem* chair = fixture().catalog.find("eTeks#chair");
   ASSERT_NE(chair, nullptr);
-  const std::string xml =
-      "<home wallHeight='250'><room name='Office'><point x='0' y='0'/><point x='300' y='0'/>"
-      "<point x='300' y='300'/><point x='0' y='300'/></room>"
-      "<pieceOfFurniture name='Seat' model='/" +
-      chair->model + "' x='150' y='150' width='40' depth='42' height='90'/></home>";
+  const std::string room =
+      "<room name='Office'><point x='0' y='0'/><point x='300' y='0'/><point x='300' y='300'/>"
+      "<point x='0' y='300'/></room>";
+  const std::string walls =
+      "<wall id='a' xStart='0' yStart='0' xEnd='300' yEnd='0' thickness='10'/>"
+      "<wall id='b' xStart='300' yStart='0' xEnd='300' yEnd='300' thickness='10'/>"
+      "<wall id='c' xStart='300' yStart='300' xEnd='0' yEnd='300' thickness='10'/>"
+      "<wall id='d' xStart='0' yStart='300' xEnd='0' yEnd='0' thickness='10'/>";
+  const std::string seat = "<pieceOfFurniture name='Seat' model='/" + chair->model +
+                           "' x='150' y='150' width='40' depth='42' height='90'/>";
+  const std::string xml = "<home wallHeight='250'>" + walls + room + seat + "</home>";
   const Sh3dImport imported = importXml(xml, "seat");
   ASSERT_EQ(imported.houses[0].items.size(), 1u);
   EXPECT_EQ(imported.houses[0].items[0].item_id, "eTeks#chair");
   EXPECT_EQ(imported.houses[0].items[0].category, "chair");
   EXPECT_EQ(imported.houses[0].rooms[0].type, "office");
   EXPECT_EQ(imported.houses[0].items[0].room, 0);
+  EXPECT_EQ(imported.counts.open_air_rooms, 0);
+
+  // Without two of its walls the room is open to the outside: no house is left.
+  const std::string open = "<home wallHeight='250'>" + walls.substr(0, walls.find("<wall id='c'")) +
+                           room + seat + "</home>";
+  try {
+    importXml(open, "open");
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_STREQ(e.what(),
+                 "open.xml: no level of the home has a room with a visible floor inside its walls");
+  }
 }
 
 TEST(Sh3dImport, AHomeWithNoFloorIsAnError) {
@@ -320,7 +338,8 @@ TEST(Sh3dImport, AHomeWithNoFloorIsAnError) {
     importXml(xml, "bare");
     FAIL() << "expected an error";
   } catch (const Error& e) {
-    EXPECT_STREQ(e.what(), "bare.xml: no level of the home has a room with a visible floor");
+    EXPECT_STREQ(e.what(),
+                 "bare.xml: no level of the home has a room with a visible floor inside its walls");
   }
   Sh3dImportOptions options;
   options.preset = "mp3d-like";
