@@ -1,8 +1,9 @@
 #!/usr/bin/python3
 """Writes the seed inputs of the image and safetensors fuzzers (Python's standard library only).
 
-The house, episode and config seeds are files the engine itself wrote or reads in its tests
-(`cow scenes gen`, tests/data/episodes, a run's config.json), copied into fuzz/corpus/; so is
+The house, episode, config and GLB seeds are files the engine itself wrote or reads in its tests
+(`cow scenes gen`, tests/data/episodes, a run's config.json, `cow scenes export-glb` of a one-room
+house), copied into fuzz/corpus/; so is
 image/rgb-8x6.jpg (rgb-8x6.png written by OpenCV's JPEG encoder at quality 95), and every input
 a fuzzer once failed on (image/claims-44033x23814.bmp: a BMP header for which OpenCV allocated
 3 GB).

@@ -174,4 +174,14 @@ RgbImage readImage(const std::filesystem::path& path) {
   return image;
 }
 
+std::vector<uint8_t> encodePng(const RgbImage& image) {
+  // OpenCV holds BGR: swap the channels of a copy.
+  cv::Mat bgr(image.height, image.width, CV_8UC3);
+  cv::cvtColor(cv::Mat(image.height, image.width, CV_8UC3, const_cast<uint8_t*>(image.rgb.data())),
+               bgr, cv::COLOR_RGB2BGR);
+  std::vector<uint8_t> png;
+  cv::imencode(".png", bgr, png);
+  return png;
+}
+
 }  // namespace cow

@@ -21,6 +21,9 @@ struct RgbImage {
 // `max_side` (0: no limit) is scaled down, area-averaged, to fit.
 RgbImage decodeImage(std::string_view bytes, int32_t max_side = 0);
 
+// PNG bytes of an RGB8 image (lossless: decodeImage gives it back).
+std::vector<uint8_t> encodePng(const RgbImage& image);
+
 // An image file, decoded by decodeImage. Throws cow::Error(path, ...) for a missing file or
 // one it refuses.
 RgbImage readImage(const std::filesystem::path& path);

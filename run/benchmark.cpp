@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "engine/error.hpp"
+#include "engine/hash.hpp"
 #include "engine/log.hpp"
 #include "engine/rng.hpp"
 #include "engine/shared_files.hpp"
@@ -58,19 +59,26 @@ ObjectNavDataset generateEpisodes(const Catalog& catalog, const std::vector<fs::
   EpisodeRejections total;
   for (const fs::path& file : files) {
     const auto t0 = std::chrono::steady_clock::now();
-    const HouseSpec spec = readHouse(file);
-    if (spec.preset != preset)
-      throw Error(file.string(), "is a " + spec.preset + " house, not " + preset);
-    if (spec.split != split)
-      throw Error(file.string(), "is a " + spec.split + " house, not " + split);
-    const Scene scene = buildScene(spec, catalog);
+    // A GLB scene has no preset or split of its own; a house's must be the dataset's.
+    const bool scan = file.extension() == ".glb";
+    HouseSpec spec;
+    if (!scan) {
+      spec = readHouse(file);
+      if (spec.preset != preset)
+        throw Error(file.string(), "is a " + spec.preset + " house, not " + preset);
+      if (spec.split != split)
+        throw Error(file.string(), "is a " + spec.split + " house, not " + split);
+    }
+    const Scene scene = scan ? loadHouseScene(file, catalog) : buildScene(spec, catalog);
     const NavMesh navmesh = NavMesh::build(scene);
     const RenderScene render(scene);
     const VisibilityFn visible = visibilityByRays(
         [&render](Vec3f o, Vec3f d, float t_max) { return firstHitInstance(render, o, d, t_max); });
     // Keyed by the house itself (and the preset, as the generator is), so a house's episodes
     // do not change with the other houses in the folder.
-    uint64_t state = run_seed ^ houseSeed(spec.split, spec.index) ^ rngPurpose(spec.preset);
+    // A scan's by its file name.
+    uint64_t state = run_seed ^ rngPurpose(preset) ^
+                     (scan ? fnv1a(file.stem().string()) : houseSeed(spec.split, spec.index));
     const uint64_t seed = splitMix64(state);
     const std::string scene_id = file.stem().string();
     const auto t1 = std::chrono::steady_clock::now();

@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "engine/error.hpp"
+#include "scenes/glb_scene.hpp"
 #include "scenes/house.hpp"
 #include "scenes/scene_builder.hpp"
 
@@ -11,15 +12,19 @@ namespace cow {
 std::vector<std::filesystem::path> houseFiles(const std::string& dir) {
   if (!std::filesystem::is_directory(dir)) throw Error(dir, "not a directory");
   std::vector<std::filesystem::path> files;
-  for (const auto& entry : std::filesystem::directory_iterator(dir))
-    if (entry.is_regular_file() && entry.path().extension() == ".json")
-      files.push_back(entry.path());
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    const std::filesystem::path& p = entry.path();
+    // A scan's semantic mesh (X.semantic.glb) annotates X.glb; it is no house of its own.
+    const bool scan = p.extension() == ".glb" && p.stem().extension() != ".semantic";
+    if (entry.is_regular_file() && (p.extension() == ".json" || scan)) files.push_back(p);
+  }
   std::sort(files.begin(), files.end());
-  if (files.empty()) throw Error(dir, "holds no house specs (*.json)");
+  if (files.empty()) throw Error(dir, "holds no house specs (*.json) or GLB scenes (*.glb)");
   return files;
 }
 
 Scene loadHouseScene(const std::filesystem::path& house_file, const Catalog& catalog) {
+  if (house_file.extension() == ".glb") return readGlb(house_file, annotationsBeside(house_file));
   return buildScene(readHouse(house_file), catalog);
 }
 
@@ -35,7 +40,15 @@ std::unique_ptr<LoadedHouse> prepareHouse(std::string scene_id, Scene scene,
 
 std::filesystem::path houseFileFor(const std::filesystem::path& houses_dir,
                                    const std::string& scene_id) {
-  return houses_dir / (std::filesystem::path(scene_id).stem().string() + ".json");
+  // The scene id's file name less a .glb or .json: "TEEsavR23oF.basis" stays whole.
+  const std::filesystem::path name = std::filesystem::path(scene_id).filename();
+  const std::string stem = name.extension() == ".glb" || name.extension() == ".json"
+                               ? name.stem().string()
+                               : name.string();
+  const std::filesystem::path spec = houses_dir / (stem + ".json"),
+                              glb = houses_dir / (stem + ".glb");
+  std::error_code ec;
+  return !std::filesystem::exists(spec, ec) && std::filesystem::exists(glb, ec) ? glb : spec;
 }
 
 std::function<Scene(const std::string& scene_id)> houseLoaderFor(

@@ -16,10 +16,12 @@
 
 namespace cow {
 
-// The house specs (*.json) of a folder, sorted; cow::Error when it is not a folder or holds none.
+// The house specs (*.json) and GLB scenes (*.glb, not their *.semantic.glb) of a folder,
+// sorted; cow::Error when it is not a folder or holds none.
 std::vector<std::filesystem::path> houseFiles(const std::string& dir);
 
-// Reads a house spec and builds its scene; errors name the file.
+// Reads a house spec and builds its scene, or reads a GLB scene (a .glb file, with the HM3D
+// annotations beside it when there are: scenes/glb_scene.hpp); errors name the file.
 Scene loadHouseScene(const std::filesystem::path& house_file, const Catalog& catalog);
 
 // A house ready for episodes: its scene, render BVH and navmesh.
@@ -34,7 +36,9 @@ struct LoadedHouse {
 std::unique_ptr<LoadedHouse> prepareHouse(std::string scene_id, Scene scene,
                                           const NavMeshParams& body);
 
-// The house spec an episode's scene id names: `houses_dir`/<scene id's file stem>.json.
+// The house an episode's scene id names: `houses_dir`/<its file name less .glb or .json>.json,
+// or .glb when only that exists (a Habitat scene id "hm3d/val/.../TEEsavR23oF.basis.glb" names
+// TEEsavR23oF.basis.json or TEEsavR23oF.basis.glb).
 std::filesystem::path houseFileFor(const std::filesystem::path& houses_dir,
                                    const std::string& scene_id);
 

@@ -1,10 +1,11 @@
-# Scene data, Sweet Home 3D catalog and home readers, house generator, navmesh and geodesics.
+# Scene data, Sweet Home 3D catalog and home readers, house generator and import, GLB scenes,
+# navmesh and geodesics.
 add_library(cow_scenes)
 target_include_directories(cow_scenes PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(cow_scenes
   PUBLIC cow_engine
   PRIVATE cow_json cow_image PkgConfig::LIBZIP tinyobjloader::tinyobjloader
-          recast::Recast recast::Detour pugixml::pugixml)
+          recast::Recast recast::Detour pugixml::pugixml TinyGLTF::TinyGLTF)
 
 # Catalog reader and model cache.
 target_sources(cow_scenes PRIVATE
@@ -19,6 +20,7 @@ target_sources(cow_scenes PRIVATE
 # Houses: spec, generator, scene building.
 target_sources(cow_scenes PRIVATE
   categories.cpp
+  glb_scene.cpp
   house.cpp
   house_generator.cpp
   polygon.cpp

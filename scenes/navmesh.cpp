@@ -235,6 +235,10 @@ NavMesh NavMesh::build(const Scene& scene, const NavMeshParams& params) {
   float walkable_lo = std::numeric_limits<float>::max();
   float walkable_up_lo = std::numeric_limits<float>::max();
   bool any_walkable = false;
+  // A scan without annotations labels no floor: then any flat enough upward face is floor.
+  const bool floor_only =
+      params.floor_only && std::any_of(scene.instances.begin(), scene.instances.end(),
+                                       [](const Instance& i) { return i.category == "floor"; });
   for (size_t t = 0; t < mesh.triangles.size(); ++t) {
     const int32_t id = mesh.triangle_instance[t];
     const Instance* instance = id >= 1 && static_cast<size_t>(id) <= scene.instances.size()
@@ -252,7 +256,7 @@ NavMesh NavMesh::build(const Scene& scene, const NavMeshParams& params) {
       throw Error(where, "triangle " + std::to_string(t) + " has a non-finite vertex");
     const Vec3f n = normalize(cross(b - a, c - a));
     bool walkable;
-    if (params.floor_only) {
+    if (floor_only) {
       // Either winding: a floor's underside has no head room anyway, so it never counts.
       walkable = instance != nullptr && instance->category == "floor" && std::abs(n.y) >= cos_slope;
     } else {

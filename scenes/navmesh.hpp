@@ -32,7 +32,8 @@ struct NavMeshParams {
   float cell_size = 0.05f;    // XZ voxel size
   float cell_height = 0.05f;  // Y voxel size
   // Only triangles of "floor" instances can be stood on; every other surface is an obstacle.
-  // This keeps table tops and beds out of the navmesh. When false, any surface flatter than
+  // This keeps table tops and beds out of the navmesh. When false, or when the scene labels no
+  // instance "floor" (a GLB scan without annotations), any upward surface flatter than
   // max_slope_deg is walkable (Recast's usual rule).
   bool floor_only = true;
   // Isolated patches smaller than this are dropped (the inside of a closed box, a strip behind

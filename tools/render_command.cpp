@@ -201,7 +201,7 @@ void run(const RenderOptions& options) {
 void registerRenderCommand(CLI::App& app) {
   auto options = std::make_shared<RenderOptions>();
   CLI::App* cmd = app.add_subcommand("render", "Render what an agent sees in a house");
-  cmd->add_option("house", options->house, "House spec (.json) written by `cow scenes gen`")
+  cmd->add_option("house", options->house, "House spec (.json) or GLB scene (.glb)")
       ->required();
   cmd->add_option("--pose", options->pose,
                   "x,z,yaw_deg of the agent; default: a navigable pose facing the most furniture");

@@ -1,17 +1,21 @@
 // cow scenes gen: write procedurally generated house specs (or import the Sweet Home 3D
-// example homes); cow scenes import: Sweet Home 3D homes as house specs; cow scenes stats: what
-// a folder of house specs holds (rooms, area, instances per category, triangles).
+// example homes); cow scenes import: Sweet Home 3D homes as house specs; cow scenes export-glb
+// and import-glb: houses as glTF binary and GLB scenes (with HM3D annotations) as houses;
+// cow scenes stats: what a folder of houses holds (rooms, area, instances per category,
+// triangles).
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "engine/error.hpp"
 #include "run/houses.hpp"
 #include "scenes/categories.hpp"
+#include "scenes/glb_scene.hpp"
 #include "scenes/house.hpp"
 #include "scenes/house_generator.hpp"
 #include "scenes/navmesh.hpp"
@@ -119,6 +123,66 @@ void runImport(const ImportOptions& options) {
   }
 }
 
+struct ExportGlbOptions {
+  std::string house;
+  std::string out;
+  CatalogOptions catalog;
+};
+
+void runExportGlb(const ExportGlbOptions& options) {
+  if (fs::path(options.out).extension() != ".glb")
+    throw Error("--out", "'" + options.out + "' must end in .glb");
+  const Catalog catalog = openCatalog(options.catalog);
+  const auto t0 = std::chrono::steady_clock::now();
+  const Scene scene = buildScene(readHouse(options.house), catalog);
+  writeGlb(scene, options.out);
+  size_t with_category = 0;
+  for (const Instance& i : scene.instances) with_category += i.category.empty() ? 0 : 1;
+  std::printf(
+      "%s: %zu triangles, %zu instances (%zu with a category), %zu materials, %zu "
+      "textures (%.0f ms)\n",
+      options.out.c_str(), scene.mesh.triangles.size(), scene.instances.size(), with_category,
+      scene.materials.size(), scene.textures.size(), millisecondsSince(t0));
+}
+
+struct ImportGlbOptions {
+  std::string file;
+  std::string semantic;
+  std::string out;
+};
+
+// A GLB scene (and its annotations) as a house: the same GLB with every instance and category
+// in its nodes, which loads without the annotation files.
+void runImportGlb(const ImportGlbOptions& options) {
+  const fs::path file = options.file;
+  std::optional<GlbAnnotations> annotations;
+  if (!options.semantic.empty()) {
+    const fs::path objects = options.semantic;
+    std::string base = objects.filename().string();
+    if (!base.ends_with(".semantic.txt"))
+      throw Error("--semantic", "'" + options.semantic + "' must be an X.semantic.txt file");
+    base.resize(base.size() - 4);  // "X.semantic"
+    annotations = GlbAnnotations{objects, objects.parent_path() / (base + ".glb")};
+  } else {
+    annotations = annotationsBeside(file);
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const Scene scene = readGlb(file, annotations);
+  prepareOutputDir(options.out, "--out");
+  const fs::path out = fs::path(options.out) / (file.stem().string() + ".glb");
+  writeGlb(scene, out);
+  std::map<std::string, int32_t> per_category;
+  for (const Instance& i : scene.instances)
+    if (!i.category.empty()) ++per_category[i.category];
+  const std::string from = annotations            ? "objects from " + annotations->objects.string()
+                           : per_category.empty() ? "no annotations: no goals"
+                                                  : "instances and categories from its nodes";
+  std::printf("%s: %zu triangles, %zu instances, %s (%.0f ms)\n", out.string().c_str(),
+              scene.mesh.triangles.size(), scene.instances.size(), from.c_str(),
+              millisecondsSince(t0));
+  for (const auto& [category, n] : per_category) std::printf("  %-20s %d\n", category.c_str(), n);
+}
+
 struct StatsOptions {
   std::string dir;
   CatalogOptions catalog;
@@ -137,8 +201,7 @@ void runStats(const StatsOptions& options) {
               "triangles", "nav m2", "islands", "reachable");
   size_t unreachable_houses = 0;
   for (const fs::path& file : files) {
-    const HouseSpec spec = readHouse(file);
-    const Scene scene = buildScene(spec, catalog);
+    const Scene scene = loadHouseScene(file, catalog);
     float house_area = 0;
     for (const Room& room : scene.rooms) house_area += room.area;
     std::map<std::string, int32_t> seen;
@@ -155,12 +218,12 @@ void runStats(const StatsOptions& options) {
     for (const RoomReachability& room : reach.rooms) reachable += room.reachable ? 1 : 0;
     unreachable_houses += reachable == reach.rooms.size() ? 0 : 1;
     std::printf("%-32s %5zu %8.1f %9zu %10zu %7.1f %7d %6zu/%zu\n",
-                file.filename().string().c_str(), spec.rooms.size(), house_area,
+                file.filename().string().c_str(), scene.rooms.size(), house_area,
                 scene.instances.size(), scene.mesh.triangles.size(), navmesh.navigableArea(),
                 navmesh.islandCount(), reachable, reach.rooms.size());
     triangles += static_cast<int64_t>(scene.mesh.triangles.size());
     area += house_area;
-    rooms += spec.rooms.size();
+    rooms += scene.rooms.size();
   }
   std::printf("%-32s %5zu %8.1f %9s %10lld\n", "total", rooms, area, "",
               static_cast<long long>(triangles));
@@ -206,10 +269,28 @@ void registerScenesCommand(CLI::App& app) {
   addCatalogOptions(*import_cmd, import->catalog);
   import_cmd->callback([import] { runImport(*import); });
 
+  auto glb = std::make_shared<ExportGlbOptions>();
+  CLI::App* glb_cmd = scenes->add_subcommand(
+      "export-glb", "A house as glTF 2.0 binary: one node per instance, its category in extras");
+  glb_cmd->add_option("house", glb->house, "House spec (.json)")->required();
+  glb_cmd->add_option("--out", glb->out, "Output file (.glb)")->required();
+  addCatalogOptions(*glb_cmd, glb->catalog);
+  glb_cmd->callback([glb] { runExportGlb(*glb); });
+
+  auto import_glb = std::make_shared<ImportGlbOptions>();
+  CLI::App* import_glb_cmd = scenes->add_subcommand(
+      "import-glb", "A GLB scene (Y up, metres), with HM3D-style annotations, as a house (.glb)");
+  import_glb_cmd->add_option("file", import_glb->file, "GLB scene")->required();
+  import_glb_cmd->add_option("--semantic", import_glb->semantic,
+                             "X.semantic.txt (its X.semantic.glb beside it); default: the ones "
+                             "beside the scene, if any");
+  import_glb_cmd->add_option("--out", import_glb->out, "Output folder")->required();
+  import_glb_cmd->callback([import_glb] { runImportGlb(*import_glb); });
+
   auto stats = std::make_shared<StatsOptions>();
   CLI::App* stats_cmd =
       scenes->add_subcommand("stats", "Rooms, area, instances per category and triangles");
-  stats_cmd->add_option("dir", stats->dir, "Folder of house specs")->required();
+  stats_cmd->add_option("dir", stats->dir, "Folder of house specs or GLB scenes")->required();
   addCatalogOptions(*stats_cmd, stats->catalog);
   stats_cmd->callback([stats] { runStats(*stats); });
 }

@@ -18,8 +18,9 @@ PACKAGES=(
   libdnnl-dev ocl-icd-opencl-dev opencl-headers libpcre2-dev
   # Episode videos (video): libavcodec (with x264), libavformat.
   libavcodec-dev libavformat-dev libavutil-dev
-  # Houses: the free furniture catalogs of Sweet Home 3D; pugixml reads its homes (Home.xml).
-  sweethome3d-furniture libpugixml-dev
+  # Houses: the free furniture catalogs of Sweet Home 3D; pugixml reads its homes (Home.xml);
+  # TinyGLTF writes and reads glTF 2.0 binary scenes (.glb).
+  sweethome3d-furniture libpugixml-dev libtinygltf-dev
   # The Python module (python/): pybind11 against Debian's own python3 and its headers, numpy
   # for the observation arrays, pytest for its tests, torch for training explorers (cow.learn),
   # with OpenBLAS as the system BLAS (OpenMP build, as torch's own threads): Debian's torch does

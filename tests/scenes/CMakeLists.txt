@@ -13,6 +13,7 @@ target_sources(cow_scenes_tests PRIVATE
 # Houses: spec, generator, scene building.
 target_sources(cow_scenes_tests PRIVATE
   categories_test.cpp
+  glb_scene_test.cpp
   house_test.cpp
   house_generator_test.cpp
   polygon_test.cpp
@@ -22,6 +23,8 @@ target_sources(cow_scenes_tests PRIVATE
 )
 # sh3d_home_test writes .sh3d files as Sweet Home 3D does (zips).
 target_link_libraries(cow_scenes_tests PRIVATE PkgConfig::LIBZIP)
+# glb_scene_test writes GLB files of its own making with TinyGLTF.
+target_link_libraries(cow_scenes_tests PRIVATE TinyGLTF::TinyGLTF)
 
 # Navmesh and geodesics.
 target_sources(cow_scenes_tests PRIVATE

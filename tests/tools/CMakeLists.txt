@@ -3,6 +3,7 @@ cow_add_test_binary(cow_tools_tests
   cli_test.cpp
   drift_test.cpp
   eval_test.cpp
+  glb_test.cpp
   import_test.cpp
   report_test.cpp
   render_map_test.cpp
@@ -19,8 +20,9 @@ add_dependencies(cow_tools_tests cow)
 target_compile_definitions(cow_tools_tests PRIVATE
                            COW_TEST_ARTIFACTS="${CMAKE_BINARY_DIR}/test-artifacts")
 target_link_libraries(cow_tools_tests PRIVATE nlohmann_json::nlohmann_json)
-# import_test.cpp writes .sh3d files as Sweet Home 3D does (zips).
-target_link_libraries(cow_tools_tests PRIVATE PkgConfig::LIBZIP)
+# import_test.cpp writes .sh3d files as Sweet Home 3D does (zips), glb_test.cpp scans as HM3D
+# ships them (GLB files).
+target_link_libraries(cow_tools_tests PRIVATE PkgConfig::LIBZIP TinyGLTF::TinyGLTF)
 
 # Episode videos (cow eval --video).
 target_sources(cow_tools_tests PRIVATE
