@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <chrono>
 #include <cmath>
 #include <map>
 #include <numbers>
@@ -595,6 +596,7 @@ std::vector<ImportedHome> writeSh3dExampleHouses(const Catalog& catalog, const C
   std::vector<ImportedHome> homes;
   int32_t next = 0;
   for (const std::string& member : sh3dExampleHomes(jar)) {
+    const auto t0 = std::chrono::steady_clock::now();
     ImportedHome home;
     home.name = fs::path(member).stem().string();
     const std::string where = jar.string() + ":" + member;
@@ -608,6 +610,7 @@ std::vector<ImportedHome> writeSh3dExampleHouses(const Catalog& catalog, const C
     home.imported = importSh3dHome(parseSh3dHome(*xml, where), catalog, table, options);
     home.files = writeImportedHouses(home.imported, home.name, dir);
     next += static_cast<int32_t>(home.imported.houses.size());
+    home.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     homes.push_back(std::move(home));
   }
   return homes;

@@ -95,6 +95,7 @@ struct ImportedHome {
   std::string name;  // "Studio"
   Sh3dImport imported;
   std::vector<std::filesystem::path> files;
+  double seconds = 0;  // reading, converting and writing it
 };
 
 // Imports the example homes of `jar` as the kSh3dExamplesPreset houses (all of them, one house

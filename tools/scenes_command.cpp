@@ -72,7 +72,7 @@ void runGen(const GenOptions& options) {
         writeSh3dExampleHouses(catalog, table, catalog.paths().application_jar, options.out);
     size_t houses = 0;
     for (const ImportedHome& home : homes) {
-      printImported(home.name, home.imported, home.files, 0);
+      printImported(home.name, home.imported, home.files, 1e3 * home.seconds);
       houses += home.files.size();
     }
     std::printf("%zu houses from %zu example homes (%.0f ms)\n", houses, homes.size(),
