@@ -121,8 +121,11 @@ DefaultBenchmark defaultBenchmark(const Catalog& catalog, const std::string& pre
   houseSeedBase(split);  // an unknown split fails here, before anything is written
   if (preset == kSh3dExamplesPreset && split != "val")
     throw Error(split, "the sh3d-examples homes are one split, val");
-  const fs::path dir =
-      cowCacheDir() / "benchmark" / ("v1-" + preset + (split == "val" ? "" : "-" + split));
+  // The example homes' houses are only as their importer makes them: its version names them.
+  const std::string importer =
+      preset == kSh3dExamplesPreset ? "-import" + std::to_string(kSh3dImportVersion) : "";
+  const fs::path dir = cowCacheDir() / "benchmark" /
+                       ("v1-" + preset + importer + (split == "val" ? "" : "-" + split));
   const DefaultBenchmark benchmark{dir / "episodes.json.gz", dir / "houses"};
   if (fs::exists(benchmark.episodes)) return benchmark;
   // One process generates it; others started at the same time (MPI ranks, parallel runs) wait

@@ -24,8 +24,8 @@ ObjectNavDataset generateEpisodes(const Catalog& catalog,
 // kDefaultBenchmarkEpisodes episodes each, in <cache>/benchmark/<version>-<preset>/ for val (the
 // benchmark cow eval runs) and <version>-<preset>-<split>/ for the others (houses/*.json,
 // episodes.json.gz), generated on first use. The sh3d-examples preset's are every navigable
-// level of Sweet Home 3D's example homes instead, imported (its one split is val). An unknown
-// split is cow::Error.
+// level of Sweet Home 3D's example homes instead, imported (its one split is val), in
+// <version>-sh3d-examples-import<kSh3dImportVersion>/. An unknown split is cow::Error.
 inline constexpr int32_t kDefaultBenchmarkHouses = 5;
 inline constexpr int32_t kDefaultBenchmarkEpisodes = 30;
 struct DefaultBenchmark {

@@ -35,6 +35,10 @@
 
 namespace cow {
 
+// Changes whenever the same home imports into different houses; the built-in sh3d-examples
+// benchmark's cache folder names it, so a stale one is never reused.
+inline constexpr int32_t kSh3dImportVersion = 1;
+
 struct Sh3dImportOptions {
   std::string preset = "habitat-like";  // category vocabulary and house preset
   std::string split = "val";
