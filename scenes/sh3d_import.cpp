@@ -582,11 +582,16 @@ std::string describeImport(const Sh3dImport& imported) {
     for (const std::string& name : imported.open_air) text += " " + name;
   }
   for (const std::string& level : imported.skipped) text += "; skipped " + level;
-  if (!imported.unknown.empty()) {
-    text += "\n  not in the catalogue: ";
-    for (size_t i = 0; i < imported.unknown.size(); ++i)
-      text += (i == 0 ? "" : ", ") + imported.unknown[i];
-  }
+  return text;
+}
+
+std::string unknownPiecesWarning(const Sh3dImport& imported) {
+  if (imported.unknown.empty()) return "";
+  std::string text = std::to_string(imported.unknown.size()) +
+                     (imported.unknown.size() == 1 ? " piece" : " pieces") +
+                     " not in the catalogue, left out: ";
+  for (size_t i = 0; i < imported.unknown.size(); ++i)
+    text += (i == 0 ? "" : ", ") + imported.unknown[i];
   return text;
 }
 

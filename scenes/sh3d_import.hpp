@@ -91,9 +91,13 @@ std::vector<std::filesystem::path> writeImportedHouses(const Sh3dImport& importe
                                                        const std::string& stem,
                                                        const std::filesystem::path& dir);
 
-// One line of what went where ("3 rooms, 14 walls (20 pieces of wall), 10 doors and 2 windows
-// cut, 85 pieces placed, 3 unknown, 2 hidden..."), and the unknown pieces' names when any.
+// One line of what went where ("3 rooms, 14 walls (19 straight pieces), 2 doorways and 8
+// windows cut, 97 pieces placed, 1 unknown piece...").
 std::string describeImport(const Sh3dImport& imported);
+
+// The warning naming the pieces the catalogue lacks, "" when there are none ("2 pieces not in
+// the catalogue, left out: Chair (nowhere#chair), Lamp").
+std::string unknownPiecesWarning(const Sh3dImport& imported);
 
 struct ImportedHome {
   std::string name;  // "Studio"

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "engine/error.hpp"
+#include "engine/log.hpp"
 #include "run/houses.hpp"
 #include "scenes/categories.hpp"
 #include "scenes/glb_scene.hpp"
@@ -51,6 +52,8 @@ double millisecondsSince(std::chrono::steady_clock::time_point t0) {
 void printImported(const std::string& name, const Sh3dImport& imported,
                    const std::vector<fs::path>& files, double ms) {
   std::printf("%s: %s (%.0f ms)\n", name.c_str(), describeImport(imported).c_str(), ms);
+  if (const std::string unknown = unknownPiecesWarning(imported); !unknown.empty())
+    logWarning(name + ": " + unknown);
   for (size_t k = 0; k < files.size(); ++k) {
     const HouseSpec& spec = imported.houses[k];
     std::printf("  %s: %s%zu rooms, %zu walls, %zu items, %d instances\n",

@@ -291,9 +291,11 @@ TEST(Sh3dImport, UnknownPiecesAreListedAndLeftOut) {
   EXPECT_EQ(imported.unknown[0], "Chair (nowhere#stool)");
   const Sh3dImport whole = importXml(exampleXml("Studio"), "Studio");
   EXPECT_EQ(imported.houses[0].items.size() + 1, whole.houses[0].items.size());
-  EXPECT_NE(describeImport(imported).find("not in the catalogue: Chair (nowhere#stool)"),
-            std::string::npos)
+  EXPECT_NE(describeImport(imported).find("1 unknown piece"), std::string::npos)
       << describeImport(imported);
+  EXPECT_EQ(unknownPiecesWarning(imported),
+            "1 piece not in the catalogue, left out: Chair (nowhere#stool)");
+  EXPECT_EQ(unknownPiecesWarning(whole), "");
 }
 
 // A piece with no catalogId is found by its model's path in a catalogue.

@@ -90,6 +90,25 @@ TEST_F(ImportTest, ASweetHome3DHomeIsAHouseLikeAnyOther) {
   EXPECT_GE(successes, 2) << eval.out;
 }
 
+// A piece the catalogue lacks is named in a warning and left out; the import goes on.
+TEST_F(ImportTest, UnknownPiecesAreAWarningNotAnError) {
+  std::string xml = exampleXml("Studio");
+  const size_t at = xml.find("catalogId='eTeks#chair'");
+  ASSERT_NE(at, std::string::npos);
+  xml.replace(at, 23, "catalogId='nowhere#stool'");
+  xml.insert(xml.find(" model='", at) + 8, "nowhere/");
+  const fs::path home = dir_ / "Odd.xml";
+  writeText(home, xml);
+  const Result r = cow("scenes import " + home.string() + " --out " + (dir_ / "odd").string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("warning: " + home.string() +
+                       ": 1 piece not in the catalogue, left out: Chair (nowhere#stool)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.out.find("1 unknown piece"), std::string::npos) << r.out;
+  EXPECT_TRUE(fs::exists(dir_ / "odd" / "Odd.json"));
+}
+
 TEST_F(ImportTest, TheExampleHomesAreAPreset) {
   const fs::path houses = dir_ / "examples";
   const Result gen = cow("scenes gen --preset sh3d-examples --out " + houses.string());
