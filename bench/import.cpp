@@ -1,8 +1,9 @@
 // Sweet Home 3D homes as houses: the time to import each example home (parse Home.xml, convert,
 // the best of several runs), to build its scene and navmesh; then render throughput (RGB +
 // depth + instance at 224 x 224, one batch size) on every imported house against the generated
-// habitat-like val houses 0-4, alternating house by house so machine load hits both alike.
-// Prints one JSON line per home, per house rendered and a summary with the ratio.
+// habitat-like val houses 0-4, alternating house by house so machine load hits both alike; and
+// generated house 0 written as GLB and read back. Prints one JSON line per home, the GLB line,
+// one per house rendered and a summary with the ratio.
 // Usage: bench_import [seconds per house, default 1] [batch, default 64]
 #include <algorithm>
 #include <cstdio>
@@ -19,6 +20,7 @@
 #include "engine/table.hpp"
 #include "scenes/catalog.hpp"
 #include "scenes/categories.hpp"
+#include "scenes/glb_scene.hpp"
 #include "scenes/house_generator.hpp"
 #include "scenes/navmesh.hpp"
 #include "scenes/scene_builder.hpp"
@@ -110,6 +112,23 @@ int main(int argc, char** argv) {
     Scene scene = buildScene(generateHouse(catalog, table, "habitat-like", "val", i), catalog);
     NavMesh navmesh = NavMesh::build(scene);
     houses.push_back({scene.name, false, std::move(scene), std::move(navmesh)});
+  }
+  {  // A generated house as GLB and back (the largest of the imports a run may meet).
+    const Scene& scene = houses[imported_count].scene;
+    const std::filesystem::path glb =
+        std::filesystem::temp_directory_path() / "cow-bench-import.glb";
+    const double t0 = bench::now();
+    writeGlb(scene, glb);
+    const double t1 = bench::now();
+    const Scene back = readGlb(glb);
+    const double t2 = bench::now();
+    std::printf(
+        "{\"bench\":\"glb\",\"house\":\"%s\",\"triangles\":%zu,\"textures\":%zu,"
+        "\"export_s\":%.3f,\"read_s\":%.3f,\"megabytes\":%.1f}\n",
+        scene.name.c_str(), back.mesh.triangles.size(), back.textures.size(), t1 - t0, t2 - t1,
+        static_cast<double>(std::filesystem::file_size(glb)) / 1e6);
+    std::filesystem::remove(glb);
+    std::fflush(stdout);
   }
 
   // Imported and generated houses in turn: i-th imported, i-th generated (cycling), ...

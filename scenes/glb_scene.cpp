@@ -544,19 +544,9 @@ Scene GlbReader::run() {
       scene_.rooms.push_back(std::move(out));
     }
   }
-  const SceneMesh& m = scene_.mesh;
-  for (size_t t = 0; t < m.triangles.size(); ++t)
-    for (uint32_t v : m.triangles[t]) {
-      scene_.instances[static_cast<size_t>(m.triangle_instance[t] - 1)].bounds.extend(
-          m.positions[v]);
-      scene_.bounds.extend(m.positions[v]);
-    }
+  boundInstances(scene_);
   return std::move(scene_);
 }
-
-}  // namespace
-
-namespace {
 
 struct LoadedGlb {
   Scene scene;
@@ -723,10 +713,7 @@ void annotate(Scene& scene, const GlbAnnotations& annotations) {
     inst.name = "unannotated";
     scene.instances.push_back(std::move(inst));
   }
-  for (size_t t = 0; t < m.triangles.size(); ++t)
-    for (uint32_t v : m.triangles[t])
-      scene.instances[static_cast<size_t>(m.triangle_instance[t] - 1)].bounds.extend(
-          m.positions[v]);
+  boundInstances(scene);
 }
 
 }  // namespace

@@ -65,4 +65,18 @@ struct Scene {
   Aabb bounds;
 };
 
+// Sets every instance's box and the scene's from the triangles (boxes start empty).
+inline void boundInstances(Scene& scene) {
+  for (Instance& i : scene.instances) i.bounds = Aabb{};
+  scene.bounds = Aabb{};
+  const SceneMesh& m = scene.mesh;
+  for (size_t t = 0; t < m.triangles.size(); ++t) {
+    Instance& inst = scene.instances[static_cast<size_t>(m.triangle_instance[t] - 1)];
+    for (uint32_t v : m.triangles[t]) {
+      inst.bounds.extend(m.positions[v]);
+      scene.bounds.extend(m.positions[v]);
+    }
+  }
+}
+
 }  // namespace cow

@@ -382,14 +382,7 @@ Scene Builder::run() {
   for (size_t r = 0; r < spec_.rooms.size(); ++r) floorAndCeiling(r);
   for (const HouseWall& w : spec_.walls) wall(w);
   for (const PlacedItem& p : spec_.items) item(p);
-  const SceneMesh& m = scene_.mesh;
-  for (size_t t = 0; t < m.triangles.size(); ++t) {
-    Instance& inst = scene_.instances[m.triangle_instance[t] - 1];
-    for (uint32_t v : m.triangles[t]) {
-      inst.bounds.extend(m.positions[v]);
-      scene_.bounds.extend(m.positions[v]);
-    }
-  }
+  boundInstances(scene_);
   return std::move(scene_);
 }
 

@@ -39,6 +39,13 @@ HouseColor rgb(const std::optional<uint32_t>& argb) {
 
 float cross(Vec2f a, Vec2f b) { return a.x * b.y - a.y * b.x; }
 
+// The first room whose floor holds `p`, -1 for none.
+int32_t roomAt(const std::vector<HouseRoom>& rooms, Vec2f p) {
+  for (size_t r = 0; r < rooms.size(); ++r)
+    if (pointInPolygon(rooms[r].polygon, p)) return static_cast<int32_t>(r);
+  return -1;
+}
+
 // A level as imported: the home's own, or one standing for a home without levels.
 struct LevelRef {
   std::string id, name;
@@ -192,11 +199,7 @@ bool Importer::betweenRooms(const Sh3dPiece& piece, const std::vector<HouseRoom>
   const Vec2f centre = piece.position * kCm;
   const Vec2f normal = {-std::sin(piece.angle), std::cos(piece.angle)};  // the depth axis
   const float reach = piece.depth_cm * kCm / 2 + 0.2f;
-  const auto on_floor = [&](Vec2f p) {
-    return std::any_of(rooms.begin(), rooms.end(),
-                       [&](const HouseRoom& r) { return pointInPolygon(r.polygon, p); });
-  };
-  return on_floor(centre + normal * reach) && on_floor(centre - normal * reach);
+  return roomAt(rooms, centre + normal * reach) >= 0 && roomAt(rooms, centre - normal * reach) >= 0;
 }
 
 // Leaves out the rooms whose outline is open to the outside: less than 90% of it lies along a
@@ -274,8 +277,7 @@ std::optional<PlacedItem> Importer::item(const Sh3dPiece& piece,
   p.category = std::string(table_.categoryOf(options_.preset, ci->id));
   p.role = "sh3d";
   const Vec2f centre = piece.position * kCm;
-  for (size_t r = 0; r < rooms.size() && p.room < 0; ++r)
-    if (pointInPolygon(rooms[r].polygon, centre)) p.room = static_cast<int32_t>(r);
+  p.room = roomAt(rooms, centre);
   p.position = {centre.x, piece.elevation_cm * kCm, centre.y};
   p.yaw = std::remainder(-piece.angle, 2 * std::numbers::pi_v<float>);
   p.size = Vec3f{piece.width_cm, piece.height_cm, piece.depth_cm} * kCm;
@@ -358,7 +360,6 @@ std::optional<HouseSpec> Importer::level(const LevelRef& level, int32_t index) {
   counts.wall_joints += joints;
   result_.open_air.insert(result_.open_air.end(), open_air.begin(), open_air.end());
 
-  std::vector<const Sh3dPiece*> placed_pieces;
   for (const Sh3dPiece& piece : home_.pieces) {
     if (piece.level != level.id) continue;
     if (!piece.visible) {
@@ -389,7 +390,6 @@ std::optional<HouseSpec> Importer::level(const LevelRef& level, int32_t index) {
     if (opening && !in_wall && p) ++counts.openings_in_no_wall;
     if (!p) continue;
     spec.items.push_back(std::move(*p));
-    placed_pieces.push_back(&piece);
   }
 
   for (Segment& s : segments) {
@@ -410,11 +410,7 @@ std::optional<HouseSpec> Importer::level(const LevelRef& level, int32_t index) {
       for (float f : {0.25f, 0.5f, 0.75f}) {
         const Vec2f p =
             s.a + u * (f * len) + n * ((side == 0 ? 1.0f : -1.0f) * (s.thickness / 2 + 0.05f));
-        for (size_t r = 0; r < spec.rooms.size(); ++r)
-          if (pointInPolygon(spec.rooms[r].polygon, p)) {
-            ++votes[static_cast<int32_t>(r)];
-            break;
-          }
+        if (const int32_t room = roomAt(spec.rooms, p); room >= 0) ++votes[room];
       }
       int best = 0;
       for (const auto& [room, v] : votes)
@@ -535,7 +531,7 @@ std::string sh3dRoomType(const std::string& name) {
   if (has({"living", "lounge", "salon"})) return "living";
   if (has({"dining"})) return "dining";
   if (has({"bath", "wc", "toilet", "shower"})) return "bathroom";
-  if (has({"bed", "bedrom", "nursery"})) return "bedroom";
+  if (has({"bed", "nursery"})) return "bedroom";  // "bed" also takes the examples' "Bedrom #3"
   if (has({"office", "study"})) return "office";
   if (has({"hall", "corridor", "entrance", "landing", "lobby"})) return "hallway";
   if (has({"garage"})) return "garage";

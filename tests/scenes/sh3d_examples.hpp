@@ -26,4 +26,15 @@ inline std::string exampleXml(const std::string& name) {
   return *jar.read("com/eteks/sweethome3d/io/resources/examples/" + name + ".xml");
 }
 
+// Studio with its first chair's catalogue id and model made into ones no catalogue has:
+// "Chair (nowhere#stool)", and nothing else changed.
+inline std::string studioWithAnUnknownChair() {
+  std::string xml = exampleXml("Studio");
+  const size_t at = xml.find("catalogId='eTeks#chair'");
+  if (at == std::string::npos) return xml;  // the caller's count of unknown pieces fails
+  xml.replace(at, 23, "catalogId='nowhere#stool'");
+  xml.insert(xml.find(" model='", at) + 8, "nowhere/");
+  return xml;
+}
+
 }  // namespace cow::testing

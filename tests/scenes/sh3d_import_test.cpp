@@ -278,14 +278,7 @@ TEST(Sh3dImport, NavigableAreaIsTheFloorsLessWhatStandsOnThem) {
 }
 
 TEST(Sh3dImport, UnknownPiecesAreListedAndLeftOut) {
-  std::string xml = exampleXml("Studio");
-  // One chair whose catalogue id and model are nowhere in the catalogue.
-  const size_t at = xml.find("catalogId='eTeks#chair'");
-  ASSERT_NE(at, std::string::npos);
-  xml.replace(at, 23, "catalogId='nowhere#stool'");
-  const size_t model = xml.find(" model='", at);
-  xml.insert(model + 8, "nowhere/");
-  const Sh3dImport imported = importXml(xml, "Studio");
+  const Sh3dImport imported = importXml(testing::studioWithAnUnknownChair(), "Studio");
   EXPECT_EQ(imported.counts.unknown, 1);
   ASSERT_EQ(imported.unknown.size(), 1u);
   EXPECT_EQ(imported.unknown[0], "Chair (nowhere#stool)");

@@ -92,13 +92,8 @@ TEST_F(ImportTest, ASweetHome3DHomeIsAHouseLikeAnyOther) {
 
 // A piece the catalogue lacks is named in a warning and left out; the import goes on.
 TEST_F(ImportTest, UnknownPiecesAreAWarningNotAnError) {
-  std::string xml = exampleXml("Studio");
-  const size_t at = xml.find("catalogId='eTeks#chair'");
-  ASSERT_NE(at, std::string::npos);
-  xml.replace(at, 23, "catalogId='nowhere#stool'");
-  xml.insert(xml.find(" model='", at) + 8, "nowhere/");
   const fs::path home = dir_ / "Odd.xml";
-  writeText(home, xml);
+  writeText(home, cow::testing::studioWithAnUnknownChair());
   const Result r = cow("scenes import " + home.string() + " --out " + (dir_ / "odd").string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.err.find("warning: " + home.string() +
