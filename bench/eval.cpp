@@ -8,13 +8,17 @@
 // depth noise) in steps/s: the loop with and without it, medians of three alternating runs, and
 // the step's own share of the noisy tick (the episodes themselves differ with noise, and so does
 // the work of the other steps), one "eval_sensor_noise" line per noise batch.
+// Then the preset's whole built-in benchmark run to its end, one "eval_benchmark" line per
+// benchmark batch: steps/s with every house load in it, the time per house and its share.
 // Usage: bench_eval [seconds per batch, default 3] [batches, default 1,16,64,256]
 //        [video batches, default 64; 0: none] [noise batches, default 256; 0: none]
+//        [benchmark batches, default 64; 0: none]
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
@@ -26,9 +30,12 @@
 #include "bench/bench_scene.hpp"
 #include "bench/bench_util.hpp"
 #include "engine/config.hpp"
+#include "engine/threads.hpp"
 #include "io/video.hpp"
+#include "run/benchmark.hpp"
 #include "run/evaluator.hpp"
 #include "run/houses.hpp"
+#include "run/profile.hpp"
 #include "run/world.hpp"
 #include "scenes/categories.hpp"
 #include "scenes/episodes.hpp"
@@ -51,7 +58,9 @@ int main(int argc, char** argv) {
   };
   const auto video_parsed = optionalBatches(3, {64});
   const auto noise_parsed = optionalBatches(4, {256});
-  if (!video_parsed || !noise_parsed) return 2;
+  const auto benchmark_parsed = optionalBatches(5, {64});
+  if (!video_parsed || !noise_parsed || !benchmark_parsed) return 2;
+  const std::vector<int32_t> benchmark_batches = *benchmark_parsed;
   const std::vector<int32_t> video_batches = *video_parsed;
   const std::vector<int32_t> noise_batches = *noise_parsed;
   const std::string preset = "habitat-like";
@@ -90,35 +99,17 @@ int main(int argc, char** argv) {
     observer.ticked = [&] { videos.record(world); };
     observer.finished = [&](int32_t slot, const EpisodeResult& r) { videos.finish(slot, r); };
     Evaluator evaluator(world, std::move(runs), {}, observer);
-    const auto tick = [&] { return evaluator.tick(); };
-    tick();  // loads the house, warms the thread pool
-    world.resetTimings();
-    int64_t steps = 0, ticks = 0;
-    const double t0 = bench::now();
-    while ((bench::now() - t0 < seconds || ticks < 10) && !evaluator.done()) {
-      steps += tick();
-      ++ticks;
-    }
-    const double elapsed = bench::now() - t0;
-    const int64_t bytes_per_slot = world.table().bytesPerSlot();
-    nlohmann::json shares;
-    const std::vector<StepTiming> timings = world.timings();
-    int64_t total_ns = 0;
-    for (const StepTiming& t : timings) total_ns += t.total_ns;
-    for (const StepTiming& t : timings)
-      shares[t.name] =
-          total_ns > 0 ? static_cast<double>(t.total_ns) / static_cast<double>(total_ns) : 0.0;
-    return nlohmann::json{{"bench", "eval"},
-                          {"batch", batch},
-                          {"ticks", ticks},
-                          {"steps", steps},
-                          {"steps_per_s", static_cast<double>(steps) / elapsed},
-                          {"bytes_per_slot", bytes_per_slot},
-                          {"share", shares},
-                          {"videos_written", videos.written()},
-                          {"video_frames", videos.timing().frames},
-                          {"video_compose_s", videos.timing().compose_s},
-                          {"video_encode_s", videos.timing().encode_s}};
+    ThroughputOptions options;
+    options.seconds = seconds;
+    options.warmup_ticks = 1;  // loads the house, warms the thread pool
+    nlohmann::json line = {{"bench", "eval"}};
+    line.update(
+        throughputToJson(measureThroughput(world, evaluator, currentThreadLimit(), options)));
+    line.update({{"videos_written", videos.written()},
+                 {"video_frames", videos.timing().frames},
+                 {"video_compose_s", videos.timing().compose_s},
+                 {"video_encode_s", videos.timing().encode_s}});
+    return line;
   };
   for (int32_t batch : batches) {
     nlohmann::json line = measure(batch, std::nullopt);
@@ -140,7 +131,8 @@ int main(int argc, char** argv) {
       clean.push_back(measure(batch, std::nullopt, false)["steps_per_s"].get<double>());
       const nlohmann::json with = measure(batch, std::nullopt, true);
       noisy.push_back(with["steps_per_s"].get<double>());
-      share.push_back(with["share"]["sensor_noise"].get<double>());
+      for (const nlohmann::json& system : with["systems"])
+        if (system["name"] == "sensor_noise") share.push_back(system["share"].get<double>());
     }
     const double without = median(clean), with_noise = median(noisy);
     const nlohmann::json line = {{"bench", "eval_sensor_noise"},
@@ -151,6 +143,33 @@ int main(int argc, char** argv) {
                                  {"noise_step_share", median(share)}};
     std::printf("%s\n", line.dump().c_str());
     std::fflush(stdout);
+  }
+  // The preset's whole built-in benchmark (5 houses, 30 episodes each) at each benchmark batch,
+  // run to its end: how much of a real run goes to preparing houses (read, BVH, navmesh).
+  if (!benchmark_batches.empty()) {
+    const Catalog catalog = Catalog::open(CatalogPaths{});
+    const DefaultBenchmark files = defaultBenchmark(catalog, preset);
+    const ObjectNavDataset dataset = readObjectNavDataset(files.episodes);
+    for (int32_t batch : benchmark_batches) {
+      Config config = presetConfig(preset);
+      config.batch_size = batch;
+      const NavigationSetup setup = navigationSetupFor(config);
+      OracleLocalizer oracle;
+      NavigationWorld world(setup, houseLoaderFor(files.houses, catalog), oracle,
+                            setup.config.categories);
+      Evaluator evaluator(world, datasetEpisodes(dataset));
+      ThroughputOptions options;
+      options.seconds = 0;
+      options.min_ticks = std::numeric_limits<int64_t>::max();  // to the end
+      nlohmann::json line = {{"bench", "eval_benchmark"},
+                             {"preset", preset},
+                             {"dataset_episodes", dataset.episodes.size()}};
+      line.update(
+          throughputToJson(measureThroughput(world, evaluator, currentThreadLimit(), options)));
+      line.erase("systems");
+      std::printf("%s\n", line.dump().c_str());
+      std::fflush(stdout);
+    }
   }
   for (int32_t batch : video_batches) {
     std::vector<double> plain;

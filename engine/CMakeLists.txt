@@ -9,6 +9,7 @@ add_library(cow_engine
   rng.cpp
   table.cpp
   threads.cpp
+  trace.cpp
 )
 target_include_directories(cow_engine PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(cow_engine PUBLIC nlohmann_json::nlohmann_json TBB::tbb PRIVATE cow_json)

@@ -6,6 +6,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "engine/trace.hpp"
+
 namespace cow {
 
 Pipeline::Pipeline(std::vector<Step> steps) {
@@ -22,10 +24,20 @@ Pipeline& Pipeline::add(std::string name, std::string description, StepFunction 
 
 void Pipeline::run(const StepContext& context) {
   using Clock = std::chrono::steady_clock;
+  TraceRecorder* const trace = TraceRecorder::active();
   for (size_t i = 0; i < steps_.size(); ++i) {
+    if (trace != nullptr) trace->beginStep();
     const Clock::time_point start = Clock::now();
     const int64_t items = steps_[i].run(context);
     const Clock::time_point end = Clock::now();
+    if (trace != nullptr) {
+      const auto ns = [](Clock::time_point t) {
+        return std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
+      };
+      trace->span(traceThreadIndex(), steps_[i].name, ns(start), ns(end),
+                  "\"items\":" + std::to_string(items));
+      trace->endStep(steps_[i].name);
+    }
     Totals& t = totals_[i];
     t.calls += 1;
     t.total_ns += std::chrono::duration_cast<std::chrono::nanoseconds>(end - start).count();

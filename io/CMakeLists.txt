@@ -3,6 +3,10 @@
 add_library(cow_io
   episodes.cpp
   evaluation.cpp
+  html.cpp
+  prepared_run.cpp
+  profile.cpp
+  profile_report.cpp
   report.cpp
   run_folder.cpp
   summary.cpp

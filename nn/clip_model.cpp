@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "engine/error.hpp"
+#include "engine/trace.hpp"
 #include "nn/gemm.hpp"
 
 namespace cow::nn {
@@ -324,15 +325,16 @@ struct ClipModel::Impl {
       // Heads in parallel (isolated: a waiting thread must not start another chunk on this
       // thread's workspace); each head is computed the same way wherever it runs.
       tbb::this_task_arena::isolate([&] {
-        tbb::parallel_for(int64_t{0}, groups * t.heads, [&](int64_t gh) {
-          thread_local AttentionScratch scratch;
-          const int64_t g = gh / t.heads, h = gh % t.heads;
-          attentionHead(
-              ws.qkv.data() + g * tokens * 3 * w, tokens, w, h, causal,
-              ws.act.data() + static_cast<size_t>(g * tokens * w) * ab, act,
-              last && probs != nullptr ? probs + (g * t.heads + h) * tokens * tokens : nullptr,
-              scratch);
-        });
+        tbb::parallel_for(
+            int64_t{0}, groups * t.heads, traced([&](int64_t gh) {
+              thread_local AttentionScratch scratch;
+              const int64_t g = gh / t.heads, h = gh % t.heads;
+              attentionHead(
+                  ws.qkv.data() + g * tokens * 3 * w, tokens, w, h, causal,
+                  ws.act.data() + static_cast<size_t>(g * tokens * w) * ab, act,
+                  last && probs != nullptr ? probs + (g * t.heads + h) * tokens * tokens : nullptr,
+                  scratch);
+            }));
       });
       b.out.run(ws.act.data(), ws.x.data(), rows);
       if (last && mid_cls != nullptr)
@@ -491,28 +493,28 @@ struct ClipModel::Impl {
       attention.resize(static_cast<size_t>(n * per_image));
     attention_images = n;
     const int64_t chunks = (n + kImagesPerChunk - 1) / kImagesPerChunk;
-    tbb::parallel_for(
-        tbb::blocked_range<int64_t>(0, chunks, 1),
-        [&](const tbb::blocked_range<int64_t>& range) {
-          Workspace& ws = workspaces.local();
-          std::vector<float>&chunk_probs = ws.probs, &mid = ws.mid, &fin = ws.fin;
-          chunk_probs.resize(static_cast<size_t>(kImagesPerChunk * per_image));
-          mid.resize(static_cast<size_t>(kImagesPerChunk * w));
-          fin.resize(static_cast<size_t>(kImagesPerChunk * w));
-          for (int64_t c = range.begin(); c < range.end(); ++c) {
-            const int64_t first = c * kImagesPerChunk;
-            const int64_t count = std::min(kImagesPerChunk, n - first);
-            visionChunk(ws, pixels.data() + first * 3 * s * s, count, features.data() + first * e,
-                        chunk_probs.data(), mid.data(), fin.data());
-            std::memcpy(attention.data() + first * per_image, chunk_probs.data(),
-                        static_cast<size_t>(count * per_image) * 4);
-            if (text == nullptr) continue;
-            gradCamChunk(ws, count, mid.data(), fin.data(), chunk_probs.data(), ws.qkv.data(),
-                         features.data() + first * e, text + first * e,
-                         relevance + first * grid * grid, scores + first);
-          }
-        },
-        tbb::simple_partitioner());
+    tbb::parallel_for(tbb::blocked_range<int64_t>(0, chunks, 1),
+                      traced([&](const tbb::blocked_range<int64_t>& range) {
+                        Workspace& ws = workspaces.local();
+                        std::vector<float>&chunk_probs = ws.probs, &mid = ws.mid, &fin = ws.fin;
+                        chunk_probs.resize(static_cast<size_t>(kImagesPerChunk * per_image));
+                        mid.resize(static_cast<size_t>(kImagesPerChunk * w));
+                        fin.resize(static_cast<size_t>(kImagesPerChunk * w));
+                        for (int64_t c = range.begin(); c < range.end(); ++c) {
+                          const int64_t first = c * kImagesPerChunk;
+                          const int64_t count = std::min(kImagesPerChunk, n - first);
+                          visionChunk(ws, pixels.data() + first * 3 * s * s, count,
+                                      features.data() + first * e, chunk_probs.data(), mid.data(),
+                                      fin.data());
+                          std::memcpy(attention.data() + first * per_image, chunk_probs.data(),
+                                      static_cast<size_t>(count * per_image) * 4);
+                          if (text == nullptr) continue;
+                          gradCamChunk(ws, count, mid.data(), fin.data(), chunk_probs.data(),
+                                       ws.qkv.data(), features.data() + first * e, text + first * e,
+                                       relevance + first * grid * grid, scores + first);
+                        }
+                      }),
+                      tbb::simple_partitioner());
   }
 
   void texts(std::span<const int32_t> tokens, int64_t n, std::span<float> features) {
@@ -555,7 +557,7 @@ struct ClipModel::Impl {
       }
     tbb::parallel_for(
         tbb::blocked_range<size_t>(0, groups.size(), 1),
-        [&](const tbb::blocked_range<size_t>& range) {
+        traced([&](const tbb::blocked_range<size_t>& range) {
           Workspace& ws = workspaces.local();
           ws.grow(kTextsPerChunk * rowsOf(ctx), std::max<int64_t>(w, arch.vision_width),
                   bytesOf(act));
@@ -587,7 +589,7 @@ struct ClipModel::Impl {
               normalize(f, e);
             }
           }
-        },
+        }),
         tbb::simple_partitioner());
   }
 };

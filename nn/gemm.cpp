@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "engine/error.hpp"
+#include "engine/trace.hpp"
 
 namespace cow::nn {
 namespace {
@@ -288,7 +289,7 @@ void PackedLinear::run(const void* x, void* y, int64_t rows) const {
   // Isolated: a thread waiting here must not pick up the caller's other work (which may use
   // the caller's per-thread buffers).
   tbb::this_task_arena::isolate(
-      [&] { tbb::parallel_for(0, tiles(), [&](int32_t t) { runTile(x, y, rows, t); }); });
+      [&] { tbb::parallel_for(0, tiles(), traced([&](int32_t t) { runTile(x, y, rows, t); })); });
 }
 
 [[gnu::target_clones("arch=x86-64-v4", "default")]] void toBfloat16(const float* in, uint16_t* out,

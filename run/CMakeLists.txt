@@ -6,6 +6,7 @@ add_library(cow_run
   houses.cpp
   localizer_setup.cpp
   pipeline.cpp
+  profile.cpp
   vector_env.cpp
   world.cpp
 )

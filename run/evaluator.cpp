@@ -1,12 +1,14 @@
 #include "run/evaluator.hpp"
 
 #include <algorithm>
+#include <optional>
 
 #include "components/action.hpp"
 #include "components/actuation.hpp"
 #include "components/episode.hpp"
 #include "components/metrics.hpp"
 #include "engine/error.hpp"
+#include "engine/trace.hpp"
 
 namespace cow {
 namespace {
@@ -66,6 +68,9 @@ bool Evaluator::done() const {
 }
 
 int64_t Evaluator::tick() {
+  // The phases of a tick on the trace (cow profile), around the pipeline's step spans.
+  const TraceScope tick_span("tick");
+  std::optional<TraceScope> phase(std::in_place, "start episodes");
   if (feed_.next) {
     const std::span<const int32_t> active = world_.table().get(kActive);
     for (int32_t slot = 0; slot < world_.capacity() && !feed_dry_; ++slot) {
@@ -100,8 +105,10 @@ int64_t Evaluator::tick() {
   const std::span<const int32_t> action = world_.table().get(kAction);
   for (int32_t slot = 0; slot < world_.capacity(); ++slot)
     stepped += active[slot] != 0 && action[slot] != kNoAction;
+  phase.emplace("simulate");
   world_.simulate();
   if (observer_.simulated) observer_.simulated();
+  phase.emplace("finish episodes");
   steps_ += stepped;
   const std::span<const int32_t> end = world_.table().get(kMetricEpisodeEnd);
   const auto finishEnded = [&](bool invalid_starts_only) {
@@ -121,12 +128,16 @@ int64_t Evaluator::tick() {
     // The agents see the step an episode ended at before it is measured; an invalid start's
     // pose is seen by no system.
     finishEnded(true);
+    phase.emplace("decide");
     world_.decide();
+    phase.emplace("finish episodes");
     finishEnded(false);
   } else {
     finishEnded(false);
+    phase.emplace("decide");
     world_.decide();
   }
+  phase.emplace("observers");
   if (observer_.ticked) observer_.ticked();
   return stepped;
 }

@@ -1,5 +1,7 @@
 #include "run/houses.hpp"
 
+#include "engine/trace.hpp"
+
 #include <algorithm>
 
 #include "engine/error.hpp"
@@ -33,7 +35,11 @@ std::unique_ptr<LoadedHouse> prepareHouse(std::string scene_id, Scene scene,
   auto house = std::make_unique<LoadedHouse>();
   house->scene_id = std::move(scene_id);
   house->scene = std::move(scene);
-  house->render = std::make_unique<RenderScene>(house->scene);
+  {
+    const TraceScope span("render scene", TraceRecorder::kHouseTrack);
+    house->render = std::make_unique<RenderScene>(house->scene);
+  }
+  const TraceScope span("navmesh", TraceRecorder::kHouseTrack);
   house->navmesh = std::make_unique<NavMesh>(NavMesh::build(house->scene, body));
   return house;
 }

@@ -17,6 +17,7 @@
 #include "components/saliency.hpp"
 #include "engine/error.hpp"
 #include "engine/log.hpp"
+#include "engine/trace.hpp"
 #include "systems/failure_check.hpp"
 #include "systems/odometry.hpp"
 
@@ -188,7 +189,20 @@ int32_t NavigationWorld::acquireHouse(const std::string& scene_id) {
       return static_cast<int32_t>(i);
     }
   }
-  std::unique_ptr<LoadedHouse> loaded = prepareHouse(scene_id, loader_(scene_id), setup_.navmesh);
+  // Timed as a whole (reading the file, the render BVH, the navmesh) for cow profile.
+  const int64_t prepare_start = traceClockNs();
+  std::unique_ptr<LoadedHouse> loaded;
+  {
+    const TraceScope span("load " + scene_id, TraceRecorder::kHouseTrack);
+    Scene scene;
+    {
+      const TraceScope read("read scene", TraceRecorder::kHouseTrack);
+      scene = loader_(scene_id);
+    }
+    loaded = prepareHouse(scene_id, std::move(scene), setup_.navmesh);
+  }
+  ++house_preparation_.houses;
+  house_preparation_.seconds += static_cast<double>(traceClockNs() - prepare_start) * 1e-9;
   int32_t loaded_count = 0;
   for (const HouseSlot& h : houses_) loaded_count += h.house != nullptr;
   int32_t target = -1;

@@ -134,6 +134,13 @@ class NavigationWorld {
   // Houses in memory and the bytes their geometry takes (for the run log).
   int32_t loadedHouses() const;
   int64_t loadedHouseBytes() const;
+  // The houses this world has prepared (read, render BVH and navmesh built) and the wall time
+  // that took, since it was made.
+  struct HousePreparation {
+    int64_t houses = 0;
+    double seconds = 0;
+  };
+  const HousePreparation& housePreparation() const { return house_preparation_; }
 
  private:
   struct HouseSlot;
@@ -149,6 +156,7 @@ class NavigationWorld {
   std::vector<int32_t> render_mask_;  // per slot: drawn this tick (running), allocated once
   int64_t ticks_ = 0;
   int64_t house_clock_ = 0;
+  HousePreparation house_preparation_;
   std::vector<HouseSlot> houses_;
   std::vector<const RenderScene*> render_scenes_;
   std::vector<const NavMesh*> navmeshes_;

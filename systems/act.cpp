@@ -14,6 +14,7 @@
 #include "components/episode.hpp"
 #include "components/pose.hpp"
 #include "engine/rng.hpp"
+#include "engine/trace.hpp"
 
 namespace cow {
 namespace {
@@ -130,7 +131,8 @@ void actSystem(const Config& config, std::span<const NavMesh* const> navmeshes, 
   const double turn_noise_std = degToRadD(kTurnNoiseStdDeg) * scale;
 
   tbb::parallel_for(
-      tbb::blocked_range<int32_t>(0, capacity, kGrain), [&](const tbb::blocked_range<int32_t>& r) {
+      tbb::blocked_range<int32_t>(0, capacity, kGrain),
+      traced([&](const tbb::blocked_range<int32_t>& r) {
         for (int32_t s = r.begin(); s != r.end(); ++s) {
           if (!active.empty() && active[s] == 0) continue;
           if (action[s] == kNoAction) continue;  // a new episode: nothing chosen yet
@@ -179,7 +181,7 @@ void actSystem(const Config& config, std::span<const NavMesh* const> navmeshes, 
           const bool turned = std::abs(wrapYaw(after.yaw - before.yaw)) > kTurnedEpsilon;
           success[s] = moved || turned ? 1 : 0;
         }
-      });
+      }));
 }
 
 }  // namespace cow

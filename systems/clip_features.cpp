@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "components/observation.hpp"
+#include "engine/trace.hpp"
 #include "nn/image_preprocess.hpp"
 
 namespace cow {
@@ -32,12 +33,13 @@ int64_t ClipFeatureSystem::run(int32_t width, int32_t height, std::span<const in
     const int32_t n = std::min(kFramesPerCall, total - i0);
     pixels_.resize(std::max(pixels_.size(), static_cast<size_t>(n) * image_floats));
     features_.resize(std::max(features_.size(), static_cast<size_t>(n) * dim));
-    tbb::parallel_for(int32_t{0}, n, [&](int32_t i) {
-      const auto slot = static_cast<size_t>(slots_[static_cast<size_t>(i0 + i)]);
-      nn::clipPreprocess(
-          rgb.subspan(slot * frame_bytes, frame_bytes), width, height, size,
-          std::span(pixels_).subspan(static_cast<size_t>(i) * image_floats, image_floats));
-    });
+    tbb::parallel_for(
+        int32_t{0}, n, traced([&](int32_t i) {
+          const auto slot = static_cast<size_t>(slots_[static_cast<size_t>(i0 + i)]);
+          nn::clipPreprocess(
+              rgb.subspan(slot * frame_bytes, frame_bytes), width, height, size,
+              std::span(pixels_).subspan(static_cast<size_t>(i) * image_floats, image_floats));
+        }));
     model_.encodeImages(std::span(pixels_).first(static_cast<size_t>(n) * image_floats), n,
                         std::span(features_).first(static_cast<size_t>(n) * dim));
     for (int32_t i = 0; i < n; ++i) {

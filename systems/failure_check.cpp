@@ -11,6 +11,7 @@
 #include "components/actuation.hpp"
 #include "components/episode.hpp"
 #include "components/observation.hpp"
+#include "engine/trace.hpp"
 #include "systems/act.hpp"
 
 namespace cow {
@@ -44,7 +45,8 @@ void failureCheckSystem(const Config& config, Table& table) {
 
   // A slot is one pass over two images (50k pixels at 224x224): one slot per task is plenty.
   tbb::parallel_for(
-      tbb::blocked_range<int32_t>(0, table.capacity()), [&](const tbb::blocked_range<int32_t>& r) {
+      tbb::blocked_range<int32_t>(0, table.capacity()),
+      traced([&](const tbb::blocked_range<int32_t>& r) {
         for (int32_t s = r.begin(); s != r.end(); ++s) {
           if (!active.empty() && active[s] == 0) continue;
           const float* d = depth.data() + pixels * static_cast<size_t>(s);
@@ -74,7 +76,7 @@ void failureCheckSystem(const Config& config, Table& table) {
           std::memcpy(p, d, pixels * sizeof(float));
           valid[s] = 1;
         }
-      });
+      }));
 }
 
 }  // namespace cow

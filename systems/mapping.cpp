@@ -14,6 +14,7 @@
 #include "components/odometry.hpp"
 #include "components/saliency.hpp"
 #include "engine/error.hpp"
+#include "engine/trace.hpp"
 #include "systems/grid_walk.hpp"
 
 namespace cow {
@@ -253,7 +254,7 @@ void mappingSystem(const Camera& camera, const MappingConfig& config, Table& tab
   // One slot per task: a slot is ~50k pixels, plenty to amortise the scheduling.
   tbb::parallel_for(
       tbb::blocked_range<int32_t>(0, table.capacity(), 1),
-      [&](const tbb::blocked_range<int32_t>& range) {
+      traced([&](const tbb::blocked_range<int32_t>& range) {
         for (int32_t slot = range.begin(); slot < range.end(); ++slot) {
           if (active != nullptr && active[slot] == 0) continue;
           if (reset_requests[slot] != 0) {
@@ -266,7 +267,7 @@ void mappingSystem(const Camera& camera, const MappingConfig& config, Table& tab
           mapSlot(lens, config, disc, poses[slot], origins[slot], depth + image,
                   saliency != nullptr ? saliency + image : nullptr, m);
         }
-      });
+      }));
 }
 
 int32_t scanColumnCount(const Camera& camera, const MappingConfig& config) {

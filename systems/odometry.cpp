@@ -7,6 +7,7 @@
 #include "components/actuation.hpp"
 #include "components/episode.hpp"
 #include "components/odometry.hpp"
+#include "engine/trace.hpp"
 #include "systems/act.hpp"
 
 namespace cow {
@@ -54,7 +55,7 @@ void odometrySystem(const Config& config, Table& table) {
 
   // A few flops per slot: large chunks keep the scheduling cost below the work.
   tbb::parallel_for(tbb::blocked_range<int32_t>(0, table.capacity(), 256),
-                    [&](const tbb::blocked_range<int32_t>& r) {
+                    traced([&](const tbb::blocked_range<int32_t>& r) {
                       for (int32_t s = r.begin(); s != r.end(); ++s) {
                         if (!active.empty() && active[s] == 0) continue;
                         if (true_pose) estimate[s] = truth[s];
@@ -63,7 +64,7 @@ void odometrySystem(const Config& config, Table& table) {
                         integrate(dead_reckoned[s], action);
                         if (!true_pose) integrate(estimate[s], action);
                       }
-                    });
+                    }));
 }
 
 }  // namespace cow

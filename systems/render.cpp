@@ -19,6 +19,7 @@
 #include "components/observation.hpp"
 #include "engine/error.hpp"
 #include "engine/log.hpp"
+#include "engine/trace.hpp"
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #include <immintrin.h>
@@ -852,7 +853,7 @@ void renderSystem(const Camera& camera, std::span<const RenderScene* const> scen
   const RenderRowFn render_row = renderRow();
   tbb::parallel_for(
       tbb::blocked_range<int32_t>(0, b.capacity * rows, kRowsPerTask),
-      [&](const tbb::blocked_range<int32_t>& range) {
+      traced([&](const tbb::blocked_range<int32_t>& range) {
         for (int32_t item = range.begin(); item < range.end(); ++item) {
           const int32_t slot = item / rows, ty = item % rows;
           if (b.active != nullptr && b.active[slot] == 0) continue;
@@ -862,7 +863,7 @@ void renderSystem(const Camera& camera, std::span<const RenderScene* const> scen
           const SlotImages img{rgb + 3 * base, depth + base, instance + base};
           render_row(scene->impl(), g, viewOf(b.poses[slot], g.camera_height), ty, img);
         }
-      });
+      }));
 }
 
 int64_t intersectSystem(const Camera& camera, std::span<const RenderScene* const> scenes,
@@ -874,7 +875,7 @@ int64_t intersectSystem(const Camera& camera, std::span<const RenderScene* const
   std::atomic<int64_t> hits{0};
   tbb::parallel_for(
       tbb::blocked_range<int32_t>(0, b.capacity * rows, kRowsPerTask),
-      [&](const tbb::blocked_range<int32_t>& range) {
+      traced([&](const tbb::blocked_range<int32_t>& range) {
         int64_t local = 0;
         for (int32_t item = range.begin(); item < range.end(); ++item) {
           const int32_t slot = item / rows, ty = item % rows;
@@ -883,7 +884,7 @@ int64_t intersectSystem(const Camera& camera, std::span<const RenderScene* const
           local += intersect_row(scene->impl(), g, viewOf(b.poses[slot], g.camera_height), ty);
         }
         hits.fetch_add(local, std::memory_order_relaxed);
-      });
+      }));
   return hits.load();
 }
 
@@ -896,10 +897,10 @@ void renderView(const Camera& camera, const RenderScene& scene, const Pose& pose
   const View v = viewOf(pose, g.camera_height);
   const RenderRowFn render_row = renderRow();
   tbb::parallel_for(tbb::blocked_range<int32_t>(0, g.tiles_y, kRowsPerTask),
-                    [&](const tbb::blocked_range<int32_t>& range) {
+                    traced([&](const tbb::blocked_range<int32_t>& range) {
                       for (int32_t ty = range.begin(); ty < range.end(); ++ty)
                         render_row(scene.impl(), g, v, ty, img);
-                    });
+                    }));
 }
 
 int32_t firstHitInstance(const RenderScene& scene, Vec3f origin, Vec3f direction, float t_max) {

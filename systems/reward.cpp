@@ -11,6 +11,7 @@
 #include "components/actuation.hpp"
 #include "components/episode.hpp"
 #include "engine/error.hpp"
+#include "engine/trace.hpp"
 #include "systems/grid_walk.hpp"
 #include "systems/metrics.hpp"
 
@@ -103,7 +104,8 @@ int64_t rewardSystem(const RewardSetup& setup, std::span<const std::vector<Vec3f
   int64_t processed = 0;
   for (int32_t s = 0; s < capacity; ++s) processed += active[s] != 0 && action[s] != kNoAction;
   tbb::parallel_for(
-      tbb::blocked_range<int32_t>(0, capacity, kGrain), [&](const tbb::blocked_range<int32_t>& r) {
+      tbb::blocked_range<int32_t>(0, capacity, kGrain),
+      traced([&](const tbb::blocked_range<int32_t>& r) {
         for (int32_t s = r.begin(); s != r.end(); ++s) {
           const auto i = static_cast<size_t>(s);
           if (active[i] == 0) continue;
@@ -139,7 +141,7 @@ int64_t rewardSystem(const RewardSetup& setup, std::span<const std::vector<Vec3f
           reward[i] = r_t;
           episode_return[i] += r_t;
         }
-      });
+      }));
   return processed;
 }
 

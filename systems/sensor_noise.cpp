@@ -17,6 +17,7 @@
 #include "components/sensor_noise.hpp"
 #include "engine/error.hpp"
 #include "engine/rng.hpp"
+#include "engine/trace.hpp"
 
 #if defined(__x86_64__)
 #include <immintrin.h>
@@ -584,7 +585,8 @@ void SensorNoiseSystem::run(Table& table, std::span<const int32_t> only) {
   const std::span<float> clean_depth = m.keep_clean ? table.get(kCleanDepth) : std::span<float>{};
 
   tbb::parallel_for(
-      tbb::blocked_range<int32_t>(0, table.capacity()), [&](const tbb::blocked_range<int32_t>& r) {
+      tbb::blocked_range<int32_t>(0, table.capacity()),
+      traced([&](const tbb::blocked_range<int32_t>& r) {
         ThreadBuffers& buf = impl_->buffers.local();
         const size_t ring = static_cast<size_t>(2 * m.shift + 1) * static_cast<size_t>(width);
         const size_t words = std::max(kRgbWordsPerChunk, (static_cast<size_t>(width) + 7) / 8 * 8);
@@ -610,7 +612,7 @@ void SensorNoiseSystem::run(Table& table, std::span<const int32_t> only) {
             noiseDepth(m, lanes, buf, range, width, height);
           }
         }
-      });
+      }));
 }
 
 }  // namespace cow

@@ -16,6 +16,7 @@
 #include "components/odometry.hpp"
 #include "components/saliency.hpp"
 #include "engine/error.hpp"
+#include "engine/trace.hpp"
 #include "systems/act.hpp"
 
 namespace cow {
@@ -289,10 +290,10 @@ void SlamSystem::run(Table& table) {
 
   // One slot per task: a keyframe's matches take tens of microseconds or more.
   tbb::parallel_for(tbb::blocked_range<int32_t>(0, table.capacity(), 1),
-                    [&](const tbb::blocked_range<int32_t>& range) {
+                    traced([&](const tbb::blocked_range<int32_t>& range) {
                       for (int32_t s = range.begin(); s < range.end(); ++s)
                         if (active == nullptr || active[s] != 0) runSlot(s);
-                    });
+                    }));
 }
 
 }  // namespace cow

@@ -6,6 +6,7 @@ add_executable(cow
   eval_command.cpp
   explore_bench_command.cpp
   localize_bench_command.cpp
+  profile_command.cpp
   episodes_command.cpp
   render_command.cpp
   render_map_command.cpp

@@ -14,6 +14,7 @@ void registerEvalCommand(CLI::App& app);          // cow eval              (eval
 void registerExploreBenchCommand(CLI::App& app);  // cow explore-bench  (explore_bench_command.cpp)
 void registerClipCommand(CLI::App& app);          // cow clip classify|saliency  (clip_command.cpp)
 void registerReportCommand(CLI::App& app);        // cow report            (report_command.cpp)
+void registerProfileCommand(CLI::App& app);       // cow profile           (profile_command.cpp)
 void registerLocalizeBenchCommand(
     CLI::App& app);  // cow localize-bench  (localize_bench_command.cpp)
 

@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
   cow::tools::registerClipCommand(app);
   cow::tools::registerReportCommand(app);
   cow::tools::registerLocalizeBenchCommand(app);
+  cow::tools::registerProfileCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -12,6 +12,7 @@
 #include "components/observation.hpp"
 #include "components/saliency.hpp"
 #include "engine/error.hpp"
+#include "engine/trace.hpp"
 #include "nn/image_preprocess.hpp"
 #include "systems/clip_features.hpp"
 
@@ -195,12 +196,14 @@ void ClipLocalizer::runGradCam(std::span<const ClipFrame> frames,
     grow(relevance_, un * static_cast<size_t>(g * g));
     grow(scores_, un);
     // Each query gets its frame's pixels: Grad-CAM's backward is per (image, text).
-    tbb::parallel_for(int64_t{0}, n, [&](int64_t i) {
-      const ClipFrame& f = frames[static_cast<size_t>(queries[static_cast<size_t>(q0 + i)].frame)];
-      nn::clipPreprocess(
-          f.rgb, f.width, f.height, size,
-          std::span(pixels_).subspan(static_cast<size_t>(i) * image_floats, image_floats));
-    });
+    tbb::parallel_for(
+        int64_t{0}, n, traced([&](int64_t i) {
+          const ClipFrame& f =
+              frames[static_cast<size_t>(queries[static_cast<size_t>(q0 + i)].frame)];
+          nn::clipPreprocess(
+              f.rgb, f.width, f.height, size,
+              std::span(pixels_).subspan(static_cast<size_t>(i) * image_floats, image_floats));
+        }));
     for (size_t i = 0; i < un; ++i) {
       const std::span<const float> t =
           texts_.feature(settings_.prompts, queries[static_cast<size_t>(q0) + i].goal);
@@ -218,17 +221,19 @@ void ClipLocalizer::runGradCam(std::span<const ClipFrame> frames,
                     frame_features.begin() +
                         static_cast<ptrdiff_t>(
                             static_cast<size_t>(queries[static_cast<size_t>(q0) + i].frame) * dim));
-    tbb::parallel_for(int64_t{0}, n, [&](int64_t i) {
-      const size_t q = static_cast<size_t>(q0 + i);
-      const std::span<float> map = maps.subspan(q * frame_pixels, frame_pixels);
-      relevanceToFrame(
-          std::span(relevance_).subspan(static_cast<size_t>(i) * g * g, static_cast<size_t>(g * g)),
-          g, width, height, 10.0f, map);
-      const float peak = *std::max_element(map.begin(), map.end());
-      answers[q] = {peak, peak > settings_.threshold};
-      if (!masked) return;
-      for (float& v : map) v = answers[q].fired && v > settings_.threshold ? std::min(v, 1.0f) : 0;
-    });
+    tbb::parallel_for(
+        int64_t{0}, n, traced([&](int64_t i) {
+          const size_t q = static_cast<size_t>(q0 + i);
+          const std::span<float> map = maps.subspan(q * frame_pixels, frame_pixels);
+          relevanceToFrame(std::span(relevance_)
+                               .subspan(static_cast<size_t>(i) * g * g, static_cast<size_t>(g * g)),
+                           g, width, height, 10.0f, map);
+          const float peak = *std::max_element(map.begin(), map.end());
+          answers[q] = {peak, peak > settings_.threshold};
+          if (!masked) return;
+          for (float& v : map)
+            v = answers[q].fired && v > settings_.threshold ? std::min(v, 1.0f) : 0;
+        }));
   }
 }
 
@@ -248,18 +253,19 @@ void ClipLocalizer::runNinths(std::span<const ClipFrame> frames, std::span<const
   for (int64_t i0 = 0; i0 < images; i0 += kImagesPerCall) {
     const int64_t n = std::min(kImagesPerCall, images - i0);
     grow(pixels_, static_cast<size_t>(n) * image_floats);
-    tbb::parallel_for(int64_t{0}, n, [&](int64_t i) {
-      const int64_t image = i0 + i;
-      const ClipFrame& f = frames[static_cast<size_t>(image / per_frame)];
-      const std::span<float> out =
-          std::span(pixels_).subspan(static_cast<size_t>(i) * image_floats, image_floats);
-      if (patch)
-        nn::clipPreprocess(f.rgb, f.width, f.height,
-                           ninth(static_cast<int32_t>(image % kNinths), f.width, f.height), size,
-                           out);
-      else
-        nn::clipPreprocess(f.rgb, f.width, f.height, size, out);
-    });
+    tbb::parallel_for(
+        int64_t{0}, n, traced([&](int64_t i) {
+          const int64_t image = i0 + i;
+          const ClipFrame& f = frames[static_cast<size_t>(image / per_frame)];
+          const std::span<float> out =
+              std::span(pixels_).subspan(static_cast<size_t>(i) * image_floats, image_floats);
+          if (patch)
+            nn::clipPreprocess(f.rgb, f.width, f.height,
+                               ninth(static_cast<int32_t>(image % kNinths), f.width, f.height),
+                               size, out);
+          else
+            nn::clipPreprocess(f.rgb, f.width, f.height, size, out);
+        }));
     model_.encodeImages(
         std::span(pixels_).first(static_cast<size_t>(n) * image_floats), n,
         std::span(features_).subspan(static_cast<size_t>(i0) * dim, static_cast<size_t>(n) * dim));

@@ -17,6 +17,7 @@
 #include "components/odometry.hpp"
 #include "components/saliency.hpp"
 #include "engine/error.hpp"
+#include "engine/trace.hpp"
 
 namespace cow {
 
@@ -631,7 +632,8 @@ int64_t fbePolicySystem(const FbeConfig& config, FbeScratch& scratch, Table& tab
   COW_ASSERT(c.occupancy.size() == static_cast<size_t>(table.capacity()) * cells);
 
   tbb::parallel_for(
-      tbb::blocked_range<int32_t>(0, count, 1), [&](const tbb::blocked_range<int32_t>& range) {
+      tbb::blocked_range<int32_t>(0, count, 1),
+      traced([&](const tbb::blocked_range<int32_t>& range) {
         const int thread = tbb::this_task_arena::current_thread_index();
         COW_ASSERT(thread >= 0 && static_cast<size_t>(thread) < impl.workspaces.size());
         Workspace& ws = *impl.workspaces[static_cast<size_t>(thread)];
@@ -647,7 +649,7 @@ int64_t fbePolicySystem(const FbeConfig& config, FbeScratch& scratch, Table& tab
           c.prev_action[slot] = left ? kNoAction : c.action[slot];
           if (left) c.reset_requests[slot] = 0;
         }
-      });
+      }));
   return count;
 }
 

@@ -17,6 +17,7 @@
 #include "components/goal.hpp"
 #include "components/observation.hpp"
 #include "engine/error.hpp"
+#include "engine/trace.hpp"
 #include "json/json.hpp"
 #include "nn/safetensors.hpp"
 #include "systems/clip_features.hpp"
@@ -486,23 +487,25 @@ int64_t LearnedExplorer::act(Table& table) {
   const std::span<const int32_t> network_actions = network_.config().actions;
   const auto per_slot = observations.size() / action.size();
   const auto hidden_size = static_cast<size_t>(network_.hiddenSize());
-  tbb::parallel_for(
-      tbb::blocked_range<size_t>(0, slots_.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
-        const int thread = tbb::this_task_arena::current_thread_index();
-        COW_ASSERT(thread >= 0 && static_cast<size_t>(thread) < scratch_.size());
-        ExplorerScratch& scratch = *scratch_[static_cast<size_t>(thread)];
-        ExplorerObservation slot_frame = frame;
-        for (size_t i = r.begin(); i != r.end(); ++i) {
-          const auto s = static_cast<size_t>(slots_[i]);
-          slot_frame.values = observations.subspan(s * per_slot, per_slot);
-          if (goals) slot_frame.goal_row = goal_rows_[static_cast<size_t>(goal_index[s])];
-          const ExplorerOutput out = network_.step(
-              slot_frame, previous[s], hidden.subspan(s * hidden_size, hidden_size), scratch);
-          action[s] =
-              sampleNetworkAction(std::span(out.logits).first(network_actions.size()),
-                                  network_actions, rng[s].uniformFloat(), forward_failed(s));
-        }
-      });
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, slots_.size(), 1),
+                    traced([&](const tbb::blocked_range<size_t>& r) {
+                      const int thread = tbb::this_task_arena::current_thread_index();
+                      COW_ASSERT(thread >= 0 && static_cast<size_t>(thread) < scratch_.size());
+                      ExplorerScratch& scratch = *scratch_[static_cast<size_t>(thread)];
+                      ExplorerObservation slot_frame = frame;
+                      for (size_t i = r.begin(); i != r.end(); ++i) {
+                        const auto s = static_cast<size_t>(slots_[i]);
+                        slot_frame.values = observations.subspan(s * per_slot, per_slot);
+                        if (goals)
+                          slot_frame.goal_row = goal_rows_[static_cast<size_t>(goal_index[s])];
+                        const ExplorerOutput out =
+                            network_.step(slot_frame, previous[s],
+                                          hidden.subspan(s * hidden_size, hidden_size), scratch);
+                        action[s] = sampleNetworkAction(
+                            std::span(out.logits).first(network_actions.size()), network_actions,
+                            rng[s].uniformFloat(), forward_failed(s));
+                      }
+                    }));
   // What the slot does this tick, exploit included, is the next tick's previous action.
   for (size_t s = 0; s < action.size(); ++s)
     if (active[s] != 0) previous[s] = action[s];

@@ -6,5 +6,6 @@ cow_add_test_binary(cow_engine_tests
   rng_test.cpp
   table_test.cpp
   threads_test.cpp
+  trace_test.cpp
 )
 target_link_libraries(cow_engine_tests PRIVATE cow_engine)

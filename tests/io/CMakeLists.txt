@@ -1,5 +1,6 @@
 cow_add_test_binary(cow_io_tests
   episodes_test.cpp
+  profile_report_test.cpp
   summary_test.cpp
   trajectory_test.cpp
 )

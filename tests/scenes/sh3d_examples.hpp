@@ -6,14 +6,9 @@
 
 #include "scenes/catalog.hpp"
 #include "scenes/zip_archive.hpp"
+#include "tests/support/text_support.hpp"
 
 namespace cow::testing {
-
-inline size_t occurrences(const std::string& text, const std::string& what) {
-  size_t n = 0;
-  for (size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
-  return n;
-}
 
 inline size_t elements(const std::string& xml, const std::string& tag) {
   return occurrences(xml, "<" + tag + " ") + occurrences(xml, "<" + tag + ">") +

@@ -5,6 +5,7 @@ cow_add_test_binary(cow_tools_tests
   eval_test.cpp
   glb_test.cpp
   import_test.cpp
+  profile_test.cpp
   report_test.cpp
   render_map_test.cpp
   reference_test.cpp

@@ -14,6 +14,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "tests/support/chromium_support.hpp"
+#include "tests/support/text_support.hpp"
 #include "tests/tools/cli_runner.hpp"
 
 namespace {
@@ -65,11 +66,7 @@ std::vector<std::string> expectedRows(const Json& summary) {
   return rows;
 }
 
-size_t count(const std::string& text, const std::string& what) {
-  size_t n = 0;
-  for (size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
-  return n;
-}
+using cow::testing::occurrences;
 
 class ReportTest : public cow::testing::SmallDatasetTest {
  protected:
@@ -97,18 +94,18 @@ TEST_F(ReportTest, PageHoldsTheSummaryAndItsCharts) {
   for (const std::string& row : expectedRows(summary_))
     EXPECT_NE(html.find(row), std::string::npos) << row;
   // The overall and class-balanced rows appear in the comparison and in the run's section.
-  EXPECT_EQ(count(html, expectedRows(summary_)[0]), 2u);
+  EXPECT_EQ(occurrences(html, expectedRows(summary_)[0]), 2u);
 
   // Category bars (SPL, Success), two histograms, the outcomes: five charts, drawn in SVG; then
   // the paths and the position error of each of the 3 episodes whose trajectories the run
   // recorded (dead reckoning: no corrected path, no slam map).
-  EXPECT_EQ(count(html, "<svg class=\"chart\""), 5u + 2 * 3);
-  EXPECT_EQ(count(html, "</svg>"), 5u + 2 * 3);
-  EXPECT_EQ(count(html, "<h3>Odometry and drift</h3>"), 1u);
-  EXPECT_EQ(count(html, "class=\"path-dead-reckoned\""), 2u * 3);
-  EXPECT_EQ(count(html, "class=\"path-corrected\""), 0u);
-  EXPECT_EQ(count(html, "<img class=\"map\""), 0u);
-  EXPECT_GE(count(html, "<rect "), summary_.at("categories").size() * 2);
+  EXPECT_EQ(occurrences(html, "<svg class=\"chart\""), 5u + 2 * 3);
+  EXPECT_EQ(occurrences(html, "</svg>"), 5u + 2 * 3);
+  EXPECT_EQ(occurrences(html, "<h3>Odometry and drift</h3>"), 1u);
+  EXPECT_EQ(occurrences(html, "class=\"path-dead-reckoned\""), 2u * 3);
+  EXPECT_EQ(occurrences(html, "class=\"path-corrected\""), 0u);
+  EXPECT_EQ(occurrences(html, "<img class=\"map\""), 0u);
+  EXPECT_GE(occurrences(html, "<rect "), summary_.at("categories").size() * 2);
   EXPECT_NE(html.find("SPL per category"), std::string::npos);
   EXPECT_NE(html.find("Distance to goal at failure"), std::string::npos);
   // The configuration table.
@@ -226,14 +223,14 @@ TEST_F(ReportTest, PairsPresetsIntoFigure5AndLinksVideos) {
   EXPECT_EQ(html.find("No pair of runs to compare"), std::string::npos);
   EXPECT_NE(html.find("SPL, habitat-like vs robothor-like"), std::string::npos);
   // A point per (localizer, prompts, explorer) with both presets, coloured by explorer.
-  EXPECT_EQ(count(html, "<circle "), 2u);
-  EXPECT_EQ(count(html, "class=\"point s0\"><title>oracle / openai / FBE: "), 1u);
-  EXPECT_EQ(count(html, "class=\"point s1\"><title>oracle / openai / hab-learn: "), 1u);
+  EXPECT_EQ(occurrences(html, "<circle "), 2u);
+  EXPECT_EQ(occurrences(html, "class=\"point s0\"><title>oracle / openai / FBE: "), 1u);
+  EXPECT_EQ(occurrences(html, "class=\"point s1\"><title>oracle / openai / hab-learn: "), 1u);
   EXPECT_EQ(html.find("/ random"), std::string::npos);
   EXPECT_NE(html.find("<td class=\"text\" rowspan=\"2\">hab-learn</td>"), std::string::npos);
   // One row pair per run in the comparison, then each run's own section.
-  EXPECT_EQ(count(html, expectedRows(summary_)[0]), 10u);
-  EXPECT_EQ(count(html, "<section class=\"run\">"), 5u);
+  EXPECT_EQ(occurrences(html, expectedRows(summary_)[0]), 10u);
+  EXPECT_EQ(occurrences(html, "<section class=\"run\">"), 5u);
   // Videos are linked relative to the page; a PNG next to one is its inlined thumbnail.
   EXPECT_NE(html.find("<a href=\"run/videos/episode_0.mp4\"><img alt=\"episode_0.mp4\" "
                       "src=\"data:image/png;base64,iVBORw0KGgo"),
@@ -295,7 +292,7 @@ TEST_F(ReportTest, RendersInHeadlessChromium) {
   ASSERT_NE(text.find("ObjectNav evaluation report"), std::string::npos) << text.substr(0, 500);
   for (const std::string& row : expectedRows(summary_))
     EXPECT_NE(text.find(row), std::string::npos) << row;
-  EXPECT_EQ(count(text, "<svg class=\"chart\""), 5u + 2 * 3);  // as above: 3 trajectories
+  EXPECT_EQ(occurrences(text, "<svg class=\"chart\""), 5u + 2 * 3);  // as above: 3 trajectories
 
   const std::string shot = cow::testing::headlessChromium(dir_ / "profile-shot") +
                            " --screenshot=" + screenshot.string() +
