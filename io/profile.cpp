@@ -34,6 +34,7 @@ void checkOptions(const ProfileOptions& options) {
     if (t < 0)
       throw Error("--threads", "thread counts are 0 (all cores) or more, got " + std::to_string(t));
   if (!(options.seconds > 0)) throw Error("--seconds", "must be more than 0");
+  if (options.min_ticks < 1) throw Error("--min-ticks", "must be at least 1");
   if (options.trace_ticks < 0) throw Error("--trace-ticks", "must be at least 0");
 }
 
@@ -96,6 +97,7 @@ std::vector<ThroughputSample> runProfile(const ProfileOptions& options) {
       Evaluator evaluator(world, cyclingSampler(episodes));
       ThroughputOptions measure;
       measure.seconds = options.seconds;
+      measure.min_ticks = options.min_ticks;
       measure.warmup_ticks = 1;  // the first houses load, the thread pool wakes up
       const bool traced = threads == trace_threads && batch == trace_batch;
       if (traced && options.trace_ticks > 0) {

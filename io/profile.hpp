@@ -21,8 +21,11 @@ struct ProfileOptions {
   EvaluationOptions run;
   std::vector<int32_t> batches = {16, 64, 256};
   std::vector<int32_t> threads = {1, 2};  // 0: every core
-  double seconds = 3;                     // measured per configuration
-  int64_t trace_ticks = 4;                // ticks on the trace; 0: no trace.json
+  double seconds = 3;                     // measured per configuration, and at least...
+  // ...this many ticks: an episode starts with a turn on the spot (12 ticks), so a short
+  // measurement at a large batch would see nothing else.
+  int64_t min_ticks = 30;
+  int64_t trace_ticks = 4;  // ticks on the trace; 0: no trace.json
   std::string out = "runs/profile";
 };
 

@@ -106,7 +106,7 @@ std::string throughputChart(const std::vector<Row>& rows) {
     max_sps = std::max(max_sps, r.steps_per_s);
   }
   const std::vector<int64_t> batches(batch_set.begin(), batch_set.end());
-  const double left = 70, right = 130, top = 36, plot_w = 420, plot_h = 240;
+  const double left = 70, right = 110, top = 36, plot_w = 380, plot_h = 240;
   const double width = left + plot_w + right, height = top + plot_h + 52;
   const double bottom = top + plot_h;
   const double step = html::niceStep(max_sps * 1.1, 5);
@@ -163,7 +163,7 @@ std::string throughputChart(const std::vector<Row>& rows) {
 // Each configuration's wall time as one bar, stacked by system (share of the measured time),
 // with what ran outside the steps last.
 std::string sharesChart(const std::vector<Row>& rows, const std::vector<std::string>& names) {
-  const double left = 170, top = 36, row_h = 24, plot_w = 560;
+  const double left = 150, top = 36, row_h = 24, plot_w = 400;
   const double legend_rows = std::ceil(static_cast<double>(names.size() + 1) / 4.0);
   const double bottom = top + row_h * static_cast<double>(rows.size());
   const double width = left + plot_w + 30, height = bottom + 40 + 20 * legend_rows;
@@ -197,7 +197,7 @@ std::string sharesChart(const std::vector<Row>& rows, const std::vector<std::str
   }
   s += svgLine(left, bottom, left + plot_w, bottom, "axis");
   for (size_t k = 0; k <= names.size(); ++k) {
-    const double x = 20 + 180.0 * static_cast<double>(k % 4);
+    const double x = 20 + 140.0 * static_cast<double>(k % 4);
     const double y = bottom + 34 + 20.0 * static_cast<double>(k / 4);
     const bool other = k == names.size();
     s += "<rect x=\"" + px(x) + "\" y=\"" + px(y - 10) + "\" width=\"12\" height=\"12\" class=\"" +

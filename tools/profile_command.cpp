@@ -40,6 +40,9 @@ void registerProfileCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--seconds", options->seconds, "Measured seconds per configuration")
       ->capture_default_str();
+  cmd->add_option("--min-ticks", options->min_ticks,
+                  "Measured ticks per configuration, at least (an episode starts with 12 turns)")
+      ->capture_default_str();
   cmd->add_option("--trace-ticks", options->trace_ticks,
                   "Ticks of the largest configuration in OUT/trace.json (0: no trace)")
       ->capture_default_str();

@@ -45,6 +45,7 @@ TEST_F(ProfileTest, WritesLinesTableTraceAndPage) {
     EXPECT_EQ(j["localizer"], "oracle");
     EXPECT_EQ(j["explorer"], "fbe");
     EXPECT_GE(j["seconds"].get<double>(), 0.3);
+    EXPECT_GE(j["ticks"].get<int>(), 30);  // the default --min-ticks
     EXPECT_GT(j["steps"].get<int64_t>(), 0);
     EXPECT_NEAR(j["steps_per_s"].get<double>(),
                 j["steps"].get<double>() / j["seconds"].get<double>(), 1e-6);
@@ -81,6 +82,22 @@ TEST_F(ProfileTest, WritesLinesTableTraceAndPage) {
     ticks += name == "tick";
   }
   EXPECT_EQ(ticks, 3);
+  // Perfetto draws a track's spans as a stack: on each track two spans either nest or are
+  // disjoint, never overlap in part.
+  std::map<int64_t, std::vector<std::pair<double, double>>> spans_of;
+  for (const nlohmann::json& e : trace["traceEvents"])
+    if (e["ph"] == "X")
+      spans_of[e["tid"].get<int64_t>()].emplace_back(
+          e["ts"].get<double>(), e["ts"].get<double>() + e["dur"].get<double>());
+  for (const auto& [track, spans] : spans_of)
+    for (size_t i = 0; i < spans.size(); ++i)
+      for (size_t k = i + 1; k < spans.size(); ++k) {
+        const auto [a0, a1] = spans[i];
+        const auto [b0, b1] = spans[k];
+        const bool disjoint = a1 <= b0 || b1 <= a0;
+        const bool nested = (a0 <= b0 && b1 <= a1) || (b0 <= a0 && a1 <= b1);
+        EXPECT_TRUE(disjoint || nested) << "track " << track << ": spans " << i << " and " << k;
+      }
   const int64_t house_track = 1000;
   EXPECT_EQ(tracks.at(house_track), "house loads");
   for (const char* span : {"load", "read scene", "render scene", "navmesh"})
@@ -104,6 +121,13 @@ TEST_F(ProfileTest, WritesLinesTableTraceAndPage) {
        {"1 thread, batch 2", "1 thread, batch 6", "2 threads, batch 2", "2 threads, batch 6"})
     EXPECT_NE(page.find(name), std::string::npos) << name;
   EXPECT_EQ(occurrences(page, "<polyline"), 2u) << "a line per thread count";
+  // cow report draws the same page again from profile.jsonl.
+  const Result again = cow("report " + out.string() + " --out " + (dir_ / "again.html").string());
+  ASSERT_EQ(again.exit_code, 0) << again.err;
+  EXPECT_EQ(readFile(dir_ / "again.html"), page);
+  const Result beside = cow("report " + out.string() + " " + out.string());
+  EXPECT_EQ(beside.exit_code, 2);
+  EXPECT_NE(beside.err.find("is a cow profile folder"), std::string::npos) << beside.err;
 }
 
 TEST_F(ProfileTest, BadOptionsAreOneLineAndWriteNothing) {
@@ -111,6 +135,7 @@ TEST_F(ProfileTest, BadOptionsAreOneLineAndWriteNothing) {
       {"--batch 0", "cow: --batch: batch sizes are at least 1, got 0\n"},
       {"--threads 1,-2", "cow: --threads: thread counts are 0 (all cores) or more, got -2\n"},
       {"--seconds 0", "cow: --seconds: must be more than 0\n"},
+      {"--min-ticks 0", "cow: --min-ticks: must be at least 1\n"},
       {"--trace-ticks -1", "cow: --trace-ticks: must be at least 0\n"},
       {"--explorer python", ""},
       {"--localizer nope", ""},
