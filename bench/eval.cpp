@@ -2,15 +2,16 @@
 // localizer, mapping, FBE policy, act, metrics) on a generated house: steps/s against batch
 // size with each system's share of the tick, and the table's memory per slot. One JSON line
 // per batch size. Then the same loop at batch 64 with an episode video (io/video) recorded
-// for every episode, against the loop without: one "eval_video" line per codec (H.264, MPEG-4)
-// with both steps/s (medians of three alternating runs each) and the recording's time per
-// frame, composing and encoding. Last, the cost of the sensor noise step (habitat-like's RGB and
-// depth noise) in steps/s: the loop with and without it, medians of three alternating runs, and
-// the step's own share of the noisy tick (the episodes themselves differ with noise, and so does
-// the work of the other steps), one "eval_sensor_noise" line per noise batch.
-// Then the preset's whole built-in benchmark run to its end, one "eval_benchmark" line per
-// benchmark batch: steps/s with every house load in it, the time per house and its share.
-// Usage: bench_eval [seconds per batch, default 3] [batches, default 1,16,64,256]
+// for every episode, against the loop without: one "eval_video" line per codec (H.264, MPEG-4),
+// and one with videos of the first four episodes only (H.264), with both steps/s (medians of three
+// alternating runs each) and the recording's time per frame, composing and encoding. Last, the cost
+// of the sensor noise step (habitat-like's RGB and depth noise) in steps/s: the loop with and
+// without it, medians of three alternating runs, and the step's own share of the noisy tick (the
+// episodes themselves differ with noise, and so does the work of the other steps), one
+// "eval_sensor_noise" line per noise batch. Then the preset's whole built-in benchmark run to its
+// end, one "eval_benchmark" line per benchmark batch: steps/s with every house load in it, the time
+// per house and its share. Usage: bench_eval [seconds per batch, default 3] [batches, default
+// 1,16,64,256]
 //        [video batches, default 64; 0: none] [noise batches, default 256; 0: none]
 //        [benchmark batches, default 64; 0: none]
 #include <algorithm>
@@ -74,7 +75,8 @@ int main(int argc, char** argv) {
       std::filesystem::temp_directory_path() / "cow_bench_videos";
   // One measurement: steps/s of the loop at `batch`, with videos of every episode in `filmed`'s
   // codec, or without; with the preset's sensor noise or without.
-  const auto measure = [&](int32_t batch, std::optional<VideoCodec> filmed, bool noisy = true) {
+  const auto measure = [&](int32_t batch, std::optional<VideoCodec> filmed, bool noisy = true,
+                           int64_t filmed_count = -1) {
     Config config = presetConfig(preset);
     config.batch_size = batch;
     if (!noisy) config.sensor_noise.rgb = config.sensor_noise.depth = false;
@@ -88,7 +90,8 @@ int main(int argc, char** argv) {
       const ObjectNavEpisode& e = episodes[i];
       runs.push_back({static_cast<int64_t>(i), &e,
                       sampled.goals_by_category.at(goalsKey(e.scene_id, e.object_category))});
-      ids.insert(static_cast<int64_t>(i));
+      if (filmed_count < 0 || static_cast<int64_t>(i) < filmed_count)
+        ids.insert(static_cast<int64_t>(i));
     }
     VideoConfig video_config;
     video_config.dir = video_dir;
@@ -171,27 +174,37 @@ int main(int argc, char** argv) {
       std::fflush(stdout);
     }
   }
+  // Videos of every episode in each codec, and of the first four only (a run's usual
+  // --video 4) in H.264.
+  struct Filming {
+    VideoCodec codec;
+    int64_t episodes;  // -1: every one
+  };
+  const std::vector<Filming> filmings = {
+      {VideoCodec::kH264, -1}, {VideoCodec::kMpeg4, -1}, {VideoCodec::kH264, 4}};
   for (int32_t batch : video_batches) {
     std::vector<double> plain;
-    std::map<VideoCodec, std::vector<double>> filmed;
-    std::map<VideoCodec, nlohmann::json> last_filmed;
+    std::vector<std::vector<double>> filmed(filmings.size());
+    std::vector<nlohmann::json> last_filmed(filmings.size());
     for (int round = 0; round < kRounds; ++round) {
       plain.push_back(measure(batch, std::nullopt)["steps_per_s"].get<double>());
-      for (VideoCodec codec : {VideoCodec::kH264, VideoCodec::kMpeg4}) {
-        last_filmed[codec] = measure(batch, codec);
+      for (size_t k = 0; k < filmings.size(); ++k) {
+        last_filmed[k] = measure(batch, filmings[k].codec, true, filmings[k].episodes);
         std::filesystem::remove_all(video_dir);
-        filmed[codec].push_back(last_filmed[codec]["steps_per_s"].get<double>());
+        filmed[k].push_back(last_filmed[k]["steps_per_s"].get<double>());
       }
     }
     const double without = median(plain);
-    for (const auto& [codec, runs] : filmed) {
-      const nlohmann::json& last = last_filmed[codec];
-      const double with_videos = median(runs);
+    for (size_t k = 0; k < filmings.size(); ++k) {
+      const nlohmann::json& last = last_filmed[k];
+      const double with_videos = median(filmed[k]);
       const double frames = std::max(1.0, last["video_frames"].get<double>());
       const nlohmann::json line = {
           {"bench", "eval_video"},
           {"batch", batch},
-          {"codec", videoCodecName(codec)},
+          {"codec", videoCodecName(filmings[k].codec)},
+          {"filmed", filmings[k].episodes < 0 ? nlohmann::json("every episode")
+                                              : nlohmann::json(filmings[k].episodes)},
           {"steps_per_s", without},
           {"steps_per_s_with_videos", with_videos},
           {"video_cost", without > 0 ? 1.0 - with_videos / without : 0.0},

@@ -2,23 +2,29 @@
 // rays the intersect-only rate, so the cost of shading and writing is a ratio from one run.
 // Then the sensor noise step on the rendered frames (habitat-like: RGB and depth), its time per
 // frame against render's, RGB and depth apart. Runs on a generated house
-// (bench/bench_scene.hpp). Prints two JSON lines per batch size.
+// (bench/bench_scene.hpp). Prints two JSON lines per batch size, after one line per BVH build
+// quality (build time, frames/s at batch 64, and whether its frames are the high quality's).
 // Usage: bench_render [seconds per measurement, default 1] [batch sizes, default 1,16,64,256]
 // With COW_BENCH_PORTABLE=1 in the environment it measures the portable pixel and noise kernels.
 #include <tbb/info.h>
 
 #include <time.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <memory>
+#include <span>
 #include <vector>
 
 #include "bench/bench_scene.hpp"
 #include "bench/bench_util.hpp"
 #include "components/camera.hpp"
 #include "components/episode.hpp"
+#include "components/observation.hpp"
 #include "components/pose.hpp"
 #include "engine/config.hpp"
 #include "engine/table.hpp"
@@ -64,6 +70,80 @@ int main(int argc, char** argv) {
       "\"kernel\":\"%s\"}\n",
       house.scene.name.c_str(), static_cast<long long>(render_scene.triangleCount()), build_s,
       tbb::info::default_concurrency(), renderKernelName());
+
+  // The BVH qualities: build time (median of three builds) and frames/s at batch 64, the
+  // qualities alternating; and where each draws other pixels than the high quality.
+  {
+    struct Quality {
+      BvhQuality quality;
+      const char* name;
+      std::unique_ptr<RenderScene> scene;
+      double build_s = 0, render_s = 0;
+      int64_t frames = 0;
+      // Pixels that differ from the high quality's frames.
+      int64_t depth_differs = 0, instance_differs = 0, rgb_differs = 0;
+      double max_depth_difference = 0;
+    };
+    std::vector<Quality> qualities;
+    qualities.push_back({BvhQuality::kHigh, "high", nullptr});
+    qualities.push_back({BvhQuality::kMedium, "medium", nullptr});
+    qualities.push_back({BvhQuality::kLow, "low", nullptr});
+    for (Quality& q : qualities) {
+      std::vector<double> builds;
+      for (int i = 0; i < 3; ++i) {
+        const double t0 = bench::now();
+        q.scene = std::make_unique<RenderScene>(house.scene, q.quality);
+        builds.push_back(bench::now() - t0);
+      }
+      std::sort(builds.begin(), builds.end());
+      q.build_s = builds[1];
+    }
+    constexpr int32_t kBatch = 64;
+    Table table(kBatch);
+    bench::addRenderSlots(camera, house.navmesh, table);
+    const auto draw = [&](const Quality& q) {
+      const RenderScene* one[] = {q.scene.get()};
+      renderSystem(camera, one, table);
+    };
+    draw(qualities[0]);
+    const std::vector<uint8_t> rgb(table.get(kRgb).begin(), table.get(kRgb).end());
+    const std::vector<float> depth(table.get(kDepth).begin(), table.get(kDepth).end());
+    const std::vector<int32_t> instance(table.get(kInstance).begin(), table.get(kInstance).end());
+    for (Quality& q : qualities) {
+      draw(q);
+      const std::span<const float> d = table.get(kDepth);
+      const std::span<const int32_t> id = table.get(kInstance);
+      const std::span<const uint8_t> c = table.get(kRgb);
+      for (size_t i = 0; i < depth.size(); ++i) {
+        q.depth_differs += std::memcmp(&d[i], &depth[i], sizeof(float)) != 0;
+        q.instance_differs += id[i] != instance[i];
+        q.rgb_differs += c[3 * i] != rgb[3 * i] || c[3 * i + 1] != rgb[3 * i + 1] ||
+                         c[3 * i + 2] != rgb[3 * i + 2];
+        q.max_depth_difference =
+            std::max(q.max_depth_difference, static_cast<double>(std::abs(d[i] - depth[i])));
+      }
+    }
+    while (qualities[0].render_s < seconds || qualities[0].frames < 4 * kBatch)
+      for (Quality& q : qualities) {
+        const double t0 = bench::now();
+        draw(q);
+        q.render_s += bench::now() - t0;
+        q.frames += kBatch;
+      }
+    const double high_fps = static_cast<double>(qualities[0].frames) / qualities[0].render_s;
+    for (const Quality& q : qualities) {
+      const double fps = static_cast<double>(q.frames) / q.render_s;
+      std::printf(
+          "{\"bench\":\"render_bvh_quality\",\"quality\":\"%s\",\"build_s\":%.3f,"
+          "\"batch\":%d,\"render_fps\":%.1f,\"fps_over_high\":%.3f,"
+          "\"build_over_high\":%.3f,\"pixels\":%zu,\"depth_differs\":%lld,"
+          "\"max_depth_difference_m\":%.3g,\"instance_differs\":%lld,\"rgb_differs\":%lld}\n",
+          q.name, q.build_s, kBatch, fps, fps / high_fps, q.build_s / qualities[0].build_s,
+          depth.size(), static_cast<long long>(q.depth_differs), q.max_depth_difference,
+          static_cast<long long>(q.instance_differs), static_cast<long long>(q.rgb_differs));
+    }
+    std::fflush(stdout);
+  }
 
   for (int32_t batch : batches) {
     Table table(batch);

@@ -87,6 +87,7 @@ std::string TraceRecorder::chromeTraceJson(const std::string& process_name) cons
                     {"args", {{"name", process_name}}}});
   for (int32_t track : tracks) {
     std::string name = track == kHouseTrack         ? "house loads"
+                       : track == kNavmeshTrack     ? "house loads: navmesh"
                        : track == recording_thread_ ? "tick (thread " + std::to_string(track) + ")"
                                                     : "worker thread " + std::to_string(track);
     events.push_back({{"ph", "M"},

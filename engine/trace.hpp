@@ -26,6 +26,7 @@ class TraceRecorder {
   static constexpr int32_t kMaxThreads = 64;  // threads past this are not traced
   // Named tracks are drawn below the threads.
   static constexpr int32_t kHouseTrack = 1000;
+  static constexpr int32_t kNavmeshTrack = 1001;  // built beside the render scene
 
   TraceRecorder();
   // Starts recording spans from every thread (one recorder at a time; it must be stopped before

@@ -35,6 +35,7 @@ struct Row {
   double seconds = 0, steps_per_s = 0, bytes_per_slot = 0, resident_bytes = 0;
   double ms_per_house = 0, house_share = 0, outside_share = 0;
   std::vector<SystemFigures> systems;
+  std::vector<std::pair<std::string, double>> columns;  // bytes per slot, largest first
   std::string preset, localizer, explorer, processor;
   int64_t hardware_threads = 0;
 };
@@ -74,6 +75,11 @@ std::vector<Row> parseRows(const std::string& jsonl, const std::string& source) 
       const JsonFields s = f.element(systems[i], "systems[" + std::to_string(i) + "]");
       r.systems.push_back(
           {s.str("name"), s.num("share"), s.num("items_per_s"), s.num("ms_per_call")});
+    }
+    const Json& columns = f.array("columns");
+    for (size_t i = 0; i < columns.size(); ++i) {
+      const JsonFields c = f.element(columns[i], "columns[" + std::to_string(i) + "]");
+      r.columns.emplace_back(c.str("name"), c.num("bytes_per_slot"));
     }
     rows.push_back(std::move(r));
   }
@@ -257,6 +263,33 @@ std::string systemsTable(const std::vector<Row>& rows, const std::vector<std::st
   return h + "</tbody></table>";
 }
 
+// The agent table's columns by size (the first configuration's: every one has the same
+// columns), those under 1% of the slot together.
+std::string memoryTable(const Row& r) {
+  double total = 0;
+  for (const auto& [name, bytes] : r.columns) total += bytes;
+  std::string h =
+      "<table><thead><tr><th>column</th><th>kB per slot</th><th>share</th></tr>"
+      "</thead><tbody>";
+  double rest = 0;
+  int64_t rest_count = 0;
+  for (const auto& [name, bytes] : r.columns) {
+    if (total > 0 && bytes < 0.01 * total) {
+      rest += bytes;
+      ++rest_count;
+      continue;
+    }
+    h += "<tr><th>" + escape(name) + "</th><td>" + formatFixed(bytes / 1e3, 1) + "</td><td>" +
+         formatPercent(total > 0 ? bytes / total : 0) + "%</td></tr>";
+  }
+  if (rest_count > 0)
+    h += "<tr><th>" + std::to_string(rest_count) + " smaller columns</th><td>" +
+         formatFixed(rest / 1e3, 1) + "</td><td>" + formatPercent(total > 0 ? rest / total : 0) +
+         "%</td></tr>";
+  h += "<tr><th>total</th><td>" + formatFixed(total / 1e3, 1) + "</td><td>100.0%</td></tr>";
+  return h + "</tbody></table>";
+}
+
 constexpr const char* kProfileStyle = R"(
 svg .series{fill:none;stroke-width:2}svg .series.s1{stroke:#2f6db5}svg .series.s2{stroke:#3c9a5f}
 svg .series.s3{stroke:#8a4fb0}svg .series.s4{stroke:#b8a02a}svg .series.s5{stroke:#4d5566}
@@ -293,6 +326,9 @@ std::string profileReportHtml(const std::string& jsonl, const std::string& sourc
        "per call (a call a tick) and items per second (pixels, slots: what the system "
        "counts).</p>";
   h += systemsTable(rows, names);
+  h += "<h2>Memory per slot</h2><p class=\"note\">The agent table's columns, beyond the houses "
+       "every slot shares.</p>";
+  h += memoryTable(first);
   return h + "</main></body></html>\n";
 }
 

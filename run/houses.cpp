@@ -1,10 +1,11 @@
 #include "run/houses.hpp"
 
-#include "engine/trace.hpp"
+#include <oneapi/tbb/parallel_invoke.h>
 
 #include <algorithm>
 
 #include "engine/error.hpp"
+#include "engine/trace.hpp"
 #include "scenes/glb_scene.hpp"
 #include "scenes/house.hpp"
 #include "scenes/scene_builder.hpp"
@@ -35,12 +36,19 @@ std::unique_ptr<LoadedHouse> prepareHouse(std::string scene_id, Scene scene,
   auto house = std::make_unique<LoadedHouse>();
   house->scene_id = std::move(scene_id);
   house->scene = std::move(scene);
-  {
-    const TraceScope span("render scene", TraceRecorder::kHouseTrack);
-    house->render = std::make_unique<RenderScene>(house->scene);
-  }
-  const TraceScope span("navmesh", TraceRecorder::kHouseTrack);
-  house->navmesh = std::make_unique<NavMesh>(NavMesh::build(house->scene, body));
+  // The two read the scene only, and side by side (the navmesh is built on one thread). The
+  // medium-quality BVH builds in less than half the high one's time, traces as fast, and finds
+  // the same hits to within a float's last bit on a few pixels in 10^4 (bench_render), which the
+  // built-in benchmarks' results do not see.
+  tbb::parallel_invoke(
+      [&] {
+        const TraceScope span("render scene", TraceRecorder::kHouseTrack);
+        house->render = std::make_unique<RenderScene>(house->scene);
+      },
+      [&] {
+        const TraceScope span("navmesh", TraceRecorder::kNavmeshTrack);
+        house->navmesh = std::make_unique<NavMesh>(NavMesh::build(house->scene, body));
+      });
   return house;
 }
 

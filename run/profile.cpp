@@ -67,6 +67,15 @@ ThroughputSample measureThroughput(NavigationWorld& world, Evaluator& evaluator,
   sample.episodes = evaluator.finished() - finished_before;
   sample.timings = world.timings();
   sample.bytes_per_slot = world.table().bytesPerSlot();
+  for (const std::string& name : world.table().columnNames()) {
+    const ColumnInfo& info = world.table().info(name);
+    sample.column_bytes.emplace_back(
+        name, info.elements_per_slot * static_cast<int64_t>(info.element_size));
+  }
+  std::sort(sample.column_bytes.begin(), sample.column_bytes.end(),
+            [](const auto& a, const auto& b) {
+              return a.second != b.second ? a.second > b.second : a.first < b.first;
+            });
   sample.resident_bytes = residentBytes();
   sample.houses_prepared = world.housePreparation().houses - before.houses;
   sample.house_prepare_s = world.housePreparation().seconds - before.seconds;
@@ -102,6 +111,9 @@ nlohmann::json throughputToJson(const ThroughputSample& s) {
                                                     : 0.0},
                      {"share", wall_ns > 0 ? static_cast<double>(t.total_ns) / wall_ns : 0.0}});
   }
+  nlohmann::json columns = nlohmann::json::array();
+  for (const auto& [name, bytes] : s.column_bytes)
+    columns.push_back({{"name", name}, {"bytes_per_slot", bytes}});
   return {{"batch", s.batch},
           {"threads", s.threads},
           {"ticks", s.ticks},
@@ -117,6 +129,7 @@ nlohmann::json throughputToJson(const ThroughputSample& s) {
           {"warmup_houses_prepared", s.warmup_houses_prepared},
           {"warmup_house_prepare_s", s.warmup_house_prepare_s},
           {"ms_per_house", s.msPerHouse()},
+          {"columns", columns},
           {"loaded_houses", s.loaded_houses},
           {"loaded_house_bytes", s.loaded_house_bytes},
           {"outside_steps_share", s.seconds > 0 ? s.outsideStepsSeconds() / s.seconds : 0.0},

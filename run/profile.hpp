@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json_fwd.hpp>
@@ -33,7 +34,9 @@ struct ThroughputSample {
   int64_t episodes = 0;  // finished during the measurement
   double seconds = 0;    // wall time of the measured ticks
   std::vector<StepTiming> timings;
-  int64_t bytes_per_slot = 0;   // the agent table's
+  int64_t bytes_per_slot = 0;  // the agent table's
+  // Each column's bytes per slot, largest first (ties by name).
+  std::vector<std::pair<std::string, int64_t>> column_bytes;
   int64_t resident_bytes = 0;   // the process's, at the end
   int64_t houses_prepared = 0;  // during the measured ticks, and the time that took
   double house_prepare_s = 0;
@@ -60,7 +63,8 @@ EpisodeSampler cyclingSampler(const std::vector<EpisodeToRun>& episodes);
 
 // One JSON object per sample: batch, threads, ticks, steps, episodes, seconds, steps_per_s,
 // bytes_per_slot, resident_bytes, houses_prepared, house_prepare_s, house_prepare_share (of the
-// measured wall time), warmup_houses_prepared, warmup_house_prepare_s, ms_per_house, loaded_houses,
+// measured wall time), warmup_houses_prepared, warmup_house_prepare_s, ms_per_house, columns (name,
+// bytes_per_slot; largest first), loaded_houses,
 // loaded_house_bytes, outside_steps_share, systems (per step: name, calls, total_ms, ms_per_call,
 // items, items_per_s, share of the measured wall time).
 nlohmann::json throughputToJson(const ThroughputSample& sample);

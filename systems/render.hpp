@@ -18,6 +18,11 @@ namespace cow {
 // Embree device, a flat 32-byte shading record per triangle (texture coordinates in texels,
 // texture, instance id) and one pool of texels with each material's Kd multiplied in.
 // Immutable once built; any number of threads may render from it at once.
+// How thoroughly the BVH is built: Embree's high quality (spatial splits) traces fastest and
+// builds slowest; medium (binned SAH) and low (Morton codes) build faster. Every quality finds the
+// same nearest hits (bench_render compares the frames).
+enum class BvhQuality { kLow, kMedium, kHigh };
+
 class RenderScene {
  public:
   // Triangles whose material opacity is below 0.5 are left out. Textures are converted once to
@@ -25,7 +30,7 @@ class RenderScene {
   // Throws cow::Error(scene.name, ...) when the scene refers to a vertex, material or texture
   // it does not have, a texture's pixels do not match its size, or an instance id is outside
   // 0..2^24-1.
-  explicit RenderScene(const Scene& scene);
+  explicit RenderScene(const Scene& scene, BvhQuality quality = BvhQuality::kMedium);
   ~RenderScene();
   RenderScene(RenderScene&&) noexcept;
   RenderScene& operator=(RenderScene&&) noexcept;

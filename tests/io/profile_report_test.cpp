@@ -33,6 +33,10 @@ std::string line(int threads, int batch, double sps, double render_share, double
                       {"explorer", "fbe"},
                       {"processor", "Test CPU"},
                       {"hardware_threads", 2},
+                      {"columns",
+                       {{{"name", "depth"}, {"bytes_per_slot", 200704}},
+                        {{"name", "rgb"}, {"bytes_per_slot", 150528}},
+                        {{"name", "action"}, {"bytes_per_slot", 4}}}},
                       {"systems",
                        {{{"name", "render"},
                          {"share", render_share},
@@ -58,8 +62,9 @@ TEST(ProfileReport, DrawsALinePerThreadCountAndABarPerConfiguration) {
   const std::string points = page.substr(first + 18, page.find('"', first + 18) - first - 18);
   const double x0 = std::stod(points), x1 = std::stod(points.substr(points.find(' ') + 1));
   EXPECT_LT(x0, x1) << points;
-  for (const char* name : {"1 thread, batch 16", "2 threads, batch 64", "Test CPU", "37.0 M/s",
-                           "render", "mapping", "outside the steps"})
+  for (const char* name :
+       {"1 thread, batch 16", "2 threads, batch 64", "Test CPU", "37.0 M/s", "render", "mapping",
+        "outside the steps", "1 smaller columns", "<th>depth</th><td>200.7</td><td>57.1%</td>"})
     EXPECT_NE(page.find(name), std::string::npos) << name;
   // Each configuration's three segments (render, mapping, outside) plus the legend's three.
   EXPECT_EQ(occurrences(page, "class=\"seg "), 4u * 3 + 3);

@@ -76,6 +76,15 @@ TEST(Throughput, CountsWhatTheRunDid) {
   EXPECT_EQ(s.loaded_houses, 1);
   EXPECT_GT(s.loaded_house_bytes, 0);
   EXPECT_EQ(s.bytes_per_slot, run.world->table().bytesPerSlot());
+  int64_t column_sum = 0;
+  for (size_t i = 0; i < s.column_bytes.size(); ++i) {
+    column_sum += s.column_bytes[i].second;
+    if (i > 0) {
+      EXPECT_GE(s.column_bytes[i - 1].second, s.column_bytes[i].second);
+    }
+  }
+  EXPECT_EQ(column_sum, s.bytes_per_slot);
+  EXPECT_EQ(s.column_bytes.size(), run.world->table().columnNames().size());
   EXPECT_GT(s.resident_bytes, 0);
   // Every step of the tick, each called once a measured tick; their time fits the wall time.
   std::vector<std::string> names;

@@ -1,5 +1,6 @@
 // The renderer on a real generated house: the same seed gives the same pictures, and every
 // pixel's instance id is the instance whose geometry is really there.
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <map>
@@ -85,6 +86,33 @@ TEST(RenderHouse, SameSeedGivesIdenticalSpecAndPictures) {
   // A different house gives different pictures (the checksum is not blind).
   const Scene other = buildScene(generateHouse(catalog, table, "habitat-like", "val", 3), catalog);
   EXPECT_NE(meshChecksum(other.mesh), meshChecksum(scene_a.mesh));
+}
+
+// The BVH's build quality changes how fast it is built and traced, not what it finds: the
+// medium quality the world builds sees the same surface (instance) with the same colour at every
+// pixel as the high one, and the same depth up to the last bits of a float where two triangles'
+// hits tie.
+TEST(RenderHouse, EveryBvhQualityDrawsTheSamePictures) {
+  const Catalog catalog = testCatalog();
+  const Scene scene =
+      buildScene(generateHouse(catalog, CategoryTable::load(), "habitat-like", "val", 2), catalog);
+  const RenderScene high(scene, BvhQuality::kHigh), medium(scene, BvhQuality::kMedium);
+  const NavMesh navmesh = NavMesh::build(scene);
+  Camera camera;
+  int64_t depth_differs = 0, pixels = 0;
+  for (const Pose& pose : navigablePoses(navmesh, 6)) {
+    const Views h = render(camera, high, pose);
+    const Views m = render(camera, medium, pose);
+    ASSERT_EQ(m.instance, h.instance);
+    ASSERT_EQ(m.rgb, h.rgb);
+    for (size_t i = 0; i < h.depth.size(); ++i) {
+      ASSERT_NEAR(m.depth[i], h.depth[i], 1e-6f * std::max(1.0f, h.depth[i])) << i;
+      depth_differs += m.depth[i] != h.depth[i];
+      ++pixels;
+    }
+  }
+  // Ties are rare: at most one pixel in a thousand.
+  EXPECT_LE(depth_differs * 1000, pixels);
 }
 
 TEST(RenderHouse, InstanceIdsMatchTheSpecGeometry) {

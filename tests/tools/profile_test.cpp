@@ -100,8 +100,13 @@ TEST_F(ProfileTest, WritesLinesTableTraceAndPage) {
       }
   const int64_t house_track = 1000;
   EXPECT_EQ(tracks.at(house_track), "house loads");
-  for (const char* span : {"load", "read scene", "render scene", "navmesh"})
+  for (const char* span :
+       {"load", "read scene", "render scene", "textures", "texel pool", "shading records", "BVH"})
     EXPECT_EQ(tracks_of[span], std::set<int64_t>{house_track}) << span;
+  // The navmesh is built beside the render scene, on a track of its own.
+  const int64_t navmesh_track = 1001;
+  EXPECT_EQ(tracks.at(navmesh_track), "house loads: navmesh");
+  EXPECT_EQ(tracks_of["navmesh"], std::set<int64_t>{navmesh_track});
   for (const std::string& s : systems) {
     EXPECT_EQ(tracks_of[s].size(), 1u) << s << " is a span on the ticking thread";
     EXPECT_EQ(tracks_of[s].count(house_track), 0u) << s;
