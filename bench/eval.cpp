@@ -1,19 +1,21 @@
 // End-to-end throughput of the batched ObjectNav loop (render, failure check, odometry, oracle
-// localizer, mapping, FBE policy, act, metrics) on a generated house: steps/s against batch
-// size with each system's share of the tick, and the table's memory per slot. One JSON line
-// per batch size. Then the same loop at batch 64 with an episode video (io/video) recorded
-// for every episode, against the loop without: one "eval_video" line per codec (H.264, MPEG-4),
-// and one with videos of the first four episodes only (H.264), with both steps/s (medians of three
-// alternating runs each) and the recording's time per frame, composing and encoding. Last, the cost
-// of the sensor noise step (habitat-like's RGB and depth noise) in steps/s: the loop with and
-// without it, medians of three alternating runs, and the step's own share of the noisy tick (the
-// episodes themselves differ with noise, and so does the work of the other steps), one
-// "eval_sensor_noise" line per noise batch. Then the preset's whole built-in benchmark run to its
-// end, one "eval_benchmark" line per benchmark batch: steps/s with every house load in it, the time
-// per house and its share. Usage: bench_eval [seconds per batch, default 3] [batches, default
-// 1,16,64,256]
-//        [video batches, default 64; 0: none] [noise batches, default 256; 0: none]
-//        [benchmark batches, default 64; 0: none]
+// localizer, mapping, FBE policy, act, metrics), measured as cow profile does (run/profile.hpp):
+// - on a generated house, steps/s against batch size with each system's share of the tick and
+//   the table's memory per slot, one "eval" line per batch size;
+// - the cost of the sensor noise step (habitat-like's RGB and depth noise): steps/s with and
+//   without it, medians of three alternating runs, and the step's own share of the noisy tick
+//   (the episodes themselves differ with noise, and so does the work of the other steps), one
+//   "eval_sensor_noise" line per noise batch;
+// - the preset's whole built-in benchmark run to its end, one "eval_benchmark" line per benchmark
+//   batch: steps/s with every house load in it, the time per house and its share;
+// - the loop with episode videos (io/video) of every episode in H.264 and in MPEG-4, and of the
+//   first four episodes in H.264, against the loop without (medians of three alternating runs
+//   each), with the recording's time per frame, composing and encoding: one "eval_video" line
+//   each.
+//
+// Usage: bench_eval [seconds per batch, default 3] [batches, default 1,16,64,256]
+//                   [video batches, default 64; 0: none] [noise batches, default 256; 0: none]
+//                   [benchmark batches, default 64; 0: none]
 #include <algorithm>
 #include <chrono>
 #include <cstdio>

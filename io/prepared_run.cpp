@@ -10,7 +10,6 @@
 #include "systems/localize/oracle.hpp"
 
 namespace cow {
-namespace fs = std::filesystem;
 namespace {
 
 // The episodes (by index) --video / --video-ids select; --video-ids names the dataset's own

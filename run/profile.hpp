@@ -62,11 +62,11 @@ ThroughputSample measureThroughput(NavigationWorld& world, Evaluator& evaluator,
 EpisodeSampler cyclingSampler(const std::vector<EpisodeToRun>& episodes);
 
 // One JSON object per sample: batch, threads, ticks, steps, episodes, seconds, steps_per_s,
-// bytes_per_slot, resident_bytes, houses_prepared, house_prepare_s, house_prepare_share (of the
-// measured wall time), warmup_houses_prepared, warmup_house_prepare_s, ms_per_house, columns (name,
-// bytes_per_slot; largest first), loaded_houses,
-// loaded_house_bytes, outside_steps_share, systems (per step: name, calls, total_ms, ms_per_call,
-// items, items_per_s, share of the measured wall time).
+// bytes_per_slot, columns (name, bytes_per_slot; largest first), resident_bytes,
+// houses_prepared, house_prepare_s, house_prepare_share (of the measured wall time),
+// warmup_houses_prepared, warmup_house_prepare_s, ms_per_house, loaded_houses,
+// loaded_house_bytes, outside_steps_share, systems (per step: name, calls, total_ms,
+// ms_per_call, items, items_per_s, share of the measured wall time).
 nlohmann::json throughputToJson(const ThroughputSample& sample);
 
 // A fixed-width table, one row per sample: threads, batch, steps/s, per-slot memory, house
