@@ -47,6 +47,11 @@ class EpisodeStream {
   // shape that activeSlots() (engine/table.hpp) reads.
   std::span<const int32_t> activeFlags() const { return active_; }
 
+  // The episodes not started yet, in the order they will start.
+  std::span<const int64_t> upcoming() const {
+    return std::span<const int64_t>(queue_).subspan(static_cast<size_t>(next_));
+  }
+
   int32_t activeCount() const { return active_count_; }
   int64_t pendingCount() const { return static_cast<int64_t>(queue_.size()) - next_; }
   int64_t finishedCount() const { return static_cast<int64_t>(finished_.size()); }

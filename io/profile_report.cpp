@@ -63,7 +63,7 @@ std::vector<Row> parseRows(const std::string& jsonl, const std::string& source) 
     r.bytes_per_slot = f.num("bytes_per_slot");
     r.resident_bytes = f.num("resident_bytes");
     r.ms_per_house = f.num("ms_per_house");
-    r.house_share = f.num("house_prepare_share");
+    r.house_share = f.num("house_wait_share");
     r.outside_share = f.num("outside_steps_share");
     r.preset = f.str("preset");
     r.localizer = f.str("localizer");
@@ -228,7 +228,7 @@ std::string configurationsTable(const std::vector<Row>& rows) {
   std::string h =
       "<table><thead><tr><th>threads</th><th>batch</th><th>steps/s</th><th>ticks</th>"
       "<th>MB per slot (agent table)</th><th>resident MB (process)</th><th>houses prepared "
-      "(warm-up + measured)</th><th>ms per house</th><th>house preparation (share)</th>"
+      "(warm-up + measured)</th><th>ms per house</th><th>waiting for houses (share)</th>"
       "<th>outside the steps (share)</th></tr></thead><tbody>";
   for (const Row& r : rows)
     h += "<tr><td>" + std::to_string(r.threads) + "</td><td>" + std::to_string(r.batch) +

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <optional>
+#include <string>
 
 #include "components/action.hpp"
 #include "components/actuation.hpp"
@@ -98,6 +99,7 @@ int64_t Evaluator::tick() {
       world_.start(slot, e.id, *e.episode, e.goals);
       if (observer_.started) observer_.started(slot);
     }
+    prepareNextHouse();
   }
   // The slots whose chosen action this tick executes (a new episode has none yet).
   int64_t stepped = 0;
@@ -140,6 +142,22 @@ int64_t Evaluator::tick() {
   phase.emplace("observers");
   if (observer_.ticked) observer_.ticked();
   return stepped;
+}
+
+void Evaluator::prepareNextHouse() {
+  // Within a batch's worth of episodes: far enough ahead that the house is usually ready when
+  // its first episode starts, near enough to look at every tick.
+  const std::span<const int64_t> upcoming = stream_.upcoming();
+  const std::string* previous = nullptr;
+  for (size_t k = 0; k < upcoming.size() && k < static_cast<size_t>(world_.capacity()); ++k) {
+    const std::string& scene = episodes_[index_of_.at(upcoming[k])].episode->scene_id;
+    if (previous != nullptr && *previous == scene) continue;
+    previous = &scene;
+    if (!world_.housePresent(scene)) {
+      world_.prepareAhead(scene);
+      return;
+    }
+  }
 }
 
 void Evaluator::run() {

@@ -90,6 +90,9 @@ class Evaluator {
   const EpisodeStream& stream() const { return stream_; }
 
  private:
+  // Asks the world to prepare the first house the upcoming episodes need that it lacks.
+  void prepareNextHouse();
+
   NavigationWorld& world_;
   std::vector<EpisodeToRun> episodes_;
   std::unordered_map<int64_t, size_t> index_of_;  // episode id -> index in episodes_

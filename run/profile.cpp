@@ -53,7 +53,7 @@ ThroughputSample measureThroughput(NavigationWorld& world, Evaluator& evaluator,
   world.resetTimings();
   const NavigationWorld::HousePreparation before = world.housePreparation();
   sample.warmup_houses_prepared = before.houses - start.houses;
-  sample.warmup_house_prepare_s = before.seconds - start.seconds;
+  sample.warmup_house_prepare_s = before.build_seconds - start.build_seconds;
   const int64_t finished_before = evaluator.finished();
   const int64_t t0 = traceClockNs();
   const auto elapsed = [&] { return static_cast<double>(traceClockNs() - t0) * 1e-9; };
@@ -78,22 +78,24 @@ ThroughputSample measureThroughput(NavigationWorld& world, Evaluator& evaluator,
             });
   sample.resident_bytes = residentBytes();
   sample.houses_prepared = world.housePreparation().houses - before.houses;
-  sample.house_prepare_s = world.housePreparation().seconds - before.seconds;
+  sample.house_prepare_s = world.housePreparation().build_seconds - before.build_seconds;
+  sample.house_wait_s = world.housePreparation().seconds - before.seconds;
   sample.loaded_houses = world.loadedHouses();
   sample.loaded_house_bytes = world.loadedHouseBytes();
   return sample;
 }
 
-EpisodeSampler cyclingSampler(const std::vector<EpisodeToRun>& episodes) {
+std::vector<EpisodeToRun> cycledEpisodes(const std::vector<EpisodeToRun>& episodes, int64_t count) {
   COW_ASSERT(!episodes.empty());
-  auto next = std::make_shared<int64_t>(0);
-  return [&episodes, next](int32_t) {
-    const int64_t n = static_cast<int64_t>(episodes.size());
-    const int64_t k = (*next)++;
+  const int64_t n = static_cast<int64_t>(episodes.size());
+  std::vector<EpisodeToRun> cycled;
+  cycled.reserve(static_cast<size_t>(count));
+  for (int64_t k = 0; k < count; ++k) {
     EpisodeToRun e = episodes[static_cast<size_t>(k % n)];
     e.id += (k / n) * n;
-    return e;
-  };
+    cycled.push_back(e);
+  }
+  return cycled;
 }
 
 nlohmann::json throughputToJson(const ThroughputSample& s) {
@@ -125,7 +127,8 @@ nlohmann::json throughputToJson(const ThroughputSample& s) {
           {"resident_bytes", s.resident_bytes},
           {"houses_prepared", s.houses_prepared},
           {"house_prepare_s", s.house_prepare_s},
-          {"house_prepare_share", s.seconds > 0 ? s.house_prepare_s / s.seconds : 0.0},
+          {"house_wait_s", s.house_wait_s},
+          {"house_wait_share", s.seconds > 0 ? s.house_wait_s / s.seconds : 0.0},
           {"warmup_houses_prepared", s.warmup_houses_prepared},
           {"warmup_house_prepare_s", s.warmup_house_prepare_s},
           {"ms_per_house", s.msPerHouse()},
@@ -149,14 +152,14 @@ std::string formatThroughputTable(const std::vector<ThroughputSample>& samples) 
     out += cell;
   };
   add("%7s %5s %9s %9s %6s %9s %7s", "threads", "batch", "steps/s", "MB/slot", "houses", "ms/house",
-      "houses%");
+      "wait%");
   for (const std::string& n : names)
     add(" %*s", std::max<int>(6, static_cast<int>(n.size())), n.c_str());
   add(" %7s\n", "other%");
   for (const ThroughputSample& s : samples) {
     add("%7d %5d %9.1f %9.3f %6lld %9.1f %6.1f%%", s.threads, s.batch, s.stepsPerSecond(),
         static_cast<double>(s.bytes_per_slot) / 1e6, static_cast<long long>(s.houses_prepared),
-        s.msPerHouse(), s.seconds > 0 ? 100.0 * s.house_prepare_s / s.seconds : 0.0);
+        s.msPerHouse(), s.seconds > 0 ? 100.0 * s.house_wait_s / s.seconds : 0.0);
     for (const std::string& n : names) {
       const auto t = std::find_if(s.timings.begin(), s.timings.end(),
                                   [&](const StepTiming& x) { return x.name == n; });

@@ -37,10 +37,13 @@ struct ThroughputSample {
   int64_t bytes_per_slot = 0;  // the agent table's
   // Each column's bytes per slot, largest first (ties by name).
   std::vector<std::pair<std::string, int64_t>> column_bytes;
-  int64_t resident_bytes = 0;   // the process's, at the end
-  int64_t houses_prepared = 0;  // during the measured ticks, and the time that took
+  int64_t resident_bytes = 0;  // the process's, at the end
+  // Houses that started being used during the measured ticks, the time preparing them took
+  // (ahead, on a background thread, or when needed), and the time the slots waited for them.
+  int64_t houses_prepared = 0;
   double house_prepare_s = 0;
-  int64_t warmup_houses_prepared = 0;  // during the warm-up ticks
+  double house_wait_s = 0;
+  int64_t warmup_houses_prepared = 0;  // the same during the warm-up ticks
   double warmup_house_prepare_s = 0;
   int32_t loaded_houses = 0;
   int64_t loaded_house_bytes = 0;
@@ -56,14 +59,15 @@ struct ThroughputSample {
 ThroughputSample measureThroughput(NavigationWorld& world, Evaluator& evaluator, int32_t threads,
                                    const ThroughputOptions& options);
 
-// An endless source over `episodes` (a dataset's, in order), cycled: the k-th time round, an
-// episode's id is its own plus k times the count, so that every start draws fresh random
-// streams. `episodes` must outlive the sampler and hold at least one.
-EpisodeSampler cyclingSampler(const std::vector<EpisodeToRun>& episodes);
+// `count` episodes cycling through `episodes` (a dataset's, in order; at least one): the k-th
+// time round, an episode's id is its own plus k times their number, so that every start draws
+// fresh random streams. A dataset stream over them runs as cow eval does (houses prepared
+// ahead), for as long as a measurement needs.
+std::vector<EpisodeToRun> cycledEpisodes(const std::vector<EpisodeToRun>& episodes, int64_t count);
 
 // One JSON object per sample: batch, threads, ticks, steps, episodes, seconds, steps_per_s,
 // bytes_per_slot, columns (name, bytes_per_slot; largest first), resident_bytes,
-// houses_prepared, house_prepare_s, house_prepare_share (of the measured wall time),
+// houses_prepared, house_prepare_s, house_wait_s, house_wait_share (of the measured wall time),
 // warmup_houses_prepared, warmup_house_prepare_s, ms_per_house, loaded_houses,
 // loaded_house_bytes, outside_steps_share, systems (per step: name, calls, total_ms,
 // ms_per_call, items, items_per_s, share of the measured wall time).

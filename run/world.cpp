@@ -189,20 +189,21 @@ int32_t NavigationWorld::acquireHouse(const std::string& scene_id) {
       return static_cast<int32_t>(i);
     }
   }
-  // Timed as a whole (reading the file, the render BVH, the navmesh) for cow profile.
-  const int64_t prepare_start = traceClockNs();
-  std::unique_ptr<LoadedHouse> loaded;
-  {
-    const TraceScope span("load " + scene_id, TraceRecorder::kHouseTrack);
-    Scene scene;
-    {
-      const TraceScope read("read scene", TraceRecorder::kHouseTrack);
-      scene = loader_(scene_id);
-    }
-    loaded = prepareHouse(scene_id, std::move(scene), setup_.navmesh);
+  // The house prepared ahead when it is this one (waiting for the rest of its build), else
+  // prepared here. Either way the slots wait for it, and only as long as it is not ready.
+  const int64_t wait_start = traceClockNs();
+  PreparedHouse prepared;
+  if (ahead_.house.valid() && ahead_.scene_id == scene_id) {
+    const TraceScope wait("wait for house " + scene_id, -1);
+    prepared = ahead_.house.get();  // rethrows the loader's error
+    ahead_.scene_id.clear();
+  } else {
+    prepared = prepare(scene_id);
   }
+  std::unique_ptr<LoadedHouse> loaded = std::move(prepared.house);
   ++house_preparation_.houses;
-  house_preparation_.seconds += static_cast<double>(traceClockNs() - prepare_start) * 1e-9;
+  house_preparation_.seconds += static_cast<double>(traceClockNs() - wait_start) * 1e-9;
+  house_preparation_.build_seconds += prepared.seconds;
   int32_t loaded_count = 0;
   for (const HouseSlot& h : houses_) loaded_count += h.house != nullptr;
   int32_t target = -1;
@@ -227,6 +228,33 @@ int32_t NavigationWorld::acquireHouse(const std::string& scene_id) {
   h.last_used = house_clock_;
   rebuildSceneLists();
   return target;
+}
+
+NavigationWorld::PreparedHouse NavigationWorld::prepare(const std::string& scene_id) const {
+  const int64_t start = traceClockNs();
+  PreparedHouse prepared;
+  const TraceScope span("load " + scene_id, TraceRecorder::kHouseTrack);
+  Scene scene;
+  {
+    const TraceScope read("read scene", TraceRecorder::kHouseTrack);
+    scene = loader_(scene_id);
+  }
+  prepared.house = prepareHouse(scene_id, std::move(scene), setup_.navmesh);
+  prepared.seconds = static_cast<double>(traceClockNs() - start) * 1e-9;
+  return prepared;
+}
+
+bool NavigationWorld::housePresent(const std::string& scene_id) const {
+  if (ahead_.house.valid() && ahead_.scene_id == scene_id) return true;
+  for (const HouseSlot& h : houses_)
+    if (h.house && h.house->scene_id == scene_id) return true;
+  return false;
+}
+
+void NavigationWorld::prepareAhead(const std::string& scene_id) {
+  if (ahead_.house.valid() || housePresent(scene_id)) return;
+  ahead_.scene_id = scene_id;
+  ahead_.house = std::async(std::launch::async, [this, scene_id] { return prepare(scene_id); });
 }
 
 void NavigationWorld::start(int32_t slot, int64_t index, const ObjectNavEpisode& episode,

@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <future>
 #include <memory>
 #include <span>
 #include <string>
@@ -134,17 +135,35 @@ class NavigationWorld {
   // Houses in memory and the bytes their geometry takes (for the run log).
   int32_t loadedHouses() const;
   int64_t loadedHouseBytes() const;
-  // The houses this world has prepared (read, render BVH and navmesh built) and the wall time
-  // that took, since it was made.
+  // Starts preparing the house `scene_id` names on a background thread, so that the episode
+  // that needs it waits less (or not at all) when it starts; nothing when that house is loaded
+  // or being prepared, or another is being prepared. Episodes start when they would have
+  // without it: results and their order do not change. A loader error is raised when the
+  // house is needed, by start().
+  void prepareAhead(const std::string& scene_id);
+  // Whether the house is loaded or being prepared ahead.
+  bool housePresent(const std::string& scene_id) const;
+
+  // The houses this world has prepared (read, render BVH and navmesh built) since it was made:
+  // the wall time its slots waited for them, and the time the preparations took wherever they
+  // ran (ahead, on a background thread, or when needed).
   struct HousePreparation {
     int64_t houses = 0;
-    double seconds = 0;
+    double seconds = 0;        // waited
+    double build_seconds = 0;  // spent preparing
   };
   const HousePreparation& housePreparation() const { return house_preparation_; }
 
  private:
   struct HouseSlot;
   int32_t acquireHouse(const std::string& scene_id);
+  struct PreparedHouse {
+    std::unique_ptr<LoadedHouse> house;
+    double seconds = 0;  // what preparing it took
+  };
+  // Reads the house and builds its render scene and navmesh (any thread: the loader and the
+  // setup are read only).
+  PreparedHouse prepare(const std::string& scene_id) const;
   void rebuildSceneLists();
 
   NavigationSetup setup_;
@@ -176,6 +195,13 @@ class NavigationWorld {
   std::vector<SlotEpisode> slot_episodes_;
   // Per slot: every view point of its goals, for the ObjectNav reward's distance.
   std::vector<std::vector<Vec3f>> slot_view_points_;
+  // The house being prepared ahead, if any. Last, so that it is destroyed first: its thread
+  // reads the loader and the setup.
+  struct HouseAhead {
+    std::string scene_id;
+    std::future<PreparedHouse> house;
+  };
+  HouseAhead ahead_;
 };
 
 // Everything the tick's steps read besides the table: the settings, the loaded houses by scene

@@ -26,7 +26,7 @@ std::string line(int threads, int batch, double sps, double render_share, double
                       {"bytes_per_slot", 1351392},
                       {"resident_bytes", 4e8},
                       {"ms_per_house", 700.0},
-                      {"house_prepare_share", 0.0},
+                      {"house_wait_share", 0.0},
                       {"outside_steps_share", other_share},
                       {"preset", "habitat-like"},
                       {"localizer", "oracle"},

@@ -8,11 +8,14 @@
 #include <algorithm>
 #include <functional>
 #include <map>
+#include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "components/episode.hpp"
+#include "engine/error.hpp"
 #include "io/episodes.hpp"
 #include "run/houses.hpp"
 #include "systems/localize/oracle.hpp"
@@ -220,6 +223,98 @@ TEST(Evaluator, AStartOutsideTheHouseOrOffItsFloorIsRecordedAsInvalid) {
     if (id == 2 || id == 5) continue;
     EXPECT_EQ(toJsonLine(r), whole.lines.at(id)) << id;
   }
+}
+
+// The apartment's episodes twice, the second time in a house named "b" (the same scene): the
+// stream reaches b's episodes while a's still run.
+ObjectNavDataset twoHouses(const testing::Apartment& a) {
+  ObjectNavDataset dataset = a.dataset();
+  const size_t n = dataset.episodes.size();
+  for (size_t i = 0; i < n; ++i) {
+    ObjectNavEpisode e = dataset.episodes[i];
+    e.episode_id.push_back('b');
+    e.scene_id.assign(1, 'b');
+    dataset.episodes.push_back(e);
+  }
+  std::map<std::string, std::vector<ObjectGoal>> goals = dataset.goals_by_category;
+  for (const auto& [key, instances] : goals) {
+    for (const ObjectNavEpisode& e : a.dataset().episodes)
+      if (key == goalsKey(e.scene_id, e.object_category))
+        dataset.goals_by_category[goalsKey("b", e.object_category)] = instances;
+  }
+  return dataset;
+}
+
+TEST(Evaluator, PreparesTheNextHouseAheadWithTheSameResults) {
+  const testing::Apartment& a = apartment();
+  const ObjectNavDataset dataset = twoHouses(a);
+  Config config = presetConfig("robothor-like");
+  config.batch_size = 4;
+  config.max_steps = 60;
+  const std::thread::id main_thread = std::this_thread::get_id();
+  std::mutex mutex;
+  std::map<std::string, std::thread::id> loaded_on;
+  const HouseLoader loader = [&](const std::string& scene_id) {
+    const std::lock_guard<std::mutex> hold(mutex);
+    EXPECT_TRUE(loaded_on.emplace(scene_id, std::this_thread::get_id()).second) << scene_id;
+    return a.scene;
+  };
+  OracleLocalizer oracle;
+  NavigationWorld world(navigationSetupFor(config), loader, oracle, config.categories);
+  std::map<int64_t, std::string> lines;
+  EvaluatorObserver observer;
+  observer.finished = [&](int32_t, const EpisodeResult& r) { lines[r.index] = toJsonLine(r); };
+  Evaluator(world, datasetEpisodes(dataset), {}, observer).run();
+  ASSERT_EQ(lines.size(), dataset.episodes.size());
+  // The first house is loaded when the first tick needs it; the second ahead, elsewhere.
+  ASSERT_EQ(loaded_on.size(), 2u);
+  EXPECT_EQ(loaded_on.at("apartment"), main_thread);
+  EXPECT_NE(loaded_on.at("b"), main_thread);
+  EXPECT_EQ(world.housePreparation().houses, 2);
+  EXPECT_GT(world.housePreparation().build_seconds, 0);
+
+  // The same episodes at batch 1 never look ahead past the running one's house: the results are
+  // the same.
+  config.batch_size = 1;
+  NavigationWorld alone(
+      navigationSetupFor(config), [&](const std::string&) { return a.scene; }, oracle,
+      config.categories);
+  std::map<int64_t, std::string> alone_lines;
+  EvaluatorObserver alone_observer;
+  alone_observer.finished = [&](int32_t, const EpisodeResult& r) {
+    alone_lines[r.index] = toJsonLine(r);
+  };
+  Evaluator(alone, datasetEpisodes(dataset), {}, alone_observer).run();
+  EXPECT_EQ(alone_lines, lines);
+}
+
+TEST(Evaluator, AHousePreparedAheadThatFailsFailsWhenItIsNeeded) {
+  const testing::Apartment& a = apartment();
+  const ObjectNavDataset dataset = twoHouses(a);
+  Config config = presetConfig("robothor-like");
+  config.batch_size = 4;
+  config.max_steps = 60;
+  OracleLocalizer oracle;
+  NavigationWorld world(
+      navigationSetupFor(config),
+      [&](const std::string& scene_id) {
+        if (scene_id == "b") throw Error("houses/b.json", "malformed JSON");
+        return a.scene;
+      },
+      oracle, config.categories);
+  int64_t finished = 0;
+  EvaluatorObserver observer;
+  observer.finished = [&](int32_t, const EpisodeResult&) { ++finished; };
+  Evaluator evaluator(world, datasetEpisodes(dataset), {}, observer);
+  try {
+    evaluator.run();
+    FAIL() << "house b's error was lost";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()), "houses/b.json: malformed JSON");
+  }
+  // Raised when b's first episode started, after some of the first house's had finished.
+  EXPECT_GT(finished, 0);
+  EXPECT_LT(finished, static_cast<int64_t>(dataset.episodes.size()));
 }
 
 }  // namespace

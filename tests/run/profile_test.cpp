@@ -72,6 +72,7 @@ TEST(Throughput, CountsWhatTheRunDid) {
   EXPECT_GT(s.warmup_house_prepare_s, 0);
   EXPECT_EQ(s.houses_prepared, 0);
   EXPECT_EQ(s.house_prepare_s, 0);
+  EXPECT_EQ(s.house_wait_s, 0);
   EXPECT_NEAR(s.msPerHouse(), 1e3 * s.warmup_house_prepare_s, 1e-9);
   EXPECT_EQ(s.loaded_houses, 1);
   EXPECT_GT(s.loaded_house_bytes, 0);
@@ -121,8 +122,10 @@ TEST(Throughput, HouseLoadsDuringTheMeasurementAreCountedThere) {
   EXPECT_EQ(s.warmup_houses_prepared, 0);
   EXPECT_EQ(s.houses_prepared, 1);
   EXPECT_GT(s.house_prepare_s, 0);
-  EXPECT_LE(s.house_prepare_s, s.seconds);
-  EXPECT_GT(s.outsideStepsSeconds(), s.house_prepare_s * 0.99);
+  // Nothing prepared it ahead (the first tick needs it): the slots waited as long as it took.
+  EXPECT_NEAR(s.house_wait_s, s.house_prepare_s, 0.01 * s.house_prepare_s + 1e-3);
+  EXPECT_LE(s.house_wait_s, s.seconds);
+  EXPECT_GT(s.outsideStepsSeconds(), s.house_wait_s * 0.99);
 }
 
 // Every result line of the dataset run to its end at `batch`, traced or not.
@@ -155,19 +158,20 @@ TEST(Throughput, ATracedRunGivesTheSameResults) {
   EXPECT_EQ(resultsOf(3, true), plain);
 }
 
-TEST(Throughput, TheCyclingSourceRestartsTheDatasetWithNewIds) {
+TEST(Throughput, CycledEpisodesRestartTheDatasetWithNewIds) {
   const testing::Apartment& a = testing::apartment(kEpisodes);
   const ObjectNavDataset dataset = a.dataset();
   const std::vector<EpisodeToRun> episodes = datasetEpisodes(dataset);
-  const EpisodeSampler next = cyclingSampler(episodes);
+  const std::vector<EpisodeToRun> cycled = cycledEpisodes(episodes, 3 * kEpisodes + 2);
+  ASSERT_EQ(cycled.size(), static_cast<size_t>(3 * kEpisodes + 2));
   std::set<int64_t> ids;
-  for (int32_t k = 0; k < 3 * kEpisodes; ++k) {
-    const EpisodeToRun e = next(k % 4);
-    EXPECT_EQ(e.episode, episodes[static_cast<size_t>(k % kEpisodes)].episode);
-    EXPECT_EQ(e.id, k);
-    ids.insert(e.id);
+  for (int32_t k = 0; k < static_cast<int32_t>(cycled.size()); ++k) {
+    EXPECT_EQ(cycled[static_cast<size_t>(k)].episode,
+              episodes[static_cast<size_t>(k % kEpisodes)].episode);
+    EXPECT_EQ(cycled[static_cast<size_t>(k)].id, k);
+    ids.insert(cycled[static_cast<size_t>(k)].id);
   }
-  EXPECT_EQ(ids.size(), static_cast<size_t>(3 * kEpisodes));
+  EXPECT_EQ(ids.size(), cycled.size());
 }
 
 }  // namespace
