@@ -245,12 +245,18 @@ ObjectNavDataset twoHouses(const testing::Apartment& a) {
   return dataset;
 }
 
-TEST(Evaluator, PreparesTheNextHouseAheadWithTheSameResults) {
-  const testing::Apartment& a = apartment();
-  const ObjectNavDataset dataset = twoHouses(a);
+// Four slots, so that the stream looks four episodes ahead; short episodes.
+Config twoHousesConfig() {
   Config config = presetConfig("robothor-like");
   config.batch_size = 4;
   config.max_steps = 60;
+  return config;
+}
+
+TEST(Evaluator, PreparesTheNextHouseAheadWithTheSameResults) {
+  const testing::Apartment& a = apartment();
+  const ObjectNavDataset dataset = twoHouses(a);
+  Config config = twoHousesConfig();
   const std::thread::id main_thread = std::this_thread::get_id();
   std::mutex mutex;
   std::map<std::string, std::thread::id> loaded_on;
@@ -291,9 +297,7 @@ TEST(Evaluator, PreparesTheNextHouseAheadWithTheSameResults) {
 TEST(Evaluator, AHousePreparedAheadThatFailsFailsWhenItIsNeeded) {
   const testing::Apartment& a = apartment();
   const ObjectNavDataset dataset = twoHouses(a);
-  Config config = presetConfig("robothor-like");
-  config.batch_size = 4;
-  config.max_steps = 60;
+  Config config = twoHousesConfig();
   OracleLocalizer oracle;
   NavigationWorld world(
       navigationSetupFor(config),
