@@ -29,8 +29,9 @@ class TraceRecorder {
   static constexpr int32_t kNavmeshTrack = 1001;  // built beside the render scene
 
   TraceRecorder();
-  // Starts recording spans from every thread (one recorder at a time; it must be stopped before
-  // it is destroyed).
+  // Starts recording spans from every thread (one recorder at a time). It must be stopped, and
+  // outlive every thread that may still be recording into it (a house prepared ahead), before
+  // it is destroyed.
   void start();
   void stop();
   static TraceRecorder* active() { return active_.load(std::memory_order_relaxed); }

@@ -94,9 +94,8 @@ std::vector<ThroughputSample> runProfile(const ProfileOptions& options) {
       const std::unique_ptr<Policy> explorer = makeExplorer(setup, batch);
       NavigationWorld world(setup, loader, *run.loaded.localizer, config.categories, explorer.get(),
                             run.clip_features.get());
-      // Enough episodes that the stream does not run dry: an FBE episode takes 12 ticks at
-      // least (its first spin), so a slot finishes at most one in 12 ticks, and 200 a slot last
-      // 2400 ticks, far longer than a measurement's.
+      // Enough episodes that the stream does not run dry within a measurement: 200 a slot, where
+      // an episode takes tens to hundreds of ticks (the measurement ends early if it does).
       const int64_t enough =
           std::max<int64_t>(20 * static_cast<int64_t>(episodes.size()), int64_t{200} * batch);
       Evaluator evaluator(world, cycledEpisodes(episodes, enough));
