@@ -86,10 +86,12 @@ std::string TraceRecorder::chromeTraceJson(const std::string& process_name) cons
                     {"name", "process_name"},
                     {"args", {{"name", process_name}}}});
   for (int32_t track : tracks) {
-    std::string name = track == kHouseTrack         ? "house loads"
-                       : track == kNavmeshTrack     ? "house loads: navmesh"
-                       : track == recording_thread_ ? "tick (thread " + std::to_string(track) + ")"
-                                                    : "worker thread " + std::to_string(track);
+    std::string name = track == kHouseTrack          ? "house loads"
+                       : track == kNavmeshTrack      ? "house loads: navmesh"
+                       : track == kHouseAheadTrack   ? "houses prepared ahead"
+                       : track == kNavmeshAheadTrack ? "houses prepared ahead: navmesh"
+                       : track == recording_thread_  ? "tick (thread " + std::to_string(track) + ")"
+                                                     : "worker thread " + std::to_string(track);
     events.push_back({{"ph", "M"},
                       {"pid", 1},
                       {"tid", track},

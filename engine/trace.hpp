@@ -25,8 +25,12 @@ class TraceRecorder {
  public:
   static constexpr int32_t kMaxThreads = 64;  // threads past this are not traced
   // Named tracks are drawn below the threads.
+  // A house prepared when needed, its navmesh (built beside its render scene), and the same two
+  // for a house prepared ahead (on a background thread, possibly while another one loads).
   static constexpr int32_t kHouseTrack = 1000;
-  static constexpr int32_t kNavmeshTrack = 1001;  // built beside the render scene
+  static constexpr int32_t kNavmeshTrack = 1001;
+  static constexpr int32_t kHouseAheadTrack = 1002;
+  static constexpr int32_t kNavmeshAheadTrack = 1003;
 
   TraceRecorder();
   // Starts recording spans from every thread (one recorder at a time). It must be stopped, and

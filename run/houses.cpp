@@ -32,7 +32,10 @@ Scene loadHouseScene(const std::filesystem::path& house_file, const Catalog& cat
 }
 
 std::unique_ptr<LoadedHouse> prepareHouse(std::string scene_id, Scene scene,
-                                          const NavMeshParams& body) {
+                                          const NavMeshParams& body, bool ahead) {
+  const int32_t house_track = ahead ? TraceRecorder::kHouseAheadTrack : TraceRecorder::kHouseTrack;
+  const int32_t navmesh_track =
+      ahead ? TraceRecorder::kNavmeshAheadTrack : TraceRecorder::kNavmeshTrack;
   auto house = std::make_unique<LoadedHouse>();
   house->scene_id = std::move(scene_id);
   house->scene = std::move(scene);
@@ -42,11 +45,12 @@ std::unique_ptr<LoadedHouse> prepareHouse(std::string scene_id, Scene scene,
   // built-in benchmarks' results do not see.
   tbb::parallel_invoke(
       [&] {
-        const TraceScope span("render scene", TraceRecorder::kHouseTrack);
-        house->render = std::make_unique<RenderScene>(house->scene);
+        const TraceScope span("render scene", house_track);
+        house->render =
+            std::make_unique<RenderScene>(house->scene, BvhQuality::kMedium, house_track);
       },
       [&] {
-        const TraceScope span("navmesh", TraceRecorder::kNavmeshTrack);
+        const TraceScope span("navmesh", navmesh_track);
         house->navmesh = std::make_unique<NavMesh>(NavMesh::build(house->scene, body));
       });
   return house;

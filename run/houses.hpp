@@ -32,9 +32,10 @@ struct LoadedHouse {
   std::unique_ptr<NavMesh> navmesh;
 };
 
-// The render BVH and the navmesh (for the agent `body`) built on a scene.
+// The render BVH and the navmesh (for the agent `body`) built on a scene; `ahead`: for a house
+// prepared ahead (its phases on the trace's tracks for those).
 std::unique_ptr<LoadedHouse> prepareHouse(std::string scene_id, Scene scene,
-                                          const NavMeshParams& body);
+                                          const NavMeshParams& body, bool ahead = false);
 
 // The house an episode's scene id names: `houses_dir`/<its file name less .glb or .json>.json,
 // or .glb when only that exists (a Habitat scene id "hm3d/val/.../TEEsavR23oF.basis.glb" names

@@ -198,7 +198,7 @@ int32_t NavigationWorld::acquireHouse(const std::string& scene_id) {
     prepared = ahead_.house.get();  // rethrows the loader's error
     ahead_.scene_id.clear();
   } else {
-    prepared = prepare(scene_id);
+    prepared = prepare(scene_id, false);
   }
   std::unique_ptr<LoadedHouse> loaded = std::move(prepared.house);
   ++house_preparation_.houses;
@@ -230,16 +230,18 @@ int32_t NavigationWorld::acquireHouse(const std::string& scene_id) {
   return target;
 }
 
-NavigationWorld::PreparedHouse NavigationWorld::prepare(const std::string& scene_id) const {
+NavigationWorld::PreparedHouse NavigationWorld::prepare(const std::string& scene_id,
+                                                        bool ahead) const {
   const int64_t start = traceClockNs();
   PreparedHouse prepared;
-  const TraceScope span("load " + scene_id, TraceRecorder::kHouseTrack);
+  const int32_t track = ahead ? TraceRecorder::kHouseAheadTrack : TraceRecorder::kHouseTrack;
+  const TraceScope span("load " + scene_id, track);
   Scene scene;
   {
-    const TraceScope read("read scene", TraceRecorder::kHouseTrack);
+    const TraceScope read("read scene", track);
     scene = loader_(scene_id);
   }
-  prepared.house = prepareHouse(scene_id, std::move(scene), setup_.navmesh);
+  prepared.house = prepareHouse(scene_id, std::move(scene), setup_.navmesh, ahead);
   prepared.seconds = static_cast<double>(traceClockNs() - start) * 1e-9;
   return prepared;
 }
@@ -254,7 +256,8 @@ bool NavigationWorld::housePresent(const std::string& scene_id) const {
 void NavigationWorld::prepareAhead(const std::string& scene_id) {
   if (ahead_.house.valid() || housePresent(scene_id)) return;
   ahead_.scene_id = scene_id;
-  ahead_.house = std::async(std::launch::async, [this, scene_id] { return prepare(scene_id); });
+  ahead_.house =
+      std::async(std::launch::async, [this, scene_id] { return prepare(scene_id, true); });
 }
 
 void NavigationWorld::start(int32_t slot, int64_t index, const ObjectNavEpisode& episode,

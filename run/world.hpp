@@ -162,8 +162,8 @@ class NavigationWorld {
     double seconds = 0;  // what preparing it took
   };
   // Reads the house and builds its render scene and navmesh (any thread: the loader and the
-  // setup are read only).
-  PreparedHouse prepare(const std::string& scene_id) const;
+  // setup are read only); `ahead`: on the trace's tracks for houses prepared ahead.
+  PreparedHouse prepare(const std::string& scene_id, bool ahead) const;
   void rebuildSceneLists();
 
   NavigationSetup setup_;

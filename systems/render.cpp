@@ -181,7 +181,8 @@ struct RenderScene::Impl {
   }
 };
 
-RenderScene::RenderScene(const Scene& scene, BvhQuality quality) : impl_(std::make_unique<Impl>()) {
+RenderScene::RenderScene(const Scene& scene, BvhQuality quality, int32_t trace_track)
+    : impl_(std::make_unique<Impl>()) {
   Impl& s = *impl_;
   s.name = scene.name;
   const std::string where = scene.name.empty() ? std::string("scene") : scene.name;
@@ -197,7 +198,7 @@ RenderScene::RenderScene(const Scene& scene, BvhQuality quality) : impl_(std::ma
     throw Error(where, "too many vertices for the renderer");
 
   // The phases of a house load on cow profile's trace.
-  std::optional<TraceScope> phase(std::in_place, "textures", TraceRecorder::kHouseTrack);
+  std::optional<TraceScope> phase(std::in_place, "textures", trace_track);
   for (const Texture& tex : scene.textures) {
     const std::string tex_name = tex.name.empty() ? where : tex.name;
     if (tex.width <= 0 || tex.height <= 0)
@@ -212,7 +213,7 @@ RenderScene::RenderScene(const Scene& scene, BvhQuality quality) : impl_(std::ma
   tbb::parallel_for(size_t{0}, textures.size(),
                     [&](size_t i) { textures[i] = resample(scene.textures[i]); });
 
-  phase.emplace("texel pool", TraceRecorder::kHouseTrack);
+  phase.emplace("texel pool", trace_track);
   // Each material's texels, with Kd multiplied in; materials that share both share texels. The
   // layout first, in material order, then every entry's texels written in parallel.
   struct PoolEntry {
@@ -300,7 +301,7 @@ RenderScene::RenderScene(const Scene& scene, BvhQuality quality) : impl_(std::ma
   if (kept.size() >= (size_t{1} << 28)) throw Error(where, "too many triangles for the renderer");
   s.triangles = static_cast<int64_t>(kept.size());
 
-  phase.emplace("shading records", TraceRecorder::kHouseTrack);
+  phase.emplace("shading records", trace_track);
   s.shades.resize(kept.size() + 1);
   for (size_t k = 0; k < kept.size(); ++k) {
     const size_t t = kept[k];
@@ -322,7 +323,7 @@ RenderScene::RenderScene(const Scene& scene, BvhQuality quality) : impl_(std::ma
 
   // new device-side geometry -> fill its buffers -> commit -> attach to the scene -> release our
   // handle (the scene keeps it alive).
-  phase.emplace("BVH", TraceRecorder::kHouseTrack);
+  phase.emplace("BVH", trace_track);
   s.device = sharedDevice();
   RTCDevice device = s.device.get();
   s.bvh = rtcNewScene(device);

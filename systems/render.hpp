@@ -10,6 +10,7 @@
 #include "components/camera.hpp"
 #include "components/pose.hpp"
 #include "engine/table.hpp"
+#include "engine/trace.hpp"
 #include "scenes/scene.hpp"
 
 namespace cow {
@@ -30,7 +31,9 @@ class RenderScene {
   // Throws cow::Error(scene.name, ...) when the scene refers to a vertex, material or texture
   // it does not have, a texture's pixels do not match its size, or an instance id is outside
   // 0..2^24-1.
-  explicit RenderScene(const Scene& scene, BvhQuality quality = BvhQuality::kMedium);
+  // `trace_track`: where cow profile's trace shows the build's phases.
+  explicit RenderScene(const Scene& scene, BvhQuality quality = BvhQuality::kMedium,
+                       int32_t trace_track = TraceRecorder::kHouseTrack);
   ~RenderScene();
   RenderScene(RenderScene&&) noexcept;
   RenderScene& operator=(RenderScene&&) noexcept;

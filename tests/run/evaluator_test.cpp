@@ -10,12 +10,14 @@
 #include <map>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "components/episode.hpp"
 #include "engine/error.hpp"
+#include "engine/trace.hpp"
 #include "io/episodes.hpp"
 #include "run/houses.hpp"
 #include "systems/localize/oracle.hpp"
@@ -270,8 +272,30 @@ TEST(Evaluator, PreparesTheNextHouseAheadWithTheSameResults) {
   std::map<int64_t, std::string> lines;
   EvaluatorObserver observer;
   observer.finished = [&](int32_t, const EpisodeResult& r) { lines[r.index] = toJsonLine(r); };
+  TraceRecorder trace;
+  trace.start();
   Evaluator(world, datasetEpisodes(dataset), {}, observer).run();
+  trace.stop();
   ASSERT_EQ(lines.size(), dataset.episodes.size());
+  // On the trace, the two loads on their own tracks, each track's spans nested or apart.
+  std::map<std::string, std::set<int32_t>> tracks_of;
+  std::map<int32_t, std::vector<const TraceRecorder::Span*>> by_track;
+  for (const TraceRecorder::Span& span : trace.spans()) {
+    tracks_of[span.name].insert(span.track);
+    by_track[span.track].push_back(&span);
+  }
+  EXPECT_EQ(tracks_of["load apartment"], std::set<int32_t>{TraceRecorder::kHouseTrack});
+  EXPECT_EQ(tracks_of["load b"], std::set<int32_t>{TraceRecorder::kHouseAheadTrack});
+  EXPECT_EQ(tracks_of["navmesh"],
+            (std::set<int32_t>{TraceRecorder::kNavmeshTrack, TraceRecorder::kNavmeshAheadTrack}));
+  for (const auto& [track, spans] : by_track)
+    for (const TraceRecorder::Span* x : spans)
+      for (const TraceRecorder::Span* y : spans) {
+        const bool apart = x->end_ns <= y->start_ns || y->end_ns <= x->start_ns;
+        const bool nested = (x->start_ns <= y->start_ns && y->end_ns <= x->end_ns) ||
+                            (y->start_ns <= x->start_ns && x->end_ns <= y->end_ns);
+        EXPECT_TRUE(apart || nested) << track << ": " << x->name << ", " << y->name;
+      }
   // The first house is loaded when the first tick needs it; the second ahead, elsewhere.
   ASSERT_EQ(loaded_on.size(), 2u);
   EXPECT_EQ(loaded_on.at("apartment"), main_thread);
