@@ -113,8 +113,8 @@ std::string formatTimings(const std::vector<StepTiming>& timings) {
   return out;
 }
 
-nlohmann::json timingsToJson(const std::vector<StepTiming>& timings) {
-  const int64_t all_ns = sumNs(timings);
+nlohmann::json timingsToJson(const std::vector<StepTiming>& timings, int64_t share_of_ns) {
+  const int64_t all_ns = share_of_ns > 0 ? share_of_ns : sumNs(timings);
   nlohmann::json out = nlohmann::json::array();
   for (const StepTiming& t : timings) {
     const Derived d = derive(t, all_ns);

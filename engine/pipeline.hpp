@@ -49,7 +49,7 @@ class Pipeline {
   // Appends a step; names are unique (a repeat is a programmer error).
   Pipeline& add(std::string name, std::string description, StepFunction run);
 
-  // One tick: every step in order, each timed. Allocation-free.
+  // One tick: every step in order, each timed. Allocation-free unless a trace is recording.
   void run(const StepContext& context);
 
   const std::vector<Step>& steps() const { return steps_; }
@@ -70,7 +70,8 @@ class Pipeline {
 // step, calls, total ms, ms/call, items/s, share of the tick.
 std::string formatTimings(const std::vector<StepTiming>& timings);
 // The same as JSON, for bench/ output: [{"name", "calls", "total_ms", "ms_per_call",
-// "items", "items_per_s", "share"}, ...].
-nlohmann::json timingsToJson(const std::vector<StepTiming>& timings);
+// "items", "items_per_s", "share"}, ...]; the share is of `share_of_ns` when given (a run's wall
+// time), else of every step's time together.
+nlohmann::json timingsToJson(const std::vector<StepTiming>& timings, int64_t share_of_ns = 0);
 
 }  // namespace cow

@@ -68,11 +68,9 @@ std::vector<ThroughputSample> runProfile(const ProfileOptions& options) {
   const std::vector<EpisodeToRun> episodes = datasetEpisodes(run.dataset);
   const HouseLoader loader = houseLoaderFor(run.houses_dir, *run.catalog);
   // The trace is of the last configuration with the most threads and the largest batch.
-  const int32_t trace_threads =
-      *std::max_element(options.threads.begin(), options.threads.end(), [](int32_t a, int32_t b) {
-        const auto key = [](int32_t t) { return t == 0 ? hardwareThreads() : t; };
-        return key(a) < key(b);
-      });
+  const auto resolved = [](int32_t threads) { return threads == 0 ? hardwareThreads() : threads; };
+  int32_t trace_threads = 0;
+  for (int32_t t : options.threads) trace_threads = std::max(trace_threads, resolved(t));
   const int32_t trace_batch = *std::max_element(options.batches.begin(), options.batches.end());
   std::unique_ptr<TraceRecorder> trace;  // the traced configuration's
   const nlohmann::json about = {
@@ -103,7 +101,7 @@ std::vector<ThroughputSample> runProfile(const ProfileOptions& options) {
       measure.seconds = options.seconds;
       measure.min_ticks = options.min_ticks;
       measure.warmup_ticks = 1;  // the first houses load, the thread pool wakes up
-      const bool traced = threads == trace_threads && batch == trace_batch;
+      const bool traced = limit.threads() == trace_threads && batch == trace_batch;
       if (traced && options.trace_ticks > 0) {
         trace = std::make_unique<TraceRecorder>();
         measure.trace = trace.get();

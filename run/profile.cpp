@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <memory>
@@ -99,20 +100,8 @@ std::vector<EpisodeToRun> cycledEpisodes(const std::vector<EpisodeToRun>& episod
 }
 
 nlohmann::json throughputToJson(const ThroughputSample& s) {
-  const double wall_ns = s.seconds * 1e9;
-  nlohmann::json steps = nlohmann::json::array();
-  for (const StepTiming& t : s.timings) {
-    const double total_ms = static_cast<double>(t.total_ns) * 1e-6;
-    steps.push_back({{"name", t.name},
-                     {"calls", t.calls},
-                     {"total_ms", total_ms},
-                     {"ms_per_call", t.calls > 0 ? total_ms / static_cast<double>(t.calls) : 0.0},
-                     {"items", t.items},
-                     {"items_per_s", t.total_ns > 0 ? static_cast<double>(t.items) * 1e9 /
-                                                          static_cast<double>(t.total_ns)
-                                                    : 0.0},
-                     {"share", wall_ns > 0 ? static_cast<double>(t.total_ns) / wall_ns : 0.0}});
-  }
+  const nlohmann::json steps =
+      timingsToJson(s.timings, static_cast<int64_t>(std::llround(s.seconds * 1e9)));
   nlohmann::json columns = nlohmann::json::array();
   for (const auto& [name, bytes] : s.column_bytes)
     columns.push_back({{"name", name}, {"bytes_per_slot", bytes}});
