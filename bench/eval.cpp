@@ -108,17 +108,28 @@ int main(int argc, char** argv) {
     options.seconds = seconds;
     options.warmup_ticks = 1;  // loads the house, warms the thread pool
     nlohmann::json line = {{"bench", "eval"}};
-    line.update(
-        throughputToJson(measureThroughput(world, evaluator, currentThreadLimit(), options)));
+    ThroughputSample sample = measureThroughput(world, evaluator, currentThreadLimit(), options);
+    // The frames still queued when the measurement ends are part of its cost.
+    const auto draining = std::chrono::steady_clock::now();
+    videos.drain();
+    const double drain_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - draining).count();
+    sample.seconds += drain_s;
+    line.update(throughputToJson(sample));
+    const EpisodeVideoRecorder::Timing timing = videos.timing();
     line.update({{"videos_written", videos.written()},
-                 {"video_frames", videos.timing().frames},
-                 {"video_compose_s", videos.timing().compose_s},
-                 {"video_encode_s", videos.timing().encode_s}});
+                 {"video_frames", timing.frames},
+                 {"video_compose_s", timing.compose_s},
+                 {"video_encode_s", timing.encode_s},
+                 {"video_snapshot_s", timing.snapshot_s},
+                 {"video_wait_s", timing.wait_s},
+                 {"video_drain_s", drain_s}});
     return line;
   };
   for (int32_t batch : batches) {
     nlohmann::json line = measure(batch, std::nullopt);
-    for (const char* key : {"videos_written", "video_frames", "video_compose_s", "video_encode_s"})
+    for (const char* key : {"videos_written", "video_frames", "video_compose_s", "video_encode_s",
+                            "video_snapshot_s", "video_wait_s", "video_drain_s"})
       line.erase(key);
     std::printf("%s\n", line.dump().c_str());
     std::fflush(stdout);
@@ -211,9 +222,13 @@ int main(int argc, char** argv) {
           {"steps_per_s_with_videos", with_videos},
           {"video_cost", without > 0 ? 1.0 - with_videos / without : 0.0},
           {"videos_written", last["videos_written"]},
-          // Per frame, in thread milliseconds, from the last filmed run.
+          // Per frame, in milliseconds, from the last filmed run: composing and encoding on the
+          // background thread, copying the columns and waiting (for a free snapshot or a video
+          // to finish) on the tick.
           {"compose_ms_per_frame", 1e3 * last["video_compose_s"].get<double>() / frames},
-          {"encode_ms_per_frame", 1e3 * last["video_encode_s"].get<double>() / frames}};
+          {"encode_ms_per_frame", 1e3 * last["video_encode_s"].get<double>() / frames},
+          {"tick_snapshot_ms_per_frame", 1e3 * last["video_snapshot_s"].get<double>() / frames},
+          {"tick_wait_ms_per_frame", 1e3 * last["video_wait_s"].get<double>() / frames}};
       std::printf("%s\n", line.dump().c_str());
     }
     std::fflush(stdout);

@@ -1,11 +1,18 @@
 #include "io/video.hpp"
 
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
+#include <deque>
+#include <exception>
+#include <mutex>
+#include <optional>
 #include <span>
 #include <string>
 #include <utility>
@@ -24,6 +31,7 @@
 #include "components/pose.hpp"
 #include "components/saliency.hpp"
 #include "engine/error.hpp"
+#include "engine/threads.hpp"
 #include "video/mp4_writer.hpp"
 
 namespace cow {
@@ -115,18 +123,69 @@ int64_t episodeVideoFrames(const VideoConfig& config, int64_t steps) {
   return steps + config.outcome_frames;
 }
 
+EpisodeVideoRecorder::Timing& EpisodeVideoRecorder::Timing::operator+=(const Timing& other) {
+  frames += other.frames, compose_s += other.compose_s, encode_s += other.encode_s;
+  snapshot_s += other.snapshot_s, wait_s += other.wait_s;
+  return *this;
+}
+
 struct EpisodeVideoRecorder::SlotVideo {
   // Written as <final>.part and renamed when complete, so that no run that ends early (a
   // signal, kill -9, a full disk) leaves a video that cannot be played under the final name.
   std::filesystem::path final_path;
   std::unique_ptr<Mp4Writer> writer;
-  cv::Mat frame;             // the last frame written, reused for the outcome
+  Camera camera;
+  MapGrid grid;
+  std::vector<Vec2f> goals;  // the episode's goal instances, world (x, z)
   cv::Mat caption_template;  // the caption strip without its first line (the episode, the legend)
-  std::string caption;       // the first caption line of the last frame
-  int32_t steps = 0;
-  EpisodeVideoRecorder::Timing timing;
-  // Work images, reused every frame.
-  cv::Mat image, depth, cells, fired_mask;
+  int32_t steps = 0;         // frames queued so far (the tick's count)
+  int64_t pending = 0;       // its jobs queued or running (under Background::mutex)
+  bool busy = false;         // a thread is writing one of its jobs (under Background::mutex)
+  // The background thread's alone:
+  bool failed = false;                      // a job raised, so the rest are skipped
+  cv::Mat frame;                            // the last frame written, reused for the outcome
+  std::string caption;                      // the first caption line of the last frame
+  cv::Mat image, depth, cells, fired_mask;  // work images, reused every frame
+};
+
+// What one frame shows, copied from the table on the tick: the background composes from this
+// alone, while the tick goes on changing the columns.
+struct EpisodeVideoRecorder::Snapshot {
+  std::vector<uint8_t> rgb;
+  std::vector<float> saliency, depth, map_saliency;
+  std::vector<uint8_t> occupancy;
+  std::vector<int32_t> path;  // the A* path's cells
+  Vec2f origin;
+  Pose true_pose, estimated;
+  int32_t fired = 0, action = 0, mode = 0, action_success = 0;
+  int32_t step = 0;  // from 1
+};
+
+// A frame (snapshot) or the end of the video (outcome) of one video.
+struct EpisodeVideoRecorder::Job {
+  std::shared_ptr<SlotVideo> video;
+  std::unique_ptr<Snapshot> snapshot;
+  std::optional<EpisodeResult> outcome;
+};
+
+struct EpisodeVideoRecorder::Background {
+  std::mutex mutex;
+  std::condition_variable done;  // for the tick: jobs done, their snapshots free again
+  std::deque<Job> jobs;
+  std::vector<std::unique_ptr<Snapshot>> free;  // snapshots to reuse
+  int32_t snapshots = 0;                        // made so far, at most queue_frames
+  std::exception_ptr error;                     // the first a job raised, not yet reported
+  bool draining = false;                        // a background task is writing queued jobs
+  Timing timing;
+  std::atomic<int64_t> written{0};
+  // The pool's threads (every one but the tick's) take this arena's tasks when the tick's
+  // systems leave them idle, a frame at a time: an extra thread would only take cores from the
+  // systems. None with one thread: then the tick writes the frames when it waits.
+  std::optional<tbb::task_arena> arena;
+  // Under `mutex`, held by `lock`: raises the error a job raised, once.
+  void raiseError() {
+    if (error) std::rethrow_exception(std::exchange(error, nullptr));
+  }
 };
 
 namespace {
@@ -177,30 +236,44 @@ cv::Mat captionTemplate(const FrameLayout& layout, const std::string& episode_id
 
 EpisodeVideoRecorder::EpisodeVideoRecorder(VideoConfig config, std::set<int64_t> episodes,
                                            int32_t capacity)
-    : config_(std::move(config)), episodes_(std::move(episodes)) {
+    : config_(std::move(config)),
+      episodes_(std::move(episodes)),
+      background_(std::make_unique<Background>()) {
+  config_.queue_frames = std::max(1, config_.queue_frames);
   slots_.resize(static_cast<size_t>(capacity));
+  if (const int32_t threads = currentThreadLimit(); threads > 1)
+    background_->arena.emplace(threads - 1, 0, tbb::task_arena::priority::low);
 }
 
-void EpisodeVideoRecorder::drop(std::unique_ptr<SlotVideo>& video) {
-  const std::filesystem::path part = video->writer->path();
-  video.reset();
+void EpisodeVideoRecorder::drop(SlotVideo& video) {
+  const std::filesystem::path part = video.writer->path();
+  video.writer.reset();
   std::error_code ec;
   std::filesystem::remove(part, ec);
 }
 
 EpisodeVideoRecorder::~EpisodeVideoRecorder() {
+  Background& b = *background_;
+  {
+    std::unique_lock<std::mutex> lock(b.mutex);
+    helpUntil(lock, [&] { return b.jobs.empty() && !b.draining; });  // the frames queued
+  }
   // Videos of episodes still running are dropped with them (a resumed run records them anew).
-  for (std::unique_ptr<SlotVideo>& v : slots_)
-    if (v) drop(v);
+  for (std::shared_ptr<SlotVideo>& v : slots_)
+    if (v) drop(*v);
 }
 
 void EpisodeVideoRecorder::begin(const NavigationWorld& world, int32_t slot) {
-  std::unique_ptr<SlotVideo>& v = slots_[static_cast<size_t>(slot)];
+  std::shared_ptr<SlotVideo>& v = slots_[static_cast<size_t>(slot)];
   v.reset();
   const int64_t index = world.episodeIndex(slot);
   if (!episodes_.contains(index)) return;
   const FrameLayout layout = frameLayout(config_, world.setup().camera);
-  auto video = std::make_unique<SlotVideo>();
+  auto video = std::make_shared<SlotVideo>();
+  video->camera = world.setup().camera;
+  video->grid = world.setup().mapping.grid;
+  for (const ObjectGoal& goal : world.episodeGoals(slot))
+    video->goals.push_back({goal.position.x, goal.position.z});
   std::error_code ec;
   std::filesystem::create_directories(config_.dir, ec);
   if (ec) throw Error(config_.dir.string(), "cannot create the folder: " + ec.message());
@@ -217,17 +290,16 @@ void EpisodeVideoRecorder::begin(const NavigationWorld& world, int32_t slot) {
 namespace {
 
 // The RGB frame with the saliency blended over it (JET) and the fired region outlined.
-void imagePanel(const Table& table, int32_t slot, const Camera& camera, cv::Mat& image,
-                cv::Mat& fired_mask, cv::Mat panel) {
+void imagePanel(const uint8_t* rgb_pixels, const float* saliency, bool localizer_fired,
+                const Camera& camera, cv::Mat& image, cv::Mat& fired_mask, cv::Mat panel) {
   const int32_t w = camera.width, h = camera.height;
-  const cv::Mat rgb(h, w, CV_8UC3, const_cast<uint8_t*>(table.slot(kRgb, slot).data()));
+  const cv::Mat rgb(h, w, CV_8UC3, const_cast<uint8_t*>(rgb_pixels));
   cv::Mat canvas = pictureCanvas(panel, image, camera);
   cv::cvtColor(rgb, canvas, cv::COLOR_RGB2BGR);
-  const float* saliency = table.slot(kSaliency, slot).data();
   // Most frames have no saliency: one branch-free pass finds out.
   bool any = false;
   for (int32_t i = 0; i < w * h; ++i) any |= saliency[i] > 0;
-  const bool fired = any && table.get(kLocalizerFired)[slot] != 0;
+  const bool fired = any && localizer_fired;
   if (any) {
     const cv::Vec3b* jet = jetTable().colour;
     if (fired) fired_mask.create(h, w, CV_8UC1);
@@ -255,10 +327,9 @@ void imagePanel(const Table& table, int32_t slot, const Camera& camera, cv::Mat&
 }
 
 // Depth with a fixed turbo scale (stable colours from frame to frame), black where nothing is hit.
-void depthPanel(const Table& table, int32_t slot, const Camera& camera, float max_depth,
-                cv::Mat& image, cv::Mat panel) {
+void depthPanel(const float* depth, const Camera& camera, float max_depth, cv::Mat& image,
+                cv::Mat panel) {
   const int32_t w = camera.width, h = camera.height;
-  const float* depth = table.slot(kDepth, slot).data();
   const cv::Vec3b* turbo = turboTable().colour;
   cv::Mat canvas = pictureCanvas(panel, image, camera);
   const float to_index = 255.0f / max_depth;
@@ -316,20 +387,29 @@ MapWindow mapWindow(const MapGrid& grid, std::span<const uint8_t> occupancy, Vec
   return w;
 }
 
+// What the map panel shows: the slot's map and where it is, its path, its poses and the goals.
+struct MapView {
+  const MapGrid& grid;
+  std::span<const uint8_t> occupancy;
+  std::span<const float> saliency;
+  Vec2f origin;
+  std::span<const int32_t> path;  // the A* path's cells
+  Pose true_pose, estimated;
+  std::span<const Vec2f> goals;  // world (x, z)
+};
+
 // The map window: occupancy, frontier, saliency tint, path, goals and both poses.
-void mapPanel(const NavigationWorld& world, int32_t slot, const Pose& true_pose, cv::Mat& cells,
-              cv::Mat panel) {
-  const Table& table = world.table();
-  const std::span<const uint8_t> occupancy = table.slot(kMapOccupancy, slot);
-  const std::span<const float> saliency = table.slot(kMapSaliency, slot);
-  const Vec2f origin = table.get(kMapOrigin)[slot];
-  const Pose estimated = table.get(kEstimatedPose)[slot];
-  const MapGrid& grid = world.setup().mapping.grid;
+void mapPanel(const MapView& map, cv::Mat& cells, cv::Mat panel) {
+  const std::span<const uint8_t> occupancy = map.occupancy;
+  const std::span<const float> saliency = map.saliency;
+  const Vec2f origin = map.origin;
+  const Pose& true_pose = map.true_pose;
+  const Pose& estimated = map.estimated;
+  const MapGrid& grid = map.grid;
   const int32_t n = grid.size;
   std::vector<Vec2f> points = {{true_pose.position.x, true_pose.position.z},
                                {estimated.position.x, estimated.position.z}};
-  for (const ObjectGoal& goal : world.episodeGoals(slot))
-    points.push_back({goal.position.x, goal.position.z});
+  points.insert(points.end(), map.goals.begin(), map.goals.end());
   const MapWindow view = mapWindow(grid, occupancy, origin, points);
   const int32_t window = view.size;
   const auto at = [&](int32_t r, int32_t c) {
@@ -375,19 +455,15 @@ void mapPanel(const NavigationWorld& world, int32_t slot, const Pose& true_pose,
     return toPanel((x - origin.x) / grid.cell_m, (z - origin.y) / grid.cell_m);
   };
   // The A* path, cell centres.
-  const int32_t length = std::clamp(table.get(kFbePathLength)[slot], 0, kFbePathCapacity);
-  if (length > 1) {
-    const std::span<const int32_t> path = table.slot(kFbePath, slot);
+  if (map.path.size() > 1) {
     std::vector<cv::Point> points;
-    points.reserve(static_cast<size_t>(length));
-    for (int32_t i = 0; i < length; ++i) {
-      const int32_t cell = path[static_cast<size_t>(i)];
+    points.reserve(map.path.size());
+    for (const int32_t cell : map.path)
       points.push_back(toPanel(grid.col(cell) + 0.5, grid.row(cell) + 0.5));
-    }
     cv::polylines(panel, points, false, kPathColour, 2, cv::LINE_AA, kShift);
   }
-  for (const ObjectGoal& goal : world.episodeGoals(slot)) {
-    const cv::Point p = worldToPanel(goal.position.x, goal.position.z);
+  for (const Vec2f& goal : map.goals) {
+    const cv::Point p = worldToPanel(goal.x, goal.y);
     cv::circle(panel, p, static_cast<int>(6 << kShift), {0, 0, 0}, -1, cv::LINE_AA, kShift);
     cv::circle(panel, p, static_cast<int>(4 << kShift), kGoalColour, -1, cv::LINE_AA, kShift);
   }
@@ -410,85 +486,226 @@ void mapPanel(const NavigationWorld& world, int32_t slot, const Pose& true_pose,
 void EpisodeVideoRecorder::record(const NavigationWorld& world) {
   const Table& table = world.table();
   const std::span<const int32_t> active = table.get(kActive);
-  std::vector<int32_t> recording;
-  for (int32_t slot = 0; slot < static_cast<int32_t>(slots_.size()); ++slot)
-    if (slots_[static_cast<size_t>(slot)] && active[static_cast<size_t>(slot)] != 0)
-      recording.push_back(slot);
-  const Camera& camera = world.setup().camera;
-  const FrameLayout layout = frameLayout(config_, camera);
-  tbb::parallel_for(size_t{0}, recording.size(), [&](size_t k) {
-    const int32_t slot = recording[k];
-    SlotVideo& v = *slots_[static_cast<size_t>(slot)];
-    const auto start = std::chrono::steady_clock::now();
-    v.frame.create(layout.size(), CV_8UC3);
-    imagePanel(table, slot, camera, v.image, v.fired_mask, v.frame(layout.rgb()));
-    depthPanel(table, slot, camera, config_.max_depth_m, v.depth, v.frame(layout.depth()));
-    mapPanel(world, slot, table.get(kTruePose)[slot], v.cells, v.frame(layout.map()));
-    v.caption_template.copyTo(v.frame(layout.caption()));
-    ++v.steps;
-    char line[160];
-    // The action chosen at this frame; the success of the one that led to it.
-    std::snprintf(line, sizeof line, "step %d   %s   %s   last action success %d", v.steps,
-                  actionName(table.get(kAction)[slot]), modeName(table.get(kFbeMode)[slot]),
-                  table.get(kActionSuccess)[slot]);
-    v.caption = line;
-    putLine(v.frame, v.caption, layout.panel + 18, {255, 255, 255});
-    const auto composed = std::chrono::steady_clock::now();
-    v.writer->write(v.frame);
-    ++v.timing.frames;
-    v.timing.compose_s += std::chrono::duration<double>(composed - start).count();
-    v.timing.encode_s +=
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - composed).count();
-  });
+  Background& b = *background_;
+  for (int32_t slot = 0; slot < static_cast<int32_t>(slots_.size()); ++slot) {
+    const std::shared_ptr<SlotVideo>& video = slots_[static_cast<size_t>(slot)];
+    if (!video || active[static_cast<size_t>(slot)] == 0) continue;
+    std::unique_ptr<Snapshot> snapshot;
+    {
+      std::unique_lock<std::mutex> lock(b.mutex);
+      helpUntil(lock,
+                [&] { return b.error || !b.free.empty() || b.snapshots < config_.queue_frames; });
+      b.raiseError();
+      if (b.free.empty()) {
+        ++b.snapshots;
+        snapshot = std::make_unique<Snapshot>();
+      } else {
+        snapshot = std::move(b.free.back());
+        b.free.pop_back();
+      }
+    }
+    const auto copying = std::chrono::steady_clock::now();
+    const auto copy = [slot, &table]<typename T>(std::vector<T>& to, ColumnKey<T> key) {
+      const std::span<const T> from = table.slot(key, slot);
+      to.assign(from.begin(), from.end());
+    };
+    copy(snapshot->rgb, kRgb);
+    copy(snapshot->saliency, kSaliency);
+    copy(snapshot->depth, kDepth);
+    copy(snapshot->occupancy, kMapOccupancy);
+    copy(snapshot->map_saliency, kMapSaliency);
+    const std::span<const int32_t> path = table.slot(kFbePath, slot);
+    const auto length =
+        static_cast<size_t>(std::clamp(table.get(kFbePathLength)[slot], 0, kFbePathCapacity));
+    snapshot->path.assign(path.begin(), path.begin() + static_cast<ptrdiff_t>(length));
+    snapshot->origin = table.get(kMapOrigin)[slot];
+    snapshot->true_pose = table.get(kTruePose)[slot];
+    snapshot->estimated = table.get(kEstimatedPose)[slot];
+    snapshot->fired = table.get(kLocalizerFired)[slot];
+    snapshot->action = table.get(kAction)[slot];
+    snapshot->mode = table.get(kFbeMode)[slot];
+    snapshot->action_success = table.get(kActionSuccess)[slot];
+    snapshot->step = ++video->steps;
+    const auto copied = std::chrono::steady_clock::now();
+    const std::lock_guard<std::mutex> hold(b.mutex);
+    b.timing.snapshot_s += std::chrono::duration<double>(copied - copying).count();
+    queue({video, std::move(snapshot), std::nullopt});
+  }
 }
 
+void EpisodeVideoRecorder::composeFrame(SlotVideo& v, const Snapshot& snapshot,
+                                        Timing& timing) const {
+  const auto start = std::chrono::steady_clock::now();
+  const FrameLayout layout = frameLayout(config_, v.camera);
+  v.frame.create(layout.size(), CV_8UC3);
+  imagePanel(snapshot.rgb.data(), snapshot.saliency.data(), snapshot.fired != 0, v.camera, v.image,
+             v.fired_mask, v.frame(layout.rgb()));
+  depthPanel(snapshot.depth.data(), v.camera, config_.max_depth_m, v.depth,
+             v.frame(layout.depth()));
+  mapPanel({v.grid, snapshot.occupancy, snapshot.map_saliency, snapshot.origin, snapshot.path,
+            snapshot.true_pose, snapshot.estimated, v.goals},
+           v.cells, v.frame(layout.map()));
+  v.caption_template.copyTo(v.frame(layout.caption()));
+  char line[160];
+  // The action chosen at this frame; the success of the one that led to it.
+  std::snprintf(line, sizeof line, "step %d   %s   %s   last action success %d", snapshot.step,
+                actionName(snapshot.action), modeName(snapshot.mode), snapshot.action_success);
+  v.caption = line;
+  putLine(v.frame, v.caption, layout.panel + 18, {255, 255, 255});
+  const auto composed = std::chrono::steady_clock::now();
+  v.writer->write(v.frame);
+  ++timing.frames;
+  timing.compose_s += std::chrono::duration<double>(composed - start).count();
+  timing.encode_s +=
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - composed).count();
+}
+
+void EpisodeVideoRecorder::queue(Job job) {
+  ++job.video->pending;
+  background_->jobs.push_back(std::move(job));
+  startBackground();
+}
+
+void EpisodeVideoRecorder::startBackground() {
+  Background& b = *background_;
+  if (!b.arena || b.draining || b.jobs.empty()) return;
+  b.draining = true;
+  b.arena->enqueue([this] { runBackground(); });
+}
+
+std::vector<EpisodeVideoRecorder::Job> EpisodeVideoRecorder::takeJobs(size_t limit) {
+  std::vector<Job> taken;
+  std::deque<Job>& jobs = background_->jobs;
+  for (auto it = jobs.begin(); it != jobs.end() && taken.size() < limit;) {
+    if (it->video->busy) {
+      ++it;
+      continue;
+    }
+    it->video->busy = true;  // its later jobs wait for this one
+    taken.push_back(std::move(*it));
+    it = jobs.erase(it);
+  }
+  return taken;
+}
+
+void EpisodeVideoRecorder::runJobs(std::vector<Job>& jobs, std::unique_lock<std::mutex>& lock) {
+  Background& b = *background_;
+  lock.unlock();
+  std::vector<Timing> timings(jobs.size());
+  std::vector<std::exception_ptr> errors(jobs.size());
+  tbb::parallel_for(size_t{0}, jobs.size(), [&](size_t k) {
+    SlotVideo& video = *jobs[k].video;
+    if (video.failed) return;
+    try {
+      if (jobs[k].snapshot)
+        composeFrame(video, *jobs[k].snapshot, timings[k]);
+      else
+        writeOutcome(video, *jobs[k].outcome, timings[k]);
+    } catch (...) {
+      video.failed = true;
+      errors[k] = std::current_exception();
+    }
+  });
+  lock.lock();
+  for (size_t k = 0; k < jobs.size(); ++k) {
+    jobs[k].video->busy = false;
+    --jobs[k].video->pending;
+    if (jobs[k].snapshot) b.free.push_back(std::move(jobs[k].snapshot));
+    b.timing += timings[k];
+    if (errors[k] && !b.error) b.error = errors[k];
+  }
+  jobs.clear();       // the videos finished here are closed under the lock
+  startBackground();  // for jobs left behind while their videos were busy here
+  b.done.notify_all();
+}
+
+template <typename Ready>
+void EpisodeVideoRecorder::helpUntil(std::unique_lock<std::mutex>& lock, Ready ready) {
+  const auto start = std::chrono::steady_clock::now();
+  while (!ready()) {
+    std::vector<Job> jobs = takeJobs(1);  // one at a time: the tick goes on as soon as it can
+    if (jobs.empty())
+      background_->done.wait(lock);
+    else
+      runJobs(jobs, lock);
+  }
+  background_->timing.wait_s +=
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+void EpisodeVideoRecorder::runBackground() {
+  Background& b = *background_;
+  std::unique_lock<std::mutex> lock(b.mutex);
+  for (;;) {
+    std::vector<Job> jobs = takeJobs(SIZE_MAX);
+    if (jobs.empty()) break;  // none left, or only of videos the tick is writing itself
+    runJobs(jobs, lock);
+  }
+  b.draining = false;
+  b.done.notify_all();
+}
+
+void EpisodeVideoRecorder::drain() {
+  Background& b = *background_;
+  std::unique_lock<std::mutex> lock(b.mutex);
+  helpUntil(lock, [&] { return b.jobs.empty() && !b.draining; });
+  b.raiseError();
+}
+
+int64_t EpisodeVideoRecorder::written() const { return background_->written.load(); }
+
 EpisodeVideoRecorder::Timing EpisodeVideoRecorder::timing() const {
-  Timing sum = finished_timing_;
-  for (const std::unique_ptr<SlotVideo>& v : slots_)
-    if (v) sum += v->timing;
-  return sum;
+  const std::lock_guard<std::mutex> hold(background_->mutex);
+  return background_->timing;
 }
 
 void EpisodeVideoRecorder::finish(int32_t slot, const EpisodeResult& result) {
-  std::unique_ptr<SlotVideo>& v = slots_[static_cast<size_t>(slot)];
-  if (!v) return;
-  if (v->frame.empty()) {
-    drop(v);  // never simulated (an invalid start): no frame to show, so no video
+  const std::shared_ptr<SlotVideo> video = std::move(slots_[static_cast<size_t>(slot)]);
+  if (!video) return;
+  if (video->steps == 0) {
+    drop(*video);  // never simulated (an invalid start): no frame to show, so no video
     return;
   }
-  if (!v->frame.empty()) {
-    const int32_t p = v->frame.rows - kCaptionPx;
-    v->frame(cv::Rect(0, p, v->frame.cols, kCaptionPx)).setTo(cv::Scalar(0, 0, 0));
-    putLine(v->frame, v->caption, p + 18, {255, 255, 255});
-    const bool success =
-        config_.headline == SuccessDefinition::kCow ? result.success_cow : result.success_habitat;
-    char distance[32];
-    if (std::isfinite(result.distance_to_goal))
-      std::snprintf(distance, sizeof distance, "%.2f m", result.distance_to_goal);
-    else
-      std::snprintf(distance, sizeof distance, "no path");
-    char line[200];
-    std::snprintf(line, sizeof line, "%s  cow %d habitat %d  SPL %.3f  distance to goal %s  %s",
-                  success ? "SUCCESS" : "FAILURE", result.success_cow ? 1 : 0,
-                  result.success_habitat ? 1 : 0, result.spl, distance,
-                  result.failure_reason == FailureReason::kNone
-                      ? (result.stopped ? "stopped" : "")
-                      : std::string(toString(result.failure_reason)).c_str());
-    putLine(v->frame, line, p + 38, success ? cv::Scalar(80, 220, 80) : cv::Scalar(80, 80, 255));
-    for (int32_t i = 0; i < config_.outcome_frames; ++i) v->writer->write(v->frame);
-    // The outcome frame, half size, next to the video: the run report's thumbnail.
-    cv::Mat thumbnail;
-    cv::resize(v->frame, thumbnail, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
-    std::filesystem::path png = v->final_path;
-    cv::imwrite(png.replace_extension(".png").string(), thumbnail);
-  }
-  v->writer->finish();
+  Background& b = *background_;
+  std::unique_lock<std::mutex> lock(b.mutex);
+  queue({video, nullptr, result});
+  helpUntil(lock, [&] { return video->pending == 0; });
+  b.raiseError();
+}
+
+void EpisodeVideoRecorder::writeOutcome(SlotVideo& v, const EpisodeResult& result, Timing& timing) {
+  const auto start = std::chrono::steady_clock::now();
+  const int32_t p = v.frame.rows - kCaptionPx;
+  v.frame(cv::Rect(0, p, v.frame.cols, kCaptionPx)).setTo(cv::Scalar(0, 0, 0));
+  putLine(v.frame, v.caption, p + 18, {255, 255, 255});
+  const bool success =
+      config_.headline == SuccessDefinition::kCow ? result.success_cow : result.success_habitat;
+  char distance[32];
+  if (std::isfinite(result.distance_to_goal))
+    std::snprintf(distance, sizeof distance, "%.2f m", result.distance_to_goal);
+  else
+    std::snprintf(distance, sizeof distance, "no path");
+  char line[200];
+  std::snprintf(line, sizeof line, "%s  cow %d habitat %d  SPL %.3f  distance to goal %s  %s",
+                success ? "SUCCESS" : "FAILURE", result.success_cow ? 1 : 0,
+                result.success_habitat ? 1 : 0, result.spl, distance,
+                result.failure_reason == FailureReason::kNone
+                    ? (result.stopped ? "stopped" : "")
+                    : std::string(toString(result.failure_reason)).c_str());
+  putLine(v.frame, line, p + 38, success ? cv::Scalar(80, 220, 80) : cv::Scalar(80, 80, 255));
+  for (int32_t i = 0; i < config_.outcome_frames; ++i) v.writer->write(v.frame);
+  // The outcome frame, half size, next to the video: the run report's thumbnail.
+  cv::Mat thumbnail;
+  cv::resize(v.frame, thumbnail, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  std::filesystem::path png = v.final_path;
+  cv::imwrite(png.replace_extension(".png").string(), thumbnail);
+  v.writer->finish();
   std::error_code ec;
-  std::filesystem::rename(v->writer->path(), v->final_path, ec);
-  if (ec) throw Error(v->final_path.string(), "cannot be written: " + ec.message());
-  finished_timing_ += v->timing;
-  ++written_;
-  v.reset();
+  std::filesystem::rename(v.writer->path(), v.final_path, ec);
+  if (ec) throw Error(v.final_path.string(), "cannot be written: " + ec.message());
+  timing.encode_s +=
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  ++background_->written;
 }
 
 }  // namespace cow

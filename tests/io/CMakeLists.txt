@@ -3,5 +3,6 @@ cow_add_test_binary(cow_io_tests
   profile_report_test.cpp
   summary_test.cpp
   trajectory_test.cpp
+  video_test.cpp
 )
-target_link_libraries(cow_io_tests PRIVATE cow_io)
+target_link_libraries(cow_io_tests PRIVATE cow_io opencv_videoio)
