@@ -83,6 +83,7 @@ int main(int argc, char** argv) {
     config.batch_size = batch;
     if (!noisy) config.sensor_noise.rgb = config.sensor_noise.depth = false;
     NavigationSetup setup = navigationSetupFor(config);
+    setup.rgb_observed = filmed.has_value();  // as cow eval: RGB only for videos
     HouseLoader loader = [&](const std::string&) { return house.scene; };
     OracleLocalizer oracle;
     NavigationWorld world(setup, loader, oracle, setup.config.categories);
@@ -169,7 +170,8 @@ int main(int argc, char** argv) {
     for (int32_t batch : benchmark_batches) {
       Config config = presetConfig(preset);
       config.batch_size = batch;
-      const NavigationSetup setup = navigationSetupFor(config);
+      NavigationSetup setup = navigationSetupFor(config);
+      setup.rgb_observed = false;
       OracleLocalizer oracle;
       NavigationWorld world(setup, houseLoaderFor(files.houses, catalog), oracle,
                             setup.config.categories);

@@ -88,7 +88,8 @@ std::vector<ThroughputSample> runProfile(const ProfileOptions& options) {
       Config config = run.config;
       config.batch_size = batch;
       config.threads = limit.threads();
-      const NavigationSetup setup = navigationSetupFor(config);
+      NavigationSetup setup = navigationSetupFor(config);
+      setup.rgb_observed = false;  // as cow eval without videos
       const std::unique_ptr<Policy> explorer = makeExplorer(setup, batch);
       NavigationWorld world(setup, loader, *run.loaded.localizer, config.categories, explorer.get(),
                             run.clip_features.get());

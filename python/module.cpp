@@ -6,6 +6,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -78,7 +79,11 @@ py::array columnView(const EnvHandle& handle, ColumnKey<T> key) {
 
 py::array observation(const EnvHandle& handle, const std::string& name) {
   VectorEnv& env = handle.get();
-  if (name == "rgb") return columnView(handle, kRgb);
+  if (name == "rgb") {
+    if (!env.table().has(kRgb.name))
+      throw Error("observations", "rgb: the env was made without the rgb observation");
+    return columnView(handle, kRgb);
+  }
   if (name == "depth") return columnView(handle, kDepth);
   if (name == "goal") return columnView(handle, kGoalIndex);
   if (name == "map") return columnView(handle, kMapOccupancy);
@@ -109,8 +114,12 @@ uintptr_t bufferAddress(const EnvHandle& handle, const std::string& name) {
       {"goal", std::string(kGoalIndex.name)},   {"map", std::string(kMapOccupancy.name)},
       {"reward", std::string(kReward.name)},    {"expert_action", std::string(kAction.name)},
       {"clip", std::string(kClipFeatures.name)}};
-  for (const auto& [buffer, column] : kColumns)
-    if (buffer == name) return reinterpret_cast<uintptr_t>(env.table().data(column));
+  for (const auto& [buffer, column] : kColumns) {
+    if (buffer != name) continue;
+    if (!env.table().has(column))
+      throw Error("buffer", "'" + name + "': the env was made without that observation");
+    return reinterpret_cast<uintptr_t>(env.table().data(column));
+  }
   throw Error("buffer", "unknown buffer '" + name + "'");
 }
 
@@ -141,6 +150,9 @@ class PythonPolicy final : public Policy {
   PythonPolicy(py::function fn, std::vector<std::string> observations)
       : fn_(std::move(fn)), observations_(std::move(observations)) {}
   const char* name() const override { return "python"; }
+  bool readsRgb() const override {
+    return std::find(observations_.begin(), observations_.end(), "rgb") != observations_.end();
+  }
   void addColumns(Table&) override {}
   void reset(Table&, int32_t) override {}
 
@@ -391,7 +403,7 @@ PYBIND11_MODULE(_core, m) {
                        const std::string& task, const std::string& episodes,
                        const std::string& houses, const std::vector<std::string>& overrides,
                        const std::string& order, const std::string& policy,
-                       const std::string& furniture_dir, bool clip_features) {
+                       const std::string& furniture_dir, bool clip_features, bool rgb) {
              VectorEnvOptions options;
              options.preset = preset;
              options.split = split;
@@ -409,12 +421,13 @@ PYBIND11_MODULE(_core, m) {
              options.policy = policy;
              options.furniture_dir = furniture_dir;
              options.clip_features = clip_features;
+             options.rgb = rgb;
              py::gil_scoped_release release;  // may generate houses and episodes: minutes
              return EnvHandle{std::make_shared<VectorEnv>(options)};
            }),
            py::arg("preset"), py::arg("split"), py::arg("num_envs"), py::arg("task"),
            py::arg("episodes"), py::arg("houses"), py::arg("overrides"), py::arg("order"),
-           py::arg("policy"), py::arg("furniture_dir"), py::arg("clip_features"))
+           py::arg("policy"), py::arg("furniture_dir"), py::arg("clip_features"), py::arg("rgb"))
       .def_property_readonly("num_envs", [](const EnvHandle& h) { return h.get().numEnvs(); })
       .def_property_readonly("goal_texts", [](const EnvHandle& h) { return h.get().goalTexts(); })
       .def_property_readonly("config_json",

@@ -52,6 +52,9 @@ struct VectorEnvOptions {
   // Every frame's CLIP image features (kClipFeatures), from the CLIP localizer's model or, with
   // the oracle, from localizer.weights (the cache's default model when empty).
   bool clip_features = false;
+  // RGB frames (kRgb) for an rgb observation. Off, and with nothing else that reads them (a CLIP
+  // localizer, CLIP features), the engine renders depth and instance only.
+  bool rgb = true;
 };
 
 // The measurements of an episode that ended at the last step, for the env it ran in.

@@ -57,14 +57,16 @@ NavigationSetup navigationSetupFor(const Config& config) {
 namespace {
 
 // Every column of the tick: the world's own, then each system's.
-void addTickColumns(const NavigationSetup& setup, Policy& policy,
+void addTickColumns(const NavigationSetup& setup, const Localizer& localizer, Policy& policy,
                     const ClipFeatureSystem* clip_features, Table& table) {
+  const bool rgb =
+      setup.rgb_observed || localizer.readsRgb() || policy.readsRgb() || clip_features != nullptr;
   table.add(kActive);
   table.add(kSceneIndex);
   table.add(kGoalIndex);
   table.add(kPolicyRng);
   addActColumns(table);
-  addRenderColumns(setup.camera, table);
+  addRenderColumns(setup.camera, table, rgb);
   addSensorNoiseColumns(setup.config.sensor_noise, table);
   addFailureCheckColumns(table);
   addOdometryColumns(table);
@@ -152,9 +154,9 @@ NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loade
   clip_features_ = clip_features;
   // A one-slot table first: its size times the batch is what the real one would take.
   Table probe(1);
-  addTickColumns(setup_, *policy_, clip_features_, probe);
+  addTickColumns(setup_, localizer_, *policy_, clip_features_, probe);
   checkTableFits(probe.bytesPerSlot(), table_.capacity());
-  addTickColumns(setup_, *policy_, clip_features_, table_);
+  addTickColumns(setup_, localizer_, *policy_, clip_features_, table_);
   rebuildSceneLists();
   render_mask_.assign(static_cast<size_t>(table_.capacity()), 0);
   const TickInputs inputs{setup_,       render_scenes_, navmeshes_,   scenes_,           goals_,

@@ -60,6 +60,11 @@ struct NavigationSetup {
   // episode is measured, so that its final observation shows where the last action led (the
   // Evaluator orders the tick so). Evaluation: an ended episode is neither drawn nor seen again.
   bool observe_ended = false;
+  // Something outside the tick reads the RGB frames (videos, an rgb observation). Off, and with
+  // no system that reads them (a CLIP localizer, CLIP features, a policy that says so), the world
+  // renders depth and instance only and has no kRgb column: the same results, less memory and
+  // render time.
+  bool rgb_observed = true;
 };
 
 // The one place a Config becomes the systems' settings: the camera, the navmesh's body (agent

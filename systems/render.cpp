@@ -393,7 +393,7 @@ RayGrid rayGrid(const Camera& camera) {
 
 // Where one slot's images go.
 struct SlotImages {
-  uint8_t* rgb;
+  uint8_t* rgb;  // nullptr: depth and instance only
   float* depth;
   int32_t* instance;
 };
@@ -468,7 +468,9 @@ inline float lightFactor(float nx, float ny, float nz, float dx, float dy, float
   return kAmbient + kSun * sun + kHeadlight * head;
 }
 
-// Portable shading, lane by lane; the AVX-512 path below computes the same.
+// Portable shading, lane by lane; the AVX-512 path below computes the same. Without colour
+// only depth and instance.
+template <bool kColour>
 void shadeTileScalar(const RenderScene::Impl& s, const RTCRayHit16& rh, TileOut& out) {
   const uint32_t miss = static_cast<uint32_t>(s.triangles);
   for (int i = 0; i < kLanes; ++i) {
@@ -476,6 +478,7 @@ void shadeTileScalar(const RenderScene::Impl& s, const RTCRayHit16& rh, TileOut&
     const TriangleShade& t = s.shades[hit ? rh.hit.primID[i] : miss];
     out.depth[i] = hit ? rh.ray.tfar[i] : 0.0f;
     out.instance[i] = static_cast<int32_t>(t.instance_shape & 0xffffffu);
+    if constexpr (!kColour) continue;
     const uint32_t width_shift = (t.instance_shape >> 24) & 15u,
                    height_shift = t.instance_shape >> 28;
     const uint32_t width_mask = (1u << width_shift) - 1, height_mask = (1u << height_shift) - 1;
@@ -507,6 +510,7 @@ void shadeTileScalar(const RenderScene::Impl& s, const RTCRayHit16& rh, TileOut&
   }
 }
 
+template <bool kColour>
 void storeTileScalar(const RayGrid& g, int tx, int ty, const TileOut& out, const SlotImages& img) {
   const int x_begin = tx * kTile;
   const int n_x = std::min(kTile, g.width - x_begin);
@@ -517,6 +521,7 @@ void storeTileScalar(const RayGrid& g, int tx, int ty, const TileOut& out, const
     for (int c = 0; c < n_x; ++c) {
       img.depth[row + c] = out.depth[r * kTile + c];
       img.instance[row + c] = out.instance[r * kTile + c];
+      if constexpr (!kColour) continue;
       const uint32_t p = out.rgb[r * kTile + c];
       img.rgb[(row + c) * 3 + 0] = static_cast<uint8_t>(p);
       img.rgb[(row + c) * 3 + 1] = static_cast<uint8_t>(p >> 8);
@@ -532,6 +537,7 @@ RTCIntersectContext coherentContext() {
   return context;
 }
 
+template <bool kColour>
 void renderTileRowScalar(const RenderScene::Impl& s, const RayGrid& g, const View& v, int ty,
                          const SlotImages& img) {
   RTCIntersectContext context = coherentContext();
@@ -542,8 +548,8 @@ void renderTileRowScalar(const RenderScene::Impl& s, const RayGrid& g, const Vie
   for (int tx = 0; tx < g.tiles_x; ++tx) {
     tileRays(g, v, tx, ty, valid, rh);
     rtcIntersect16(valid, s.bvh, &context, &rh);
-    shadeTileScalar(s, rh, out);
-    storeTileScalar(g, tx, ty, out, img);
+    shadeTileScalar<kColour>(s, rh, out);
+    storeTileScalar<kColour>(g, tx, ty, out, img);
   }
 }
 
@@ -655,6 +661,7 @@ COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512GatherPairs(const voi
   second = _mm512_permutex2var_epi32(low, odd, high);
 }
 
+template <bool kColour>
 COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Shade(const RenderScene::Impl& s,
                                                                  const RTCRayHit16& rh,
                                                                  TileOut& out) {
@@ -668,6 +675,12 @@ COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Shade(const RenderSce
   // The triangle records: 8 words each, gathered two words at a time.
   const __m512i rec = _mm512_slli_epi32(prim, 3);
   const float* base = reinterpret_cast<const float*>(s.shades.data());
+  if constexpr (!kColour) {  // the packed word alone
+    const __m512i packed =
+        _mm512_i32gather_epi32(_mm512_add_epi32(rec, _mm512_set1_epi32(7)), base, 4);
+    _mm512_store_si512(out.instance, _mm512_and_si512(packed, _mm512_set1_epi32(0xffffff)));
+    return;
+  }
   __m512i w[8];
   for (int k = 0; k < 8; k += 2) avx512GatherPairs(base + k, rec, w[k], w[k + 1]);
   const __m512 x0 = _mm512_castsi512_ps(w[0]), y0 = _mm512_castsi512_ps(w[1]);
@@ -741,13 +754,16 @@ COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Shade(const RenderSce
   _mm512_store_si512(out.rgb, rgb);
 }
 
+template <bool kColour>
 COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Store(const RayGrid& g, int tx, int ty,
                                                                  TileOut& out,
                                                                  const SlotImages& img) {
-  // Pack each row's four 0RGB words into 12 RGB bytes, in place.
-  const __m512i pack =
-      _mm512_broadcast_i32x4(_mm_setr_epi8(0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1));
-  _mm512_store_si512(out.rgb, _mm512_shuffle_epi8(_mm512_load_si512(out.rgb), pack));
+  if constexpr (kColour) {
+    // Pack each row's four 0RGB words into 12 RGB bytes, in place.
+    const __m512i pack = _mm512_broadcast_i32x4(
+        _mm_setr_epi8(0, 1, 2, 4, 5, 6, 8, 9, 10, 12, 13, 14, -1, -1, -1, -1));
+    _mm512_store_si512(out.rgb, _mm512_shuffle_epi8(_mm512_load_si512(out.rgb), pack));
+  }
   const int x_begin = tx * kTile;
   const int n_x = std::min(kTile, g.width - x_begin);
   const __mmask8 word_mask = static_cast<__mmask8>((1u << n_x) - 1u);
@@ -759,11 +775,13 @@ COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Store(const RayGrid& 
     _mm_mask_storeu_epi32(
         img.instance + row, word_mask,
         _mm_load_si128(reinterpret_cast<const __m128i*>(out.instance + r * kTile)));
-    _mm_mask_storeu_epi8(img.rgb + row * 3, byte_mask,
-                         _mm_load_si128(reinterpret_cast<const __m128i*>(out.rgb + r * kTile)));
+    if constexpr (kColour)
+      _mm_mask_storeu_epi8(img.rgb + row * 3, byte_mask,
+                           _mm_load_si128(reinterpret_cast<const __m128i*>(out.rgb + r * kTile)));
   }
 }
 
+template <bool kColour>
 COW_AVX512_TARGET void renderTileRowAvx512(const RenderScene::Impl& s, const RayGrid& g,
                                            const View& v, int ty, const SlotImages& img) {
   RTCIntersectContext context = coherentContext();
@@ -775,8 +793,8 @@ COW_AVX512_TARGET void renderTileRowAvx512(const RenderScene::Impl& s, const Ray
   for (int tx = 0; tx < g.tiles_x; ++tx) {
     avx512TileRays(g, rays, tx, valid, rh);
     rtcIntersect16(valid, s.bvh, &context, &rh);
-    avx512Shade(s, rh, out);
-    avx512Store(g, tx, ty, out, img);
+    avx512Shade<kColour>(s, rh, out);
+    avx512Store<kColour>(g, tx, ty, out, img);
   }
 }
 
@@ -818,11 +836,11 @@ std::atomic<bool> force_portable{false};
 
 bool useAvx512() { return hasAvx512() && !force_portable.load(std::memory_order_relaxed); }
 
-RenderRowFn renderRow() {
+RenderRowFn renderRow(bool colour) {
 #if COW_RENDER_AVX512
-  if (useAvx512()) return renderTileRowAvx512;
+  if (useAvx512()) return colour ? renderTileRowAvx512<true> : renderTileRowAvx512<false>;
 #endif
-  return renderTileRowScalar;
+  return colour ? renderTileRowScalar<true> : renderTileRowScalar<false>;
 }
 
 IntersectRowFn intersectRow() {
@@ -874,9 +892,9 @@ void checkCamera(const Camera& camera) {
     throw Error("camera", "height above the floor is not a finite number");
 }
 
-void addRenderColumns(const Camera& camera, Table& table) {
+void addRenderColumns(const Camera& camera, Table& table, bool rgb) {
   checkCamera(camera);
-  table.add(kRgb, {camera.height, camera.width, 3});
+  if (rgb) table.add(kRgb, {camera.height, camera.width, 3});
   table.add(kDepth, {camera.height, camera.width});
   table.add(kInstance, {camera.height, camera.width});
 }
@@ -887,15 +905,16 @@ void renderSystem(const Camera& camera, std::span<const RenderScene* const> scen
   const Batch b = batchOf(scenes, table);
   COW_ASSERT(only.empty() || only.size() == static_cast<size_t>(b.capacity));
   const int64_t pixels = static_cast<int64_t>(g.width) * g.height;
-  COW_ASSERT(table.info(kRgb.name).elements_per_slot == pixels * 3);
+  const bool colour = table.has(kRgb.name);
+  if (colour) COW_ASSERT(table.info(kRgb.name).elements_per_slot == pixels * 3);
   COW_ASSERT(table.info(kDepth.name).elements_per_slot == pixels);
   COW_ASSERT(table.info(kInstance.name).elements_per_slot == pixels);
-  uint8_t* rgb = table.get(kRgb).data();
+  uint8_t* rgb = colour ? table.get(kRgb).data() : nullptr;
   float* depth = table.get(kDepth).data();
   int32_t* instance = table.get(kInstance).data();
 
   const int32_t rows = g.tiles_y;
-  const RenderRowFn render_row = renderRow();
+  const RenderRowFn render_row = renderRow(colour);
   tbb::parallel_for(
       tbb::blocked_range<int32_t>(0, b.capacity * rows, kRowsPerTask),
       traced([&](const tbb::blocked_range<int32_t>& range) {
@@ -905,7 +924,7 @@ void renderSystem(const Camera& camera, std::span<const RenderScene* const> scen
           if (!only.empty() && only[static_cast<size_t>(slot)] == 0) continue;
           const RenderScene* scene = scenes[b.scene_index != nullptr ? b.scene_index[slot] : 0];
           const size_t base = static_cast<size_t>(slot) * static_cast<size_t>(pixels);
-          const SlotImages img{rgb + 3 * base, depth + base, instance + base};
+          const SlotImages img{colour ? rgb + 3 * base : nullptr, depth + base, instance + base};
           render_row(scene->impl(), g, viewOf(b.poses[slot], g.camera_height), ty, img);
         }
       }));
@@ -940,7 +959,7 @@ void renderView(const Camera& camera, const RenderScene& scene, const Pose& pose
   COW_ASSERT(rgb.size() == pixels * 3 && depth.size() == pixels && instance.size() == pixels);
   const SlotImages img{rgb.data(), depth.data(), instance.data()};
   const View v = viewOf(pose, g.camera_height);
-  const RenderRowFn render_row = renderRow();
+  const RenderRowFn render_row = renderRow(true);
   tbb::parallel_for(tbb::blocked_range<int32_t>(0, g.tiles_y, kRowsPerTask),
                     traced([&](const tbb::blocked_range<int32_t>& range) {
                       for (int32_t ty = range.begin(); ty < range.end(); ++ty)

@@ -509,15 +509,15 @@ void checkSensorNoiseConfig(const SensorNoiseConfig& config) {
 }
 
 void addSensorNoiseColumns(const SensorNoiseConfig& config, Table& table) {
-  COW_ASSERT(table.has(kRgb.name) && table.has(kDepth.name));
+  COW_ASSERT(table.has(kDepth.name));
   if (!table.has(kSensorRng.name)) {
     std::span<Rng> rngs = table.add(kSensorRng);
     // Valid streams until resetSensorNoise seeds each slot for its episode.
     for (size_t s = 0; s < rngs.size(); ++s)
       rngs[s] = Rng(0, static_cast<int64_t>(s), rng_streams::kSensor);
   }
-  if (config.keep_clean && !table.has(kCleanRgb.name)) {
-    table.add(kCleanRgb, table.info(kRgb.name).slot_shape);
+  if (config.keep_clean && !table.has(kCleanDepth.name)) {
+    if (table.has(kRgb.name)) table.add(kCleanRgb, table.info(kRgb.name).slot_shape);
     table.add(kCleanDepth, table.info(kDepth.name).slot_shape);
   }
 }
@@ -576,12 +576,14 @@ void SensorNoiseSystem::run(Table& table, std::span<const int32_t> only) {
   const std::span<const int32_t> active =
       table.has(kActive.name) ? table.get(kActive) : std::span<const int32_t>{};
   const std::span<Rng> rngs = table.get(kSensorRng);
-  const std::span<uint8_t> rgb = table.get(kRgb);
+  const bool colour = table.has(kRgb.name);
+  const std::span<uint8_t> rgb = colour ? table.get(kRgb) : std::span<uint8_t>{};
   const std::span<float> depth = table.get(kDepth);
   const int width = impl_->camera.width, height = impl_->camera.height;
   const size_t pixels = static_cast<size_t>(width) * static_cast<size_t>(height);
   COW_ASSERT(depth.size() == pixels * static_cast<size_t>(table.capacity()));
-  const std::span<uint8_t> clean_rgb = m.keep_clean ? table.get(kCleanRgb) : std::span<uint8_t>{};
+  const std::span<uint8_t> clean_rgb =
+      m.keep_clean && colour ? table.get(kCleanRgb) : std::span<uint8_t>{};
   const std::span<float> clean_depth = m.keep_clean ? table.get(kCleanDepth) : std::span<float>{};
 
   tbb::parallel_for(
@@ -596,16 +598,17 @@ void SensorNoiseSystem::run(Table& table, std::span<const int32_t> only) {
           const bool chosen = only.empty() ? active.empty() || active[s] != 0 : only[s] != 0;
           if (!chosen) continue;
           const auto slot = static_cast<size_t>(s);
-          uint8_t* colour = rgb.data() + 3 * pixels * slot;
+          uint8_t* pixels_rgb = colour ? rgb.data() + 3 * pixels * slot : nullptr;
           float* range = depth.data() + pixels * slot;
           if (m.keep_clean) {
-            std::memcpy(clean_rgb.data() + 3 * pixels * slot, colour, 3 * pixels);
+            if (colour) std::memcpy(clean_rgb.data() + 3 * pixels * slot, pixels_rgb, 3 * pixels);
             std::memcpy(clean_depth.data() + pixels * slot, range, pixels * sizeof(float));
           }
-          // One draw stream per image, each seeded from the slot's stream in this order.
+          // One draw stream per image, each seeded from the slot's stream in this order. Without
+          // kRgb the colour's stream is still seeded, so the depth noise stays the same.
           if (m.rgb) {
             LaneBits lanes(rngs[slot]);
-            noiseRgb(m, lanes, buf.bits.data(), colour, 3 * pixels);
+            if (colour) noiseRgb(m, lanes, buf.bits.data(), pixels_rgb, 3 * pixels);
           }
           if (m.depth) {
             LaneBits lanes(rngs[slot]);

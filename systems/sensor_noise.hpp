@@ -45,8 +45,9 @@ float quantizeDisparity(float z_m);              // metres; 0 beyond the farthes
 // Throws cow::Error("sensor_noise", ...) unless depth_min_m < depth_max_m.
 void checkSensorNoiseConfig(const SensorNoiseConfig& config);
 
-// Adds kSensorRng, and kCleanRgb / kCleanDepth when the config keeps the clean frame (kRgb and
-// kDepth must be there).
+// Adds kSensorRng, and kCleanRgb / kCleanDepth when the config keeps the clean frame (kDepth must
+// be there; kCleanRgb only with kRgb). A table without kRgb gets depth noise only, the same as
+// with it.
 void addSensorNoiseColumns(const SensorNoiseConfig& config, Table& table);
 // Seeds a slot's sensor stream from (run_seed, episode_id, rng_streams::kSensor).
 void resetSensorNoise(Table& table, int32_t slot, uint64_t run_seed, int64_t episode_id);

@@ -102,7 +102,8 @@ class VectorEnv:
             overrides.append(f"{key}={_override_text(value)}")
         self._core = _core.VectorEnvCore(
             preset, split, int(num_envs), task, str(episodes or ""), str(houses or ""), overrides,
-            episode_order, policy, str(furniture_dir or ""), "clip" in self.observation_names)
+            episode_order, policy, str(furniture_dir or ""), "clip" in self.observation_names,
+            "rgb" in self.observation_names)
         self.num_envs = self._core.num_envs
         self.task = task
         self.copy = copy

@@ -56,6 +56,28 @@ def test_observations_are_views_of_the_engine_buffers(robothor_dataset):
     env.close()
 
 
+def test_without_the_rgb_observation_no_colour_is_rendered(robothor_dataset):
+    # The same episodes and actions with and without rgb: the same depth and poses, and no rgb
+    # buffer where it was not asked for.
+    coloured = small_env(robothor_dataset, num_envs=2, observations=("rgb", "depth", "pose"))
+    plain = small_env(robothor_dataset, num_envs=2, observations=("depth", "pose"))
+    obs_a, _ = coloured.reset(seed=5)
+    obs_b, _ = plain.reset(seed=5)
+    assert "rgb" not in obs_b
+    with pytest.raises(ValueError, match="rgb"):
+        plain.buffer_address("rgb")
+    rng = np.random.default_rng(1)
+    for _ in range(8):
+        np.testing.assert_array_equal(obs_a["depth"], obs_b["depth"])
+        np.testing.assert_array_equal(obs_a["pose"], obs_b["pose"])
+        actions = rng.integers(1, 4, size=2)
+        obs_a = coloured.step(actions)[0]
+        obs_b = plain.step(actions)[0]
+    assert obs_b["depth"].max() > 0
+    coloured.close()
+    plain.close()
+
+
 def test_copy_true_hands_out_copies(robothor_dataset):
     env = small_env(robothor_dataset, num_envs=2, copy=True)
     obs, _ = env.reset()

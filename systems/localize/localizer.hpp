@@ -29,6 +29,9 @@ class Localizer {
   // slot, from its own pass over the frame, whenever the table has that column: a clip-backbone
   // explorer then needs no second ViT pass.
   virtual bool writesClipFeatures() const { return false; }
+  // False when localize() never reads the RGB frame (kRgb): a run with no other reader of it
+  // then renders none.
+  virtual bool readsRgb() const { return true; }
 };
 
 // Adds kSaliency [height, width] and kLocalizerFired.

@@ -20,6 +20,7 @@ class OracleLocalizer final : public Localizer {
   const char* name() const override { return "oracle"; }
   float minFraction() const { return min_fraction_; }
   void localize(const LocalizeInputs& inputs, Table& table) override;
+  bool readsRgb() const override { return false; }  // instance masks only
 
  private:
   float min_fraction_;

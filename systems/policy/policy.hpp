@@ -35,6 +35,8 @@ class Policy {
   // True when act() reads every frame's CLIP image features (kClipFeatures): the run then
   // computes them (run/world.hpp).
   virtual bool readsClipFeatures() const { return false; }
+  // True when act() reads the RGB frame (kRgb): the run then renders it.
+  virtual bool readsRgb() const { return false; }
 };
 
 }  // namespace cow

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "components/episode.hpp"
+#include "components/observation.hpp"
 #include "engine/error.hpp"
 #include "engine/trace.hpp"
 #include "io/episodes.hpp"
@@ -36,11 +37,15 @@ struct RunRecord {
   int64_t ended_seen_in_simulated = 0;  // slots ended when `simulated` ran, over ticks
   int64_t ended_seen_in_ticked = 0;     // the same when `ticked` ran: none, they are finished
   int64_t steps_of_results = 0;
+  bool has_rgb = false;  // the world's table has kRgb
+  int64_t bytes_per_slot = 0;
 };
 
-// `tune` changes the config (noise, odometry); `threads` 0: every hardware thread.
+// `tune` changes the config (noise, odometry); `threads` 0: every hardware thread;
+// `rgb_observed` as NavigationSetup's.
 RunRecord evaluate(int32_t batch, std::vector<int64_t> done_ids = {},
-                   const std::function<void(Config&)>& tune = {}, int32_t threads = 0) {
+                   const std::function<void(Config&)>& tune = {}, int32_t threads = 0,
+                   bool rgb_observed = true) {
   std::optional<tbb::global_control> limit;
   if (threads > 0)
     limit.emplace(tbb::global_control::max_allowed_parallelism, static_cast<size_t>(threads));
@@ -55,7 +60,11 @@ RunRecord evaluate(int32_t batch, std::vector<int64_t> done_ids = {},
     return a.scene;
   };
   OracleLocalizer oracle;
-  NavigationWorld world(navigationSetupFor(config), loader, oracle, config.categories);
+  NavigationSetup setup = navigationSetupFor(config);
+  setup.rgb_observed = rgb_observed;
+  NavigationWorld world(setup, loader, oracle, config.categories);
+  run.has_rgb = world.table().has(kRgb.name);
+  run.bytes_per_slot = world.table().bytesPerSlot();
   const ObjectNavDataset dataset = a.dataset();
   EvaluatorObserver observer;
   observer.started = [&](int32_t slot) {
@@ -125,6 +134,20 @@ TEST(Evaluator, NoisyRunsWithSlamGiveTheSameResultsWhateverTheBatchAndThreads) {
   const RunRecord batched = evaluate(4, {}, noisy, 2);
   EXPECT_EQ(batched.lines, one.lines);
   EXPECT_NE(one.lines, evaluate(4).lines) << "the noise and slam change the episodes";
+}
+
+// Nothing reads colour (the oracle, no videos): no kRgb column and no shading, with RGB noise
+// on, and the same results as a run that renders it.
+TEST(Evaluator, ARunThatNeedsNoColourRendersNoneWithTheSameResults) {
+  const auto noisy = [](Config& c) { c.sensor_noise.rgb = c.sensor_noise.depth = true; };
+  const RunRecord coloured = evaluate(4, {}, noisy, 2, true);
+  const RunRecord plain = evaluate(4, {}, noisy, 2, false);
+  EXPECT_TRUE(coloured.has_rgb);
+  EXPECT_FALSE(plain.has_rgb);
+  const Camera camera = navigationSetupFor(presetConfig("robothor-like")).camera;
+  EXPECT_EQ(coloured.bytes_per_slot - plain.bytes_per_slot, 3 * camera.width * camera.height);
+  ASSERT_EQ(plain.lines.size(), static_cast<size_t>(kEpisodes));
+  EXPECT_EQ(plain.lines, coloured.lines);
 }
 
 TEST(Evaluator, SkipsTheEpisodesDoneBefore) {

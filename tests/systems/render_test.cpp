@@ -266,8 +266,8 @@ TEST(RenderTest, TransparentTrianglesAreLeftOut) {
 struct World {
   Camera camera;
   Table table;
-  explicit World(int32_t capacity) : table(capacity) {
-    addRenderColumns(camera, table);
+  explicit World(int32_t capacity, bool rgb = true) : table(capacity) {
+    addRenderColumns(camera, table, rgb);
     table.add(kTruePose);
     table.add(kActive);
     table.add(kSceneIndex);
@@ -406,6 +406,34 @@ TEST(RenderTest, NonPowerOfTwoTexturesKeepTheirPattern) {
   ASSERT_EQ(im.instanceAt(80, py), kFarWall);
   EXPECT_GT(left[0], 90);  // bottom-left square: (0 + 1) & 1 = bright
   EXPECT_LT(right[0], 90);
+}
+
+// A table without kRgb gets the same depth and instance, from either kernel, and no colour.
+TEST(RenderTest, WithoutRgbDepthAndInstanceAreTheSame) {
+  const RenderScene room(boxRoom(1.0f));
+  const RenderScene* scenes[] = {&room};
+  for (const bool portable : {false, true}) {
+    setPortableRenderKernels(portable);
+    World coloured(6), plain(6, false);
+    EXPECT_FALSE(plain.table.has(kRgb.name));
+    EXPECT_EQ(coloured.table.bytesPerSlot() - plain.table.bytesPerSlot(),
+              3 * coloured.camera.width * coloured.camera.height);
+    for (World* w : {&coloured, &plain}) {
+      for (int32_t s = 0; s < 6; ++s) {
+        w->table.get(kTruePose)[s] = poseNumber(s);
+        w->table.get(kActive)[s] = 1;
+      }
+      renderSystem(w->camera, scenes, w->table);
+    }
+    const std::span<const float> depth = plain.table.get(kDepth);
+    const std::span<const int32_t> instance = plain.table.get(kInstance);
+    EXPECT_TRUE(std::equal(depth.begin(), depth.end(), coloured.table.get(kDepth).begin()))
+        << portable;
+    EXPECT_TRUE(std::equal(instance.begin(), instance.end(), coloured.table.get(kInstance).begin()))
+        << portable;
+    EXPECT_GT(std::count(instance.begin(), instance.end(), kFarWall), 0);
+  }
+  setPortableRenderKernels(false);
 }
 
 TEST(RenderTest, PortableKernelsMatchTheSimdOnes) {

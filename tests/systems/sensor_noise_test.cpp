@@ -33,10 +33,10 @@ struct Frames {
   SensorNoiseConfig config;
   Table table;
 
-  Frames(const Camera& c, const SensorNoiseConfig& noise, int32_t capacity = 1)
+  Frames(const Camera& c, const SensorNoiseConfig& noise, int32_t capacity = 1, bool rgb = true)
       : camera(c), config(noise), table(capacity) {
     for (int32_t& a : table.add(kActive)) a = 1;
-    table.add(kRgb, {c.height, c.width, 3});
+    if (rgb) table.add(kRgb, {c.height, c.width, 3});
     table.add(kDepth, {c.height, c.width});
     addSensorNoiseColumns(config, table);
     for (int32_t s = 0; s < capacity; ++s) resetSensorNoise(table, s, 7, 100 + s);
@@ -347,6 +347,35 @@ TEST(SensorNoise, OnlyTheChosenSlotsAreTouchedAndTheCleanFrameIsKeptOnRequest) {
       for (float d : depth) ASSERT_EQ(d, 2.0f);
     }
   }
+}
+
+// A table without kRgb (nothing reads colour) gets the same depth noise: the colour's draws
+// are still taken from the slot's stream.
+TEST(SensorNoise, WithoutRgbTheDepthNoiseIsTheSame) {
+  SensorNoiseConfig config = depthOnly();
+  config.rgb = true;
+  config.keep_clean = true;
+  const Camera camera = cameraOf(64, 48, 40.0f);
+  Frames coloured(camera, config, 2), plain(camera, config, 2, false);
+  EXPECT_FALSE(plain.table.has(kCleanRgb.name));
+  EXPECT_TRUE(plain.table.has(kCleanDepth.name));
+  SensorNoiseSystem noise(config, camera);
+  for (int frame = 0; frame < 3; ++frame) {
+    for (Frames* f : {&coloured, &plain}) {
+      for (int32_t s = 0; s < 2; ++s) {
+        const std::span<float> depth = f->depth(s);
+        for (size_t i = 0; i < depth.size(); ++i)
+          depth[i] = 0.6f + static_cast<float>((i / 3 + frame) % 11) * 0.25f;
+      }
+      noise.run(f->table);
+    }
+    const std::span<const float> a = coloured.table.get(kDepth), b = plain.table.get(kDepth);
+    ASSERT_TRUE(std::equal(a.begin(), a.end(), b.begin())) << frame;
+  }
+  // The noise did change the depth: the test compares noisy frames.
+  const std::span<const float> clean = plain.table.slot(kCleanDepth, 0);
+  const std::span<const float> noisy = plain.table.slot(kDepth, 0);
+  EXPECT_FALSE(std::equal(clean.begin(), clean.end(), noisy.begin()));
 }
 
 TEST(SensorNoise, ARangeThatIsEmptyIsRefused) {
