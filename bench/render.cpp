@@ -108,11 +108,12 @@ int main(int argc, char** argv) {
     draw(qualities[0]);
     const std::vector<uint8_t> rgb(table.get(kRgb).begin(), table.get(kRgb).end());
     const std::vector<float> depth(table.get(kDepth).begin(), table.get(kDepth).end());
-    const std::vector<int32_t> instance(table.get(kInstance).begin(), table.get(kInstance).end());
+    const std::vector<InstanceId> instance(table.get(kInstance).begin(),
+                                           table.get(kInstance).end());
     for (Quality& q : qualities) {
       draw(q);
       const std::span<const float> d = table.get(kDepth);
-      const std::span<const int32_t> id = table.get(kInstance);
+      const std::span<const InstanceId> id = table.get(kInstance);
       const std::span<const uint8_t> c = table.get(kRgb);
       for (size_t i = 0; i < depth.size(); ++i) {
         q.depth_differs += std::memcmp(&d[i], &depth[i], sizeof(float)) != 0;

@@ -12,7 +12,11 @@ namespace cow {
 inline constexpr ColumnKey<uint8_t> kRgb{"rgb"};
 // [H, W] float32, metres along the optical axis (z-depth, not ray length); 0 where nothing is hit.
 inline constexpr ColumnKey<float> kDepth{"depth"};
-// [H, W] int32, Instance::id of the surface seen; 0 where nothing is hit.
-inline constexpr ColumnKey<int32_t> kInstance{"instance"};
+// An Instance::id as images hold it: 16 bits, so a house has at most kMaxInstanceId instances
+// (render scenes refuse more).
+using InstanceId = uint16_t;
+inline constexpr int32_t kMaxInstanceId = 65535;
+// [H, W] InstanceId of the surface seen; 0 where nothing is hit.
+inline constexpr ColumnKey<InstanceId> kInstance{"instance"};
 
 }  // namespace cow

@@ -210,7 +210,7 @@ void measureEpisodeEnd(const Table& table, int32_t slot, const Scene& scene, con
   NavQuery query(navmesh);
   m.geodesic_end_m =
       view_points.empty() ? kInfiniteDistance : query.geodesicDistanceToAny(position, view_points);
-  const std::span<const int32_t> seen = table.slot(kInstance, slot);
+  const std::span<const InstanceId> seen = table.slot(kInstance, slot);
   m.goal_visible = false;
   for (const ObjectGoal& goal : goals) {
     if (std::find(seen.begin(), seen.end(), goal.object_id) != seen.end()) {

@@ -290,10 +290,10 @@ RenderScene::RenderScene(const Scene& scene, BvhQuality quality, int32_t trace_t
         throw Error(where, "triangle " + std::to_string(t) + " refers to vertex " +
                                std::to_string(v) + " of " + std::to_string(n_vertices));
     const int32_t instance = mesh.triangle_instance[t];
-    if (instance < 0 || instance > kMaxInstance)
+    if (instance < 0 || instance > kMaxInstanceId)
       throw Error(where, "triangle " + std::to_string(t) + " has instance id " +
                              std::to_string(instance) + ", outside 0.." +
-                             std::to_string(kMaxInstance));
+                             std::to_string(kMaxInstanceId) + " (the images' 16 bits)");
     if (!(scene.materials[m].opacity >= 0.5f)) continue;
     kept.push_back(static_cast<uint32_t>(t));
   }
@@ -395,7 +395,7 @@ RayGrid rayGrid(const Camera& camera) {
 struct SlotImages {
   uint8_t* rgb;  // nullptr: depth and instance only
   float* depth;
-  int32_t* instance;
+  InstanceId* instance;
 };
 
 struct View {
@@ -520,7 +520,7 @@ void storeTileScalar(const RayGrid& g, int tx, int ty, const TileOut& out, const
     const size_t row = static_cast<size_t>(py) * g.width + x_begin;
     for (int c = 0; c < n_x; ++c) {
       img.depth[row + c] = out.depth[r * kTile + c];
-      img.instance[row + c] = out.instance[r * kTile + c];
+      img.instance[row + c] = static_cast<InstanceId>(out.instance[r * kTile + c]);
       if constexpr (!kColour) continue;
       const uint32_t p = out.rgb[r * kTile + c];
       img.rgb[(row + c) * 3 + 0] = static_cast<uint8_t>(p);
@@ -772,9 +772,9 @@ COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Store(const RayGrid& 
   for (int r = 0; r < rows; ++r) {
     const size_t row = static_cast<size_t>(ty * kTile + r) * g.width + x_begin;
     _mm_mask_storeu_ps(img.depth + row, word_mask, _mm_load_ps(out.depth + r * kTile));
-    _mm_mask_storeu_epi32(
-        img.instance + row, word_mask,
-        _mm_load_si128(reinterpret_cast<const __m128i*>(out.instance + r * kTile)));
+    _mm_mask_storeu_epi16(img.instance + row, word_mask,
+                          _mm_cvtepi32_epi16(_mm_load_si128(
+                              reinterpret_cast<const __m128i*>(out.instance + r * kTile))));
     if constexpr (kColour)
       _mm_mask_storeu_epi8(img.rgb + row * 3, byte_mask,
                            _mm_load_si128(reinterpret_cast<const __m128i*>(out.rgb + r * kTile)));
@@ -911,7 +911,7 @@ void renderSystem(const Camera& camera, std::span<const RenderScene* const> scen
   COW_ASSERT(table.info(kInstance.name).elements_per_slot == pixels);
   uint8_t* rgb = colour ? table.get(kRgb).data() : nullptr;
   float* depth = table.get(kDepth).data();
-  int32_t* instance = table.get(kInstance).data();
+  InstanceId* instance = table.get(kInstance).data();
 
   const int32_t rows = g.tiles_y;
   const RenderRowFn render_row = renderRow(colour);
@@ -953,7 +953,7 @@ int64_t intersectSystem(const Camera& camera, std::span<const RenderScene* const
 }
 
 void renderView(const Camera& camera, const RenderScene& scene, const Pose& pose,
-                std::span<uint8_t> rgb, std::span<float> depth, std::span<int32_t> instance) {
+                std::span<uint8_t> rgb, std::span<float> depth, std::span<InstanceId> instance) {
   const RayGrid g = rayGrid(camera);
   const size_t pixels = static_cast<size_t>(g.width) * static_cast<size_t>(g.height);
   COW_ASSERT(rgb.size() == pixels * 3 && depth.size() == pixels && instance.size() == pixels);

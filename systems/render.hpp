@@ -8,6 +8,7 @@
 #include <string>
 
 #include "components/camera.hpp"
+#include "components/observation.hpp"
 #include "components/pose.hpp"
 #include "engine/table.hpp"
 #include "engine/trace.hpp"
@@ -77,7 +78,7 @@ int64_t intersectSystem(const Camera& camera, std::span<const RenderScene* const
 // One view into caller-owned images: rgb [H*W*3], depth [H*W], instance [H*W]. For tools and
 // tests; renderSystem produces the same pixels.
 void renderView(const Camera& camera, const RenderScene& scene, const Pose& pose,
-                std::span<uint8_t> rgb, std::span<float> depth, std::span<int32_t> instance);
+                std::span<uint8_t> rgb, std::span<float> depth, std::span<InstanceId> instance);
 
 // The pixel kernels: AVX-512 where the CPU has it, else portable C++. Forcing the portable ones
 // is for tests and benchmarks that compare the two; the choice is read at each call.

@@ -62,7 +62,7 @@ struct BenchFrame {
   std::string scene_id;
   std::string category;  // the goal it was rendered for
   std::vector<uint8_t> rgb;
-  std::vector<int32_t> instance;
+  std::vector<InstanceId> instance;
   // Per pixel: the index of the category it shows (into the preset's list), -1 for none.
   std::vector<int32_t> pixel_category;
   // Per category: 1 present, 0 absent, -1 not asked.
@@ -158,7 +158,7 @@ void run(const LocalizeBenchOptions& options) {
     std::unique_ptr<LoadedHouse> house = prepareHouse(scene_id, loader(scene_id), setup.navmesh);
     std::vector<uint8_t> rgb(static_cast<size_t>(pixels) * 3);
     std::vector<float> depth(static_cast<size_t>(pixels));
-    std::vector<int32_t> instance(static_cast<size_t>(pixels));
+    std::vector<InstanceId> instance(static_cast<size_t>(pixels));
     std::vector<int32_t> pixel_category(static_cast<size_t>(pixels));
     // Instance id (0 = nothing hit) -> category index, -1 for none.
     std::vector<int32_t> category_of(house->scene.instances.size() + 1, -1);

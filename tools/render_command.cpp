@@ -37,12 +37,12 @@ struct RenderOptions {
 struct Images {
   std::vector<uint8_t> rgb;
   std::vector<float> depth;
-  std::vector<int32_t> instance;
+  std::vector<InstanceId> instance;
 };
 
 Images renderAt(const Camera& camera, const RenderScene& scene, const Pose& pose) {
   const size_t n = static_cast<size_t>(camera.width) * static_cast<size_t>(camera.height);
-  Images images{std::vector<uint8_t>(n * 3), std::vector<float>(n), std::vector<int32_t>(n)};
+  Images images{std::vector<uint8_t>(n * 3), std::vector<float>(n), std::vector<InstanceId>(n)};
   renderView(camera, scene, pose, images.rgb, images.depth, images.instance);
   return images;
 }
@@ -71,7 +71,7 @@ Pose parsePose(const std::string& text, const Scene& scene) {
 
 // How furnished a view looks: distinct benchmark categories in it, then furniture instances,
 // each counted when it covers at least 0.2% of the image.
-int32_t furnishedScore(const Scene& scene, const std::vector<int32_t>& instance) {
+int32_t furnishedScore(const Scene& scene, const std::vector<InstanceId>& instance) {
   std::map<int32_t, int32_t> pixels;
   for (int32_t id : instance)
     if (id > 0) ++pixels[id];
@@ -201,8 +201,7 @@ void run(const RenderOptions& options) {
 void registerRenderCommand(CLI::App& app) {
   auto options = std::make_shared<RenderOptions>();
   CLI::App* cmd = app.add_subcommand("render", "Render what an agent sees in a house");
-  cmd->add_option("house", options->house, "House spec (.json) or GLB scene (.glb)")
-      ->required();
+  cmd->add_option("house", options->house, "House spec (.json) or GLB scene (.glb)")->required();
   cmd->add_option("--pose", options->pose,
                   "x,z,yaw_deg of the agent; default: a navigable pose facing the most furniture");
   cmd->add_option("--out", options->out, "Output prefix: PREFIX_rgb.png, _depth.png, _instance.png")

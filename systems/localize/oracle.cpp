@@ -33,7 +33,7 @@ void OracleLocalizer::localize(const LocalizeInputs& inputs, Table& table) {
                       is_goal.assign(scene.instances.size() + 1, 0);
                       for (const Instance& inst : scene.instances)
                         is_goal[static_cast<size_t>(inst.id)] = inst.category == goal;
-                      const std::span<const int32_t> instance = table.slot(kInstance, slot);
+                      const std::span<const InstanceId> instance = table.slot(kInstance, slot);
                       const std::span<float> saliency = table.slot(kSaliency, slot);
                       int64_t on_goal = 0;
                       for (int64_t i = 0; i < pixels; ++i) {

@@ -28,7 +28,7 @@ using testing::testCatalog;
 struct Views {
   std::vector<uint8_t> rgb;
   std::vector<float> depth;
-  std::vector<int32_t> instance;
+  std::vector<InstanceId> instance;
 };
 
 // FNV-1a over bytes: a checksum for comparing whole images.
@@ -53,7 +53,7 @@ std::vector<Pose> navigablePoses(const NavMesh& navmesh, int32_t count) {
 
 Views render(const Camera& camera, const RenderScene& scene, const Pose& pose) {
   const size_t n = static_cast<size_t>(camera.width * camera.height);
-  Views v{std::vector<uint8_t>(n * 3), std::vector<float>(n), std::vector<int32_t>(n)};
+  Views v{std::vector<uint8_t>(n * 3), std::vector<float>(n), std::vector<InstanceId>(n)};
   renderView(camera, scene, pose, v.rgb, v.depth, v.instance);
   return v;
 }
@@ -76,10 +76,10 @@ TEST(RenderHouse, SameSeedGivesIdenticalSpecAndPictures) {
     const Views va = render(camera, render_a, pose), vb = render(camera, render_b, pose);
     sum_a = checksum(va.rgb.data(), va.rgb.size(), sum_a);
     sum_a = checksum(va.depth.data(), va.depth.size() * sizeof(float), sum_a);
-    sum_a = checksum(va.instance.data(), va.instance.size() * sizeof(int32_t), sum_a);
+    sum_a = checksum(va.instance.data(), va.instance.size() * sizeof(InstanceId), sum_a);
     sum_b = checksum(vb.rgb.data(), vb.rgb.size(), sum_b);
     sum_b = checksum(vb.depth.data(), vb.depth.size() * sizeof(float), sum_b);
-    sum_b = checksum(vb.instance.data(), vb.instance.size() * sizeof(int32_t), sum_b);
+    sum_b = checksum(vb.instance.data(), vb.instance.size() * sizeof(InstanceId), sum_b);
   }
   EXPECT_EQ(sum_a, sum_b);
 

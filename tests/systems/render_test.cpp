@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "components/episode.hpp"
@@ -80,7 +81,7 @@ struct Image {
   Camera camera;
   std::vector<uint8_t> rgb;
   std::vector<float> depth;
-  std::vector<int32_t> instance;
+  std::vector<InstanceId> instance;
   float depthAt(int px, int py) const { return depth[py * camera.width + px]; }
   int32_t instanceAt(int px, int py) const { return instance[py * camera.width + px]; }
   const uint8_t* rgbAt(int px, int py) const { return &rgb[(py * camera.width + px) * 3]; }
@@ -91,7 +92,7 @@ Image render(const RenderScene& scene, const Pose& pose, Camera camera = {}) {
   const size_t n = static_cast<size_t>(camera.width) * camera.height;
   im.rgb.assign(n * 3, 0);
   im.depth.assign(n, -1.0f);
-  im.instance.assign(n, -1);
+  im.instance.assign(n, kMaxInstanceId);
   renderView(camera, scene, pose, im.rgb, im.depth, im.instance);
   return im;
 }
@@ -334,13 +335,13 @@ TEST(RenderTest, SystemRendersEachSlotInItsSceneAndSkipsInactiveSlots) {
   const int centre = 112 * 224 + 112;
   EXPECT_EQ(w.table.slot(kInstance, 0)[centre], kFarWall);
   EXPECT_EQ(w.table.slot(kInstance, 1)[centre], kPane);
-  for (int32_t v : w.table.slot(kInstance, 2)) ASSERT_EQ(v, 0);
+  for (InstanceId v : w.table.slot(kInstance, 2)) ASSERT_EQ(v, 0);
   for (float v : w.table.slot(kDepth, 2)) ASSERT_EQ(v, 0.0f);
 
   // The intersect-only pass traces the same rays: its hit count is the rendered hit count.
   int64_t rendered_hits = 0;
   for (int32_t s = 0; s < 2; ++s)
-    for (int32_t v : w.table.slot(kInstance, s)) rendered_hits += v != 0;
+    for (InstanceId v : w.table.slot(kInstance, s)) rendered_hits += v != 0;
   EXPECT_EQ(intersectSystem(w.camera, scenes, w.table), rendered_hits);
   EXPECT_EQ(rendered_hits, 2 * 224 * 224);  // inside a closed room every ray hits
 }
@@ -408,6 +409,21 @@ TEST(RenderTest, NonPowerOfTwoTexturesKeepTheirPattern) {
   EXPECT_LT(right[0], 90);
 }
 
+// Images hold instance ids in 16 bits: a scene with a larger id is refused, naming it.
+TEST(RenderTest, AnInstanceIdBeyondSixteenBitsIsRefused) {
+  Scene scene = boxRoom(1.0f);
+  scene.mesh.triangle_instance[0] = kMaxInstanceId + 1;
+  try {
+    const RenderScene render(scene);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("instance id 65536, outside 0..65535"), std::string::npos)
+        << e.what();
+  }
+  scene.mesh.triangle_instance[0] = kMaxInstanceId;
+  EXPECT_NO_THROW(RenderScene{scene});
+}
+
 // A table without kRgb gets the same depth and instance, from either kernel, and no colour.
 TEST(RenderTest, WithoutRgbDepthAndInstanceAreTheSame) {
   const RenderScene room(boxRoom(1.0f));
@@ -426,7 +442,7 @@ TEST(RenderTest, WithoutRgbDepthAndInstanceAreTheSame) {
       renderSystem(w->camera, scenes, w->table);
     }
     const std::span<const float> depth = plain.table.get(kDepth);
-    const std::span<const int32_t> instance = plain.table.get(kInstance);
+    const std::span<const InstanceId> instance = plain.table.get(kInstance);
     EXPECT_TRUE(std::equal(depth.begin(), depth.end(), coloured.table.get(kDepth).begin()))
         << portable;
     EXPECT_TRUE(std::equal(instance.begin(), instance.end(), coloured.table.get(kInstance).begin()))
