@@ -225,15 +225,31 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
         record(parseJsonLine(line, "a result line from another process"));
       });
     }
+    // Once rank 0 has none left it never has any again: no more asking.
+    bool handed_out = false;
+    const auto refill = [&] {
+      if (!handed.empty() || handed_out) return;
+      for (int64_t id : peers->take(config.batch_size)) handed.push_back(id);
+      handed_out = handed.empty();
+    };
     EpisodeFeed feed;
     feed.next = [&](int32_t) -> std::optional<EpisodeToRun> {
-      if (handed.empty())
-        for (int64_t id : peers->take(config.batch_size)) handed.push_back(id);
+      refill();
       if (handed.empty()) return std::nullopt;
       const int64_t id = handed.front();
       handed.pop_front();
       COW_ASSERT(id >= 0 && id < static_cast<int64_t>(episodes.size()));
       return episodes[static_cast<size_t>(id)];
+    };
+    // When every id held has started, the next chunk is taken now rather than when a slot
+    // frees: rank 0 keeps a rank on one house while it can, so a new house comes with a new
+    // chunk, and this way it is prepared while the last episodes of the current one run.
+    feed.upcoming_scenes = [&] {
+      refill();
+      std::vector<std::string> scenes;
+      for (const int64_t id : handed)
+        scenes.push_back(episodes[static_cast<size_t>(id)].episode->scene_id);
+      return scenes;
     };
     evaluator = std::make_unique<Evaluator>(world, std::move(feed), observer);
   }

@@ -85,6 +85,7 @@ int64_t Evaluator::tick() {
       world_.start(slot, e->id, *e->episode, e->goals);
       if (observer_.started) observer_.started(slot);
     }
+    if (feed_.upcoming_scenes) prepareNextHouse();
   } else if (sampler_) {
     const std::span<const int32_t> active = world_.table().get(kActive);
     for (int32_t slot = 0; slot < world_.capacity(); ++slot) {
@@ -147,10 +148,15 @@ int64_t Evaluator::tick() {
 void Evaluator::prepareNextHouse() {
   // Within a batch's worth of episodes: far enough ahead that the house is usually ready when
   // its first episode starts, near enough to look at every tick.
-  const std::span<const int64_t> upcoming = stream_.upcoming();
+  std::vector<std::string> fed;
+  if (feed_.upcoming_scenes) fed = feed_.upcoming_scenes();
+  const std::span<const int64_t> streamed =
+      feed_.next ? std::span<const int64_t>{} : stream_.upcoming();
+  const size_t upcoming = feed_.next ? fed.size() : streamed.size();
   const std::string* previous = nullptr;
-  for (size_t k = 0; k < upcoming.size() && k < static_cast<size_t>(world_.capacity()); ++k) {
-    const std::string& scene = episodes_[index_of_.at(upcoming[k])].episode->scene_id;
+  for (size_t k = 0; k < upcoming && k < static_cast<size_t>(world_.capacity()); ++k) {
+    const std::string& scene =
+        feed_.next ? fed[k] : episodes_[index_of_.at(streamed[k])].episode->scene_id;
     if (previous != nullptr && *previous == scene) continue;
     previous = &scene;
     if (!world_.housePresent(scene)) {

@@ -10,6 +10,7 @@
 #include <functional>
 #include <optional>
 #include <span>
+#include <string>
 #include <unordered_map>
 #include <vector>
 
@@ -56,6 +57,10 @@ using EpisodeSampler = std::function<EpisodeToRun(int32_t slot)>;
 // again then).
 struct EpisodeFeed {
   std::function<std::optional<EpisodeToRun>(int32_t slot)> next;
+  // Optional, asked once a tick after the slots are filled: the houses (scene ids) of the
+  // episodes the feed holds and has not given yet, in the order it will give them. The
+  // evaluator prepares the first the world lacks ahead, as it does for a dataset.
+  std::function<std::vector<std::string>()> upcoming_scenes;
 };
 
 class Evaluator {
@@ -90,7 +95,8 @@ class Evaluator {
   const EpisodeStream& stream() const { return stream_; }
 
  private:
-  // Asks the world to prepare the first house the upcoming episodes need that it lacks.
+  // Asks the world to prepare the first house the upcoming episodes need that it lacks: the
+  // stream's next batch's worth, or the feed's upcoming_scenes.
   void prepareNextHouse();
 
   NavigationWorld& world_;

@@ -6,6 +6,7 @@
 #include <tbb/global_control.h>
 
 #include <algorithm>
+#include <deque>
 #include <functional>
 #include <map>
 #include <mutex>
@@ -339,6 +340,80 @@ TEST(Evaluator, PreparesTheNextHouseAheadWithTheSameResults) {
   };
   Evaluator(alone, datasetEpisodes(dataset), {}, alone_observer).run();
   EXPECT_EQ(alone_lines, lines);
+}
+
+// A feed that says which houses its held episodes need (an MPI rank, which takes its next
+// chunk once every id it holds has started): the second house is prepared ahead, off the
+// ticking thread, with the same results as the dataset run in one stream.
+TEST(Evaluator, AFedEvaluatorPreparesTheHouseOfItsNextChunkAhead) {
+  const testing::Apartment& a = apartment();
+  const ObjectNavDataset dataset = twoHouses(a);
+  const std::vector<EpisodeToRun> episodes = datasetEpisodes(dataset);
+  Config config = twoHousesConfig();
+  const std::thread::id main_thread = std::this_thread::get_id();
+  std::mutex mutex;
+  std::map<std::string, std::thread::id> loaded_on;
+  OracleLocalizer oracle;
+  NavigationWorld world(
+      navigationSetupFor(config),
+      [&](const std::string& scene_id) {
+        const std::lock_guard<std::mutex> hold(mutex);
+        loaded_on.emplace(scene_id, std::this_thread::get_id());
+        return a.scene;
+      },
+      oracle, config.categories);
+  // Chunks of one house each, as rank 0 hands them out: the first house's ids, then b's.
+  const int64_t n = static_cast<int64_t>(episodes.size()) / 2;
+  std::vector<std::vector<int64_t>> chunks;
+  for (const int64_t house_start : {int64_t{0}, n})
+    for (int64_t start = house_start; start < house_start + n; start += 3) {
+      chunks.push_back({});
+      for (int64_t id = start; id < std::min(start + 3, house_start + n); ++id)
+        chunks.back().push_back(id);
+    }
+  std::deque<int64_t> held;
+  const auto refill = [&] {
+    if (!held.empty() || chunks.empty()) return;
+    held.assign(chunks.front().begin(), chunks.front().end());
+    chunks.erase(chunks.begin());
+  };
+  EpisodeFeed feed;
+  feed.next = [&](int32_t) -> std::optional<EpisodeToRun> {
+    refill();
+    if (held.empty()) return std::nullopt;
+    const int64_t id = held.front();
+    held.pop_front();
+    return episodes[static_cast<size_t>(id)];
+  };
+  int64_t asked = 0;
+  feed.upcoming_scenes = [&] {
+    ++asked;
+    refill();
+    std::vector<std::string> scenes;
+    for (const int64_t id : held)
+      scenes.push_back(episodes[static_cast<size_t>(id)].episode->scene_id);
+    return scenes;
+  };
+  std::map<int64_t, std::string> lines;
+  EvaluatorObserver observer;
+  observer.finished = [&](int32_t, const EpisodeResult& r) { lines[r.index] = toJsonLine(r); };
+  Evaluator(world, std::move(feed), observer).run();
+  EXPECT_GT(asked, 0);
+  ASSERT_EQ(lines.size(), episodes.size());
+  ASSERT_EQ(loaded_on.size(), 2u);
+  EXPECT_EQ(loaded_on.at("apartment"), main_thread);
+  EXPECT_NE(loaded_on.at("b"), main_thread) << "b was loaded when needed, not ahead";
+
+  std::map<int64_t, std::string> streamed;
+  NavigationWorld alone(
+      navigationSetupFor(config), [&](const std::string&) { return a.scene; }, oracle,
+      config.categories);
+  EvaluatorObserver alone_observer;
+  alone_observer.finished = [&](int32_t, const EpisodeResult& r) {
+    streamed[r.index] = toJsonLine(r);
+  };
+  Evaluator(alone, episodes, {}, alone_observer).run();
+  EXPECT_EQ(lines, streamed);
 }
 
 TEST(Evaluator, AHousePreparedAheadThatFailsFailsWhenItIsNeeded) {
