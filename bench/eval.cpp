@@ -83,7 +83,8 @@ int main(int argc, char** argv) {
     config.batch_size = batch;
     if (!noisy) config.sensor_noise.rgb = config.sensor_noise.depth = false;
     NavigationSetup setup = navigationSetupFor(config);
-    setup.rgb_observed = filmed.has_value();  // as cow eval: RGB only for videos
+    // As cow eval: colour only for the slots filmed.
+    setup.rgb_readers = filmed ? RgbReaders::kMarkedSlots : RgbReaders::kNone;
     HouseLoader loader = [&](const std::string&) { return house.scene; };
     OracleLocalizer oracle;
     NavigationWorld world(setup, loader, oracle, setup.config.categories);
@@ -101,7 +102,9 @@ int main(int argc, char** argv) {
     video_config.encoding.codec = filmed.value_or(VideoCodec::kH264);
     EpisodeVideoRecorder videos(video_config, filmed ? ids : std::set<int64_t>{}, batch);
     EvaluatorObserver observer;
-    observer.started = [&](int32_t slot) { videos.begin(world, slot); };
+    observer.started = [&](int32_t slot) {
+      if (videos.begin(world, slot)) world.observeRgb(slot);
+    };
     observer.ticked = [&] { videos.record(world); };
     observer.finished = [&](int32_t slot, const EpisodeResult& r) { videos.finish(slot, r); };
     Evaluator evaluator(world, std::move(runs), {}, observer);
@@ -171,7 +174,7 @@ int main(int argc, char** argv) {
       Config config = presetConfig(preset);
       config.batch_size = batch;
       NavigationSetup setup = navigationSetupFor(config);
-      setup.rgb_observed = false;
+      setup.rgb_readers = RgbReaders::kNone;
       OracleLocalizer oracle;
       NavigationWorld world(setup, houseLoaderFor(files.houses, catalog), oracle,
                             setup.config.categories);

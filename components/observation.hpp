@@ -18,5 +18,8 @@ using InstanceId = uint16_t;
 inline constexpr int32_t kMaxInstanceId = 65535;
 // [H, W] InstanceId of the surface seen; 0 where nothing is hit.
 inline constexpr ColumnKey<InstanceId> kInstance{"instance"};
+// Per slot, beside kRgb: 1 when the slot's frames get colour (someone reads its kRgb), 0 when
+// they get depth and instance only (its kRgb is left as it was).
+inline constexpr ColumnKey<int32_t> kRgbWanted{"rgb_wanted"};
 
 }  // namespace cow

@@ -185,7 +185,7 @@ EvaluationOutcome runEvaluation(const EvaluationOptions& options, const Evaluati
   };
   EvaluatorObserver observer;
   observer.started = [&](int32_t slot) {
-    videos.begin(world, slot);
+    if (videos.begin(world, slot)) world.observeRgb(slot);
     trajectories.begin(world, slot);
   };
   observer.ticked = [&] {

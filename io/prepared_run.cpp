@@ -89,7 +89,8 @@ std::unique_ptr<PreparedRun> prepareRun(const EvaluationOptions& options,
     run->clip_features = std::make_unique<ClipFeatureSystem>(
         featureModel(run->loaded, config.localizer, run->feature_clip));
   run->video_ids = videoEpisodes(options, dataset);
-  run->setup.rgb_observed = !run->video_ids.empty();  // the only reader outside the tick
+  // Videos are the only reader outside the tick, of the slots they film.
+  run->setup.rgb_readers = run->video_ids.empty() ? RgbReaders::kNone : RgbReaders::kMarkedSlots;
   if (options.trajectories < 0) throw Error("--trajectories", "must be at least 0");
   if (config.odometry != OdometryMode::kTruePose)
     for (int64_t i = 0;

@@ -89,7 +89,7 @@ std::vector<ThroughputSample> runProfile(const ProfileOptions& options) {
       config.batch_size = batch;
       config.threads = limit.threads();
       NavigationSetup setup = navigationSetupFor(config);
-      setup.rgb_observed = false;  // as cow eval without videos
+      setup.rgb_readers = RgbReaders::kNone;  // as cow eval without videos
       const std::unique_ptr<Policy> explorer = makeExplorer(setup, batch);
       NavigationWorld world(setup, loader, *run.loaded.localizer, config.categories, explorer.get(),
                             run.clip_features.get());

@@ -263,11 +263,11 @@ EpisodeVideoRecorder::~EpisodeVideoRecorder() {
     if (v) drop(*v);
 }
 
-void EpisodeVideoRecorder::begin(const NavigationWorld& world, int32_t slot) {
+bool EpisodeVideoRecorder::begin(const NavigationWorld& world, int32_t slot) {
   std::shared_ptr<SlotVideo>& v = slots_[static_cast<size_t>(slot)];
   v.reset();
   const int64_t index = world.episodeIndex(slot);
-  if (!episodes_.contains(index)) return;
+  if (!episodes_.contains(index)) return false;
   const FrameLayout layout = frameLayout(config_, world.setup().camera);
   auto video = std::make_shared<SlotVideo>();
   video->camera = world.setup().camera;
@@ -285,6 +285,7 @@ void EpisodeVideoRecorder::begin(const NavigationWorld& world, int32_t slot) {
   video->caption_template =
       captionTemplate(layout, world.episodeId(slot), world.episodeCategory(slot));
   v = std::move(video);
+  return true;
 }
 
 namespace {

@@ -57,9 +57,11 @@ class EpisodeVideoRecorder {
   EpisodeVideoRecorder(const EpisodeVideoRecorder&) = delete;
   EpisodeVideoRecorder& operator=(const EpisodeVideoRecorder&) = delete;
 
-  // Right after world.start(slot, ...): opens the slot's video when its episode is selected.
-  // Raises cow::Error naming the file when the writer cannot be opened.
-  void begin(const NavigationWorld& world, int32_t slot);
+  // Right after world.start(slot, ...): opens the slot's video when its episode is selected, and
+  // says whether it did (the caller then has the world render the slot's colour:
+  // NavigationWorld::observeRgb). Raises cow::Error naming the file when the writer cannot be
+  // opened.
+  bool begin(const NavigationWorld& world, int32_t slot);
   // After each whole tick (EvaluatorObserver::ticked, when every column of a slot describes one
   // instant): a snapshot of every active slot being recorded is queued for its next frame.
   // Raises the error of a frame that could not be written in the background.

@@ -80,7 +80,7 @@ VectorEnv::VectorEnv(const VectorEnvOptions& options)
   NavigationSetup setup = navigationSetupFor(config_);
   setup.reward = rewardSetupFor(task_, config_.reward);
   setup.observe_ended = true;
-  setup.rgb_observed = options.rgb;
+  setup.rgb_readers = options.rgb ? RgbReaders::kEverySlot : RgbReaders::kNone;
   // Every house of a small dataset stays loaded: a training loop starts episodes all the time,
   // and reloading a house costs more than hundreds of steps.
   std::set<std::string> scenes;

@@ -57,10 +57,9 @@ NavigationSetup navigationSetupFor(const Config& config) {
 namespace {
 
 // Every column of the tick: the world's own, then each system's.
-void addTickColumns(const NavigationSetup& setup, const Localizer& localizer, Policy& policy,
+void addTickColumns(const NavigationSetup& setup, bool every_slot_rgb, Policy& policy,
                     const ClipFeatureSystem* clip_features, Table& table) {
-  const bool rgb =
-      setup.rgb_observed || localizer.readsRgb() || policy.readsRgb() || clip_features != nullptr;
+  const bool rgb = every_slot_rgb || setup.rgb_readers != RgbReaders::kNone;
   table.add(kActive);
   table.add(kSceneIndex);
   table.add(kGoalIndex);
@@ -154,9 +153,11 @@ NavigationWorld::NavigationWorld(const NavigationSetup& setup, HouseLoader loade
   clip_features_ = clip_features;
   // A one-slot table first: its size times the batch is what the real one would take.
   Table probe(1);
-  addTickColumns(setup_, localizer_, *policy_, clip_features_, probe);
+  every_slot_rgb_ = setup_.rgb_readers == RgbReaders::kEverySlot || localizer_.readsRgb() ||
+                    policy_->readsRgb() || clip_features_ != nullptr;
+  addTickColumns(setup_, every_slot_rgb_, *policy_, clip_features_, probe);
   checkTableFits(probe.bytesPerSlot(), table_.capacity());
-  addTickColumns(setup_, localizer_, *policy_, clip_features_, table_);
+  addTickColumns(setup_, every_slot_rgb_, *policy_, clip_features_, table_);
   rebuildSceneLists();
   render_mask_.assign(static_cast<size_t>(table_.capacity()), 0);
   const TickInputs inputs{setup_,       render_scenes_, navmeshes_,   scenes_,           goals_,
@@ -276,6 +277,7 @@ void NavigationWorld::start(int32_t slot, int64_t index, const ObjectNavEpisode&
   table_.get(kTruePose)[slot] = start;
   table_.get(kLocalizerFired)[slot] = 0;
   table_.get(kAction)[slot] = kNoAction;
+  if (table_.has(kRgbWanted.name)) table_.get(kRgbWanted)[slot] = every_slot_rgb_ ? 1 : 0;
   resetActuationStream(table_, slot, setup_.config.seed, index);
   resetSensorNoise(table_, slot, setup_.config.seed, index);
   table_.get(kPolicyRng)[slot] = Rng(setup_.config.seed, index, rng_streams::kPolicy);
@@ -352,6 +354,12 @@ void NavigationWorld::abandon(int32_t slot) {
   COW_ASSERT(table_.get(kActive)[slot] != 0);
   table_.get(kActive)[slot] = 0;
   --houses_[static_cast<size_t>(table_.get(kSceneIndex)[slot])].users;
+}
+
+void NavigationWorld::observeRgb(int32_t slot) {
+  if (!table_.has(kRgbWanted.name))
+    throw Error("rgb", "the world was made with no reader of colour (RgbReaders::kNone)");
+  table_.get(kRgbWanted)[slot] = 1;
 }
 
 int64_t NavigationWorld::episodeIndex(int32_t slot) const {

@@ -40,6 +40,13 @@ namespace cow {
 // house. The world builds the render BVH and the navmesh for it (run/houses.hpp).
 using HouseLoader = std::function<Scene(const std::string& scene_id)>;
 
+// Who reads the RGB frames (kRgb) from outside the tick.
+enum class RgbReaders {
+  kNone,         // no one: the world renders depth and instance only
+  kMarkedSlots,  // the slots NavigationWorld::observeRgb marks, for their episode (videos)
+  kEverySlot,    // every slot (an rgb observation)
+};
+
 // Every system's settings, derived from one Config by navigationSetupFor().
 struct NavigationSetup {
   Config config;
@@ -60,11 +67,10 @@ struct NavigationSetup {
   // episode is measured, so that its final observation shows where the last action led (the
   // Evaluator orders the tick so). Evaluation: an ended episode is neither drawn nor seen again.
   bool observe_ended = false;
-  // Something outside the tick reads the RGB frames (videos, an rgb observation). Off, and with
-  // no system that reads them (a CLIP localizer, CLIP features, a policy that says so), the world
-  // renders depth and instance only and has no kRgb column: the same results, less memory and
-  // render time.
-  bool rgb_observed = true;
+  // Who reads the RGB frames outside the tick. A system that reads them (a CLIP localizer, CLIP
+  // features, a policy that says so) makes it every slot; with none, no kRgb column at all. A
+  // slot no one reads gets depth and instance only: the same results, less render time.
+  RgbReaders rgb_readers = RgbReaders::kEverySlot;
 };
 
 // The one place a Config becomes the systems' settings: the camera, the navmesh's body (agent
@@ -123,6 +129,10 @@ class NavigationWorld {
   EpisodeResult finish(int32_t slot);
   // Frees a running slot without measuring its episode (a training loop's reset).
   void abandon(int32_t slot);
+  // Right after start(slot, ...): the slot's frames get colour until its episode ends, for a
+  // reader outside the tick (RgbReaders::kMarkedSlots; a video). Nothing when every slot gets
+  // colour anyway.
+  void observeRgb(int32_t slot);
   // The run seed of the episodes started from now on (their random streams).
   void setSeed(uint64_t seed) { setup_.config.seed = seed; }
 
@@ -172,6 +182,7 @@ class NavigationWorld {
   void rebuildSceneLists();
 
   NavigationSetup setup_;
+  bool every_slot_rgb_ = false;  // every slot's frames get colour (kRgbWanted at start)
   HouseLoader loader_;
   Localizer& localizer_;
   std::vector<std::string> goals_;

@@ -894,7 +894,10 @@ void checkCamera(const Camera& camera) {
 
 void addRenderColumns(const Camera& camera, Table& table, bool rgb) {
   checkCamera(camera);
-  if (rgb) table.add(kRgb, {camera.height, camera.width, 3});
+  if (rgb) {
+    table.add(kRgb, {camera.height, camera.width, 3});
+    for (int32_t& wanted : table.add(kRgbWanted)) wanted = 1;
+  }
   table.add(kDepth, {camera.height, camera.width});
   table.add(kInstance, {camera.height, camera.width});
 }
@@ -910,11 +913,13 @@ void renderSystem(const Camera& camera, std::span<const RenderScene* const> scen
   COW_ASSERT(table.info(kDepth.name).elements_per_slot == pixels);
   COW_ASSERT(table.info(kInstance.name).elements_per_slot == pixels);
   uint8_t* rgb = colour ? table.get(kRgb).data() : nullptr;
+  const int32_t* wanted =
+      colour && table.has(kRgbWanted.name) ? table.get(kRgbWanted).data() : nullptr;
   float* depth = table.get(kDepth).data();
   InstanceId* instance = table.get(kInstance).data();
 
   const int32_t rows = g.tiles_y;
-  const RenderRowFn render_row = renderRow(colour);
+  const RenderRowFn colour_row = renderRow(true), plain_row = renderRow(false);
   tbb::parallel_for(
       tbb::blocked_range<int32_t>(0, b.capacity * rows, kRowsPerTask),
       traced([&](const tbb::blocked_range<int32_t>& range) {
@@ -924,8 +929,10 @@ void renderSystem(const Camera& camera, std::span<const RenderScene* const> scen
           if (!only.empty() && only[static_cast<size_t>(slot)] == 0) continue;
           const RenderScene* scene = scenes[b.scene_index != nullptr ? b.scene_index[slot] : 0];
           const size_t base = static_cast<size_t>(slot) * static_cast<size_t>(pixels);
-          const SlotImages img{colour ? rgb + 3 * base : nullptr, depth + base, instance + base};
-          render_row(scene->impl(), g, viewOf(b.poses[slot], g.camera_height), ty, img);
+          const bool shaded = colour && (wanted == nullptr || wanted[slot] != 0);
+          const SlotImages img{shaded ? rgb + 3 * base : nullptr, depth + base, instance + base};
+          (shaded ? colour_row : plain_row)(scene->impl(), g,
+                                            viewOf(b.poses[slot], g.camera_height), ty, img);
         }
       }));
 }

@@ -53,8 +53,8 @@ class RenderScene {
 // is in (0, 180) degrees and the height is finite.
 void checkCamera(const Camera& camera);
 
-// Adds the kRgb [H,W,3] (unless `rgb` is false), kDepth [H,W] and kInstance [H,W] columns for
-// the camera (checked).
+// Adds the kRgb [H,W,3] and kRgbWanted (every slot 1) columns unless `rgb` is false, and kDepth
+// [H,W] and kInstance [H,W], for the camera (checked).
 void addRenderColumns(const Camera& camera, Table& table, bool rgb = true);
 
 // For every active slot: RGB, depth and instance at the slot's true pose, written into the
@@ -65,8 +65,9 @@ void addRenderColumns(const Camera& camera, Table& table, bool rgb = true);
 // index `scenes`. Inactive slots' images are left as they are. Each pixel depends only on its own
 // slot's pose, so the output does not change with the thread count or with which other slots are in
 // the batch. `only`, when given ([capacity]), renders just the slots where it is non-zero. A
-// table without kRgb gets depth and instance only (the same values): no texture or light
-// is computed, which a run whose readers need no colour is the faster for.
+// slot gets colour where the table has kRgb and its kRgbWanted (absent: every slot) is non-zero;
+// the others get depth and instance only (the same values): no texture or light is computed,
+// which a run whose readers need no colour, or only some slots', is the faster for.
 void renderSystem(const Camera& camera, std::span<const RenderScene* const> scenes, Table& table,
                   std::span<const int32_t> only = {});
 

@@ -577,6 +577,8 @@ void SensorNoiseSystem::run(Table& table, std::span<const int32_t> only) {
       table.has(kActive.name) ? table.get(kActive) : std::span<const int32_t>{};
   const std::span<Rng> rngs = table.get(kSensorRng);
   const bool colour = table.has(kRgb.name);
+  const std::span<const int32_t> rgb_wanted =
+      colour && table.has(kRgbWanted.name) ? table.get(kRgbWanted) : std::span<const int32_t>{};
   const std::span<uint8_t> rgb = colour ? table.get(kRgb) : std::span<uint8_t>{};
   const std::span<float> depth = table.get(kDepth);
   const int width = impl_->camera.width, height = impl_->camera.height;
@@ -598,17 +600,19 @@ void SensorNoiseSystem::run(Table& table, std::span<const int32_t> only) {
           const bool chosen = only.empty() ? active.empty() || active[s] != 0 : only[s] != 0;
           if (!chosen) continue;
           const auto slot = static_cast<size_t>(s);
-          uint8_t* pixels_rgb = colour ? rgb.data() + 3 * pixels * slot : nullptr;
+          // The slots render gave colour: the others' kRgb is not this frame's.
+          const bool coloured = colour && (rgb_wanted.empty() || rgb_wanted[slot] != 0);
+          uint8_t* pixels_rgb = coloured ? rgb.data() + 3 * pixels * slot : nullptr;
           float* range = depth.data() + pixels * slot;
           if (m.keep_clean) {
-            if (colour) std::memcpy(clean_rgb.data() + 3 * pixels * slot, pixels_rgb, 3 * pixels);
+            if (coloured) std::memcpy(clean_rgb.data() + 3 * pixels * slot, pixels_rgb, 3 * pixels);
             std::memcpy(clean_depth.data() + pixels * slot, range, pixels * sizeof(float));
           }
           // One draw stream per image, each seeded from the slot's stream in this order. Without
-          // kRgb the colour's stream is still seeded, so the depth noise stays the same.
+          // colour the colour's stream is still seeded, so the depth noise stays the same.
           if (m.rgb) {
             LaneBits lanes(rngs[slot]);
-            if (colour) noiseRgb(m, lanes, buf.bits.data(), pixels_rgb, 3 * pixels);
+            if (coloured) noiseRgb(m, lanes, buf.bits.data(), pixels_rgb, 3 * pixels);
           }
           if (m.depth) {
             LaneBits lanes(rngs[slot]);

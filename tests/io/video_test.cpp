@@ -58,16 +58,17 @@ void film(const FilmedRun& run, const fs::path& dir) {
   config.max_steps = 25;
   const ObjectNavDataset dataset = a.dataset();
   OracleLocalizer oracle;
+  NavigationSetup setup = navigationSetupFor(config);
+  setup.rgb_readers = RgbReaders::kMarkedSlots;  // as cow eval: colour for the filmed slots
   NavigationWorld world(
-      navigationSetupFor(config), [&](const std::string&) { return a.scene; }, oracle,
-      config.categories);
+      setup, [&](const std::string&) { return a.scene; }, oracle, config.categories);
   VideoConfig video_config;
   video_config.dir = dir;
   video_config.queue_frames = run.queue_frames;
   EpisodeVideoRecorder videos(video_config, kFilmed, world.capacity());
   EvaluatorObserver observer;
   observer.started = [&](int32_t slot) {
-    videos.begin(world, slot);
+    if (videos.begin(world, slot)) world.observeRgb(slot);
     if (run.started) run.started(world, slot);
   };
   observer.ticked = [&] {

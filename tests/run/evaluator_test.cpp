@@ -43,10 +43,10 @@ struct RunRecord {
 };
 
 // `tune` changes the config (noise, odometry); `threads` 0: every hardware thread;
-// `rgb_observed` as NavigationSetup's.
+// `rgb_readers` as NavigationSetup's.
 RunRecord evaluate(int32_t batch, std::vector<int64_t> done_ids = {},
                    const std::function<void(Config&)>& tune = {}, int32_t threads = 0,
-                   bool rgb_observed = true) {
+                   RgbReaders rgb_readers = RgbReaders::kEverySlot) {
   std::optional<tbb::global_control> limit;
   if (threads > 0)
     limit.emplace(tbb::global_control::max_allowed_parallelism, static_cast<size_t>(threads));
@@ -62,7 +62,7 @@ RunRecord evaluate(int32_t batch, std::vector<int64_t> done_ids = {},
   };
   OracleLocalizer oracle;
   NavigationSetup setup = navigationSetupFor(config);
-  setup.rgb_observed = rgb_observed;
+  setup.rgb_readers = rgb_readers;
   NavigationWorld world(setup, loader, oracle, config.categories);
   run.has_rgb = world.table().has(kRgb.name);
   run.bytes_per_slot = world.table().bytesPerSlot();
@@ -141,12 +141,13 @@ TEST(Evaluator, NoisyRunsWithSlamGiveTheSameResultsWhateverTheBatchAndThreads) {
 // on, and the same results as a run that renders it.
 TEST(Evaluator, ARunThatNeedsNoColourRendersNoneWithTheSameResults) {
   const auto noisy = [](Config& c) { c.sensor_noise.rgb = c.sensor_noise.depth = true; };
-  const RunRecord coloured = evaluate(4, {}, noisy, 2, true);
-  const RunRecord plain = evaluate(4, {}, noisy, 2, false);
+  const RunRecord coloured = evaluate(4, {}, noisy, 2, RgbReaders::kEverySlot);
+  const RunRecord plain = evaluate(4, {}, noisy, 2, RgbReaders::kNone);
   EXPECT_TRUE(coloured.has_rgb);
   EXPECT_FALSE(plain.has_rgb);
   const Camera camera = navigationSetupFor(presetConfig("robothor-like")).camera;
-  EXPECT_EQ(coloured.bytes_per_slot - plain.bytes_per_slot, 3 * camera.width * camera.height);
+  EXPECT_EQ(coloured.bytes_per_slot - plain.bytes_per_slot,
+            3 * camera.width * camera.height + 4);  // kRgb, kRgbWanted
   ASSERT_EQ(plain.lines.size(), static_cast<size_t>(kEpisodes));
   EXPECT_EQ(plain.lines, coloured.lines);
 }

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -432,8 +433,9 @@ TEST(RenderTest, WithoutRgbDepthAndInstanceAreTheSame) {
     setPortableRenderKernels(portable);
     World coloured(6), plain(6, false);
     EXPECT_FALSE(plain.table.has(kRgb.name));
+    EXPECT_FALSE(plain.table.has(kRgbWanted.name));
     EXPECT_EQ(coloured.table.bytesPerSlot() - plain.table.bytesPerSlot(),
-              3 * coloured.camera.width * coloured.camera.height);
+              3 * coloured.camera.width * coloured.camera.height + 4);  // kRgb, kRgbWanted
     for (World* w : {&coloured, &plain}) {
       for (int32_t s = 0; s < 6; ++s) {
         w->table.get(kTruePose)[s] = poseNumber(s);
@@ -450,6 +452,33 @@ TEST(RenderTest, WithoutRgbDepthAndInstanceAreTheSame) {
     EXPECT_GT(std::count(instance.begin(), instance.end(), kFarWall), 0);
   }
   setPortableRenderKernels(false);
+}
+
+// kRgbWanted picks the slots that get colour: theirs is the same as when every slot gets it,
+// the others' kRgb is left alone, and every slot's depth and instance are the same.
+TEST(RenderTest, OnlyTheSlotsThatWantColourGetIt) {
+  const RenderScene room(boxRoom(1.0f));
+  const RenderScene* scenes[] = {&room};
+  World every(4), some(4);
+  for (World* w : {&every, &some})
+    for (int32_t s = 0; s < 4; ++s) {
+      w->table.get(kTruePose)[s] = poseNumber(s);
+      w->table.get(kActive)[s] = 1;
+    }
+  for (uint8_t& v : some.table.get(kRgb)) v = 7;
+  some.table.get(kRgbWanted)[1] = some.table.get(kRgbWanted)[2] = 0;
+  renderSystem(every.camera, scenes, every.table);
+  renderSystem(some.camera, scenes, some.table);
+  for (int32_t s = 0; s < 4; ++s) {
+    const std::span<const uint8_t> rgb = some.table.slot(kRgb, s);
+    if (s == 1 || s == 2) {
+      EXPECT_TRUE(std::all_of(rgb.begin(), rgb.end(), [](uint8_t v) { return v == 7; })) << s;
+    } else {
+      EXPECT_TRUE(std::equal(rgb.begin(), rgb.end(), every.table.slot(kRgb, s).begin())) << s;
+    }
+    const std::span<const float> depth = some.table.slot(kDepth, s);
+    EXPECT_TRUE(std::equal(depth.begin(), depth.end(), every.table.slot(kDepth, s).begin())) << s;
+  }
 }
 
 TEST(RenderTest, PortableKernelsMatchTheSimdOnes) {
