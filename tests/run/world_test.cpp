@@ -125,7 +125,7 @@ TEST(NavigationWorld, OracleFbeFindsAGoalTwoRoomsAway) {
 }
 
 // A batch whose table could not fit in this machine's memory is refused with the estimate before
-// any column is allocated (at 1.35 MB a slot, a million slots would need 1.4 TB).
+// any column is allocated (at 1.25 MB a slot, a million slots would need 1.3 TB).
 TEST(NavigationWorld, ABatchBeyondTheMachinesMemoryIsRefusedUpFront) {
   Config config = presetConfig("robothor-like");
   config.batch_size = 1 << 20;
