@@ -67,7 +67,9 @@ class VectorEnv:
     oracle ``set={"localizer.weights": FILE}``, the cache's default model when left out). Reward, terminated and truncated are views too. **A view
     is valid until the next step, reset or send**: the engine rewrites it in place; pass
     ``copy=True`` to get copies. A view kept after ``close()`` keeps the engine's buffers alive
-    (never freed memory), but is no longer updated.
+    (never freed memory), but is no longer updated. Without ``rgb`` (and ``clip``) among the
+    observations the engine renders no colour: depth and instance only, the same depth, a fifth
+    less render time.
 
     ``step`` releases the GIL and runs the tick on the engine's threads; ``send(actions)`` starts
     a step on the env's own thread and returns at once, ``recv()`` waits for it and returns what
