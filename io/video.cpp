@@ -141,7 +141,7 @@ struct EpisodeVideoRecorder::SlotVideo {
   int32_t steps = 0;         // frames queued so far (the tick's count)
   int64_t pending = 0;       // its jobs queued or running (under Background::mutex)
   bool busy = false;         // a thread is writing one of its jobs (under Background::mutex)
-  // The background thread's alone:
+  // Touched only by the thread writing one of its jobs (busy), one at a time:
   bool failed = false;                      // a job raised, so the rest are skipped
   cv::Mat frame;                            // the last frame written, reused for the outcome
   std::string caption;                      // the first caption line of the last frame

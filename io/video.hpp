@@ -79,8 +79,8 @@ class EpisodeVideoRecorder {
   // Where recording time goes, summed over every frame written so far.
   struct Timing {
     int64_t frames = 0;
-    double compose_s = 0;   // drawing the panels and the caption (background thread seconds)
-    double encode_s = 0;    // colour conversion, encoding and writing (background thread seconds)
+    double compose_s = 0;   // drawing the panels and the caption (thread seconds, off the tick)
+    double encode_s = 0;    // colour conversion, encoding and writing (thread seconds)
     double snapshot_s = 0;  // copying the columns on the tick
     double wait_s = 0;      // the tick waiting: for a free snapshot, or for a video to finish
     Timing& operator+=(const Timing& other);
