@@ -163,6 +163,7 @@ void run(const ExploreOptions& options) {
   }
 
   NavigationSetup setup = navigationSetupFor(config);
+  setup.rgb_readers = RgbReaders::kNone;  // no videos; CLIP features bring colour back
   setup.failure_check = true;
   const auto with_check = explore(setup, loader, starts, *explorer, clip_features.get());
   setup.failure_check = false;
