@@ -15,6 +15,7 @@
 #include <set>
 #include <string>
 
+#include <opencv2/core.hpp>
 #include <opencv2/videoio.hpp>
 
 #include "components/episode.hpp"
@@ -121,6 +122,10 @@ TEST_F(VideoRecorderTest, AVideoIsCompleteWhenFinishReturns) {
     cv::VideoCapture capture(video.string(), cv::CAP_FFMPEG);
     ASSERT_TRUE(capture.isOpened()) << video;
     EXPECT_GT(capture.get(cv::CAP_PROP_FRAME_COUNT), VideoConfig{}.outcome_frames);
+    // The filmed slot was rendered in colour (the others need none): its RGB panel is not black.
+    cv::Mat frame;
+    ASSERT_TRUE(capture.read(frame));
+    EXPECT_GT(cv::mean(frame(cv::Rect(0, 0, 224, 224)))[1], 20.0) << video;
     ++checked;
   };
   film(run, dir_);

@@ -7,9 +7,11 @@
 #include <cstdio>
 #include <deque>
 #include <map>
+#include <memory>
 #include <optional>
 #include <vector>
 
+#include "components/observation.hpp"
 #include "engine/error.hpp"
 #include "io/episodes.hpp"
 #include "scenes/categories.hpp"
@@ -148,6 +150,30 @@ TEST(NavigationWorld, ABatchBeyondTheMachinesMemoryIsRefusedUpFront) {
       config.categories);
   EXPECT_EQ(world.capacity(), 64);
   EXPECT_GT(world.table().bytesPerSlot(), 1'000'000);
+}
+
+// Who reads colour decides the columns: every slot (kRgbWanted 1 at start), the marked slots
+// (0 until observeRgb), or no one (no kRgb, and observeRgb is refused in one line).
+TEST(NavigationWorld, ColourGoesWhereItIsRead) {
+  Config config = presetConfig("robothor-like");
+  config.batch_size = 2;
+  OracleLocalizer oracle;
+  const auto worldFor = [&](RgbReaders readers) {
+    NavigationSetup setup = navigationSetupFor(config);
+    setup.rgb_readers = readers;
+    return std::make_unique<NavigationWorld>(
+        setup, [](const std::string&) { return Scene{}; }, oracle, config.categories);
+  };
+  const std::unique_ptr<NavigationWorld> none = worldFor(RgbReaders::kNone);
+  EXPECT_FALSE(none->table().has(kRgb.name));
+  EXPECT_EQ(testing::errorOf([&] { none->observeRgb(0); }),
+            "rgb: the world was made with no reader of colour (RgbReaders::kNone)");
+  const std::unique_ptr<NavigationWorld> marked = worldFor(RgbReaders::kMarkedSlots);
+  ASSERT_TRUE(marked->table().has(kRgb.name));
+  marked->observeRgb(1);
+  EXPECT_EQ(marked->table().get(kRgbWanted)[1], 1);
+  EXPECT_EQ(worldFor(RgbReaders::kEverySlot)->table().bytesPerSlot(),
+            marked->table().bytesPerSlot());
 }
 
 }  // namespace
