@@ -152,15 +152,23 @@ int main(int argc, char** argv) {
     renderSystem(camera, scenes, table);  // warm caches and the thread pool
     int64_t hits = intersectSystem(camera, scenes, table);
 
-    // Alternate the two so that load from other processes hits both alike.
-    double render_s = 0, intersect_s = 0, render_cpu = 0, intersect_cpu = 0;
+    // Alternate the three so that load from other processes hits them alike: full frames,
+    // intersection only, and depth and instance only (no slot wants colour, as in a run where
+    // nothing reads it).
+    double render_s = 0, intersect_s = 0, plain_s = 0, render_cpu = 0, intersect_cpu = 0;
     int64_t frames = 0;
+    const std::span<int32_t> wanted = table.get(kRgbWanted);
     while (render_s + intersect_s < 2 * seconds || frames < 4 * batch) {
       const double t0 = bench::now(), c0 = cpuNow();
       renderSystem(camera, scenes, table);
       const double t1 = bench::now(), c1 = cpuNow();
       hits += intersectSystem(camera, scenes, table);
       const double t2 = bench::now(), c2 = cpuNow();
+      std::fill(wanted.begin(), wanted.end(), 0);
+      const double t3 = bench::now();
+      renderSystem(camera, scenes, table);
+      plain_s += bench::now() - t3;
+      std::fill(wanted.begin(), wanted.end(), 1);
       render_s += t1 - t0;
       intersect_s += t2 - t1;
       render_cpu += c1 - c0;
@@ -168,15 +176,18 @@ int main(int argc, char** argv) {
       frames += batch;
     }
     const double render_fps = frames / render_s, intersect_fps = frames / intersect_s;
+    const double plain_fps = frames / plain_s;
     std::printf(
         "{\"bench\":\"render\",\"batch\":%d,\"width\":%d,\"height\":%d,\"frames\":%lld,"
         "\"render_fps\":%.1f,\"render_mrays_s\":%.2f,\"intersect_fps\":%.1f,"
         "\"intersect_mrays_s\":%.2f,\"render_over_intersect\":%.3f,"
-        "\"render_over_intersect_cpu_time\":%.3f,\"hit_fraction\":%.3f}\n",
+        "\"render_over_intersect_cpu_time\":%.3f,\"hit_fraction\":%.3f,"
+        "\"depth_instance_fps\":%.1f,\"depth_instance_over_intersect\":%.3f}\n",
         batch, camera.width, camera.height, static_cast<long long>(frames), render_fps,
         render_fps * rays_per_frame * 1e-6, intersect_fps, intersect_fps * rays_per_frame * 1e-6,
         render_fps / intersect_fps, intersect_cpu / render_cpu,
-        static_cast<double>(hits) / (static_cast<double>(frames + batch) * rays_per_frame));
+        static_cast<double>(hits) / (static_cast<double>(frames + batch) * rays_per_frame),
+        plain_fps, plain_fps / intersect_fps);
     std::fflush(stdout);
 
     // The noise is drawn into freshly rendered frames each round, as in the tick.
