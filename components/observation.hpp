@@ -22,4 +22,18 @@ inline constexpr ColumnKey<InstanceId> kInstance{"instance"};
 // they get depth and instance only (its kRgb is left as it was).
 inline constexpr ColumnKey<int32_t> kRgbWanted{"rgb_wanted"};
 
+// Which slots' frames get colour: none without kRgb, every slot without kRgbWanted, else the
+// slots it marks. Render and the RGB noise ask the same question.
+struct ColourSlots {
+  bool any = false;
+  const int32_t* wanted = nullptr;  // nullptr: every slot (when any)
+  bool operator()(int32_t slot) const { return any && (wanted == nullptr || wanted[slot] != 0); }
+};
+inline ColourSlots colourSlots(const Table& table) {
+  ColourSlots c;
+  c.any = table.has(kRgb.name);
+  if (c.any && table.has(kRgbWanted.name)) c.wanted = table.get(kRgbWanted).data();
+  return c;
+}
+
 }  // namespace cow

@@ -182,7 +182,7 @@ struct EpisodeVideoRecorder::Background {
   // systems leave them idle, a frame at a time: an extra thread would only take cores from the
   // systems. None with one thread: then the tick writes the frames when it waits.
   std::optional<tbb::task_arena> arena;
-  // Under `mutex`, held by `lock`: raises the error a job raised, once.
+  // Under `mutex`: raises the error a job raised, once.
   void raiseError() {
     if (error) std::rethrow_exception(std::exchange(error, nullptr));
   }

@@ -148,15 +148,20 @@ int64_t Evaluator::tick() {
 void Evaluator::prepareNextHouse() {
   // Within a batch's worth of episodes: far enough ahead that the house is usually ready when
   // its first episode starts, near enough to look at every tick.
+  const auto ahead = static_cast<size_t>(world_.capacity());
   std::vector<std::string> fed;
-  if (feed_.upcoming_scenes) fed = feed_.upcoming_scenes();
-  const std::span<const int64_t> streamed =
-      feed_.next ? std::span<const int64_t>{} : stream_.upcoming();
-  const size_t upcoming = feed_.next ? fed.size() : streamed.size();
+  std::vector<const std::string*> scenes;
+  if (feed_.next) {
+    fed = feed_.upcoming_scenes();
+    for (size_t k = 0; k < fed.size() && k < ahead; ++k) scenes.push_back(&fed[k]);
+  } else {
+    const std::span<const int64_t> streamed = stream_.upcoming();
+    for (size_t k = 0; k < streamed.size() && k < ahead; ++k)
+      scenes.push_back(&episodes_[index_of_.at(streamed[k])].episode->scene_id);
+  }
   const std::string* previous = nullptr;
-  for (size_t k = 0; k < upcoming && k < static_cast<size_t>(world_.capacity()); ++k) {
-    const std::string& scene =
-        feed_.next ? fed[k] : episodes_[index_of_.at(streamed[k])].episode->scene_id;
+  for (const std::string* scene_of : scenes) {
+    const std::string& scene = *scene_of;
     if (previous != nullptr && *previous == scene) continue;
     previous = &scene;
     if (!world_.housePresent(scene)) {

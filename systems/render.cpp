@@ -913,8 +913,7 @@ void renderSystem(const Camera& camera, std::span<const RenderScene* const> scen
   COW_ASSERT(table.info(kDepth.name).elements_per_slot == pixels);
   COW_ASSERT(table.info(kInstance.name).elements_per_slot == pixels);
   uint8_t* rgb = colour ? table.get(kRgb).data() : nullptr;
-  const int32_t* wanted =
-      colour && table.has(kRgbWanted.name) ? table.get(kRgbWanted).data() : nullptr;
+  const ColourSlots coloured = colourSlots(table);
   float* depth = table.get(kDepth).data();
   InstanceId* instance = table.get(kInstance).data();
 
@@ -929,7 +928,7 @@ void renderSystem(const Camera& camera, std::span<const RenderScene* const> scen
           if (!only.empty() && only[static_cast<size_t>(slot)] == 0) continue;
           const RenderScene* scene = scenes[b.scene_index != nullptr ? b.scene_index[slot] : 0];
           const size_t base = static_cast<size_t>(slot) * static_cast<size_t>(pixels);
-          const bool shaded = colour && (wanted == nullptr || wanted[slot] != 0);
+          const bool shaded = coloured(slot);
           const SlotImages img{shaded ? rgb + 3 * base : nullptr, depth + base, instance + base};
           (shaded ? colour_row : plain_row)(scene->impl(), g,
                                             viewOf(b.poses[slot], g.camera_height), ty, img);

@@ -577,8 +577,7 @@ void SensorNoiseSystem::run(Table& table, std::span<const int32_t> only) {
       table.has(kActive.name) ? table.get(kActive) : std::span<const int32_t>{};
   const std::span<Rng> rngs = table.get(kSensorRng);
   const bool colour = table.has(kRgb.name);
-  const std::span<const int32_t> rgb_wanted =
-      colour && table.has(kRgbWanted.name) ? table.get(kRgbWanted) : std::span<const int32_t>{};
+  const ColourSlots coloured_slots = colourSlots(table);
   const std::span<uint8_t> rgb = colour ? table.get(kRgb) : std::span<uint8_t>{};
   const std::span<float> depth = table.get(kDepth);
   const int width = impl_->camera.width, height = impl_->camera.height;
@@ -601,7 +600,7 @@ void SensorNoiseSystem::run(Table& table, std::span<const int32_t> only) {
           if (!chosen) continue;
           const auto slot = static_cast<size_t>(s);
           // The slots render gave colour: the others' kRgb is not this frame's.
-          const bool coloured = colour && (rgb_wanted.empty() || rgb_wanted[slot] != 0);
+          const bool coloured = coloured_slots(s);
           uint8_t* pixels_rgb = coloured ? rgb.data() + 3 * pixels * slot : nullptr;
           float* range = depth.data() + pixels * slot;
           if (m.keep_clean) {
