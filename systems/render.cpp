@@ -100,11 +100,55 @@ uint32_t ceilLog2(int n) {
 }
 
 // A texture resampled to power-of-two sides (bilinear, wrapping, texel centres aligned), as
-// RGB floats 0..255; one that already has such sides is copied exactly.
+// RGB floats 0..255; one that already has such sides is copied exactly. Then its mipmap: each
+// level halves both sides, down to a side of one texel.
 struct ResampledTexture {
   uint32_t width_shift = 0, height_shift = 0;
-  std::vector<float> rgb;  // [Size: height * width * 3]
+  std::vector<float> rgb;                  // [Size: height * width * 3]
+  std::vector<std::vector<float>> levels;  // [Size: min(shifts)][Size: (h >> l) * (w >> l) * 3]
 };
+
+// The levels of a texture's mipmap below level 0, how many there are: until its shorter side is
+// one texel.
+uint32_t mipLevels(uint32_t width_shift, uint32_t height_shift) {
+  return std::min(width_shift, height_shift);
+}
+
+// Where level `level` of a pooled texture starts, from its level 0: the levels are back to back,
+// each (w + 1) * h texels (rows with their wrap copy). In closed form, as the kernels compute it:
+// the sum over k < level of (w h / 4^k + h / 2^k).
+uint32_t mipOffset(uint32_t width_shift, uint32_t height_shift, uint32_t level) {
+  const uint32_t area4 = 4u << (width_shift + height_shift), height2 = 2u << height_shift;
+  return (area4 - (area4 >> (2 * level))) / 3 + (height2 - (height2 >> level));
+}
+
+// Level l + 1 from level l (w x h, both even or the level is not made): each texel is the mean
+// of its four, in linear light (texels are gamma-2 encoded), so that a distant texture keeps its
+// brightness.
+std::vector<float> halve(const std::vector<float>& rgb, size_t w, size_t h) {
+  std::vector<float> out((w / 2) * (h / 2) * 3);
+  for (size_t y = 0; y < h / 2; ++y)
+    for (size_t x = 0; x < w / 2; ++x)
+      for (size_t c = 0; c < 3; ++c) {
+        const auto at = [&](size_t yy, size_t xx) {
+          const float v = rgb[(yy * w + xx) * 3 + c];
+          return v * v;
+        };
+        const float sum = at(2 * y, 2 * x) + at(2 * y, 2 * x + 1) + at(2 * y + 1, 2 * x) +
+                          at(2 * y + 1, 2 * x + 1);
+        out[(y * (w / 2) + x) * 3 + c] = std::sqrt(0.25f * sum);
+      }
+  return out;
+}
+
+void addMipLevels(ResampledTexture& t) {
+  const uint32_t n = mipLevels(t.width_shift, t.height_shift);
+  for (uint32_t l = 0; l < n; ++l) {
+    const std::vector<float>& above = l == 0 ? t.rgb : t.levels.back();
+    t.levels.push_back(
+        halve(above, size_t{1} << (t.width_shift - l), size_t{1} << (t.height_shift - l)));
+  }
+}
 
 ResampledTexture resample(const Texture& tex) {
   ResampledTexture out;
@@ -210,8 +254,10 @@ RenderScene::RenderScene(const Scene& scene, BvhQuality quality, int32_t trace_t
   }
   // Each texture on its own task: the result does not depend on which thread made it.
   std::vector<ResampledTexture> textures(scene.textures.size());
-  tbb::parallel_for(size_t{0}, textures.size(),
-                    [&](size_t i) { textures[i] = resample(scene.textures[i]); });
+  tbb::parallel_for(size_t{0}, textures.size(), [&](size_t i) {
+    textures[i] = resample(scene.textures[i]);
+    addMipLevels(textures[i]);
+  });
 
   phase.emplace("texel pool", trace_track);
   // Each material's texels, with Kd multiplied in; materials that share both share texels. The
@@ -243,7 +289,9 @@ RenderScene::RenderScene(const Scene& scene, BvhQuality quality, int32_t trace_t
         const ResampledTexture& t = textures[m.texture];
         p.width_shift = t.width_shift;
         p.height_shift = t.height_shift;
-        pool_size += ((size_t{1} << t.width_shift) + 1) << t.height_shift;
+        const uint32_t levels = mipLevels(t.width_shift, t.height_shift);
+        pool_size += mipOffset(t.width_shift, t.height_shift, levels) +
+                     (((size_t{1} << (t.width_shift - levels)) + 1) << (t.height_shift - levels));
       }
       // The kernels index texels with signed 32-bit gathers.
       if (pool_size > static_cast<size_t>(std::numeric_limits<int32_t>::max()))
@@ -268,11 +316,15 @@ RenderScene::RenderScene(const Scene& scene, BvhQuality quality, int32_t trace_t
       return;
     }
     const ResampledTexture& t = textures[static_cast<size_t>(entry.texture)];
-    const size_t w = size_t{1} << t.width_shift;
-    for (size_t row = 0; row < t.rgb.size(); row += 3 * w) {
-      for (size_t i = row; i < row + 3 * w; i += 3)
-        *out++ = pack(t.rgb[i], t.rgb[i + 1], t.rgb[i + 2]);
-      *out++ = pack(t.rgb[row], t.rgb[row + 1], t.rgb[row + 2]);
+    for (uint32_t l = 0; l <= t.levels.size(); ++l) {
+      const std::vector<float>& rgb = l == 0 ? t.rgb : t.levels[l - 1];
+      const size_t w = size_t{1} << (t.width_shift - l);
+      uint32_t* level = out + mipOffset(t.width_shift, t.height_shift, l);
+      for (size_t row = 0; row < rgb.size(); row += 3 * w) {
+        for (size_t i = row; i < row + 3 * w; i += 3)
+          *level++ = pack(rgb[i], rgb[i + 1], rgb[i + 2]);
+        *level++ = pack(rgb[row], rgb[row + 1], rgb[row + 2]);
+      }
     }
   });
   const int32_t n_materials = static_cast<int32_t>(scene.materials.size());
@@ -468,10 +520,33 @@ inline float lightFactor(float nx, float ny, float nz, float dx, float dy, float
   return kAmbient + kSun * sun + kHeadlight * head;
 }
 
+// The mipmap level a hit samples: the one whose texels come nearest to the pixel's footprint.
+// A pixel of area `pixel_area` on the image plane at unit distance covers z^2 A |n| / |n.d| of
+// a surface with normal n hit at z-depth z along d, and the triangle has texel_area / |n|
+// texels per unit of area (texel_area: |dx1 dy2 - dx2 dy1|, Embree's Ng: e1 x e2), so the
+// footprint is f2 = z^2 A texel_area / |n.d| texels. Level l (texels 2^l wide) is the one for
+// f2 in [4^l / 2, 4^l * 2): floor((floor(log2 f2) + 1) / 2), within 0..max_level. The AVX-512
+// path computes the same, with its min and max semantics (NaN, from a miss, takes the top).
+inline uint32_t mipLevel(float depth, float pixel_area, float texel_area, float nd,
+                         uint32_t max_level) {
+  float f2 = depth * depth * pixel_area * texel_area / std::fabs(nd);
+  f2 = f2 < 0x1p60f ? f2 : 0x1p60f;
+  f2 = f2 > 0x1p-60f ? f2 : 0x1p-60f;
+  const int level = (std::ilogb(f2) + 1) >> 1;
+  return static_cast<uint32_t>(std::clamp(level, 0, static_cast<int>(max_level)));
+}
+
+// Texel coordinate x (of level 0, half-texel offset included) at a level: level 0 keeps x
+// exactly, so that pixels that sample it are what they were without a mipmap.
+inline float atLevel(float x, uint32_t level) {
+  return level == 0 ? x : (x + 0.5f) * std::ldexp(1.0f, -static_cast<int>(level)) - 0.5f;
+}
+
 // Portable shading, lane by lane; the AVX-512 path below computes the same. Without colour
 // only depth and instance.
 template <bool kColour>
-void shadeTileScalar(const RenderScene::Impl& s, const RTCRayHit16& rh, TileOut& out) {
+void shadeTileScalar(const RenderScene::Impl& s, float pixel_area, const RTCRayHit16& rh,
+                     TileOut& out) {
   const uint32_t miss = static_cast<uint32_t>(s.triangles);
   for (int i = 0; i < kLanes; ++i) {
     const bool hit = rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
@@ -479,19 +554,25 @@ void shadeTileScalar(const RenderScene::Impl& s, const RTCRayHit16& rh, TileOut&
     out.depth[i] = hit ? rh.ray.tfar[i] : 0.0f;
     out.instance[i] = static_cast<int32_t>(t.instance_shape & 0xffffffu);
     if constexpr (!kColour) continue;
-    const uint32_t width_shift = (t.instance_shape >> 24) & 15u,
-                   height_shift = t.instance_shape >> 28;
+    const uint32_t shift_x = (t.instance_shape >> 24) & 15u, shift_y = t.instance_shape >> 28;
+    const float nd = rh.hit.Ng_x[i] * rh.ray.dir_x[i] + rh.hit.Ng_y[i] * rh.ray.dir_y[i] +
+                     rh.hit.Ng_z[i] * rh.ray.dir_z[i];
+    const uint32_t level =
+        mipLevel(out.depth[i], pixel_area, std::fabs(t.dx1 * t.dy2 - t.dx2 * t.dy1), nd,
+                 mipLevels(shift_x, shift_y));
+    const uint32_t width_shift = shift_x - level, height_shift = shift_y - level;
     const uint32_t width_mask = (1u << width_shift) - 1, height_mask = (1u << height_shift) - 1;
     const float u = rh.hit.u[i], v = rh.hit.v[i];
-    const float x = std::clamp(t.x0 + t.dx1 * u + t.dx2 * v, -1.0e7f, 1.0e7f);
-    const float y = std::clamp(t.y0 + t.dy1 * u + t.dy2 * v, -1.0e7f, 1.0e7f);
+    const float x = atLevel(std::clamp(t.x0 + t.dx1 * u + t.dx2 * v, -1.0e7f, 1.0e7f), level);
+    const float y = atLevel(std::clamp(t.y0 + t.dy1 * u + t.dy2 * v, -1.0e7f, 1.0e7f), level);
     const float xf = std::floor(x), yf = std::floor(y);
     const float ax = x - xf, ay = y - yf;
     const uint32_t ix = static_cast<uint32_t>(static_cast<int32_t>(xf));
     const uint32_t iy = static_cast<uint32_t>(static_cast<int32_t>(yf));
     const uint32_t y0 = iy & height_mask, y1 = (iy + 1) & height_mask;
-    const uint32_t* row0 = s.texels.data() + t.texel_offset + (y0 << width_shift) + y0;
-    const uint32_t* row1 = s.texels.data() + t.texel_offset + (y1 << width_shift) + y1;
+    const uint32_t* texture = s.texels.data() + t.texel_offset + mipOffset(shift_x, shift_y, level);
+    const uint32_t* row0 = texture + (y0 << width_shift) + y0;
+    const uint32_t* row1 = texture + (y1 << width_shift) + y1;
     const uint32_t x0 = ix & width_mask;
     const uint32_t t00 = row0[x0], t01 = row0[x0 + 1];
     const uint32_t t10 = row1[x0], t11 = row1[x0 + 1];
@@ -548,7 +629,7 @@ void renderTileRowScalar(const RenderScene::Impl& s, const RayGrid& g, const Vie
   for (int tx = 0; tx < g.tiles_x; ++tx) {
     tileRays(g, v, tx, ty, valid, rh);
     rtcIntersect16(valid, s.bvh, &context, &rh);
-    shadeTileScalar<kColour>(s, rh, out);
+    shadeTileScalar<kColour>(s, g.step_x * g.step_y, rh, out);
     storeTileScalar<kColour>(g, tx, ty, out, img);
   }
 }
@@ -661,75 +742,134 @@ COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512GatherPairs(const voi
   second = _mm512_permutex2var_epi32(low, odd, high);
 }
 
+// A packet's colour between its two steps: where its four texels are, their blend weights and
+// the light.
+struct Avx512Texels {
+  __m512i i0, i1;  // first texel of the top and of the bottom pair
+  __m512 ax, ay, scale;
+};
+
+// Depth and instance into `out`; with colour, everything but the texels into `texels`.
 template <bool kColour>
 COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Shade(const RenderScene::Impl& s,
+                                                                 float pixel_area,
                                                                  const RTCRayHit16& rh,
-                                                                 TileOut& out) {
+                                                                 TileOut& out,
+                                                                 Avx512Texels& texels) {
   const __m512i geom = _mm512_load_si512(rh.hit.geomID);
   const __mmask16 hit =
       _mm512_cmpneq_epi32_mask(geom, _mm512_set1_epi32(static_cast<int>(RTC_INVALID_GEOMETRY_ID)));
   const __m512i prim = _mm512_mask_blend_epi32(
       hit, _mm512_set1_epi32(static_cast<int>(s.triangles)), _mm512_load_si512(rh.hit.primID));
-  _mm512_store_ps(out.depth, _mm512_maskz_mov_ps(hit, _mm512_load_ps(rh.ray.tfar)));
+  const __m512 z = _mm512_maskz_mov_ps(hit, _mm512_load_ps(rh.ray.tfar));
+  _mm512_store_ps(out.depth, z);
 
-  // The triangle records: 8 words each, gathered two words at a time.
+  // Most packets (four in five of a house's frames) see one triangle: its record is then one
+  // load spread over the lanes, instead of a gather.
+  const int first_prim = _mm_cvtsi128_si32(_mm512_castsi512_si128(prim));
+  const bool one_triangle = _mm512_cmpneq_epi32_mask(prim, _mm512_set1_epi32(first_prim)) == 0;
+  const __m512i one_record =
+      one_triangle ? _mm512_castsi256_si512(_mm256_load_si256(
+                         reinterpret_cast<const __m256i*>(s.shades.data() + first_prim)))
+                   : _mm512_setzero_si512();
+  // The triangle records' 8 words; otherwise gathered two words at a time.
   const __m512i rec = _mm512_slli_epi32(prim, 3);
   const float* base = reinterpret_cast<const float*>(s.shades.data());
   if constexpr (!kColour) {  // the packed word alone
     const __m512i packed =
-        _mm512_i32gather_epi32(_mm512_add_epi32(rec, _mm512_set1_epi32(7)), base, 4);
+        one_triangle ? _mm512_permutexvar_epi32(_mm512_set1_epi32(7), one_record)
+                     : _mm512_i32gather_epi32(_mm512_add_epi32(rec, _mm512_set1_epi32(7)), base, 4);
     _mm512_store_si512(out.instance, _mm512_and_si512(packed, _mm512_set1_epi32(0xffffff)));
     return;
   }
   __m512i w[8];
-  for (int k = 0; k < 8; k += 2) avx512GatherPairs(base + k, rec, w[k], w[k + 1]);
+  if (one_triangle) {
+    for (int k = 0; k < 8; ++k) w[k] = _mm512_permutexvar_epi32(_mm512_set1_epi32(k), one_record);
+  } else {
+    for (int k = 0; k < 8; k += 2) avx512GatherPairs(base + k, rec, w[k], w[k + 1]);
+  }
   const __m512 x0 = _mm512_castsi512_ps(w[0]), y0 = _mm512_castsi512_ps(w[1]);
   const __m512 dx1 = _mm512_castsi512_ps(w[2]), dy1 = _mm512_castsi512_ps(w[3]);
   const __m512 dx2 = _mm512_castsi512_ps(w[4]), dy2 = _mm512_castsi512_ps(w[5]);
   const __m512i offset = w[6], packed = w[7];
   _mm512_store_si512(out.instance, _mm512_and_si512(packed, _mm512_set1_epi32(0xffffff)));
 
-  // Bilinear, wrapping texture lookup (scalar path: t.x0 + t.dx1 * u + t.dx2 * v).
+  const __m512 nx = _mm512_load_ps(rh.hit.Ng_x), ny = _mm512_load_ps(rh.hit.Ng_y),
+               nz = _mm512_load_ps(rh.hit.Ng_z);
+  const __m512 dx = _mm512_load_ps(rh.ray.dir_x), dy = _mm512_load_ps(rh.ray.dir_y),
+               dz = _mm512_load_ps(rh.ray.dir_z);
+  const __m512 nd = avx512Dot(nx, ny, nz, dx, dy, dz);
+
+  // The mipmap level (mipLevel) and the texture at it: width and height shifts less the level.
+  const __m512i one = _mm512_set1_epi32(1);
+  const __m512i shift_x = _mm512_and_si512(_mm512_srli_epi32(packed, 24), _mm512_set1_epi32(15));
+  const __m512i shift_y = _mm512_srli_epi32(packed, 28);
+  const __m512i levels = _mm512_min_epu32(shift_x, shift_y);
+  const __m512 texel_area =
+      _mm512_abs_ps(_mm512_sub_ps(_mm512_mul_ps(dx1, dy2), _mm512_mul_ps(dx2, dy1)));
+  __m512 f2 = _mm512_div_ps(
+      _mm512_mul_ps(_mm512_mul_ps(_mm512_mul_ps(z, z), _mm512_set1_ps(pixel_area)), texel_area),
+      _mm512_abs_ps(nd));
+  f2 = _mm512_max_ps(_mm512_min_ps(f2, _mm512_set1_ps(0x1p60f)), _mm512_set1_ps(0x1p-60f));
+  // floor(log2 f2) from the exponent bits: f2 is a normal float here.
+  const __m512i wanted = _mm512_srai_epi32(
+      _mm512_sub_epi32(_mm512_srli_epi32(_mm512_castps_si512(f2), 23), _mm512_set1_epi32(126)), 1);
+  const __m512i level = _mm512_min_epu32(_mm512_max_epi32(wanted, _mm512_setzero_si512()), levels);
+  const __m512i width_shift = _mm512_sub_epi32(shift_x, level);
+  const __m512i height_shift = _mm512_sub_epi32(shift_y, level);
+  // mipOffset: (4 w h - (4 w h >> 2 l)) / 3 + 2 h - (2 h >> l); the first difference is a
+  // multiple of 3, so its product with the inverse of 3 modulo 2^32 is the exact quotient.
+  const __m512i area4 = _mm512_sllv_epi32(_mm512_set1_epi32(4), _mm512_add_epi32(shift_x, shift_y));
+  const __m512i height2 = _mm512_sllv_epi32(_mm512_set1_epi32(2), shift_y);
+  const __m512i level_offset = _mm512_add_epi32(
+      _mm512_mullo_epi32(
+          _mm512_sub_epi32(area4, _mm512_srlv_epi32(area4, _mm512_add_epi32(level, level))),
+          _mm512_set1_epi32(static_cast<int>(0xAAAAAAABu))),
+      _mm512_sub_epi32(height2, _mm512_srlv_epi32(height2, level)));
+  const __m512i texture = _mm512_add_epi32(offset, level_offset);
+
+  // Bilinear, wrapping texture lookup (scalar path: t.x0 + t.dx1 * u + t.dx2 * v, at the level).
   const __m512 u = _mm512_load_ps(rh.hit.u), v = _mm512_load_ps(rh.hit.v);
   const __m512 lo = _mm512_set1_ps(-1.0e7f), hi = _mm512_set1_ps(1.0e7f);
-  const __m512 x = _mm512_min_ps(
+  __m512 x = _mm512_min_ps(
       _mm512_max_ps(_mm512_add_ps(_mm512_add_ps(x0, _mm512_mul_ps(dx1, u)), _mm512_mul_ps(dx2, v)),
                     lo),
       hi);
-  const __m512 y = _mm512_min_ps(
+  __m512 y = _mm512_min_ps(
       _mm512_max_ps(_mm512_add_ps(_mm512_add_ps(y0, _mm512_mul_ps(dy1, u)), _mm512_mul_ps(dy2, v)),
                     lo),
       hi);
+  // atLevel: 2^-level from its exponent bits; level 0 keeps x.
+  const __mmask16 coarser = _mm512_cmpgt_epi32_mask(level, _mm512_setzero_si512());
+  const __m512 level_scale =
+      _mm512_castsi512_ps(_mm512_slli_epi32(_mm512_sub_epi32(_mm512_set1_epi32(127), level), 23));
+  const __m512 half_texel = _mm512_set1_ps(0.5f);
+  x = _mm512_mask_sub_ps(x, coarser, _mm512_mul_ps(_mm512_add_ps(x, half_texel), level_scale),
+                         half_texel);
+  y = _mm512_mask_sub_ps(y, coarser, _mm512_mul_ps(_mm512_add_ps(y, half_texel), level_scale),
+                         half_texel);
   const __m512 xf = _mm512_roundscale_ps(x, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
   const __m512 yf = _mm512_roundscale_ps(y, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
   const __m512 ax = _mm512_sub_ps(x, xf), ay = _mm512_sub_ps(y, yf);
   const __m512i ix = _mm512_cvttps_epi32(xf), iy = _mm512_cvttps_epi32(yf);
-  const __m512i one = _mm512_set1_epi32(1);
-  const __m512i width_shift =
-      _mm512_and_si512(_mm512_srli_epi32(packed, 24), _mm512_set1_epi32(15));
-  const __m512i height_shift = _mm512_srli_epi32(packed, 28);
   const __m512i width_mask = _mm512_sub_epi32(_mm512_sllv_epi32(one, width_shift), one);
   const __m512i height_mask = _mm512_sub_epi32(_mm512_sllv_epi32(one, height_shift), one);
   const __m512i x0i = _mm512_and_si512(ix, width_mask);
   const __m512i y0i = _mm512_and_si512(iy, height_mask);
   const __m512i y1i = _mm512_and_si512(_mm512_add_epi32(iy, one), height_mask);
-  // Rows have width + 1 texels: index = offset + y * (width + 1) + x.
-  const __m512i i0 = _mm512_add_epi32(_mm512_add_epi32(offset, x0i),
+  // Rows have width + 1 texels: index = level's first texel + y * (width + 1) + x.
+  const __m512i i0 = _mm512_add_epi32(_mm512_add_epi32(texture, x0i),
                                       _mm512_add_epi32(_mm512_sllv_epi32(y0i, width_shift), y0i));
-  const __m512i i1 = _mm512_add_epi32(_mm512_add_epi32(offset, x0i),
+  const __m512i i1 = _mm512_add_epi32(_mm512_add_epi32(texture, x0i),
                                       _mm512_add_epi32(_mm512_sllv_epi32(y1i, width_shift), y1i));
-  __m512i t00, t01, t10, t11;
-  avx512GatherPairs(s.texels.data(), i0, t00, t01);
-  avx512GatherPairs(s.texels.data(), i1, t10, t11);
+  texels.i0 = i0;
+  texels.i1 = i1;
+  texels.ax = ax;
+  texels.ay = ay;
 
   // lightFactor, with the same operation order.
-  const __m512 nx = _mm512_load_ps(rh.hit.Ng_x), ny = _mm512_load_ps(rh.hit.Ng_y),
-               nz = _mm512_load_ps(rh.hit.Ng_z);
-  const __m512 dx = _mm512_load_ps(rh.ray.dir_x), dy = _mm512_load_ps(rh.ray.dir_y),
-               dz = _mm512_load_ps(rh.ray.dir_z);
   const __m512 nn = _mm512_add_ps(avx512Dot(nx, ny, nz, nx, ny, nz), _mm512_set1_ps(1e-30f));
   const __m512 dd = avx512Dot(dx, dy, dz, dx, dy, dz);
-  const __m512 nd = avx512Dot(nx, ny, nz, dx, dy, dz);
   const __m512 inv_n = _mm512_div_ps(_mm512_set1_ps(1.0f), _mm512_sqrt_ps(nn));
   __m512 sun = _mm512_mul_ps(
       avx512Dot(nx, ny, nz, _mm512_set1_ps(kSunX), _mm512_set1_ps(kSunY), _mm512_set1_ps(kSunZ)),
@@ -741,23 +881,33 @@ COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Shade(const RenderSce
   const __m512 light = _mm512_add_ps(
       _mm512_add_ps(_mm512_set1_ps(kAmbient), _mm512_mul_ps(_mm512_set1_ps(kSun), sun)),
       _mm512_mul_ps(_mm512_set1_ps(kHeadlight), head));
-  const __m512 scale = _mm512_sqrt_ps(light);
+  texels.scale = _mm512_sqrt_ps(light);
+}
 
+// The second step of a packet's colour: its texels, blended and lit, into `out`.
+COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Blend(const RenderScene::Impl& s,
+                                                                 const Avx512Texels& texels,
+                                                                 TileOut& out) {
+  __m512i t00, t01, t10, t11;
+  avx512GatherPairs(s.texels.data(), texels.i0, t00, t01);
+  avx512GatherPairs(s.texels.data(), texels.i1, t10, t11);
   const __m512 half = _mm512_set1_ps(0.5f), top = _mm512_set1_ps(255.0f);
   __m512i rgb = _mm512_setzero_si512();
   for (int shift = 0; shift < 24; shift += 8) {
-    const __m512 c = avx512Channel(t00, t01, t10, t11, shift, ax, ay);
-    const __m512 value = _mm512_min_ps(_mm512_add_ps(_mm512_mul_ps(c, scale), half), top);
+    const __m512 c = avx512Channel(t00, t01, t10, t11, shift, texels.ax, texels.ay);
+    const __m512 value = _mm512_min_ps(_mm512_add_ps(_mm512_mul_ps(c, texels.scale), half), top);
     rgb = _mm512_or_si512(rgb,
                           _mm512_sll_epi32(_mm512_cvttps_epi32(value), _mm_cvtsi32_si128(shift)));
   }
   _mm512_store_si512(out.rgb, rgb);
 }
 
+// Stores a packet into a tile row's images (`rows` of them inside the image), whose first
+// pixel is that of the row's first tile.
 template <bool kColour>
-COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Store(const RayGrid& g, int tx, int ty,
+COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Store(const RayGrid& g, int tx, int rows,
                                                                  TileOut& out,
-                                                                 const SlotImages& img) {
+                                                                 const SlotImages& row_images) {
   if constexpr (kColour) {
     // Pack each row's four 0RGB words into 12 RGB bytes, in place.
     const __m512i pack = _mm512_broadcast_i32x4(
@@ -768,17 +918,48 @@ COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512Store(const RayGrid& 
   const int n_x = std::min(kTile, g.width - x_begin);
   const __mmask8 word_mask = static_cast<__mmask8>((1u << n_x) - 1u);
   const __mmask16 byte_mask = static_cast<__mmask16>((1u << (3 * n_x)) - 1u);
-  const int rows = std::min(kTile, g.height - ty * kTile);
   for (int r = 0; r < rows; ++r) {
-    const size_t row = static_cast<size_t>(ty * kTile + r) * g.width + x_begin;
-    _mm_mask_storeu_ps(img.depth + row, word_mask, _mm_load_ps(out.depth + r * kTile));
-    _mm_mask_storeu_epi16(img.instance + row, word_mask,
+    const size_t row = static_cast<size_t>(r) * g.width + x_begin;
+    _mm_mask_storeu_ps(row_images.depth + row, word_mask, _mm_load_ps(out.depth + r * kTile));
+    _mm_mask_storeu_epi16(row_images.instance + row, word_mask,
                           _mm_cvtepi32_epi16(_mm_load_si128(
                               reinterpret_cast<const __m128i*>(out.instance + r * kTile))));
     if constexpr (kColour)
-      _mm_mask_storeu_epi8(img.rgb + row * 3, byte_mask,
+      _mm_mask_storeu_epi8(row_images.rgb + row * 3, byte_mask,
                            _mm_load_si128(reinterpret_cast<const __m128i*>(out.rgb + r * kTile)));
   }
+}
+
+// Copies `bytes` to `to` with streaming stores where `to` is 64-byte aligned: the frames of a
+// batch (about 450 kB a slot) are not read again this call, and storing them through the
+// cache evicted the BVH that the next packets are traced through.
+COW_AVX512_TARGET inline void avx512Stream(void* to, const void* from, size_t bytes) {
+  auto* d = static_cast<uint8_t*>(to);
+  const auto* f = static_cast<const uint8_t*>(from);
+  const size_t head = std::min(bytes, (64 - reinterpret_cast<uintptr_t>(d) % 64) % 64);
+  std::memcpy(d, f, head);
+  size_t i = head;
+  for (; i + 64 <= bytes; i += 64)
+    _mm512_stream_si512(reinterpret_cast<__m512i*>(d + i), _mm512_loadu_si512(f + i));
+  std::memcpy(d + i, f + i, bytes - i);
+}
+
+// A tile row's images, drawn into a buffer of the thread (in the cache) and then streamed out.
+struct RowBlock {
+  std::vector<float> depth;
+  std::vector<InstanceId> instance;
+  std::vector<uint8_t> rgb;
+};
+
+RowBlock& rowBlock(const RayGrid& g) {
+  thread_local RowBlock block;
+  const size_t pixels = static_cast<size_t>(kTile) * g.width;
+  if (block.depth.size() < pixels) {
+    block.depth.resize(pixels);
+    block.instance.resize(pixels);
+    block.rgb.resize(3 * pixels);
+  }
+  return block;
 }
 
 template <bool kColour>
@@ -787,15 +968,36 @@ COW_AVX512_TARGET void renderTileRowAvx512(const RenderScene::Impl& s, const Ray
   RTCIntersectContext context = coherentContext();
   alignas(64) RTCRayHit16 rh;
   alignas(64) int valid[kLanes];
-  TileOut out;
+  TileOut out[2];
   initRowRays(g, v, ty, rh);
   const Avx512Rays rays = avx512Rays(g, v, ty);
-  for (int tx = 0; tx < g.tiles_x; ++tx) {
-    avx512TileRays(g, rays, tx, valid, rh);
-    rtcIntersect16(valid, s.bvh, &context, &rh);
-    avx512Shade<kColour>(s, rh, out);
-    avx512Store<kColour>(g, tx, ty, out, img);
+  RowBlock& block = rowBlock(g);
+  const SlotImages row_images{block.rgb.data(), block.depth.data(), block.instance.data()};
+  const int rows = std::min(kTile, g.height - ty * kTile);
+  // With colour, a packet's texels are read after the next packet is traced: the work that
+  // finds them is a long chain, which the tracing then runs beside.
+  Avx512Texels texels[2];
+  for (int tx = 0; tx < g.tiles_x + (kColour ? 1 : 0); ++tx) {
+    if (tx < g.tiles_x) {
+      avx512TileRays(g, rays, tx, valid, rh);
+      rtcIntersect16(valid, s.bvh, &context, &rh);
+      avx512Shade<kColour>(s, g.step_x * g.step_y, rh, out[tx & 1], texels[tx & 1]);
+      if constexpr (!kColour) avx512Store<false>(g, tx, rows, out[tx & 1], row_images);
+    }
+    if (kColour && tx > 0) {
+      const int k = (tx - 1) & 1;
+      avx512Blend(s, texels[k], out[k]);
+      avx512Store<kColour>(g, tx - 1, rows, out[k], row_images);
+    }
   }
+  // The tile row is whole image rows, one block of each image.
+  const size_t first = static_cast<size_t>(ty) * kTile * g.width;
+  const size_t pixels = static_cast<size_t>(rows) * g.width;
+  avx512Stream(img.depth + first, block.depth.data(), pixels * sizeof(float));
+  avx512Stream(img.instance + first, block.instance.data(), pixels * sizeof(InstanceId));
+  if constexpr (kColour) avx512Stream(img.rgb + 3 * first, block.rgb.data(), 3 * pixels);
+  // Streaming stores are ordered only by a fence: the frames are complete before the task ends.
+  _mm_sfence();
 }
 
 COW_AVX512_TARGET int64_t intersectTileRowAvx512(const RenderScene::Impl& s, const RayGrid& g,

@@ -18,7 +18,8 @@ namespace cow {
 
 // A house made ready to ray-cast: its BVH (static, high build quality) on the process-wide
 // Embree device, a flat 32-byte shading record per triangle (texture coordinates in texels,
-// texture, instance id) and one pool of texels with each material's Kd multiplied in.
+// texture, instance id) and one pool of texels with each material's Kd multiplied in, every
+// texture with its mipmap.
 // Immutable once built; any number of threads may render from it at once.
 // How thoroughly the BVH is built: Embree's high quality (spatial splits) traces fastest and
 // builds slowest; medium (binned SAH) and low (Morton codes) build faster. Every quality finds the
@@ -28,10 +29,12 @@ enum class BvhQuality { kLow, kMedium, kHigh };
 class RenderScene {
  public:
   // Triangles whose material opacity is below 0.5 are left out. Textures are converted once to
-  // power-of-two RGBA8 (at most 1024 texels a side) so that wrapping is a bit mask.
+  // power-of-two RGBA8 (at most 1024 texels a side) so that wrapping is a bit mask, and given
+  // a mipmap: levels of half the sides, down to one texel on the shorter, each texel the mean
+  // of four in linear light (texels are gamma-2 encoded).
   // Throws cow::Error(scene.name, ...) when the scene refers to a vertex, material or texture
   // it does not have, a texture's pixels do not match its size, or an instance id is outside
-  // 0..2^24-1.
+  // 0..65535.
   // `trace_track`: where cow profile's trace shows the build's phases.
   explicit RenderScene(const Scene& scene, BvhQuality quality = BvhQuality::kMedium,
                        int32_t trace_track = TraceRecorder::kHouseTrack);
@@ -58,9 +61,11 @@ void checkCamera(const Camera& camera);
 void addRenderColumns(const Camera& camera, Table& table, bool rgb = true);
 
 // For every active slot: RGB, depth and instance at the slot's true pose, written into the
-// slot's kRgb / kDepth / kInstance images. Colour is the bilinear texture times Kd, lit by a
-// fixed sun, a headlight and ambient on the geometric normal turned to the camera, gamma-2
-// encoded; a miss is black. Rays go out in 4x4-pixel packets (rtcIntersect16, coherent). Reads
+// slot's kRgb / kDepth / kInstance images. Colour is the bilinear texture times Kd, from the
+// mipmap level whose texels come nearest to the pixel's footprint on the surface (level 0 while
+// a pixel covers under 2 texels, so near surfaces keep every texel), lit by a fixed sun, a
+// headlight and ambient on the geometric normal turned to the camera, gamma-2 encoded; a miss
+// is black. Rays go out in 4x4-pixel packets (rtcIntersect16, coherent). Reads
 // kTruePose, kActive (absent: every slot is active) and kSceneIndex (absent: scene 0), which must
 // index `scenes`. Inactive slots' images are left as they are. Each pixel depends only on its own
 // slot's pose, so the output does not change with the thread count or with which other slots are in

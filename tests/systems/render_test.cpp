@@ -481,22 +481,101 @@ TEST(RenderTest, OnlyTheSlotsThatWantColourGetIt) {
   }
 }
 
+// A texture of `size` x `size` texels alternating dark and bright texel by texel, or all of
+// one value.
+Texture fineChecker(int size) {
+  Texture t;
+  t.name = "fine checker";
+  t.width = t.height = size;
+  t.rgb.resize(static_cast<size_t>(size) * size * 3);
+  for (int y = 0; y < size; ++y)
+    for (int x = 0; x < size; ++x)
+      for (int c = 0; c < 3; ++c)
+        t.rgb[(static_cast<size_t>(y) * size + x) * 3 + c] = ((x + y) & 1) ? kBright : kDark;
+  return t;
+}
+Texture uniformTexture(int size, uint8_t value) {
+  Texture t = fineChecker(size);
+  std::fill(t.rgb.begin(), t.rgb.end(), value);
+  return t;
+}
+
+// The box room with the far wall's texture replaced (the pane, opaque, in front when asked).
+Scene boxRoomWithFarTexture(Texture texture, float pane_opacity = -1.0f) {
+  Scene scene = boxRoom(pane_opacity);
+  scene.textures[0] = std::move(texture);
+  return scene;
+}
+
 TEST(RenderTest, PortableKernelsMatchTheSimdOnes) {
-  const RenderScene scene(boxRoom(1.0f));
-  for (int k = 0; k < 6; ++k) {
-    const Image simd = render(scene, poseNumber(k));
-    setPortableRenderKernels(true);
-    EXPECT_STREQ(renderKernelName(), "portable");
-    const Image portable = render(scene, poseNumber(k));
+  // The pane hides the far wall; without it the far wall's 256-texel checker is seen at
+  // mipmap levels 0 to 2 from the poses.
+  const RenderScene with_pane(boxRoom(1.0f));
+  const RenderScene mipmapped(boxRoomWithFarTexture(fineChecker(256)));
+  for (const RenderScene* scene : {&with_pane, &mipmapped})
+    for (int k = 0; k < 6; ++k) {
+      const Image simd = render(*scene, poseNumber(k));
+      setPortableRenderKernels(true);
+      EXPECT_STREQ(renderKernelName(), "portable");
+      const Image portable = render(*scene, poseNumber(k));
+      setPortableRenderKernels(false);
+      // Same rays through the same BVH: identical depth and instance; colour to rounding.
+      EXPECT_EQ(simd.depth, portable.depth);
+      EXPECT_EQ(simd.instance, portable.instance);
+      int max_diff = 0;
+      for (size_t i = 0; i < simd.rgb.size(); ++i)
+        max_diff = std::max(max_diff, std::abs(int(simd.rgb[i]) - int(portable.rgb[i])));
+      EXPECT_LE(max_diff, 1) << k;
+    }
+}
+
+// The far wall's pixels of an image, as (pixel, green value) pairs, away from its edges.
+std::vector<std::pair<int, int>> farWallGreens(const Image& im) {
+  std::vector<std::pair<int, int>> out;
+  const int w = im.camera.width, h = im.camera.height;
+  for (int py = 1; py + 1 < h; ++py)
+    for (int px = 1; px + 1 < w; ++px) {
+      bool inside = true;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) inside &= im.instanceAt(px + dx, py + dy) == kFarWall;
+      if (inside) out.emplace_back(py * w + px, im.rgbAt(px, py)[1]);
+    }
+  return out;
+}
+
+TEST(RenderTest, ADistantTextureIsSampledFromItsMipmapInLinearLight) {
+  // 256 texels over the 4 x 2.5 m wall, seen face on from 3 m: a pixel (2/224 wide at unit
+  // distance) covers 9 * (2/224)^2 * (64 * 102.4) = 4.7 texels, which is level 1 (2 to 8).
+  // Every texel of level 1 and below is the linear mean of dark and bright texels:
+  // sqrt((2 * 40^2 + 2 * 240^2) / 4) = 172.05, so the wall must be drawn exactly as a wall of
+  // 172 everywhere: without a mipmap it would alias into a pattern of dark and bright.
+  const RenderScene checker(boxRoomWithFarTexture(fineChecker(256)));
+  const RenderScene grey(boxRoomWithFarTexture(uniformTexture(256, 172)));
+  const Pose far{{0, 0, 0}, 0};
+  for (bool portable : {false, true}) {
+    setPortableRenderKernels(portable);
+    const Image a = render(checker, far), b = render(grey, far);
     setPortableRenderKernels(false);
-    // Same rays through the same BVH: identical depth and instance; colour to rounding.
-    EXPECT_EQ(simd.depth, portable.depth);
-    EXPECT_EQ(simd.instance, portable.instance);
-    int max_diff = 0;
-    for (size_t i = 0; i < simd.rgb.size(); ++i)
-      max_diff = std::max(max_diff, std::abs(int(simd.rgb[i]) - int(portable.rgb[i])));
-    EXPECT_LE(max_diff, 1) << k;
+    const auto wall = farWallGreens(a);
+    ASSERT_GT(wall.size(), 5000u);
+    for (const auto& [pixel, green] : wall) ASSERT_EQ(green, b.rgb[pixel * 3 + 1]) << pixel;
   }
+}
+
+TEST(RenderTest, ANearTextureKeepsItsTexels) {
+  // From 1.5 m a pixel covers 4.7 / 4 = 1.2 texels, under the 2 of level 1: level 0, where
+  // the checker's texels are still seen, dark and bright.
+  const RenderScene checker(boxRoomWithFarTexture(fineChecker(256)));
+  const Image near = render(checker, Pose{{0, 0, -1.5f}, 0});
+  const auto wall = farWallGreens(near);
+  ASSERT_GT(wall.size(), 5000u);
+  int darkest = 255, brightest = 0;
+  for (const auto& [pixel, green] : wall) {
+    darkest = std::min(darkest, green);
+    brightest = std::max(brightest, green);
+  }
+  EXPECT_LT(darkest, 90);
+  EXPECT_GT(brightest, 160);
 }
 
 }  // namespace
