@@ -63,7 +63,8 @@ static_assert(sizeof(TriangleShade) == 32);
 
 // A texture in the texel pool: RGBA8 (A unused), power-of-two sides so that wrapping is a mask,
 // each row followed by a copy of its first texel (row stride width + 1), so that the two
-// texels side by side of a bilinear lookup are one unaligned 64-bit load.
+// texels side by side of a bilinear lookup are one unaligned 64-bit load; its mipmap levels
+// follow, laid out alike (mipOffset).
 struct PooledTexture {
   uint32_t offset = 0;
   uint32_t width_shift = 0, height_shift = 0;
