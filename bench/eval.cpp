@@ -4,8 +4,9 @@
 //   the table's memory per slot, one "eval" line per batch size;
 // - the cost of the sensor noise step (habitat-like's RGB and depth noise): steps/s with and
 //   without it, medians of three alternating runs, and the step's own share of the noisy tick
-//   (the episodes themselves differ with noise, and so does the work of the other steps), one
-//   "eval_sensor_noise" line per noise batch;
+//   (the episodes themselves differ with noise, and so does the work of the other steps), and
+//   the table's memory per slot with and without it, one "eval_sensor_noise" line per noise
+//   batch;
 // - the preset's whole built-in benchmark run to its end, one "eval_benchmark" line per benchmark
 //   batch: steps/s with every house load in it, the time per house and its share;
 // - the loop with episode videos (io/video) of every episode in H.264 and in MPEG-4, and of the
@@ -147,9 +148,13 @@ int main(int argc, char** argv) {
   };
   for (int32_t batch : noise_batches) {
     std::vector<double> clean, noisy, share;
+    int64_t clean_bytes = 0, noisy_bytes = 0;
     for (int round = 0; round < kRounds; ++round) {
-      clean.push_back(measure(batch, std::nullopt, false)["steps_per_s"].get<double>());
+      const nlohmann::json without = measure(batch, std::nullopt, false);
+      clean.push_back(without["steps_per_s"].get<double>());
+      clean_bytes = without["bytes_per_slot"].get<int64_t>();
       const nlohmann::json with = measure(batch, std::nullopt, true);
+      noisy_bytes = with["bytes_per_slot"].get<int64_t>();
       noisy.push_back(with["steps_per_s"].get<double>());
       for (const nlohmann::json& system : with["systems"])
         if (system["name"] == "sensor_noise") share.push_back(system["share"].get<double>());
@@ -160,7 +165,11 @@ int main(int argc, char** argv) {
                                  {"steps_per_s_clean", without},
                                  {"steps_per_s_noisy", with_noise},
                                  {"noise_cost", without > 0 ? 1.0 - with_noise / without : 0.0},
-                                 {"noise_step_share", median(share)}};
+                                 {"noise_step_share", median(share)},
+                                 // Without depth noise render measures failure_check's change
+                                 // itself, and no copy of the previous frame is kept.
+                                 {"bytes_per_slot_clean", clean_bytes},
+                                 {"bytes_per_slot_noisy", noisy_bytes}};
     std::printf("%s\n", line.dump().c_str());
     std::fflush(stdout);
   }

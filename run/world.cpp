@@ -67,7 +67,9 @@ void addTickColumns(const NavigationSetup& setup, bool every_slot_rgb, Policy& p
   addActColumns(table);
   addRenderColumns(setup.camera, table, rgb);
   addSensorNoiseColumns(setup.config.sensor_noise, table);
-  addFailureCheckColumns(table);
+  // Without depth noise nothing changes depth after render: render measures the change as it
+  // replaces each frame, and no copy of the previous frame is kept (a fifth of a slot's memory).
+  addFailureCheckColumns(table, /*measured_by_render=*/!setup.config.sensor_noise.depth);
   addOdometryColumns(table);
   addLocalizerColumns(setup.camera.width, setup.camera.height, table);
   addMapColumns(table, setup.mapping.grid);

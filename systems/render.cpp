@@ -21,6 +21,7 @@
 #include "engine/error.hpp"
 #include "engine/log.hpp"
 #include "engine/trace.hpp"
+#include "systems/failure_check.hpp"
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #include <immintrin.h>
@@ -449,7 +450,47 @@ struct SlotImages {
   uint8_t* rgb;  // nullptr: depth and instance only
   float* depth;
   InstanceId* instance;
+  // The slot's kDepthChange, when failure_check judges its frame this tick: each tile row's
+  // block of it gets the new depth against the frame it replaces.
+  DepthChange* depth_change = nullptr;
 };
+
+// A tile row's images, drawn into a buffer of the thread (in the cache) and then copied out
+// whole: the frame it replaces can be measured against it, and a kernel can stream it out.
+struct RowBlock {
+  std::vector<float> depth;
+  std::vector<InstanceId> instance;
+  std::vector<uint8_t> rgb;
+
+  SlotImages images() { return {rgb.data(), depth.data(), instance.data()}; }
+};
+
+RowBlock& rowBlock(int32_t width) {
+  thread_local RowBlock block;
+  const size_t pixels = static_cast<size_t>(kTile) * width;
+  if (block.depth.size() < pixels) {
+    block.depth.resize(pixels);
+    block.instance.resize(pixels);
+    block.rgb.resize(3 * pixels);
+  }
+  return block;
+}
+
+// Tile row `ty` (`rows` image rows, whole) of the block into the slot's images, by `copy`
+// (to, from, bytes); first the depth change against the frame there, when asked.
+static_assert(kTile == kDepthChangeRows, "render measures the depth change a tile row a block");
+template <bool kColour, typename Copy>
+void copyRowOut(const RayGrid& g, int ty, int rows, const RowBlock& block, const SlotImages& img,
+                Copy&& copy) {
+  const size_t first = static_cast<size_t>(ty) * kTile * g.width;
+  const size_t pixels = static_cast<size_t>(rows) * g.width;
+  if (img.depth_change != nullptr) {
+    img.depth_change[ty] = depthChange(block.depth.data(), img.depth + first, pixels);
+  }
+  copy(img.depth + first, block.depth.data(), pixels * sizeof(float));
+  copy(img.instance + first, block.instance.data(), pixels * sizeof(InstanceId));
+  if constexpr (kColour) copy(img.rgb + 3 * first, block.rgb.data(), 3 * pixels);
+}
 
 struct View {
   float ex, ey, ez;  // eye
@@ -592,14 +633,14 @@ void shadeTileScalar(const RenderScene::Impl& s, float pixel_area, const RTCRayH
   }
 }
 
+// Stores a packet into a tile row's images (`rows` of them inside the image), as avx512Store.
 template <bool kColour>
-void storeTileScalar(const RayGrid& g, int tx, int ty, const TileOut& out, const SlotImages& img) {
+void storeTileScalar(const RayGrid& g, int tx, int rows, const TileOut& out,
+                     const SlotImages& img) {
   const int x_begin = tx * kTile;
   const int n_x = std::min(kTile, g.width - x_begin);
-  for (int r = 0; r < kTile; ++r) {
-    const int py = ty * kTile + r;
-    if (py >= g.height) break;
-    const size_t row = static_cast<size_t>(py) * g.width + x_begin;
+  for (int r = 0; r < rows; ++r) {
+    const size_t row = static_cast<size_t>(r) * g.width + x_begin;
     for (int c = 0; c < n_x; ++c) {
       img.depth[row + c] = out.depth[r * kTile + c];
       img.instance[row + c] = static_cast<InstanceId>(out.instance[r * kTile + c]);
@@ -627,12 +668,17 @@ void renderTileRowScalar(const RenderScene::Impl& s, const RayGrid& g, const Vie
   alignas(64) int valid[kLanes];
   TileOut out;
   initRowRays(g, v, ty, rh);
+  RowBlock& block = rowBlock(g.width);
+  const int rows = std::min(kTile, g.height - ty * kTile);
   for (int tx = 0; tx < g.tiles_x; ++tx) {
     tileRays(g, v, tx, ty, valid, rh);
     rtcIntersect16(valid, s.bvh, &context, &rh);
     shadeTileScalar<kColour>(s, g.step_x * g.step_y, rh, out);
-    storeTileScalar<kColour>(g, tx, ty, out, img);
+    storeTileScalar<kColour>(g, tx, rows, out, block.images());
   }
+  copyRowOut<kColour>(g, ty, rows, block, img, [](void* to, const void* from, size_t bytes) {
+    std::memcpy(to, from, bytes);
+  });
 }
 
 int64_t intersectTileRowScalar(const RenderScene::Impl& s, const RayGrid& g, const View& v,
@@ -945,24 +991,6 @@ COW_AVX512_TARGET inline void avx512Stream(void* to, const void* from, size_t by
   std::memcpy(d + i, f + i, bytes - i);
 }
 
-// A tile row's images, drawn into a buffer of the thread (in the cache) and then streamed out.
-struct RowBlock {
-  std::vector<float> depth;
-  std::vector<InstanceId> instance;
-  std::vector<uint8_t> rgb;
-};
-
-RowBlock& rowBlock(const RayGrid& g) {
-  thread_local RowBlock block;
-  const size_t pixels = static_cast<size_t>(kTile) * g.width;
-  if (block.depth.size() < pixels) {
-    block.depth.resize(pixels);
-    block.instance.resize(pixels);
-    block.rgb.resize(3 * pixels);
-  }
-  return block;
-}
-
 template <bool kColour>
 COW_AVX512_TARGET void renderTileRowAvx512(const RenderScene::Impl& s, const RayGrid& g,
                                            const View& v, int ty, const SlotImages& img) {
@@ -972,8 +1000,8 @@ COW_AVX512_TARGET void renderTileRowAvx512(const RenderScene::Impl& s, const Ray
   TileOut out[2];
   initRowRays(g, v, ty, rh);
   const Avx512Rays rays = avx512Rays(g, v, ty);
-  RowBlock& block = rowBlock(g);
-  const SlotImages row_images{block.rgb.data(), block.depth.data(), block.instance.data()};
+  RowBlock& block = rowBlock(g.width);
+  const SlotImages row_images = block.images();
   const int rows = std::min(kTile, g.height - ty * kTile);
   // With colour, a packet's texels are read after the next packet is traced: the work that
   // finds them is a long chain, which the tracing then runs beside.
@@ -991,12 +1019,7 @@ COW_AVX512_TARGET void renderTileRowAvx512(const RenderScene::Impl& s, const Ray
       avx512Store<kColour>(g, tx - 1, rows, out[k], row_images);
     }
   }
-  // The tile row is whole image rows, one block of each image.
-  const size_t first = static_cast<size_t>(ty) * kTile * g.width;
-  const size_t pixels = static_cast<size_t>(rows) * g.width;
-  avx512Stream(img.depth + first, block.depth.data(), pixels * sizeof(float));
-  avx512Stream(img.instance + first, block.instance.data(), pixels * sizeof(InstanceId));
-  if constexpr (kColour) avx512Stream(img.rgb + 3 * first, block.rgb.data(), 3 * pixels);
+  copyRowOut<kColour>(g, ty, rows, block, img, avx512Stream);
   // Streaming stores are ordered only by a fence: the frames are complete before the task ends.
   _mm_sfence();
 }
@@ -1119,6 +1142,13 @@ void renderSystem(const Camera& camera, std::span<const RenderScene* const> scen
   const ColourSlots coloured = colourSlots(table);
   float* depth = table.get(kDepth).data();
   InstanceId* instance = table.get(kInstance).data();
+  // The slots whose depth change failure_check judges this tick, when render measures it.
+  const bool measure = table.has(kDepthChange.name);
+  if (measure) COW_ASSERT(table.info(kDepthChange.name).elements_per_slot == g.tiles_y);
+  DepthChange* depth_change = measure ? table.get(kDepthChange).data() : nullptr;
+  std::vector<uint8_t> judged(measure ? static_cast<size_t>(b.capacity) : 0);
+  for (size_t slot = 0; slot < judged.size(); ++slot)
+    judged[slot] = judgesDepthChange(table, static_cast<int32_t>(slot)) ? 1 : 0;
 
   const int32_t rows = g.tiles_y;
   const RenderRowFn colour_row = renderRow(true), plain_row = renderRow(false);
@@ -1132,7 +1162,9 @@ void renderSystem(const Camera& camera, std::span<const RenderScene* const> scen
           const RenderScene* scene = scenes[b.scene_index != nullptr ? b.scene_index[slot] : 0];
           const size_t base = static_cast<size_t>(slot) * static_cast<size_t>(pixels);
           const bool shaded = coloured(slot);
-          const SlotImages img{shaded ? rgb + 3 * base : nullptr, depth + base, instance + base};
+          SlotImages img{shaded ? rgb + 3 * base : nullptr, depth + base, instance + base};
+          if (measure && judged[static_cast<size_t>(slot)] != 0)
+            img.depth_change = depth_change + static_cast<size_t>(slot) * rows;
           (shaded ? colour_row : plain_row)(scene->impl(), g,
                                             viewOf(b.poses[slot], g.camera_height), ty, img);
         }

@@ -11,12 +11,14 @@
 #include <optional>
 #include <vector>
 
+#include "components/actuation.hpp"
 #include "components/observation.hpp"
 #include "engine/error.hpp"
 #include "io/episodes.hpp"
 #include "scenes/categories.hpp"
 #include "scenes/house_generator.hpp"
 #include "scenes/scene_builder.hpp"
+#include "systems/failure_check.hpp"
 #include "systems/localize/oracle.hpp"
 #include "tests/support/test_support.hpp"
 
@@ -127,7 +129,7 @@ TEST(NavigationWorld, OracleFbeFindsAGoalTwoRoomsAway) {
 }
 
 // A batch whose table could not fit in this machine's memory is refused with the estimate before
-// any column is allocated (at 1.25 MB a slot, a million slots would need 1.3 TB).
+// any column is allocated (at about 1 MB a slot, a million slots would need a terabyte).
 TEST(NavigationWorld, ABatchBeyondTheMachinesMemoryIsRefusedUpFront) {
   Config config = presetConfig("robothor-like");
   config.batch_size = 1 << 20;
@@ -174,6 +176,32 @@ TEST(NavigationWorld, ColourGoesWhereItIsRead) {
   EXPECT_EQ(marked->table().get(kRgbWanted)[1], 1);
   EXPECT_EQ(worldFor(RgbReaders::kEverySlot)->table().bytesPerSlot(),
             marked->table().bytesPerSlot());
+}
+
+// failure_check's previous frame is kept only where depth noise changes the frame after
+// render (habitat-like); without it (robothor-like) render measures the change as it replaces
+// the frame, and a slot is the frame's 200 kB smaller.
+TEST(NavigationWorld, ThePreviousFrameIsKeptOnlyWhereNoiseChangesDepthAfterRender) {
+  OracleLocalizer oracle;
+  const auto worldFor = [&](Config config) {
+    config.batch_size = 2;
+    NavigationSetup setup = navigationSetupFor(config);
+    setup.rgb_readers = RgbReaders::kNone;
+    return std::make_unique<NavigationWorld>(
+        setup, [](const std::string&) { return Scene{}; }, oracle, config.categories);
+  };
+  Config noisy = presetConfig("habitat-like");
+  ASSERT_TRUE(noisy.sensor_noise.depth);
+  Config clean = noisy;
+  clean.sensor_noise.depth = false;
+  const std::unique_ptr<NavigationWorld> kept = worldFor(noisy), measured = worldFor(clean);
+  EXPECT_TRUE(kept->table().has(kPreviousDepth.name));
+  EXPECT_FALSE(kept->table().has(kDepthChange.name));
+  EXPECT_FALSE(measured->table().has(kPreviousDepth.name));
+  EXPECT_TRUE(measured->table().has(kDepthChange.name));
+  EXPECT_EQ(kept->table().bytesPerSlot() - measured->table().bytesPerSlot(),
+            224 * 224 * sizeof(float) - 56 * sizeof(DepthChange));
+  EXPECT_LT(measured->table().bytesPerSlot(), 1'000'000);
 }
 
 }  // namespace

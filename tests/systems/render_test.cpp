@@ -6,12 +6,16 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <vector>
 
+#include "components/action.hpp"
+#include "components/actuation.hpp"
 #include "components/episode.hpp"
 #include "components/observation.hpp"
 #include "engine/error.hpp"
+#include "systems/failure_check.hpp"
 
 namespace cow {
 namespace {
@@ -576,6 +580,67 @@ TEST(RenderTest, ANearTextureKeepsItsTexels) {
   }
   EXPECT_LT(darkest, 90);
   EXPECT_GT(brightest, 160);
+}
+
+// failure_check's measure of a forward step, made by render as it replaces the frame (no copy
+// of the previous frame) and by failure_check from the kept copy: block for block the same
+// bits, so the same judgement, with either kernel. Slot 0 steps towards the far wall, slot 1
+// is against the near wall and does not move (a failed step), slot 2 turned (not judged).
+TEST(RenderTest, RenderMeasuresTheDepthChangeOfAForwardStepAsFailureCheckDoes) {
+  const RenderScene scene(boxRoom());
+  const RenderScene* scenes[] = {&scene};
+  const Pose before[] = {{{0, 0, 0}, 0}, {{0, 0, 2.7f}, degToRad(180)}, {{0, 0, 0}, 0}};
+  const Pose after[] = {{{0, 0, -0.25f}, 0}, {{0, 0, 2.7f}, degToRad(180)}, {{0, 0, 0}, 0.5f}};
+  const int32_t forward = static_cast<int32_t>(Action::kMoveForward);
+  const int32_t executed[] = {forward, forward, static_cast<int32_t>(Action::kTurnLeft)};
+  for (bool portable : {false, true}) {
+    setPortableRenderKernels(portable);
+    World measured(3, false), kept(3, false);
+    addFailureCheckColumns(measured.table, /*measured_by_render=*/true);
+    addFailureCheckColumns(kept.table);
+    EXPECT_FALSE(measured.table.has(kPreviousDepth.name));
+    EXPECT_TRUE(kept.table.has(kPreviousDepth.name));
+    Config config;
+    for (World* w : {&measured, &kept}) {
+      for (int32_t s = 0; s < 3; ++s) {
+        resetFailureCheck(w->table, s);
+        w->table.get(kActive)[s] = 1;
+        w->table.get(kTruePose)[s] = before[s];
+      }
+      renderSystem(w->camera, scenes, w->table);
+      failureCheckSystem(config, w->table);  // the first frame: kept, never judged
+      for (int32_t s = 0; s < 3; ++s) {
+        w->table.get(kTruePose)[s] = after[s];
+        w->table.get(kExecutedAction)[s] = executed[s];
+      }
+      renderSystem(w->camera, scenes, w->table);
+    }
+    // The kept copy's blocks, as failure_check sums them.
+    const std::span<const float> depth = kept.table.get(kDepth);
+    const std::span<const float> previous = kept.table.get(kPreviousDepth);
+    const size_t width = 224, pixels = 224 * 224;
+    for (int32_t s = 0; s < 2; ++s) {
+      const std::span<const DepthChange> blocks = measured.table.slot(kDepthChange, s);
+      ASSERT_EQ(blocks.size(), 56u);
+      for (size_t b = 0; b < blocks.size(); ++b) {
+        const size_t first = s * pixels + b * kDepthChangeRows * width;
+        const DepthChange expected =
+            depthChange(depth.data() + first, previous.data() + first, kDepthChangeRows * width);
+        EXPECT_EQ(std::memcmp(&blocks[b], &expected, sizeof(DepthChange)), 0) << s << " " << b;
+      }
+    }
+    EXPECT_GT(measured.table.slot(kDepthChange, 0)[28].sum, 0.0) << "the far wall came nearer";
+    EXPECT_EQ(measured.table.slot(kDepthChange, 1)[28].sum, 0.0) << "nothing moved";
+    EXPECT_GT(measured.table.slot(kDepthChange, 1)[28].count, 0.0);
+    failureCheckSystem(config, measured.table);
+    failureCheckSystem(config, kept.table);
+    for (int32_t s = 0; s < 3; ++s)
+      EXPECT_EQ(measured.table.get(kActionFailed)[s], kept.table.get(kActionFailed)[s]) << s;
+    EXPECT_EQ(kept.table.get(kActionFailed)[0], 0);
+    EXPECT_EQ(kept.table.get(kActionFailed)[1], 1);
+    EXPECT_EQ(kept.table.get(kActionFailed)[2], 0);
+    setPortableRenderKernels(false);
+  }
 }
 
 }  // namespace
