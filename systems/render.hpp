@@ -72,7 +72,9 @@ void addRenderColumns(const Camera& camera, Table& table, bool rgb = true);
 // the batch. `only`, when given ([capacity]), renders just the slots where it is non-zero. A
 // slot gets colour where the table has kRgb and its kRgbWanted (absent: every slot) is non-zero;
 // the others get depth and instance only (the same values): no texture or light is computed,
-// which a run whose readers need no colour, or only some slots', is the faster for.
+// which a run whose readers need no colour, or only some slots', is the faster for. Where the
+// table has kDepthChange, each slot failure_check judges this tick (judgesDepthChange) gets the
+// change of every tile row's depth against the frame it replaces, before it is replaced.
 void renderSystem(const Camera& camera, std::span<const RenderScene* const> scenes, Table& table,
                   std::span<const int32_t> only = {});
 
