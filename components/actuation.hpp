@@ -25,7 +25,11 @@ inline constexpr ColumnKey<int32_t> kExecutedAction{"executed_action"};
 
 // [H, W] float32, the depth image failure_check saw on the previous tick (same layout as kDepth).
 inline constexpr ColumnKey<float> kPreviousDepth{"previous_depth"};
-// 1 when kPreviousDepth holds a frame of the current episode, 0 right after an episode starts.
+// [H, W] uint16, the same frame in the depth noise's disparity units (systems/sensor_noise.hpp),
+// kept instead of kPreviousDepth when the frames come from the noise: half the memory.
+inline constexpr ColumnKey<uint16_t> kPreviousDisparity{"previous_disparity"};
+// 1 when the previous frame (kept or measured) is a frame of the current episode, 0 right after an
+// episode starts.
 inline constexpr ColumnKey<int32_t> kPreviousDepthValid{"previous_depth_valid"};
 
 }  // namespace cow

@@ -68,8 +68,10 @@ void addTickColumns(const NavigationSetup& setup, bool every_slot_rgb, Policy& p
   addRenderColumns(setup.camera, table, rgb);
   addSensorNoiseColumns(setup.config.sensor_noise, table);
   // Without depth noise nothing changes depth after render: render measures the change as it
-  // replaces each frame, and no copy of the previous frame is kept (a fifth of a slot's memory).
-  addFailureCheckColumns(table, /*measured_by_render=*/!setup.config.sensor_noise.depth);
+  // replaces each frame, and no copy of the previous frame is kept (a fifth of a slot's
+  // memory). With it the previous frame is kept in the noise's 16-bit disparity units.
+  addFailureCheckColumns(table, setup.config.sensor_noise.depth ? PreviousFrame::kDisparity
+                                                                : PreviousFrame::kMeasuredByRender);
   addOdometryColumns(table);
   addLocalizerColumns(setup.camera.width, setup.camera.height, table);
   addMapColumns(table, setup.mapping.grid);

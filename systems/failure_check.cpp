@@ -14,6 +14,7 @@
 #include "components/observation.hpp"
 #include "engine/trace.hpp"
 #include "systems/act.hpp"
+#include "systems/sensor_noise.hpp"
 
 namespace cow {
 
@@ -31,15 +32,15 @@ DepthChange depthChange(const float* now, const float* before, size_t n) {
   return {sum, static_cast<double>(count), sum_sq};
 }
 
-void addFailureCheckColumns(Table& table, bool measured_by_render) {
+void addFailureCheckColumns(Table& table, PreviousFrame previous) {
   COW_ASSERT(table.has(kDepth.name));
   const std::vector<int64_t> depth_shape = table.info(kDepth.name).slot_shape;
-  if (measured_by_render) {
-    if (!table.has(kDepthChange.name))
-      table.add(kDepthChange, {(depth_shape[0] + kDepthChangeRows - 1) / kDepthChangeRows});
-  } else if (!table.has(kPreviousDepth.name)) {
+  if (previous == PreviousFrame::kMeasuredByRender && !table.has(kDepthChange.name))
+    table.add(kDepthChange, {(depth_shape[0] + kDepthChangeRows - 1) / kDepthChangeRows});
+  if (previous == PreviousFrame::kCopied && !table.has(kPreviousDepth.name))
     table.add(kPreviousDepth, depth_shape);
-  }
+  if (previous == PreviousFrame::kDisparity && !table.has(kPreviousDisparity.name))
+    table.add(kPreviousDisparity, depth_shape);
   if (!table.has(kPreviousDepthValid.name)) table.add(kPreviousDepthValid);
   if (!table.has(kActionFailed.name)) table.add(kActionFailed);
   addExecutedActionColumn(table);
@@ -60,9 +61,13 @@ void failureCheckSystem(const Config& config, Table& table) {
   const std::span<const int32_t> active =
       table.has(kActive.name) ? table.get(kActive) : std::span<const int32_t>{};
   const std::span<const float> depth = table.get(kDepth);
-  const bool kept = table.has(kPreviousDepth.name);
-  const std::span<float> previous = kept ? table.get(kPreviousDepth) : std::span<float>{};
-  const std::span<DepthChange> measured = kept ? std::span<DepthChange>{} : table.get(kDepthChange);
+  const bool copied = table.has(kPreviousDepth.name);
+  const bool disparity = table.has(kPreviousDisparity.name);
+  const std::span<float> previous = copied ? table.get(kPreviousDepth) : std::span<float>{};
+  const std::span<uint16_t> previous_units =
+      disparity ? table.get(kPreviousDisparity) : std::span<uint16_t>{};
+  const std::span<DepthChange> measured =
+      copied || disparity ? std::span<DepthChange>{} : table.get(kDepthChange);
   const std::span<int32_t> valid = table.get(kPreviousDepthValid);
   const std::span<int32_t> failed = table.get(kActionFailed);
   const std::vector<int64_t>& shape = table.info(kDepth.name).slot_shape;
@@ -75,21 +80,31 @@ void failureCheckSystem(const Config& config, Table& table) {
   tbb::parallel_for(
       tbb::blocked_range<int32_t>(0, table.capacity()),
       traced([&](const tbb::blocked_range<int32_t>& r) {
+        thread_local std::vector<float> block_before;  // a block of the frame kept in 16 bits
         for (int32_t s = r.begin(); s != r.end(); ++s) {
           if (!active.empty() && active[s] == 0) continue;
-          const float* d = depth.data() + pixels * static_cast<size_t>(s);
-          float* p = kept ? previous.data() + pixels * static_cast<size_t>(s) : nullptr;
+          const size_t slot = static_cast<size_t>(s);
+          const float* d = depth.data() + pixels * slot;
+          float* p = copied ? previous.data() + pixels * slot : nullptr;
+          uint16_t* units = disparity ? previous_units.data() + pixels * slot : nullptr;
           int32_t judged_failed = 0;
           if (judgesDepthChange(table, s)) {
-            // The blocks' sums in order: the same bits on any thread, whether render measured
-            // them or they are measured here.
+            // The blocks' sums in order: the same bits on any thread, whichever way the
+            // previous frame was kept or measured.
             DepthChange total;
             for (size_t b = 0; b < blocks; ++b) {
               const size_t first = b * kDepthChangeRows * width;
-              const DepthChange block =
-                  kept ? depthChange(d + first, p + first,
-                                     std::min(pixels - first, kDepthChangeRows * width))
-                       : measured[static_cast<size_t>(s) * blocks + b];
+              const size_t n = std::min(pixels - first, kDepthChangeRows * width);
+              DepthChange block;
+              if (copied) {
+                block = depthChange(d + first, p + first, n);
+              } else if (disparity) {
+                block_before.resize(n);
+                readingsOfDisparityUnits(units + first, block_before.data(), n);
+                block = depthChange(d + first, block_before.data(), n);
+              } else {
+                block = measured[slot * blocks + b];
+              }
               total.sum += block.sum;
               total.sum_sq += block.sum_sq;
               total.count += block.count;
@@ -101,7 +116,11 @@ void failureCheckSystem(const Config& config, Table& table) {
             }
           }
           failed[s] = judged_failed;
-          if (kept) std::memcpy(p, d, pixels * sizeof(float));
+          if (copied) std::memcpy(p, d, pixels * sizeof(float));
+          if (disparity) {
+            const bool held = disparityUnitsOfReadings(d, units, pixels);
+            COW_ASSERT(held);  // only frames the depth noise gave are kept so
+          }
           valid[s] = 1;
         }
       }));

@@ -506,6 +506,35 @@ void checkSensorNoiseConfig(const SensorNoiseConfig& config) {
                   config.depth_min_m, config.depth_max_m);
     throw Error("sensor_noise", what);
   }
+  if (config.depth && !(config.depth_min_m >= kNearestDepthMinM)) {
+    char what[160];
+    std::snprintf(what, sizeof what,
+                  "depth_min_m (%g) must be at least %g with depth noise: nearer readings have "
+                  "more disparity units than 16 bits hold",
+                  config.depth_min_m, kNearestDepthMinM);
+    throw Error("sensor_noise", what);
+  }
+}
+
+bool disparityUnitsOfReadings(const float* depth, uint16_t* units, size_t n) {
+  // A reading z = K / u gives K / z within 0.02 of u, so truncating K / z + 0.5 finds u; reading
+  // it back proves it. Branch-free, so that the loop is vectorised.
+  bool readings = true;
+  for (size_t i = 0; i < n; ++i) {
+    const float z = depth[i];
+    const bool hit = z >= kDisparityPerMetre / 65535.0f;
+    const float x = hit ? kDisparityPerMetre / z + 0.5f : 0.0f;
+    const uint16_t u = static_cast<uint16_t>(static_cast<int32_t>(x));
+    const float back = u != 0 ? kDisparityPerMetre / static_cast<float>(u) : 0.0f;
+    readings &= back == z;
+    units[i] = u;
+  }
+  return readings;
+}
+
+void readingsOfDisparityUnits(const uint16_t* units, float* depth, size_t n) {
+  for (size_t i = 0; i < n; ++i)
+    depth[i] = units[i] != 0 ? kDisparityPerMetre / static_cast<float>(units[i]) : 0.0f;
 }
 
 void addSensorNoiseColumns(const SensorNoiseConfig& config, Table& table) {

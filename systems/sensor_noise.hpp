@@ -20,6 +20,7 @@
 // the outermost 512 of each tail), mirrored so that n is exactly symmetric (|n| < 4.32).
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -42,7 +43,18 @@ float axialNoiseStd(float z_m);                  // metres
 float lateralNoisePixels(const Camera& camera);  // pixels of `camera`
 float quantizeDisparity(float z_m);              // metres; 0 beyond the farthest level
 
-// Throws cow::Error("sensor_noise", ...) unless depth_min_m < depth_max_m.
+// The nearest depth_min_m with depth noise: every reading nearer than 281.04 / 65535 m would
+// have more disparity units than 16 bits hold.
+inline constexpr float kNearestDepthMinM = 0.005f;
+// A frame the depth noise gave holds only 0 (no reading) and 281.04 / u for a whole u in
+// 1..65535, so it is held in 16 bits as those u (0 for 0) and read back with the same bits:
+// failure_check keeps the previous frame so. Encoding returns false when a value of `depth` is
+// not such a reading (the frame did not come from the noise).
+bool disparityUnitsOfReadings(const float* depth, uint16_t* units, size_t n);
+void readingsOfDisparityUnits(const uint16_t* units, float* depth, size_t n);
+
+// Throws cow::Error("sensor_noise", ...) unless depth_min_m < depth_max_m and, with depth noise,
+// depth_min_m >= kNearestDepthMinM.
 void checkSensorNoiseConfig(const SensorNoiseConfig& config);
 
 // Adds kSensorRng, and kCleanRgb / kCleanDepth when the config keeps the clean frame (kDepth must

@@ -74,7 +74,8 @@ void registerEvalCommand(CLI::App& app) {
   auto shared = std::make_shared<EvalOptions>();
   EvaluationOptions* options = &shared->run;
   CLI::App* cmd = app.add_subcommand("eval", "Evaluate a navigator on ObjectNav episodes");
-  cmd->add_option("--preset", options->preset, "habitat-like, robothor-like or challenge-2021")
+  cmd->add_option("--preset", options->preset,
+                  "habitat-like, robothor-like, challenge-2021 or sh3d-examples")
       ->capture_default_str();
   cmd->add_option(
       "--episodes", options->episodes,

@@ -195,12 +195,14 @@ TEST(NavigationWorld, ThePreviousFrameIsKeptOnlyWhereNoiseChangesDepthAfterRende
   Config clean = noisy;
   clean.sensor_noise.depth = false;
   const std::unique_ptr<NavigationWorld> kept = worldFor(noisy), measured = worldFor(clean);
-  EXPECT_TRUE(kept->table().has(kPreviousDepth.name));
+  EXPECT_TRUE(kept->table().has(kPreviousDisparity.name));
+  EXPECT_FALSE(kept->table().has(kPreviousDepth.name));
   EXPECT_FALSE(kept->table().has(kDepthChange.name));
+  EXPECT_FALSE(measured->table().has(kPreviousDisparity.name));
   EXPECT_FALSE(measured->table().has(kPreviousDepth.name));
   EXPECT_TRUE(measured->table().has(kDepthChange.name));
   EXPECT_EQ(kept->table().bytesPerSlot() - measured->table().bytesPerSlot(),
-            224 * 224 * sizeof(float) - 56 * sizeof(DepthChange));
+            224 * 224 * sizeof(uint16_t) - 56 * sizeof(DepthChange));
   EXPECT_LT(measured->table().bytesPerSlot(), 1'000'000);
 }
 

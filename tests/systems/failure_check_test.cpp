@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <vector>
 
 #include "components/action.hpp"
@@ -12,6 +13,7 @@
 #include "systems/act.hpp"
 #include "systems/odometry.hpp"
 #include "systems/render.hpp"
+#include "systems/sensor_noise.hpp"
 #include "tests/systems/action_test_scenes.hpp"
 
 namespace cow {
@@ -24,10 +26,11 @@ struct Frames {
   Table table;
   Config config = presetConfig("habitat-like");
 
-  explicit Frames(int32_t capacity) : table(capacity) {
+  explicit Frames(int32_t capacity, PreviousFrame previous = PreviousFrame::kCopied)
+      : table(capacity) {
     table.add(kDepth, {kH, kW});
     for (int32_t& a : table.add(kActive)) a = 1;
-    addFailureCheckColumns(table);
+    addFailureCheckColumns(table, previous);
     for (int32_t s = 0; s < capacity; ++s) executed(s, Action::kMoveForward);
   }
   void executed(int32_t s, Action a) {
@@ -148,6 +151,49 @@ TEST(FailureCheck, InactiveSlotsAreLeftAlone) {
   EXPECT_EQ(f.failed(1), 1);                            // not re-judged
   EXPECT_EQ(f.table.slot(kPreviousDepth, 1)[0], 1.0f);  // its previous frame is kept
   EXPECT_EQ(f.failed(0), 1);
+}
+
+// Frames the depth noise gave, kept in 16 bits of disparity: judged as from a copy, and the
+// frame read back is the copy's bits.
+TEST(FailureCheck, AFrameKeptInDisparityJudgesAsItsCopy) {
+  Frames copied(4), disparity(4, PreviousFrame::kDisparity);
+  EXPECT_FALSE(disparity.table.has(kPreviousDepth.name));
+  EXPECT_EQ(disparity.table.info(kPreviousDisparity.name).slot_shape,
+            (std::vector<int64_t>{kH, kW}));
+  EXPECT_EQ(disparity.table.info(kPreviousDisparity.name).element_size, 2u);
+  // Per slot and step, a depth before noise: the same wall (failed), a wall 0.25 m nearer, a
+  // step towards one object, and half the view gone.
+  const auto scene = [](int32_t slot, int step, int pixel) {
+    const float wall = 2.0f - (slot == 1 ? 0.25f * static_cast<float>(step) : 0.0f);
+    if (slot == 2 && pixel % 10 == 0) return wall - 0.6f * static_cast<float>(step);
+    if (slot == 3 && step % 2 == 1 && pixel < kPixels / 2) return 0.0f;
+    return wall + 0.01f * static_cast<float>(pixel % 7);
+  };
+  for (int step = 0; step < 4; ++step) {
+    for (Frames* f : {&copied, &disparity})
+      for (int32_t s = 0; s < 4; ++s)
+        for (int i = 0; i < kPixels; ++i) f->depth(s)[i] = quantizeDisparity(scene(s, step, i));
+    copied.check();
+    disparity.check();
+    for (int32_t s = 0; s < 4; ++s) {
+      EXPECT_EQ(copied.failed(s), disparity.failed(s)) << s << " " << step;
+      std::vector<float> read(kPixels);
+      readingsOfDisparityUnits(disparity.table.slot(kPreviousDisparity, s).data(), read.data(),
+                               read.size());
+      const std::span<const float> copy = copied.table.slot(kPreviousDepth, s);
+      EXPECT_EQ(std::memcmp(read.data(), copy.data(), kPixels * sizeof(float)), 0) << s;
+    }
+  }
+  EXPECT_EQ(disparity.failed(0), 1);
+  EXPECT_EQ(disparity.failed(1), 0);
+  EXPECT_EQ(disparity.failed(2), 0);
+}
+
+TEST(FailureCheckDeathTest, AFrameNotFromTheNoiseCannotBeKeptInDisparity) {
+  GTEST_FLAG_SET(death_test_style, "threadsafe");  // the check runs on TBB's threads
+  Frames f(1, PreviousFrame::kDisparity);
+  f.fill(0, 1.0f);  // not a level of the noise
+  EXPECT_DEATH(f.check(), "internal error");
 }
 
 // The systems together on a rendered room: act, render, failure_check, odometry, in tick order.

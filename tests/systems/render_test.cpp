@@ -596,7 +596,7 @@ TEST(RenderTest, RenderMeasuresTheDepthChangeOfAForwardStepAsFailureCheckDoes) {
   for (bool portable : {false, true}) {
     setPortableRenderKernels(portable);
     World measured(3, false), kept(3, false);
-    addFailureCheckColumns(measured.table, /*measured_by_render=*/true);
+    addFailureCheckColumns(measured.table, PreviousFrame::kMeasuredByRender);
     addFailureCheckColumns(kept.table);
     EXPECT_FALSE(measured.table.has(kPreviousDepth.name));
     EXPECT_TRUE(kept.table.has(kPreviousDepth.name));

@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 #include <vector>
 
@@ -277,6 +279,42 @@ TEST(SensorNoise, ZeroScaleLeavesOnlyTheDisparityQuantization) {
   EXPECT_EQ(quantizeDisparity(600.0f), 0.0f);  // beyond the farthest level: no reading
 }
 
+// Every disparity level, 281.04 / u for u in 1..65535, and no reading (0) are held in 16 bits and
+// read back with the same bits; so is a noisy frame; a clean frame is refused.
+TEST(SensorNoise, ReadingsAreHeldInSixteenBitsOfDisparityWithTheirBits) {
+  std::vector<uint16_t> units(65536);
+  std::iota(units.begin(), units.end(), uint16_t{0});
+  std::vector<float> readings(units.size());
+  readingsOfDisparityUnits(units.data(), readings.data(), units.size());
+  EXPECT_EQ(readings[0], 0.0f);
+  for (size_t u = 1; u < units.size(); ++u) {
+    ASSERT_EQ(readings[u], 281.04f / static_cast<float>(u)) << u;
+    ASSERT_EQ(quantizeDisparity(readings[u]), readings[u]) << u;  // each a level of the noise
+  }
+  std::vector<uint16_t> back(units.size(), 7);
+  ASSERT_TRUE(disparityUnitsOfReadings(readings.data(), back.data(), readings.size()));
+  EXPECT_EQ(back, units);
+
+  SensorNoiseConfig config = depthOnly();
+  config.depth_min_m = kNearestDepthMinM;
+  Frames f(cameraOf(333, 41, 32.0f), config);
+  for (size_t i = 0; i < f.depth().size(); ++i)
+    f.depth()[i] = 0.004f + static_cast<float>(i % 997) * 0.011f;  // 4 mm to 11 m
+  std::vector<uint16_t> frame(f.depth().size());
+  EXPECT_FALSE(disparityUnitsOfReadings(f.depth().data(), frame.data(), frame.size()));
+  SensorNoiseSystem(f.config, f.camera).run(f.table);
+  ASSERT_TRUE(disparityUnitsOfReadings(f.depth().data(), frame.data(), frame.size()));
+  std::vector<float> read(frame.size());
+  readingsOfDisparityUnits(frame.data(), read.data(), frame.size());
+  EXPECT_EQ(std::memcmp(read.data(), f.depth().data(), read.size() * sizeof(float)), 0);
+  EXPECT_GT(std::count(read.begin(), read.end(), 0.0f), 0) << "dropped and out-of-range readings";
+
+  for (float not_reading : {1.0f, -1.0f, 1e-3f, std::nanf("")}) {
+    uint16_t u = 0;
+    EXPECT_FALSE(disparityUnitsOfReadings(&not_reading, &u, 1)) << not_reading;
+  }
+}
+
 // Runs `frames` noisy frames of episode `episode` in slot `slot` of a `capacity`-slot table
 // with `threads` threads; returns the last frame's RGB and depth of that slot.
 // The camera is 333 px wide at 32 degrees (0.79 px of lateral std, the full 3 px ring): rows
@@ -390,6 +428,21 @@ TEST(SensorNoise, ARangeThatIsEmptyIsRefused) {
   }
   SensorNoiseConfig off;
   EXPECT_FALSE(SensorNoiseSystem(off, cameraOf(8, 8)).enabled());
+}
+
+TEST(SensorNoise, ANearestReadingBeyondSixteenBitsOfDisparityIsRefused) {
+  SensorNoiseConfig config = depthOnly();
+  config.depth_min_m = 0.001f;
+  try {
+    SensorNoiseSystem noise(config, cameraOf(8, 8));
+    FAIL() << "accepted readings nearer than 16 bits of disparity hold";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "sensor_noise: depth_min_m (0.001) must be at least 0.005 with depth noise: nearer "
+              "readings have more disparity units than 16 bits hold");
+  }
+  config.depth = false;  // without depth noise the range is not read
+  EXPECT_NO_THROW(SensorNoiseSystem(config, cameraOf(8, 8)));
 }
 
 }  // namespace
