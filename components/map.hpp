@@ -47,8 +47,16 @@ enum class MapCell : uint8_t { kUnknown = 0, kFree = 1, kOccupied = 2 };
 
 // [size, size] uint8 MapCell, row-major (row = z, column = x).
 inline constexpr ColumnKey<uint8_t> kMapOccupancy{"map_occupancy"};
-// [size, size] uint8: occupancy inflated by the agent radius (c-space), 1 = blocked.
-inline constexpr ColumnKey<uint8_t> kMapBlocked{"map_blocked"};
+// [blockedWords(grid)] uint64: occupancy inflated by the agent radius (c-space), a bit a cell
+// (cell i is bit i % 64 of word i / 64), set = blocked. Bits, not bytes: 8 kB a slot at 256 x 256.
+inline constexpr ColumnKey<uint64_t> kMapBlocked{"map_blocked"};
+inline int64_t blockedWords(const MapGrid& grid) { return (int64_t{grid.cells()} + 63) / 64; }
+inline bool isBlocked(const uint64_t* blocked, int32_t cell) {
+  return ((blocked[cell >> 6] >> (cell & 63)) & 1u) != 0;
+}
+inline void setBlocked(uint64_t* blocked, int32_t cell) {
+  blocked[cell >> 6] |= uint64_t{1} << (cell & 63);
+}
 // [size, size] float32: the largest localizer saliency seen in the cell, 0..1.
 inline constexpr ColumnKey<float> kMapSaliency{"map_saliency"};
 // World (x, z) of cell (0, 0)'s low corner.

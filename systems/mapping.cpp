@@ -33,7 +33,7 @@ Disc discOf(float agent_radius, const MapGrid& grid) {
   return Disc{static_cast<int32_t>(std::floor(r)), r * r};
 }
 
-void stampDisc(const MapGrid& grid, const Disc& disc, MapIndex centre, uint8_t* blocked) {
+void stampDisc(const MapGrid& grid, const Disc& disc, MapIndex centre, uint64_t* blocked) {
   for (int32_t dr = -disc.reach; dr <= disc.reach; ++dr) {
     const int32_t row = centre.row + dr;
     if (row < 0 || row >= grid.size) continue;
@@ -41,7 +41,7 @@ void stampDisc(const MapGrid& grid, const Disc& disc, MapIndex centre, uint8_t* 
       const int32_t col = centre.col + dc;
       if (col < 0 || col >= grid.size) continue;
       if (static_cast<float>(dr * dr + dc * dc) > disc.r2) continue;
-      blocked[grid.index(col, row)] = 1;
+      setBlocked(blocked, grid.index(col, row));
     }
   }
 }
@@ -65,11 +65,11 @@ Lens lensOf(const Camera& camera) {
   return l;
 }
 
-// One slot's map layers, [grid.cells()] each.
+// One slot's map layers, [grid.cells()] each (blocked in bits).
 struct SlotMap {
   MapGrid grid;
   uint8_t* occupancy;
-  uint8_t* blocked;
+  uint64_t* blocked;
   float* saliency;
 };
 
@@ -199,7 +199,7 @@ void checkMappingConfig(const MappingConfig& config) {
 
 void addMapColumns(Table& table, const MapGrid& grid) {
   table.add(kMapOccupancy, {grid.size, grid.size});
-  table.add(kMapBlocked, {grid.size, grid.size});
+  table.add(kMapBlocked, {blockedWords(grid)});
   table.add(kMapSaliency, {grid.size, grid.size});
   table.add(kMapOrigin);
   table.add(kMapResetRequest);
@@ -209,8 +209,8 @@ void resetMap(Table& table, int32_t slot, const Pose& start, const MapGrid& grid
   COW_ASSERT(table.info(kMapOccupancy.name).elements_per_slot == grid.cells());
   std::span<uint8_t> occupancy = table.slot(kMapOccupancy, slot);
   std::fill(occupancy.begin(), occupancy.end(), static_cast<uint8_t>(MapCell::kUnknown));
-  std::span<uint8_t> blocked = table.slot(kMapBlocked, slot);
-  std::fill(blocked.begin(), blocked.end(), uint8_t{0});
+  std::span<uint64_t> blocked = table.slot(kMapBlocked, slot);
+  std::fill(blocked.begin(), blocked.end(), uint64_t{0});
   std::span<float> saliency = table.slot(kMapSaliency, slot);
   std::fill(saliency.begin(), saliency.end(), 0.0f);
   const float to_centre = (static_cast<float>(grid.size / 2) + 0.5f) * grid.cell_m;
@@ -223,7 +223,7 @@ void resetSlotMap(Table& table, int32_t slot) {
   auto occupancy = table.slot(kMapOccupancy, slot);
   std::fill(occupancy.begin(), occupancy.end(), static_cast<uint8_t>(MapCell::kUnknown));
   auto blocked = table.slot(kMapBlocked, slot);
-  std::fill(blocked.begin(), blocked.end(), uint8_t{0});
+  std::fill(blocked.begin(), blocked.end(), uint64_t{0});
   auto saliency = table.slot(kMapSaliency, slot);
   std::fill(saliency.begin(), saliency.end(), 0.0f);
 }
@@ -236,7 +236,7 @@ void mappingSystem(const Camera& camera, const MappingConfig& config, Table& tab
   COW_ASSERT(config.pixel_stride >= 1 && config.ray_stride >= 1);
   COW_ASSERT(table.info(kDepth.name).elements_per_slot == pixels);
   COW_ASSERT(table.info(kMapOccupancy.name).elements_per_slot == cells_per_slot);
-  COW_ASSERT(table.info(kMapBlocked.name).elements_per_slot == cells_per_slot);
+  COW_ASSERT(table.info(kMapBlocked.name).elements_per_slot == blockedWords(config.grid));
   COW_ASSERT(table.info(kMapSaliency.name).elements_per_slot == cells_per_slot);
   const bool has_saliency = table.has(kSaliency.name);
   if (has_saliency) COW_ASSERT(table.info(kSaliency.name).elements_per_slot == pixels);
@@ -247,9 +247,10 @@ void mappingSystem(const Camera& camera, const MappingConfig& config, Table& tab
   const float* depth = table.get(kDepth).data();
   const float* saliency = has_saliency ? table.get(kSaliency).data() : nullptr;
   uint8_t* occupancy = table.get(kMapOccupancy).data();
-  uint8_t* blocked = table.get(kMapBlocked).data();
+  uint64_t* blocked = table.get(kMapBlocked).data();
   float* map_saliency = table.get(kMapSaliency).data();
   int32_t* reset_requests = table.get(kMapResetRequest).data();
+  const auto blocked_words = static_cast<size_t>(blockedWords(config.grid));
 
   // One slot per task: a slot is ~50k pixels, plenty to amortise the scheduling.
   tbb::parallel_for(
@@ -263,7 +264,8 @@ void mappingSystem(const Camera& camera, const MappingConfig& config, Table& tab
           }
           const size_t image = static_cast<size_t>(slot) * pixels;
           const size_t cells = static_cast<size_t>(slot) * cells_per_slot;
-          const SlotMap m{config.grid, occupancy + cells, blocked + cells, map_saliency + cells};
+          uint64_t* const slot_blocked = blocked + static_cast<size_t>(slot) * blocked_words;
+          const SlotMap m{config.grid, occupancy + cells, slot_blocked, map_saliency + cells};
           mapSlot(lens, config, disc, poses[slot], origins[slot], depth + image,
                   saliency != nullptr ? saliency + image : nullptr, m);
         }
@@ -366,10 +368,11 @@ void fuseScan(const Camera& camera, const MappingConfig& config, std::span<const
 }
 
 void inflateOccupancy(const MapGrid& grid, std::span<const uint8_t> occupancy, float agent_radius,
-                      std::span<uint8_t> blocked) {
+                      std::span<uint64_t> blocked) {
   const auto cells = static_cast<size_t>(grid.cells());
-  COW_ASSERT(occupancy.size() == cells && blocked.size() == cells);
-  std::fill(blocked.begin(), blocked.end(), uint8_t{0});
+  COW_ASSERT(occupancy.size() == cells &&
+             blocked.size() == static_cast<size_t>(blockedWords(grid)));
+  std::fill(blocked.begin(), blocked.end(), uint64_t{0});
   const Disc disc = discOf(agent_radius, grid);
   for (int32_t row = 0; row < grid.size; ++row)
     for (int32_t col = 0; col < grid.size; ++col)

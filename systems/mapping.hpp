@@ -70,8 +70,9 @@ inline Vec2f cellCentre(const MapGrid& grid, Vec2f origin, int32_t row, int32_t 
           origin.y + (static_cast<float>(row) + 0.5f) * grid.cell_m};
 }
 
-// Adds kMapOccupancy, kMapBlocked, kMapSaliency ([grid.size, grid.size] each), kMapOrigin and
-// kMapResetRequest, zero-initialised: every cell unknown, nothing blocked, saliency 0.
+// Adds kMapOccupancy, kMapSaliency ([grid.size, grid.size] each), kMapBlocked (a bit a cell),
+// kMapOrigin and kMapResetRequest, zero-initialised: every cell unknown, nothing blocked, saliency
+// 0.
 void addMapColumns(Table& table, const MapGrid& grid);
 
 // Starts a slot's map afresh for an episode starting at `start` (or a map reset): every cell
@@ -135,9 +136,9 @@ void scanFrame(const Camera& camera, const MappingConfig& config, const float* d
 void fuseScan(const Camera& camera, const MappingConfig& config, std::span<const ScanColumn> scan,
               const Pose& pose, Table& table, int32_t slot);
 
-// Recomputes a whole blocked layer from an occupancy layer (both [size, size]) with the same
-// disc as mappingSystem, for callers that edit occupancy or want another radius.
+// Recomputes a whole blocked layer (kMapBlocked's bits) from an occupancy layer ([size, size])
+// with the same disc as mappingSystem, for callers that edit occupancy or want another radius.
 void inflateOccupancy(const MapGrid& grid, std::span<const uint8_t> occupancy, float agent_radius,
-                      std::span<uint8_t> blocked);
+                      std::span<uint64_t> blocked);
 
 }  // namespace cow

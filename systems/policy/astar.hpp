@@ -32,14 +32,15 @@ Vec2f cellCentre(const MapGrid& grid, Vec2f origin, int32_t cell);
 // distance), in kStraightCost units.
 int32_t octileCost(const MapGrid& grid, int32_t a, int32_t b);
 
-// Read-only view of one slot's map: occupancy (MapCell) and blocked, layout.cells() each.
+// Read-only view of one slot's map: occupancy (MapCell, layout.cells()) and blocked (its bits,
+// blockedWords(layout)).
 struct PlanGrid {
   MapGrid layout;
   const uint8_t* occupancy = nullptr;
-  const uint8_t* blocked = nullptr;
+  const uint64_t* blocked = nullptr;
 
   bool passable(int32_t cell) const {
-    return occupancy[cell] == static_cast<uint8_t>(MapCell::kFree) && blocked[cell] == 0;
+    return occupancy[cell] == static_cast<uint8_t>(MapCell::kFree) && !isBlocked(blocked, cell);
   }
 };
 

@@ -164,7 +164,8 @@ struct Workspace {
 struct Columns {
   std::span<const Pose> pose;
   std::span<const Vec2f> origin;
-  std::span<const uint8_t> occupancy, blocked;
+  std::span<const uint8_t> occupancy;
+  std::span<const uint64_t> blocked;
   std::span<const float> saliency;
   std::span<const int32_t> fired;   // empty: the localizer never fires
   std::span<const int32_t> failed;  // empty: no failure check runs
@@ -401,7 +402,8 @@ void policySlot(const FbeConfig& config, FbeExplore explore, Workspace& ws, cons
   const Pose pose = c.pose[s];
   const Vec2f origin = c.origin[s];
   const Vec2f position{pose.position.x, pose.position.z};
-  const PlanGrid grid{layout, c.occupancy.data() + map_offset, c.blocked.data() + map_offset};
+  const PlanGrid grid{layout, c.occupancy.data() + map_offset,
+                      c.blocked.data() + static_cast<size_t>(s) * blockedWords(layout)};
   const int32_t start = worldToCell(layout, origin, position.x, position.y);
   if (start < 0) {
     act(Action::kStop);

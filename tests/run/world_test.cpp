@@ -204,6 +204,7 @@ TEST(NavigationWorld, ThePreviousFrameIsKeptOnlyWhereNoiseChangesDepthAfterRende
   EXPECT_EQ(kept->table().bytesPerSlot() - measured->table().bytesPerSlot(),
             224 * 224 * sizeof(uint16_t) - 56 * sizeof(DepthChange));
   EXPECT_LT(measured->table().bytesPerSlot(), 1'000'000);
+  EXPECT_LT(kept->table().bytesPerSlot(), 1'000'000);
 }
 
 }  // namespace

@@ -118,7 +118,7 @@ struct World {
     return static_cast<MapCell>(table.slot(kMapOccupancy, slot)[config.grid.index(col, row)]);
   }
   bool blocked(int32_t slot, int32_t row, int32_t col) const {
-    return table.slot(kMapBlocked, slot)[config.grid.index(col, row)] != 0;
+    return isBlocked(table.slot(kMapBlocked, slot).data(), config.grid.index(col, row));
   }
   Vec2f origin(int32_t slot) const { return table.get(kMapOrigin)[slot]; }
 };
@@ -141,6 +141,16 @@ bool overlapsFootprint(Vec2f centre, const Box& b) {
   const float half = 0.5f * kGrid.cell_m;
   return centre.x + half > b.lo.x && centre.x - half < b.hi.x && centre.y + half > b.lo.z &&
          centre.y - half < b.hi.z;
+}
+
+// kMapBlocked's bits as a byte a cell; the bits past the last cell must be clear.
+std::vector<uint8_t> blockedCells(std::span<const uint64_t> bits, const MapGrid& g = kGrid) {
+  EXPECT_EQ(static_cast<int64_t>(bits.size()), blockedWords(g));
+  std::vector<uint8_t> out(static_cast<size_t>(g.cells()));
+  for (int32_t i = 0; i < g.cells(); ++i) out[static_cast<size_t>(i)] = isBlocked(bits.data(), i);
+  for (int64_t i = g.cells(); i < 64 * blockedWords(g); ++i)
+    EXPECT_FALSE(isBlocked(bits.data(), static_cast<int32_t>(i))) << "padding bit " << i;
+  return out;
 }
 
 // The blocked layer as defined: some occupied cell's centre within `radius` of this one's.
@@ -166,12 +176,12 @@ std::vector<uint8_t> bruteForceBlocked(std::span<const uint8_t> occupancy, float
 TEST(MappingTest, ResetCentresTheGridOnTheStartAndCellHelpersInvertEachOther) {
   World w(2);
   w.table.slot(kMapOccupancy, 1)[77] = static_cast<uint8_t>(MapCell::kOccupied);
-  w.table.slot(kMapBlocked, 1)[77] = 1;
+  setBlocked(w.table.slot(kMapBlocked, 1).data(), 77);
   w.table.slot(kMapSaliency, 1)[77] = 0.7f;
   const Pose start{{3.37f, 0.2f, -5.81f}, 1.0f};
   resetMap(w.table, 1, start, kGrid);
   for (uint8_t v : w.table.slot(kMapOccupancy, 1)) ASSERT_EQ(v, 0);
-  for (uint8_t v : w.table.slot(kMapBlocked, 1)) ASSERT_EQ(v, 0);
+  for (uint64_t v : w.table.slot(kMapBlocked, 1)) ASSERT_EQ(v, 0u);
   for (float v : w.table.slot(kMapSaliency, 1)) ASSERT_EQ(v, 0.0f);
 
   const Vec2f o = w.origin(1);
@@ -205,6 +215,22 @@ TEST(MappingTest, ResetCentresTheGridOnTheStartAndCellHelpersInvertEachOther) {
   EXPECT_FALSE(inMap(kGrid, below));
   EXPECT_FALSE(inMap(kGrid, {0, kGrid.size}));
   EXPECT_FALSE(inMap(kGrid, worldToMapIndex(kGrid, o, std::nanf(""), 1e30f)));
+}
+
+// A grid of 100 cells: two words of blocked bits, the 28 past the last cell left clear even when
+// an occupied cell at the end of the grid stamps its disc.
+TEST(MappingTest, BlockedBitsPastTheLastCellStayClear) {
+  const MapGrid grid{0.5f, 10};
+  std::vector<uint8_t> occupancy(static_cast<size_t>(grid.cells()),
+                                 static_cast<uint8_t>(MapCell::kFree));
+  for (const int32_t cell : {0, 55, 99}) occupancy[cell] = static_cast<uint8_t>(MapCell::kOccupied);
+  std::vector<uint64_t> blocked(static_cast<size_t>(blockedWords(grid)), ~uint64_t{0});
+  ASSERT_EQ(blocked.size(), 2u);
+  inflateOccupancy(grid, occupancy, 0.6f, blocked);
+  const std::vector<uint8_t> cells = blockedCells(blocked, grid);
+  EXPECT_EQ(cells, bruteForceBlocked(occupancy, 0.6f, grid));
+  EXPECT_EQ(std::count(cells.begin(), cells.end(), 1), 3 + 5 + 3);  // a corner disc, a full one
+  EXPECT_TRUE(cells[98] && cells[89] && !cells[88]);
 }
 
 // At the default 0.125 m cells and at two other sizes: the map's geometry is the grid's.
@@ -253,10 +279,10 @@ TEST(MappingTest, SpinInABoxRoomMapsTheWallsOccupiedTheInsideFreeAndNothingBeyon
     const std::vector<uint8_t> expect =
         bruteForceBlocked(w.table.slot(kMapOccupancy, 0), w.config.agent_radius, grid);
     const auto blocked = w.table.slot(kMapBlocked, 0);
-    EXPECT_TRUE(std::equal(blocked.begin(), blocked.end(), expect.begin())) << cell_m;
-    std::vector<uint8_t> recomputed(blocked.size());
+    EXPECT_EQ(blockedCells(blocked, grid), expect) << cell_m;
+    std::vector<uint64_t> recomputed(blocked.size(), ~uint64_t{0});  // all set: it must clear
     inflateOccupancy(grid, w.table.slot(kMapOccupancy, 0), w.config.agent_radius, recomputed);
-    EXPECT_EQ(recomputed, expect) << cell_m;
+    EXPECT_EQ(blockedCells(recomputed, grid), expect) << cell_m;
     // The radius is metres: the cell inside the room's corner, one cell from both walls, is
     // blocked at 0.125 m (0.18 m is the 3x3 block) and 0.1 m, not at 0.25 m (0.72 of a cell).
     const MapIndex corner = worldToMapIndex(grid, o, -kHalfX, -kHalfZ);
@@ -308,11 +334,10 @@ TEST(MappingTest, ScansFoldedInAgainRebuildTheSpinsMap) {
   EXPECT_GE(free_both, free_cells * 9 / 10) << free_both << " of " << free_cells;
   EXPECT_LE(contradictions, occupied / 20);
   // Blocked stays the inflation of occupied, as mappingSystem keeps it.
-  std::vector<uint8_t> recomputed(static_cast<size_t>(kGrid.cells()));
+  std::vector<uint64_t> recomputed(static_cast<size_t>(blockedWords(kGrid)));
   inflateOccupancy(kGrid, scans.table.slot(kMapOccupancy, 0), scans.config.agent_radius,
                    recomputed);
-  const auto blocked = scans.table.slot(kMapBlocked, 0);
-  EXPECT_TRUE(std::equal(blocked.begin(), blocked.end(), recomputed.begin()));
+  EXPECT_EQ(blockedCells(scans.table.slot(kMapBlocked, 0)), blockedCells(recomputed));
   // The stripe's saliency landed where its pixels look: 0.34 somewhere, nothing above it.
   const auto saliency = scans.table.slot(kMapSaliency, 0);
   EXPECT_NEAR(*std::max_element(saliency.begin(), saliency.end()), 0.34f, 1e-4f);
@@ -349,8 +374,7 @@ TEST(MappingTest, ABoxIsOccupiedWithABlockedRingAndHighThingsAreIgnored) {
 
   const std::vector<uint8_t> expect =
       bruteForceBlocked(w.table.slot(kMapOccupancy, 0), w.config.agent_radius);
-  const auto blocked = w.table.slot(kMapBlocked, 0);
-  EXPECT_TRUE(std::equal(blocked.begin(), blocked.end(), expect.begin()));
+  EXPECT_EQ(blockedCells(w.table.slot(kMapBlocked, 0)), expect);
   // The ring one cell around the box's 5 x 5 cells is blocked; the floor in front of the box
   // (towards the agent, +z) is seen free yet blocked; two cells out nothing is blocked.
   const MapIndex lo = worldToMapIndex(kGrid, o, box.lo.x, box.lo.z),

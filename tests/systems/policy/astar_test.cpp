@@ -15,8 +15,9 @@ const MapGrid kGrid;  // the default: 256 x 256 cells of 0.125 m
 struct Grid {
   std::vector<uint8_t> occupancy =
       std::vector<uint8_t>(kGrid.cells(), static_cast<uint8_t>(MapCell::kFree));
-  std::vector<uint8_t> blocked = std::vector<uint8_t>(kGrid.cells(), 0);
+  std::vector<uint64_t> blocked = std::vector<uint64_t>(blockedWords(kGrid), 0);
   PlanGrid view() const { return {kGrid, occupancy.data(), blocked.data()}; }
+  void block(int32_t col, int32_t row) { setBlocked(blocked.data(), kGrid.index(col, row)); }
   void wall(int32_t col, int32_t row) {
     occupancy[kGrid.index(col, row)] = static_cast<uint8_t>(MapCell::kOccupied);
   }
@@ -134,8 +135,8 @@ TEST(AStar, AvoidsBlockedCellsButMayLeaveABlockedStart) {
   // Blocked cells form a band across rows 40..44 except columns 0..2; the start is blocked.
   Grid grid;
   for (int32_t row = 40; row <= 44; ++row)
-    for (int32_t col = 3; col < kGrid.size; ++col) grid.blocked[kGrid.index(col, row)] = 1;
-  grid.blocked[kGrid.index(50, 30)] = 1;
+    for (int32_t col = 3; col < kGrid.size; ++col) grid.block(col, row);
+  grid.block(50, 30);
   AStarWorkspace ws;
   std::vector<int32_t> path(kGrid.cells());
   const int32_t start = kGrid.index(50, 30), goal = kGrid.index(50, 60);
@@ -143,7 +144,7 @@ TEST(AStar, AvoidsBlockedCellsButMayLeaveABlockedStart) {
   const PathResult r = planPath(grid.view(), start, goals, ws, path);
   ASSERT_TRUE(r.found());
   const std::span<const int32_t> cells(path.data(), static_cast<size_t>(r.length));
-  for (size_t i = 1; i < cells.size(); ++i) EXPECT_EQ(grid.blocked[cells[i]], 0);
+  for (size_t i = 1; i < cells.size(); ++i) EXPECT_FALSE(isBlocked(grid.blocked.data(), cells[i]));
   // Around the band's end at column 2: much longer than the 30 cells straight through.
   EXPECT_GT(r.cost, 60 * kStraightCost);
   expectValidPath(grid, cells, r.cost);

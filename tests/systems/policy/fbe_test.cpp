@@ -37,7 +37,7 @@ struct Batch {
     table.add(kEstimatedPose);
     auto origin = table.add(kMapOrigin);
     table.add(kMapOccupancy, {kGrid.size, kGrid.size});
-    table.add(kMapBlocked, {kGrid.size, kGrid.size});
+    table.add(kMapBlocked, {blockedWords(kGrid)});
     table.add(kMapSaliency, {kGrid.size, kGrid.size});
     table.add(kMapResetRequest);
     table.add(kLocalizerFired);
@@ -51,7 +51,12 @@ struct Batch {
     }
   }
   std::span<uint8_t> occupancy(int32_t s) { return table.slot(kMapOccupancy, s); }
-  std::span<uint8_t> blocked(int32_t s) { return table.slot(kMapBlocked, s); }
+  std::span<uint64_t> blocked(int32_t s) { return table.slot(kMapBlocked, s); }
+  void setBlockedTo(int32_t s, int32_t cell, bool on) {
+    uint64_t& word = blocked(s)[static_cast<size_t>(cell >> 6)];
+    const uint64_t bit = uint64_t{1} << (cell & 63);
+    word = on ? word | bit : word & ~bit;
+  }
   std::span<float> saliency(int32_t s) { return table.slot(kMapSaliency, s); }
   Pose& pose(int32_t s) { return table.slot(kEstimatedPose, s)[0]; }
   Action action(int32_t s) { return static_cast<Action>(table.slot(kAction, s)[0]); }
@@ -67,7 +72,6 @@ struct Batch {
   // Blocked = occupied dilated by one cell (the 0.18 m agent radius at 0.125 m cells).
   void inflate(int32_t s) {
     auto occ = occupancy(s);
-    auto blk = blocked(s);
     for (int32_t r = 0; r < kGrid.size; ++r)
       for (int32_t c = 0; c < kGrid.size; ++c) {
         uint8_t b = 0;
@@ -78,7 +82,7 @@ struct Batch {
                 occ[kGrid.index(cc, rr)] == kOccupied)
               b = 1;
           }
-        blk[kGrid.index(c, r)] = b;
+        setBlockedTo(s, kGrid.index(c, r), b != 0);
       }
   }
   void tick(FbeExplore explore = FbeExplore::kPlan) {
@@ -533,7 +537,7 @@ struct GridWorld {
   void reveal(Batch& b, int32_t s) const {
     if (b.table.get(kMapResetRequest)[static_cast<size_t>(s)]) {
       std::fill(b.occupancy(s).begin(), b.occupancy(s).end(), kUnknown);
-      std::fill(b.blocked(s).begin(), b.blocked(s).end(), 0);
+      std::fill(b.blocked(s).begin(), b.blocked(s).end(), uint64_t{0});
       std::fill(b.saliency(s).begin(), b.saliency(s).end(), 0.0f);
       b.table.get(kMapResetRequest)[static_cast<size_t>(s)] = 0;
     }
@@ -558,14 +562,13 @@ struct GridWorld {
         occ[cell] = truth[cell];
         if (goal[cell]) sal[cell] = 1.0f;
       }
-    auto blk = b.blocked(s);
     for (int32_t r = r0; r <= r1; ++r)
       for (int32_t c = c0; c <= c1; ++c) {
         uint8_t v = 0;
         for (int32_t dr = -1; dr <= 1; ++dr)
           for (int32_t dc = -1; dc <= 1; ++dc)
             if (occ[kGrid.index(c + dc, r + dr)] == kOccupied) v = 1;
-        blk[kGrid.index(c, r)] = v;
+        b.setBlockedTo(s, kGrid.index(c, r), v != 0);
       }
   }
 

@@ -334,7 +334,7 @@ struct Batch {
     table.add(kEstimatedPose);
     table.add(kMapOrigin);
     table.add(kMapOccupancy, {kGrid.size, kGrid.size});
-    table.add(kMapBlocked, {kGrid.size, kGrid.size});
+    table.add(kMapBlocked, {blockedWords(kGrid)});
     table.add(kMapSaliency, {kGrid.size, kGrid.size});
     table.add(kMapResetRequest);
     table.add(kLocalizerFired);
