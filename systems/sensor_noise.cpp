@@ -34,6 +34,7 @@ constexpr int kMaxShift = 3;                   // pixels of lateral jitter, at m
 constexpr float kKinectFocalPx = 585.0f;       // Nguyen et al.'s Kinect, 640 px wide
 constexpr float kKinectLateralPx = 0.8f;       // their lateral std, near the optical axis
 constexpr float kDisparityPerMetre = 281.04f;  // Redwood: 35.130 disparity units of 1/8
+constexpr float kNearestUnitDepth = kDisparityPerMetre / 65535.0f;  // 16 bits of units
 
 // Eight xoshiro256** streams stepped side by side, seeded from the slot's stream for each frame:
 // the compiler turns the lanes into one vector, eight words per step.
@@ -204,6 +205,25 @@ inline float depthReading(const Model& m, const DepthRow& r, int x) {
 
 void addDepthNoisePortable(const Model& m, const DepthRow& r, int from) {
   for (int x = from; x < r.width; ++x) r.out[x] = depthReading(m, r, x);
+}
+
+// The 16-bit disparity units of a frame of readings (sensor_noise.hpp): a reading z = K / u gives
+// K / z within 0.02 of u, so truncating K / z + 0.5 finds u, and reading u back proves it.
+bool disparityUnitsPortable(const float* depth, uint16_t* units, size_t n, size_t from) {
+  bool readings = true;
+  for (size_t i = from; i < n; ++i) {
+    const float z = depth[i];
+    uint16_t u = 0;
+    if (z >= kNearestUnitDepth) u = static_cast<uint16_t>(kDisparityPerMetre / z + 0.5f);
+    readings &= (u != 0 ? kDisparityPerMetre / static_cast<float>(u) : 0.0f) == z;
+    units[i] = u;
+  }
+  return readings;
+}
+
+void readingsOfUnitsPortable(const uint16_t* units, float* depth, size_t n, size_t from) {
+  for (size_t i = from; i < n; ++i)
+    depth[i] = units[i] != 0 ? kDisparityPerMetre / static_cast<float>(units[i]) : 0.0f;
 }
 
 #if COW_NOISE_AVX512
@@ -380,6 +400,39 @@ COW_AVX512_TARGET void addDepthNoiseAvx512(const Model& m, const DepthRow& r) {
   addDepthNoisePortable(m, r, x);
 }
 
+// The same units and readings, 16 pixels a step; every division is made and the lanes selected.
+COW_AVX512_TARGET bool disparityUnitsAvx512(const float* depth, uint16_t* units, size_t n) {
+  const __m512 k = _mm512_set1_ps(kDisparityPerMetre), half = _mm512_set1_ps(0.5f);
+  const __m512 nearest = _mm512_set1_ps(kNearestUnitDepth);
+  const __m512i one = _mm512_set1_epi32(1);
+  __mmask16 wrong = 0;
+  size_t i = 0;
+  for (; i + 16 <= n; i += 16) {
+    const __m512 z = _mm512_loadu_ps(depth + i);
+    const __mmask16 hit = _mm512_cmp_ps_mask(z, nearest, _CMP_GE_OQ);
+    const __m512 x = _mm512_add_ps(_mm512_div_ps(k, _mm512_mask_blend_ps(hit, k, z)), half);
+    const __m512i u = _mm512_maskz_cvttps_epi32(hit, x);
+    const __m512 back = _mm512_maskz_div_ps(_mm512_test_epi32_mask(u, u), k,
+                                            _mm512_cvtepi32_ps(_mm512_max_epi32(u, one)));
+    wrong |= _mm512_cmp_ps_mask(back, z, _CMP_NEQ_UQ);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(units + i), _mm512_cvtepi32_epi16(u));
+  }
+  return disparityUnitsPortable(depth, units, n, i) && wrong == 0;
+}
+
+COW_AVX512_TARGET void readingsOfUnitsAvx512(const uint16_t* units, float* depth, size_t n) {
+  const __m512 k = _mm512_set1_ps(kDisparityPerMetre);
+  const __m512i one = _mm512_set1_epi32(1);
+  size_t i = 0;
+  for (; i + 16 <= n; i += 16) {
+    const __m512i u =
+        _mm512_cvtepu16_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(units + i)));
+    _mm512_storeu_ps(depth + i, _mm512_maskz_div_ps(_mm512_test_epi32_mask(u, u), k,
+                                                    _mm512_cvtepi32_ps(_mm512_max_epi32(u, one))));
+  }
+  readingsOfUnitsPortable(units, depth, n, i);
+}
+
 #pragma GCC diagnostic pop
 
 bool hasAvx512() {
@@ -517,24 +570,17 @@ void checkSensorNoiseConfig(const SensorNoiseConfig& config) {
 }
 
 bool disparityUnitsOfReadings(const float* depth, uint16_t* units, size_t n) {
-  // A reading z = K / u gives K / z within 0.02 of u, so truncating K / z + 0.5 finds u; reading
-  // it back proves it. Branch-free, so that the loop is vectorised.
-  bool readings = true;
-  for (size_t i = 0; i < n; ++i) {
-    const float z = depth[i];
-    const bool hit = z >= kDisparityPerMetre / 65535.0f;
-    const float x = hit ? kDisparityPerMetre / z + 0.5f : 0.0f;
-    const uint16_t u = static_cast<uint16_t>(static_cast<int32_t>(x));
-    const float back = u != 0 ? kDisparityPerMetre / static_cast<float>(u) : 0.0f;
-    readings &= back == z;
-    units[i] = u;
-  }
-  return readings;
+#if COW_NOISE_AVX512
+  if (useAvx512()) return disparityUnitsAvx512(depth, units, n);
+#endif
+  return disparityUnitsPortable(depth, units, n, 0);
 }
 
 void readingsOfDisparityUnits(const uint16_t* units, float* depth, size_t n) {
-  for (size_t i = 0; i < n; ++i)
-    depth[i] = units[i] != 0 ? kDisparityPerMetre / static_cast<float>(units[i]) : 0.0f;
+#if COW_NOISE_AVX512
+  if (useAvx512()) return readingsOfUnitsAvx512(units, depth, n);
+#endif
+  readingsOfUnitsPortable(units, depth, n, 0);
 }
 
 void addSensorNoiseColumns(const SensorNoiseConfig& config, Table& table) {

@@ -282,37 +282,46 @@ TEST(SensorNoise, ZeroScaleLeavesOnlyTheDisparityQuantization) {
 // Every disparity level, 281.04 / u for u in 1..65535, and no reading (0) are held in 16 bits and
 // read back with the same bits; so is a noisy frame; a clean frame is refused.
 TEST(SensorNoise, ReadingsAreHeldInSixteenBitsOfDisparityWithTheirBits) {
-  std::vector<uint16_t> units(65536);
-  std::iota(units.begin(), units.end(), uint16_t{0});
-  std::vector<float> readings(units.size());
-  readingsOfDisparityUnits(units.data(), readings.data(), units.size());
-  EXPECT_EQ(readings[0], 0.0f);
-  for (size_t u = 1; u < units.size(); ++u) {
-    ASSERT_EQ(readings[u], 281.04f / static_cast<float>(u)) << u;
-    ASSERT_EQ(quantizeDisparity(readings[u]), readings[u]) << u;  // each a level of the noise
-  }
-  std::vector<uint16_t> back(units.size(), 7);
-  ASSERT_TRUE(disparityUnitsOfReadings(readings.data(), back.data(), readings.size()));
-  EXPECT_EQ(back, units);
+  for (bool portable : {false, true}) {  // both kernels, with tails (41 x 333 pixels, 1)
+    setPortableSensorNoiseKernels(portable);
+    std::vector<uint16_t> units(65536);
+    std::iota(units.begin(), units.end(), uint16_t{0});
+    std::vector<float> readings(units.size());
+    readingsOfDisparityUnits(units.data(), readings.data(), units.size());
+    EXPECT_EQ(readings[0], 0.0f);
+    for (size_t u = 1; u < units.size(); ++u) {
+      ASSERT_EQ(readings[u], 281.04f / static_cast<float>(u)) << u;
+      ASSERT_EQ(quantizeDisparity(readings[u]), readings[u]) << u;  // each a level of the noise
+    }
+    std::vector<uint16_t> back(units.size(), 7);
+    ASSERT_TRUE(disparityUnitsOfReadings(readings.data(), back.data(), readings.size()));
+    EXPECT_EQ(back, units);
 
-  SensorNoiseConfig config = depthOnly();
-  config.depth_min_m = kNearestDepthMinM;
-  Frames f(cameraOf(333, 41, 32.0f), config);
-  for (size_t i = 0; i < f.depth().size(); ++i)
-    f.depth()[i] = 0.004f + static_cast<float>(i % 997) * 0.011f;  // 4 mm to 11 m
-  std::vector<uint16_t> frame(f.depth().size());
-  EXPECT_FALSE(disparityUnitsOfReadings(f.depth().data(), frame.data(), frame.size()));
-  SensorNoiseSystem(f.config, f.camera).run(f.table);
-  ASSERT_TRUE(disparityUnitsOfReadings(f.depth().data(), frame.data(), frame.size()));
-  std::vector<float> read(frame.size());
-  readingsOfDisparityUnits(frame.data(), read.data(), frame.size());
-  EXPECT_EQ(std::memcmp(read.data(), f.depth().data(), read.size() * sizeof(float)), 0);
-  EXPECT_GT(std::count(read.begin(), read.end(), 0.0f), 0) << "dropped and out-of-range readings";
+    SensorNoiseConfig config = depthOnly();
+    config.depth_min_m = kNearestDepthMinM;
+    Frames f(cameraOf(333, 41, 32.0f), config);
+    for (size_t i = 0; i < f.depth().size(); ++i)
+      f.depth()[i] = 0.004f + static_cast<float>(i % 997) * 0.011f;  // 4 mm to 11 m
+    std::vector<uint16_t> frame(f.depth().size());
+    EXPECT_FALSE(disparityUnitsOfReadings(f.depth().data(), frame.data(), frame.size()));
+    SensorNoiseSystem(f.config, f.camera).run(f.table);
+    ASSERT_TRUE(disparityUnitsOfReadings(f.depth().data(), frame.data(), frame.size()));
+    std::vector<float> read(frame.size());
+    readingsOfDisparityUnits(frame.data(), read.data(), frame.size());
+    EXPECT_EQ(std::memcmp(read.data(), f.depth().data(), read.size() * sizeof(float)), 0);
+    EXPECT_GT(std::count(read.begin(), read.end(), 0.0f), 0) << "dropped and out-of-range readings";
 
-  for (float not_reading : {1.0f, -1.0f, 1e-3f, std::nanf("")}) {
-    uint16_t u = 0;
-    EXPECT_FALSE(disparityUnitsOfReadings(&not_reading, &u, 1)) << not_reading;
+    // One value that is not a reading among 32 that are, in a vector's lanes or the tail.
+    for (float not_reading : {1.0f, -1.0f, 1e-3f, 1e30f, std::nanf("")})
+      for (size_t at : {5u, 31u}) {
+        std::vector<float> values(32, 281.04f / 100.0f);
+        values[at] = not_reading;
+        std::vector<uint16_t> u(values.size());
+        EXPECT_FALSE(disparityUnitsOfReadings(values.data(), u.data(), at + 1))
+            << not_reading << " at " << at;
+      }
   }
+  setPortableSensorNoiseKernels(false);
 }
 
 // Runs `frames` noisy frames of episode `episode` in slot `slot` of a `capacity`-slot table
