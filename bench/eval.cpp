@@ -167,7 +167,8 @@ int main(int argc, char** argv) {
                                  {"noise_cost", without > 0 ? 1.0 - with_noise / without : 0.0},
                                  {"noise_step_share", median(share)},
                                  // Without depth noise render measures failure_check's change
-                                 // itself, and no copy of the previous frame is kept.
+                                 // itself, and no previous frame is kept; with it the previous
+                                 // frame is kept in 16 bits of disparity.
                                  {"bytes_per_slot_clean", clean_bytes},
                                  {"bytes_per_slot_noisy", noisy_bytes}};
     std::printf("%s\n", line.dump().c_str());
