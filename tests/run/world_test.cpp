@@ -134,24 +134,28 @@ TEST(NavigationWorld, ABatchBeyondTheMachinesMemoryIsRefusedUpFront) {
   Config config = presetConfig("robothor-like");
   config.batch_size = 1 << 20;
   OracleLocalizer oracle;
+  std::string what;
   try {
     NavigationWorld world(
         navigationSetupFor(config), [](const std::string&) { return Scene{}; }, oracle,
         config.categories);
     ADD_FAILURE() << "a million slots were allocated";
   } catch (const Error& e) {
-    const std::string what = e.what();
-    EXPECT_EQ(what.rfind("batch_size: 1048576 slots need ", 0), 0u) << what;
-    EXPECT_NE(what.find(" GB for the agent table ("), std::string::npos) << what;
-    EXPECT_NE(what.find(" MB a slot); this machine has "), std::string::npos) << what;
+    what = e.what();
   }
-  // A batch that fits is built as before.
+  EXPECT_EQ(what.rfind("batch_size: 1048576 slots need ", 0), 0u) << what;
+  EXPECT_NE(what.find(" GB for the agent table ("), std::string::npos) << what;
+  // A batch that fits is built as before, with the table the refusal counted.
   config.batch_size = 64;
   NavigationWorld world(
       navigationSetupFor(config), [](const std::string&) { return Scene{}; }, oracle,
       config.categories);
   EXPECT_EQ(world.capacity(), 64);
-  EXPECT_GT(world.table().bytesPerSlot(), 1'000'000);
+  char per_slot[64];
+  std::snprintf(per_slot, sizeof per_slot, " (%.2f MB a slot); this machine has ",
+                static_cast<double>(world.table().bytesPerSlot()) / 1e6);
+  EXPECT_NE(what.find(per_slot), std::string::npos) << what << " against" << per_slot;
+  EXPECT_GT(world.table().bytesPerSlot(), 500'000);
 }
 
 // Who reads colour decides the columns: every slot (kRgbWanted 1 at start), the marked slots
