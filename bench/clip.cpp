@@ -131,9 +131,10 @@ int main(int argc, char** argv) {
     const double gemm_gflops = nn::measureGemmGflops(gm, gn, gk, type, used_threads, 1.0);
     std::printf(
         "{\"bench\":\"clip_gemm\",\"backend\":\"cow\",\"precision\":\"%s\",\"m\":%lld,"
-        "\"n\":%lld,\"k\":%lld,\"threads\":%d,\"gflops\":%.1f}\n",
+        "\"n\":%lld,\"k\":%lld,\"threads\":%d,\"gflops\":%.1f,\"kernels\":\"%s\"}\n",
         name, static_cast<long long>(gm), static_cast<long long>(gn), static_cast<long long>(gk),
-        used_threads, gemm_gflops);
+        used_threads, gemm_gflops,
+        precision == Precision::kBF16 && !nn::nativeBf16Gemm() ? "f32 (bf16 emulated)" : name);
     std::fflush(stdout);
 
     const double t_pack = bench::now();

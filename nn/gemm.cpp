@@ -56,8 +56,11 @@ namespace {
 
 // Set while nativeBf16Gemm() probes the native kernels: the layers it builds must not ask it.
 thread_local bool probing_native_bf16 = false;
+// Set while rowsAreStable() checks a layer: its prepare() must not check (and emulate) first.
+thread_local bool checking_rows = false;
 
 bool rowsAreStable(int64_t rows, GemmType type, int32_t in, int32_t out);
+bool rowsKeepTheirBitsAtEveryPosition(const PackedLinear& linear, int64_t rows);
 
 bool bf16KernelExists() {
   using md = dnnl::memory::desc;
@@ -82,9 +85,7 @@ bool nativeBf16Gemm() {
   static const bool native = [] {
     if (!bf16KernelExists()) return false;
     // Native kernels count only where some padded row count makes them row-stable (as
-    // rowStableCount needs): with AVX-512 BF16, oneDNN 2.6 gives a row alone other bits than
-    // the same row in a batch at every count once a layer has two column tiles (192 x 320
-    // shows it), which would tie results to the batch.
+    // rowStableCount needs). Each layer checks its own shapes again when it is prepared.
     probing_native_bf16 = true;
     bool stable = false;
     for (int64_t rows = 200; rows <= 248 && !stable; ++rows)
@@ -132,6 +133,10 @@ struct PackedLinear::Impl {
   std::vector<std::vector<dnnl::memory>> packed;  // per tile, one per distinct layout
   std::vector<Shape> shapes;
   bool released = false;
+  // Builds the kernels of `rows` rows.
+  void build(int64_t rows, int64_t in, int64_t out, const LinearOptions& options);
+  // Rounds the weights to bf16 and multiplies in f32 from now on (before any kernel is built).
+  void emulateBf16();
   // bf16 without a bf16 kernel: the weights and inputs are rounded to bf16 exactly as a bf16
   // kernel reads them, and the product runs in f32 (the products of bf16 values are exact in
   // f32, so only the summation order can differ from a native kernel).
@@ -160,14 +165,17 @@ PackedLinear::PackedLinear(std::span<const float> weight, std::span<const float>
   }
   impl_->packed.resize(impl_->tiles.size());
   impl_->bias.assign(bias.begin(), bias.end());
-  impl_->emulated_bf16 =
-      options.input == GemmType::kBF16 && !probing_native_bf16 && !nativeBf16Gemm();
-  if (impl_->emulated_bf16) {
-    for (Impl::Tile& tile : impl_->tiles) {
-      std::vector<uint16_t> rounded(tile.weight.size());
-      toBfloat16(tile.weight.data(), rounded.data(), static_cast<int64_t>(rounded.size()));
-      fromBfloat16(rounded.data(), tile.weight.data(), static_cast<int64_t>(rounded.size()));
-    }
+  if (options.input == GemmType::kBF16 && !probing_native_bf16 && !nativeBf16Gemm())
+    impl_->emulateBf16();
+}
+
+void PackedLinear::Impl::emulateBf16() {
+  COW_ASSERT(shapes.empty());
+  emulated_bf16 = true;
+  for (Tile& tile : tiles) {
+    std::vector<uint16_t> rounded(tile.weight.size());
+    toBfloat16(tile.weight.data(), rounded.data(), static_cast<int64_t>(rounded.size()));
+    fromBfloat16(rounded.data(), tile.weight.data(), static_cast<int64_t>(rounded.size()));
   }
 }
 
@@ -183,46 +191,62 @@ void PackedLinear::prepare(int64_t rows) {
   for (const Impl::Shape& s : impl_->shapes)
     if (s.rows == rows) return;
   COW_ASSERT(!impl_->released);
+  impl_->build(rows, in_, out_, options_);
+  // The probe behind nativeBf16Gemm() ran one small product; a layer's own shapes are checked
+  // too, and a layer whose rows would get bits that depend on their position is emulated.
+  if (options_.input == GemmType::kBF16 && !impl_->emulated_bf16 && !probing_native_bf16 &&
+      !checking_rows && !rowsKeepTheirBitsAtEveryPosition(*this, rows)) {
+    std::vector<int64_t> counts;
+    for (const Impl::Shape& s : impl_->shapes) counts.push_back(s.rows);
+    impl_->shapes.clear();
+    impl_->packed.assign(impl_->tiles.size(), {});
+    impl_->emulateBf16();
+    for (const int64_t count : counts) impl_->build(count, in_, out_, options_);
+  }
+}
+
+void PackedLinear::Impl::build(int64_t rows, int64_t in, int64_t out,
+                               const LinearOptions& options) {
   using md = dnnl::memory::desc;
   using tag = dnnl::memory::format_tag;
   using dims = dnnl::memory::dims;
   const OneThread one;
-  const int64_t k = in_, n = out_;
+  const int64_t k = in, n = out;
   dnnl::post_ops post;
-  if (options_.activation == GemmActivation::kQuickGelu)
+  if (options.activation == GemmActivation::kQuickGelu)
     post.append_eltwise(1.0f, dnnl::algorithm::eltwise_swish, 1.702f, 0.0f);
-  if (options_.accumulate) post.append_sum(1.0f);
+  if (options.accumulate) post.append_sum(1.0f);
   dnnl::primitive_attr attr;
   attr.set_post_ops(post);
   attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
-  Impl::Shape shape;
+  Shape shape;
   shape.rows = rows;
-  const bool emulated = impl_->emulated_bf16;
-  const GemmType input = emulated ? GemmType::kF32 : options_.input;
-  for (size_t t = 0; t < impl_->tiles.size(); ++t) {
-    const Impl::Tile& tile = impl_->tiles[t];
+  const bool emulated = emulated_bf16;
+  const GemmType input = emulated ? GemmType::kF32 : options.input;
+  for (size_t t = 0; t < tiles.size(); ++t) {
+    const Tile& tile = tiles[t];
     const int64_t width = tile.end - tile.begin;
-    Impl::Kernel kernel;
+    Kernel kernel;
     kernel.src = md(dims{rows, k}, dataType(input), tag::ab);
     const md weights_any(dims{k, width}, dataType(input), tag::any);
     kernel.bias =
-        impl_->bias.empty() ? md() : md(dims{1, width}, dnnl::memory::data_type::f32, dims{n, 1});
+        bias.empty() ? md() : md(dims{1, width}, dnnl::memory::data_type::f32, dims{n, 1});
     // The tile's columns of the full output: leading dimension n (emulated with a bf16 output:
     // an f32 tile of its own, rounded into the output after the product).
-    if (emulated && options_.output == GemmType::kBF16)
+    if (emulated && options.output == GemmType::kBF16)
       kernel.dst = md(dims{rows, width}, dnnl::memory::data_type::f32, dims{width, 1});
     else
-      kernel.dst = md(dims{rows, width}, dataType(options_.output), dims{n, 1});
+      kernel.dst = md(dims{rows, width}, dataType(options.output), dims{n, 1});
     const dnnl::matmul::primitive_desc pd(
         dnnl::matmul::desc(kernel.src, weights_any, kernel.bias, kernel.dst), attr, cpuEngine());
     kernel.primitive = dnnl::matmul(pd);
     kernel.scratch = pd.scratchpad_desc();
     // Reuse a packed copy whose layout this kernel wants too.
-    std::vector<dnnl::memory>& packed = impl_->packed[t];
-    kernel.packed = packed.size();
-    for (size_t i = 0; i < packed.size(); ++i)
-      if (packed[i].get_desc() == pd.weights_desc()) kernel.packed = i;
-    if (kernel.packed == packed.size()) {
+    std::vector<dnnl::memory>& layouts = packed[t];
+    kernel.packed = layouts.size();
+    for (size_t i = 0; i < layouts.size(); ++i)
+      if (layouts[i].get_desc() == pd.weights_desc()) kernel.packed = i;
+    if (kernel.packed == layouts.size()) {
       // The weight [out, in] row-major is the [in, out] matrix in column-major order ("ba").
       const md plain(dims{k, width}, dnnl::memory::data_type::f32, tag::ba);
       dnnl::memory source(plain, cpuEngine(), const_cast<float*>(tile.weight.data()));
@@ -230,11 +254,11 @@ void PackedLinear::prepare(int64_t rows) {
       dnnl::stream stream(cpuEngine());
       dnnl::reorder(source, target).execute(stream, source, target);
       stream.wait();
-      packed.push_back(target);
+      layouts.push_back(target);
     }
     shape.tiles.push_back(std::move(kernel));
   }
-  impl_->shapes.push_back(std::move(shape));
+  shapes.push_back(std::move(shape));
 }
 
 void PackedLinear::runTile(const void* x, void* y, int64_t rows, int32_t tile) const {
@@ -314,32 +338,51 @@ void PackedLinear::run(const void* x, void* y, int64_t rows) const {
 
 namespace {
 
-// Whether, at `rows` rows, each row of a product [rows, in] x [in, out] equals the same row
-// computed alone.
-bool rowsAreStable(int64_t rows, GemmType type, int32_t kIn, int32_t kOut) {
-  std::vector<float> weight(static_cast<size_t>(kIn * kOut)), x(static_cast<size_t>(rows * kIn));
-  uint32_t state = 12345;
-  const auto next = [&state] {
+// Random values in [-0.5, 0.5), the same sequence on every call.
+std::vector<float> probeValues(size_t count, uint32_t seed) {
+  std::vector<float> values(count);
+  uint32_t state = seed;
+  for (float& v : values) {
     state = state * 1664525u + 1013904223u;
-    return static_cast<float>(state >> 8) / 16777216.0f - 0.5f;
-  };
-  for (float& v : weight) v = next();
-  for (float& v : x) v = next();
-  std::vector<std::byte> input(x.size() * typeSize(type));
-  if (type == GemmType::kBF16)
+    v = static_cast<float>(state >> 8) / 16777216.0f - 0.5f;
+  }
+  return values;
+}
+
+// Whether every row of the layer's product at `rows` rows keeps its bits one position further
+// on (all rows shifted down by one, the last to the first), and so at every position.
+bool rowsKeepTheirBitsAtEveryPosition(const PackedLinear& linear, int64_t rows) {
+  const LinearOptions& options = linear.options();
+  const size_t in = static_cast<size_t>(linear.in()), out = static_cast<size_t>(linear.out());
+  const size_t in_row = in * typeSize(options.input), out_row = out * typeSize(options.output);
+  const std::vector<float> x = probeValues(static_cast<size_t>(rows) * in, 12345);
+  std::vector<std::byte> input(static_cast<size_t>(rows) * in_row);
+  if (options.input == GemmType::kBF16)
     toBfloat16(x.data(), reinterpret_cast<uint16_t*>(input.data()), static_cast<int64_t>(x.size()));
   else
-    std::memcpy(input.data(), x.data(), x.size() * 4);
-  PackedLinear linear(weight, {}, kIn, kOut, LinearOptions{type, GemmType::kF32});
-  linear.prepare(rows);
-  linear.prepare(1);
-  std::vector<float> all(static_cast<size_t>(rows * kOut)), one(kOut);
-  linear.run(input.data(), all.data(), rows);
-  for (int64_t r = 0; r < rows; ++r) {
-    linear.run(input.data() + static_cast<size_t>(r * kIn) * typeSize(type), one.data(), 1);
-    if (std::memcmp(one.data(), all.data() + r * kOut, sizeof(float) * kOut) != 0) return false;
-  }
+    std::memcpy(input.data(), x.data(), input.size());
+  std::vector<std::byte> shifted(input.size());
+  std::memcpy(shifted.data(), input.data() + (rows - 1) * in_row, in_row);
+  std::memcpy(shifted.data() + in_row, input.data(), (rows - 1) * in_row);
+  std::vector<std::byte> y(static_cast<size_t>(rows) * out_row), y_shifted(y.size());
+  linear.run(input.data(), y.data(), rows);
+  linear.run(shifted.data(), y_shifted.data(), rows);
+  for (int64_t r = 0; r < rows; ++r)
+    if (std::memcmp(y.data() + r * out_row, y_shifted.data() + (r + 1) % rows * out_row, out_row) !=
+        0)
+      return false;
   return true;
+}
+
+// Whether, at `rows` rows, each row of a product [rows, in] x [in, out] has the same bits at
+// every position.
+bool rowsAreStable(int64_t rows, GemmType type, int32_t kIn, int32_t kOut) {
+  const std::vector<float> weight = probeValues(static_cast<size_t>(kIn) * kOut, 54321);
+  PackedLinear linear(weight, {}, kIn, kOut, LinearOptions{type, GemmType::kF32});
+  checking_rows = true;
+  linear.prepare(rows);
+  checking_rows = false;
+  return rowsKeepTheirBitsAtEveryPosition(linear, rows);
 }
 
 }  // namespace

@@ -64,10 +64,12 @@ class PackedLinear {
 // BF16 / AMX, or AVX-512 with emulation inside oneDNN) and they are row-stable at some padded
 // count (rowStableCount). Otherwise a bf16 PackedLinear rounds its weights and inputs to bf16
 // and multiplies in f32: the same numbers up to summation order, at f32 speed, deterministic.
+// Each bf16 layer also checks the row-stability of its own shapes when prepared, and is
+// emulated where they fail it.
 bool nativeBf16Gemm();
 
-// The smallest row count >= `rows` at which every row of a product gets the same bits as that
-// row computed alone. oneDNN's kernels treat the last rows of some row counts differently (on
+// The smallest row count >= `rows` at which every row of a product gets the same bits at every
+// position of the batch. oneDNN's kernels treat the last rows of some row counts differently (on
 // AVX2, the last one to three rows of most counts), so a batch padded to this count gives each
 // row a result independent of its position. Probed once per (rows, type) on a small product
 // and cached; thread-safe.

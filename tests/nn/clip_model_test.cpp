@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <numeric>
 #include <random>
 #include <string>
 #include <vector>
@@ -514,12 +515,56 @@ TEST(Gemm, MatchesPlainProduct) {
   }
 }
 
-// Padded to rowStableCount(), every row of a product has the bits of the same row alone,
-// whatever its position (oneDNN's AVX2 kernels compute the last rows of most counts otherwise).
+// The rows of x in a random order, each row `row_bytes` long.
+std::vector<std::byte> permuteRows(const std::byte* x, int64_t rows, size_t row_bytes,
+                                   const std::vector<int64_t>& order) {
+  std::vector<std::byte> out(static_cast<size_t>(rows) * row_bytes);
+  for (int64_t r = 0; r < rows; ++r)
+    std::memcpy(out.data() + r * row_bytes, x + order[r] * row_bytes, row_bytes);
+  return out;
+}
+
+// Whether every row of the layer's product keeps its bits when the rows come in another order.
+void expectRowsIndependentOfTheirPosition(const PackedLinear& lin, int64_t rows, std::mt19937& rng,
+                                          const std::string& what) {
+  const LinearOptions& o = lin.options();
+  const size_t in_bytes = o.input == GemmType::kBF16 ? 2 : 4;
+  const size_t out_bytes = o.output == GemmType::kBF16 ? 2 : 4;
+  const size_t in_row = lin.in() * in_bytes, out_row = lin.out() * out_bytes;
+  std::vector<float> x;
+  fill(x, static_cast<size_t>(rows) * lin.in(), rng, 1.0f);
+  std::vector<std::byte> input(x.size() * in_bytes);
+  if (o.input == GemmType::kBF16)
+    toBfloat16(x.data(), reinterpret_cast<uint16_t*>(input.data()), static_cast<int64_t>(x.size()));
+  else
+    std::memcpy(input.data(), x.data(), input.size());
+  std::vector<int64_t> order(rows);
+  std::iota(order.begin(), order.end(), 0);
+  std::shuffle(order.begin(), order.end(), rng);
+  const std::vector<std::byte> permuted = permuteRows(input.data(), rows, in_row, order);
+  // The old y of an accumulating layer comes in the same order as its rows.
+  std::vector<float> old;
+  fill(old, static_cast<size_t>(rows) * lin.out(), rng, 1.0f);
+  std::vector<std::byte> y(static_cast<size_t>(rows) * out_row);
+  if (o.output == GemmType::kBF16)
+    toBfloat16(old.data(), reinterpret_cast<uint16_t*>(y.data()), static_cast<int64_t>(old.size()));
+  else
+    std::memcpy(y.data(), old.data(), y.size());
+  std::vector<std::byte> y_permuted = permuteRows(y.data(), rows, out_row, order);
+  lin.run(input.data(), y.data(), rows);
+  lin.run(permuted.data(), y_permuted.data(), rows);
+  for (int64_t r = 0; r < rows; ++r)
+    EXPECT_EQ(std::memcmp(y_permuted.data() + r * out_row, y.data() + order[r] * out_row, out_row),
+              0)
+        << what << ": rows " << rows << ", row " << order[r] << " at position " << r;
+}
+
+// Padded to rowStableCount(), every row of a product has the same bits at every position
+// (oneDNN's AVX2 kernels compute the last rows of most counts otherwise).
 TEST(Gemm, RowStableCountMakesRowsIndependentOfTheirPosition) {
   std::mt19937 rng(5);
   const int32_t k = 192, n = 320;
-  std::vector<float> w, x;
+  std::vector<float> w;
   fill(w, static_cast<size_t>(k) * n, rng, 1.0f);
   for (GemmType type : {GemmType::kF32, GemmType::kBF16}) {
     for (int64_t rows : {int64_t{7}, int64_t{68}, int64_t{200}}) {
@@ -529,22 +574,70 @@ TEST(Gemm, RowStableCountMakesRowsIndependentOfTheirPosition) {
       EXPECT_EQ(rowStableCount(rows, type), stable) << "cached";
       PackedLinear lin(w, {}, k, n, {type, GemmType::kF32});
       lin.prepare(stable);
-      lin.prepare(1);
-      fill(x, static_cast<size_t>(stable) * k, rng, 1.0f);
-      std::vector<uint16_t> xb(x.size());
-      toBfloat16(x.data(), xb.data(), static_cast<int64_t>(x.size()));
-      const size_t bytes = type == GemmType::kBF16 ? 2 : 4;
-      const std::byte* input = type == GemmType::kBF16
-                                   ? reinterpret_cast<const std::byte*>(xb.data())
-                                   : reinterpret_cast<const std::byte*>(x.data());
-      std::vector<float> all(static_cast<size_t>(stable) * n), one(n);
-      lin.run(input, all.data(), stable);
-      for (int64_t r = 0; r < stable; ++r) {
-        lin.run(input + static_cast<size_t>(r * k) * bytes, one.data(), 1);
-        EXPECT_EQ(std::memcmp(one.data(), all.data() + r * n, n * 4), 0)
-            << "rows " << stable << " row " << r << (type == GemmType::kBF16 ? " bf16" : " f32");
-      }
+      expectRowsIndependentOfTheirPosition(lin, stable, rng,
+                                           type == GemmType::kBF16 ? "bf16" : "f32");
     }
+  }
+}
+
+// The encoders' bf16 layers (bias, quick GELU with a bf16 output, residual sums), in two column
+// tiles at the vision tower's and the text tower's counts: position-independent rows (native
+// kernels are checked when prepared), and the product of the bf16-rounded values.
+TEST(Gemm, Bf16LayersGiveRowsTheirBitsAtEveryPositionAndTheProduct) {
+  std::mt19937 rng(8);
+  const int32_t k = 256, n = 640;
+  std::vector<float> w, b, x, old;
+  fill(w, static_cast<size_t>(k) * n, rng, 0.1f);
+  fill(b, static_cast<size_t>(n), rng, 1.0f);
+  const auto rounded = [](std::vector<float> v) {
+    std::vector<uint16_t> bits(v.size());
+    toBfloat16(v.data(), bits.data(), static_cast<int64_t>(v.size()));
+    fromBfloat16(bits.data(), v.data(), static_cast<int64_t>(v.size()));
+    return v;
+  };
+  const std::vector<float> wr = rounded(w);
+  struct Case {
+    const char* name;
+    LinearOptions options;
+  };
+  const Case cases[] = {
+      {"plain", {GemmType::kBF16, GemmType::kF32, GemmActivation::kNone, false}},
+      {"gelu to bf16", {GemmType::kBF16, GemmType::kBF16, GemmActivation::kQuickGelu, false}},
+      {"residual", {GemmType::kBF16, GemmType::kF32, GemmActivation::kNone, true}}};
+  for (const Case& c : cases) {
+    PackedLinear lin(w, b, k, n, c.options);
+    const int64_t rows = rowStableCount(200, GemmType::kBF16);
+    lin.prepare(rows);
+    lin.prepare(64);
+    ASSERT_EQ(lin.tiles(), 2);
+    expectRowsIndependentOfTheirPosition(lin, rows, rng, c.name);
+    expectRowsIndependentOfTheirPosition(lin, 64, rng, c.name);
+
+    const int64_t m = 64;
+    fill(x, static_cast<size_t>(m) * k, rng, 1.0f);
+    fill(old, static_cast<size_t>(m) * n, rng, 1.0f);
+    std::vector<uint16_t> xb(x.size());
+    toBfloat16(x.data(), xb.data(), static_cast<int64_t>(x.size()));
+    const std::vector<float> xr = rounded(x);
+    const bool bf16_out = c.options.output == GemmType::kBF16;
+    std::vector<float> y = old;
+    std::vector<uint16_t> yb(old.size());
+    if (bf16_out) {
+      lin.run(xb.data(), yb.data(), m);
+      fromBfloat16(yb.data(), y.data(), static_cast<int64_t>(y.size()));
+    } else {
+      lin.run(xb.data(), y.data(), m);
+    }
+    for (int64_t r = 0; r < m; ++r)
+      for (int32_t o = 0; o < n; ++o) {
+        double s = b[o];
+        for (int32_t i = 0; i < k; ++i) s += static_cast<double>(xr[r * k + i]) * wr[o * k + i];
+        if (c.options.activation == GemmActivation::kQuickGelu) s = s / (1 + std::exp(-1.702 * s));
+        if (c.options.accumulate) s += old[r * n + o];
+        // f32 sums of exact products; a bf16 output keeps 8 bits.
+        const double tolerance = bf16_out ? 1e-5 + std::abs(s) / 256 : 1e-4;
+        EXPECT_NEAR(y[r * n + o], s, tolerance) << c.name << " " << r << " " << o;
+      }
   }
 }
 
