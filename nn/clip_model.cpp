@@ -73,6 +73,8 @@ COW_KERNEL void expInPlace(float* x, int64_t n) {
   }
 }
 
+size_t bytesOf(GemmType type) { return type == GemmType::kBF16 ? 2 : 4; }
+
 void storeRow(const float* in, void* out, int64_t n, GemmType type) {
   if (type == GemmType::kBF16)
     toBfloat16(in, static_cast<uint16_t*>(out), n);
@@ -113,65 +115,87 @@ COW_KERNEL void attentionHead(const float* qkv, int64_t tokens, int64_t width, i
                               bool causal, void* out, GemmType type, float* probs,
                               AttentionScratch& s) {
   constexpr int64_t d = kHeadDim;
+  // Queries in groups of five (a ViT-B/32 image has 50 tokens): each row of k transposed and of
+  // v is loaded once for five queries, and the scores of five queries are 20 registers of
+  // independent multiply-adds. Each score and output keeps the summation order of one query.
+  constexpr int64_t kQueries = 5;
   const int64_t stride = 3 * width, padded = (tokens + 63) / 64 * 64;
   const float* q = qkv + head * d;
   const float* k = qkv + width + head * d;
   const float* v = qkv + 2 * width + head * d;
   s.kt.resize(static_cast<size_t>(d * padded));
-  s.scores.resize(static_cast<size_t>(padded));
-  // k transposed (columns padded to 64 with zeros): 64 scores are then a sum of scaled rows held
-  // in four registers, four independent chains of multiply-adds.
+  s.scores.resize(static_cast<size_t>(kQueries * padded));
+  // k transposed (columns padded to 64 with zeros): 64 scores are then a sum of scaled rows.
   for (int64_t c = 0; c < d; ++c) {
     float* row = s.kt.data() + c * padded;
     for (int64_t j = 0; j < tokens; ++j) row[j] = k[j * stride + c];
     std::fill(row + tokens, row + padded, 0.0f);
   }
   const float scale = 1.0f / std::sqrt(static_cast<float>(d));
-  float* sc = s.scores.data();
-  for (int64_t i = 0; i < tokens; ++i) {
-    const int64_t n = causal ? i + 1 : tokens;
-    float qs[d];
-    for (int64_t c = 0; c < d; ++c) qs[c] = q[i * stride + c] * scale;
-    for (int64_t b = 0; b < n; b += 64) {
-      float acc[64] = {};
+  for (int64_t first = 0; first < tokens; first += kQueries) {
+    const int64_t count = std::min(kQueries, tokens - first);
+    // Keys any query of the group sees; a query's probabilities are zero past its own keys
+    // (causal) and everywhere for the padding queries past the last.
+    const int64_t keys = causal ? first + count : tokens;
+    float qs[kQueries][d];
+    for (int64_t g = 0; g < kQueries; ++g)
+      for (int64_t c = 0; c < d; ++c)
+        qs[g][c] = g < count ? q[(first + g) * stride + c] * scale : 0.0f;
+    for (int64_t b = 0; b < keys; b += 64) {
+      float acc[kQueries][64] = {};
       for (int64_t c = 0; c < d; ++c) {
         const float* kc = s.kt.data() + c * padded + b;
-        for (int l = 0; l < 64; ++l) acc[l] += qs[c] * kc[l];
+        for (int64_t g = 0; g < kQueries; ++g)
+          for (int l = 0; l < 64; ++l) acc[g][l] += qs[g][c] * kc[l];
       }
-      std::memcpy(sc + b, acc, sizeof(acc));
+      for (int64_t g = 0; g < kQueries; ++g)
+        std::memcpy(s.scores.data() + g * padded + b, acc[g], sizeof(acc[g]));
     }
-    float m = sc[0];
-    for (int64_t j = 1; j < n; ++j) m = std::max(m, sc[j]);
-    for (int64_t j = 0; j < n; ++j) sc[j] -= m;
-    expInPlace(sc, n);
-    float acc[16] = {};
+    for (int64_t g = 0; g < kQueries; ++g) {
+      const int64_t i = first + g, n = g >= count ? 0 : causal ? i + 1 : tokens;
+      float* sc = s.scores.data() + g * padded;
+      std::fill(sc + n, sc + keys, 0.0f);
+      if (n == 0) continue;
+      float m = sc[0];
+      for (int64_t j = 1; j < n; ++j) m = std::max(m, sc[j]);
+      for (int64_t j = 0; j < n; ++j) sc[j] -= m;
+      expInPlace(sc, n);
+      float acc[16] = {};
+      int64_t j = 0;
+      for (; j + 16 <= n; j += 16)
+        for (int l = 0; l < 16; ++l) acc[l] += sc[j + l];
+      for (int l = 0; j < n; ++j, ++l) acc[l] += sc[j];
+      const float inv = 1.0f / laneSum(acc);
+      for (j = 0; j < n; ++j) sc[j] *= inv;
+      if (probs != nullptr) {
+        std::memcpy(probs + i * tokens, sc, static_cast<size_t>(n) * 4);
+        std::fill(probs + i * tokens + n, probs + (i + 1) * tokens, 0.0f);
+      }
+    }
+    // Four rows of v per pass: a quarter of the accumulators' trips through memory.
+    float o[kQueries][d] = {};
     int64_t j = 0;
-    for (; j + 16 <= n; j += 16)
-      for (int l = 0; l < 16; ++l) acc[l] += sc[j + l];
-    for (int l = 0; j < n; ++j, ++l) acc[l] += sc[j];
-    const float inv = 1.0f / laneSum(acc);
-    for (j = 0; j < n; ++j) sc[j] *= inv;
-    if (probs != nullptr) {
-      std::memcpy(probs + i * tokens, sc, static_cast<size_t>(n) * 4);
-      std::fill(probs + i * tokens + n, probs + (i + 1) * tokens, 0.0f);
-    }
-    // Four rows of v per pass: a quarter of the accumulator's trips through memory.
-    float o[d] = {};
-    for (j = 0; j + 4 <= n; j += 4) {
-      const float p0 = sc[j], p1 = sc[j + 1], p2 = sc[j + 2], p3 = sc[j + 3];
+    for (; j + 4 <= keys; j += 4) {
       const float* v0 = v + j * stride;
       const float *v1 = v0 + stride, *v2 = v1 + stride, *v3 = v2 + stride;
-      for (int64_t c = 0; c < d; ++c) o[c] += (p0 * v0[c] + p1 * v1[c]) + (p2 * v2[c] + p3 * v3[c]);
+      for (int64_t g = 0; g < kQueries; ++g) {
+        const float* p = s.scores.data() + g * padded + j;
+        const float p0 = p[0], p1 = p[1], p2 = p[2], p3 = p[3];
+        for (int64_t c = 0; c < d; ++c)
+          o[g][c] += (p0 * v0[c] + p1 * v1[c]) + (p2 * v2[c] + p3 * v3[c]);
+      }
     }
-    for (; j < n; ++j) {
-      const float p = sc[j];
+    for (; j < keys; ++j) {
       const float* vj = v + j * stride;
-      for (int64_t c = 0; c < d; ++c) o[c] += p * vj[c];
+      for (int64_t g = 0; g < kQueries; ++g) {
+        const float p = s.scores[g * padded + j];
+        for (int64_t c = 0; c < d; ++c) o[g][c] += p * vj[c];
+      }
     }
-    if (type == GemmType::kBF16)
-      toBfloat16(o, static_cast<uint16_t*>(out) + i * width + head * d, d);
-    else
-      std::memcpy(static_cast<float*>(out) + i * width + head * d, o, sizeof(o));
+    for (int64_t g = 0; g < count; ++g)
+      storeRow(o[g],
+               static_cast<std::byte*>(out) + ((first + g) * width + head * d) * bytesOf(type), d,
+               type);
   }
 }
 
@@ -238,8 +262,6 @@ struct Tower {
   int32_t width = 0, heads = 0;
   std::vector<Block> blocks;
 };
-
-size_t bytesOf(GemmType type) { return type == GemmType::kBF16 ? 2 : 4; }
 
 // Per-thread buffers, grown on first use and then reused.
 struct Workspace {
