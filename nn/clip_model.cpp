@@ -332,6 +332,14 @@ struct ClipModel::Impl {
     return t;
   }
 
+  template <typename F>
+  void forEachLinear(F&& f) const {
+    for (const Tower* t : {&vision, &text})
+      for (const Block& b : t->blocks)
+        for (const PackedLinear* linear : {&b.qkv, &b.out, &b.fc1, &b.fc2}) f(*linear);
+    f(patch_embed);
+  }
+
   // The blocks over rows of x (images of `tokens` rows each, `groups` of them); probs, when set,
   // receives the final block's attention [groups, heads, tokens, tokens].
   void runBlocks(const Tower& t, Workspace& ws, int64_t groups, int64_t tokens, int64_t rows,
@@ -661,6 +669,18 @@ ClipModel::~ClipModel() = default;
 const ClipArchitecture& ClipModel::architecture() const { return impl_->arch; }
 float ClipModel::logitScale() const { return impl_->logit_scale; }
 Precision ClipModel::precision() const { return impl_->precision; }
+
+int32_t ClipModel::linearLayers() const {
+  int32_t n = 0;
+  impl_->forEachLinear([&](const PackedLinear&) { ++n; });
+  return n;
+}
+
+int32_t ClipModel::bf16EmulatedLayers() const {
+  int32_t n = 0;
+  impl_->forEachLinear([&](const PackedLinear& linear) { n += linear.emulatesBf16(); });
+  return n;
+}
 
 void ClipModel::encodeImages(std::span<const float> pixels, int64_t n, std::span<float> features) {
   impl_->images(pixels, n, features, nullptr, nullptr, nullptr);

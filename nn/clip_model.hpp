@@ -35,6 +35,10 @@ class ClipModel {
   int32_t embedDim() const { return architecture().embed_dim; }
   float logitScale() const;  // exp(logit_scale), 100 for the released models
   Precision precision() const;
+  // The linear layers (both towers and the patch embedding), and those of them that multiply
+  // bf16 values in f32 (PackedLinear::emulatesBf16; none with f32).
+  int32_t linearLayers() const;
+  int32_t bf16EmulatedLayers() const;
 
   // pixels: n preprocessed images [n, 3, S, S] (nn/image_preprocess.hpp); writes
   // features [n, embed_dim], L2-normalized.

@@ -184,6 +184,8 @@ void PackedLinear::releaseSource() {
   impl_->released = true;
 }
 
+bool PackedLinear::emulatesBf16() const { return impl_->emulated_bf16; }
+
 int32_t PackedLinear::tiles() const { return static_cast<int32_t>(impl_->tiles.size()); }
 
 void PackedLinear::prepare(int64_t rows) {

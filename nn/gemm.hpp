@@ -38,6 +38,9 @@ class PackedLinear {
   int32_t in() const { return in_; }
   int32_t out() const { return out_; }
   const LinearOptions& options() const { return options_; }
+  // A bf16 layer that multiplies in f32 (inputs and weights rounded to bf16): the CPU has no
+  // row-stable bf16 kernel, or its kernel failed the row check at a prepared count.
+  bool emulatesBf16() const;
 
   // Creates the kernel for `rows` rows (and packs the weights in its layout, shared between
   // shapes where the layouts agree). Not thread-safe; call before running in parallel.

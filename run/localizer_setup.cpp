@@ -39,13 +39,18 @@ std::unique_ptr<ClipStack> loadClip(const LocalizerConfig& config) {
     throw Error("--precision", "unknown precision '" + config.precision + "' (known: f32, bf16)");
   const fs::path file = resolveClipWeights(config.weights);
   const nn::ClipWeights weights = nn::loadClipWeights(file);
+  auto stack = std::make_unique<ClipStack>(weights, options);
+  const int32_t emulated = stack->model.bf16EmulatedLayers();
+  const int32_t layers = stack->model.linearLayers();
+  std::string products;
+  if (emulated == layers)
+    products = ", emulated in f32: this CPU has no row-stable bf16 matrix kernels";
+  else if (emulated > 0)
+    products = ", " + std::to_string(emulated) + " of " + std::to_string(layers) +
+               " layers emulated in f32: their bf16 kernels are not row-stable on this CPU";
   logInfo("CLIP: " + weights.architecture.describe() + " from " + file.string() + " (" +
-          nn::layoutName(weights.layout) + " layout, " + config.precision +
-          (options.precision == nn::Precision::kBF16 && !nn::nativeBf16Gemm()
-               ? ", emulated in f32: this CPU has no bf16 matrix kernels"
-               : "") +
-          ")");
-  return std::make_unique<ClipStack>(weights, options);
+          nn::layoutName(weights.layout) + " layout, " + config.precision + products + ")");
+  return stack;
 }
 
 void chooseLocalizer(const std::string& method, const LocalizerConfig& clip_options,

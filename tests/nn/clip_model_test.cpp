@@ -372,6 +372,22 @@ TEST(ClipModel, DeterministicAcrossBatchesAndThreadsBf16) {
   expectDeterministic(smallModel(), Precision::kBF16);
 }
 
+// The layers a bf16 model multiplies in f32: all of them on a CPU without row-stable bf16
+// kernels, none in f32.
+TEST(ClipModel, CountsItsLayersAndThoseThatEmulateBf16) {
+  const ClipWeights w = smallModel();
+  ClipModel f32(w), bf16(w, {Precision::kBF16});
+  const int32_t layers =
+      4 * static_cast<int32_t>(w.vision.blocks.size() + w.text.blocks.size()) + 1;
+  EXPECT_EQ(f32.linearLayers(), layers);
+  EXPECT_EQ(bf16.linearLayers(), layers);
+  EXPECT_EQ(f32.bf16EmulatedLayers(), 0);
+  if (nativeBf16Gemm())
+    EXPECT_LT(bf16.bf16EmulatedLayers(), layers);
+  else
+    EXPECT_EQ(bf16.bf16EmulatedLayers(), layers);
+}
+
 TEST(ClipModel, Bf16CloseToF32) {
   const ClipWeights m = smallModel();
   ClipModel f32(m), bf16(m, {Precision::kBF16});
