@@ -32,6 +32,12 @@ constexpr float kLayerNormEps = 1e-5f;
 #define COW_KERNEL [[gnu::target_clones("arch=x86-64-v4", "default")]]
 
 // Sums of 16 independent lanes, combined in a fixed order: vectorizes without reassociating.
+// 16 floats as one vector (GCC's vector extension: one AVX-512 register, or four SSE ones).
+using Lanes = float __attribute__((vector_size(64)));
+
+// (By reference: a function returning a 64-byte vector has another ABI without AVX-512.)
+inline void loadLanes(Lanes& v, const float* p) { std::memcpy(&v, p, sizeof(v)); }
+
 inline float laneSum(const float* acc) {
   float s8[8];
   for (int l = 0; l < 8; ++l) s8[l] = acc[l] + acc[l + 8];
@@ -156,13 +162,18 @@ COW_KERNEL void attentionHead(const float* qkv, int64_t tokens, int64_t width, i
       float* sc = s.scores.data() + g * padded;
       std::fill(sc + n, sc + keys, 0.0f);
       if (n == 0) continue;
-      float m = sc[0];
-      for (int64_t j = 1; j < n; ++j) m = std::max(m, sc[j]);
-      for (int64_t j = 0; j < n; ++j) sc[j] -= m;
-      expInPlace(sc, n);
-      float acc[16] = {};
+      // The maximum in 16 lanes (a sequential max is a chain of compares): the same value.
+      float lane_max[16];
+      std::fill_n(lane_max, 16, sc[0]);
       int64_t j = 0;
       for (; j + 16 <= n; j += 16)
+        for (int l = 0; l < 16; ++l) lane_max[l] = std::max(lane_max[l], sc[j + l]);
+      for (; j < n; ++j) lane_max[0] = std::max(lane_max[0], sc[j]);
+      const float m = *std::max_element(lane_max, lane_max + 16);
+      for (j = 0; j < n; ++j) sc[j] -= m;
+      expInPlace(sc, n);
+      float acc[16] = {};
+      for (j = 0; j + 16 <= n; j += 16)
         for (int l = 0; l < 16; ++l) acc[l] += sc[j + l];
       for (int l = 0; j < n; ++j, ++l) acc[l] += sc[j];
       const float inv = 1.0f / laneSum(acc);
@@ -172,30 +183,36 @@ COW_KERNEL void attentionHead(const float* qkv, int64_t tokens, int64_t width, i
         std::fill(probs + i * tokens + n, probs + (i + 1) * tokens, 0.0f);
       }
     }
-    // Four rows of v per pass: a quarter of the accumulators' trips through memory.
-    float o[kQueries][d] = {};
-    int64_t j = 0;
-    for (; j + 4 <= keys; j += 4) {
-      const float* v0 = v + j * stride;
-      const float *v1 = v0 + stride, *v2 = v1 + stride, *v3 = v2 + stride;
-      for (int64_t g = 0; g < kQueries; ++g) {
-        const float* p = s.scores.data() + g * padded + j;
-        const float p0 = p[0], p1 = p[1], p2 = p[2], p3 = p[3];
-        for (int64_t c = 0; c < d; ++c)
-          o[g][c] += (p0 * v0[c] + p1 * v1[c]) + (p2 * v2[c] + p3 * v3[c]);
+    // Sixteen channels at a time, the five queries' sums in registers; four rows of v per pass.
+    Lanes o[kQueries][d / 16];
+    for (int64_t l = 0; l < d / 16; ++l) {
+      Lanes acc[kQueries] = {};
+      int64_t j = 0;
+      for (; j + 4 <= keys; j += 4) {
+        const float* v0 = v + j * stride + 16 * l;
+        Lanes a0, a1, a2, a3;
+        loadLanes(a0, v0);
+        loadLanes(a1, v0 + stride);
+        loadLanes(a2, v0 + 2 * stride);
+        loadLanes(a3, v0 + 3 * stride);
+        for (int64_t g = 0; g < kQueries; ++g) {
+          const float* p = s.scores.data() + g * padded + j;
+          acc[g] += (p[0] * a0 + p[1] * a1) + (p[2] * a2 + p[3] * a3);
+        }
       }
-    }
-    for (; j < keys; ++j) {
-      const float* vj = v + j * stride;
-      for (int64_t g = 0; g < kQueries; ++g) {
-        const float p = s.scores[g * padded + j];
-        for (int64_t c = 0; c < d; ++c) o[g][c] += p * vj[c];
+      for (; j < keys; ++j) {
+        Lanes a;
+        loadLanes(a, v + j * stride + 16 * l);
+        for (int64_t g = 0; g < kQueries; ++g) acc[g] += s.scores[g * padded + j] * a;
       }
+      for (int64_t g = 0; g < kQueries; ++g) o[g][l] = acc[g];
     }
-    for (int64_t g = 0; g < count; ++g)
-      storeRow(o[g],
-               static_cast<std::byte*>(out) + ((first + g) * width + head * d) * bytesOf(type), d,
-               type);
+    for (int64_t g = 0; g < count; ++g) {
+      float row[d];
+      std::memcpy(row, o[g], sizeof(row));
+      storeRow(row, static_cast<std::byte*>(out) + ((first + g) * width + head * d) * bytesOf(type),
+               d, type);
+    }
   }
 }
 
