@@ -15,6 +15,7 @@
 #include "engine/error.hpp"
 #include "engine/trace.hpp"
 #include "nn/gemm.hpp"
+#include "nn/vector_math.hpp"
 
 namespace cow::nn {
 namespace {
@@ -58,25 +59,9 @@ COW_KERNEL void axpy(float a, const float* x, float* y, int64_t n) {
   for (int64_t i = 0; i < n; ++i) y[i] += a * x[i];
 }
 
-// exp() on a vector, as a polynomial the compiler can vectorize (libm's exp does not);
-// relative error ~2e-7 over the range softmax uses (x <= 0).
+// exp() on a vector (expPolynomial).
 COW_KERNEL void expInPlace(float* x, int64_t n) {
-  for (int64_t i = 0; i < n; ++i) {
-    const float v = std::max(x[i], -87.0f);
-    const float k = std::nearbyint(v * 1.44269504f);
-    const float r = (v - k * 0.693359375f) + k * 2.12194440e-4f;
-    float p = 1.9875691500e-4f;
-    p = p * r + 1.3981999507e-3f;
-    p = p * r + 8.3334519073e-3f;
-    p = p * r + 4.1665795894e-2f;
-    p = p * r + 1.6666665459e-1f;
-    p = p * r + 5.0000001201e-1f;
-    p = p * r * r + r + 1.0f;
-    const int32_t bits = (static_cast<int32_t>(k) + 127) << 23;
-    float scale;
-    std::memcpy(&scale, &bits, 4);
-    x[i] = p * scale;
-  }
+  for (int64_t i = 0; i < n; ++i) x[i] = expPolynomial(x[i]);
 }
 
 size_t bytesOf(GemmType type) { return type == GemmType::kBF16 ? 2 : 4; }

@@ -18,6 +18,7 @@
 
 #include "engine/error.hpp"
 #include "engine/trace.hpp"
+#include "nn/vector_math.hpp"
 
 namespace cow::nn {
 namespace {
@@ -97,6 +98,31 @@ bool nativeBf16Gemm() {
 }
 
 namespace {
+
+// A row of the product (in place) through the quick GELU, then, with accumulate, plus the old
+// row of y, into y's row of `output`.
+[[gnu::target_clones("arch=x86-64-v4", "default")]] void finishQuickGelu(float* row, void* y,
+                                                                         int64_t n, GemmType output,
+                                                                         bool accumulate) {
+  for (int64_t i = 0; i < n; ++i) row[i] = quickGelu(row[i]);
+  if (output == GemmType::kBF16) {
+    auto* y16 = static_cast<uint16_t*>(y);
+    if (accumulate)
+      for (int64_t i = 0; i < n; ++i) {
+        const uint32_t bits = static_cast<uint32_t>(y16[i]) << 16;
+        float old;
+        std::memcpy(&old, &bits, 4);
+        row[i] += old;
+      }
+    toBfloat16(row, y16, n);
+  } else {
+    auto* y32 = static_cast<float*>(y);
+    if (accumulate)
+      for (int64_t i = 0; i < n; ++i) y32[i] += row[i];
+    else
+      std::memcpy(y32, row, static_cast<size_t>(n) * 4);
+  }
+}
 
 // The stream and scratchpad of the thread a column tile runs on; with bf16 emulated, the f32
 // copies of the input and of the tile's output.
@@ -215,9 +241,10 @@ void PackedLinear::Impl::build(int64_t rows, int64_t in, int64_t out,
   const OneThread one;
   const int64_t k = in, n = out;
   dnnl::post_ops post;
-  if (options.activation == GemmActivation::kQuickGelu)
-    post.append_eltwise(1.0f, dnnl::algorithm::eltwise_swish, 1.702f, 0.0f);
-  if (options.accumulate) post.append_sum(1.0f);
+  // The quick GELU (and the sum after it) run on the tile after the product (finishTile):
+  // oneDNN's fused swish cost the MLP's first layer 8% (f32) to 12% (bf16) of its time.
+  const bool finished_after = options.activation == GemmActivation::kQuickGelu;
+  if (options.accumulate && !finished_after) post.append_sum(1.0f);
   dnnl::primitive_attr attr;
   attr.set_post_ops(post);
   attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
@@ -233,9 +260,9 @@ void PackedLinear::Impl::build(int64_t rows, int64_t in, int64_t out,
     const md weights_any(dims{k, width}, dataType(input), tag::any);
     kernel.bias =
         bias.empty() ? md() : md(dims{1, width}, dnnl::memory::data_type::f32, dims{n, 1});
-    // The tile's columns of the full output: leading dimension n (emulated with a bf16 output:
-    // an f32 tile of its own, rounded into the output after the product).
-    if (emulated && options.output == GemmType::kBF16)
+    // The tile's columns of the full output: leading dimension n (with the activation after the
+    // product, or emulated with a bf16 output: an f32 tile of its own, into the output after).
+    if (finished_after || (emulated && options.output == GemmType::kBF16))
       kernel.dst = md(dims{rows, width}, dnnl::memory::data_type::f32, dims{width, 1});
     else
       kernel.dst = md(dims{rows, width}, dataType(options.output), dims{n, 1});
@@ -277,15 +304,17 @@ void PackedLinear::runTile(const void* x, void* y, int64_t rows, int32_t tile) c
   std::byte* out =
       static_cast<std::byte*>(y) + static_cast<size_t>(columns.begin) * typeSize(options_.output);
   const int64_t width = columns.end - columns.begin;
+  const bool gelu = options_.activation == GemmActivation::kQuickGelu;
   const bool emulated_out = impl_->emulated_bf16 && options_.output == GemmType::kBF16;
+  const bool own_tile = gelu || emulated_out;
   if (impl_->emulated_bf16) {
     c.input.resize(static_cast<size_t>(rows * in_));
     fromBfloat16(static_cast<const uint16_t*>(x), c.input.data(), rows * in_);
     x = c.input.data();
   }
-  if (emulated_out) {
+  if (own_tile) {
     c.output.resize(static_cast<size_t>(rows * width));
-    if (options_.accumulate)
+    if (options_.accumulate && !gelu)
       for (int64_t r = 0; r < rows; ++r)
         fromBfloat16(reinterpret_cast<const uint16_t*>(out) + r * out_, c.output.data() + r * width,
                      width);
@@ -294,7 +323,7 @@ void PackedLinear::runTile(const void* x, void* y, int64_t rows, int32_t tile) c
       {DNNL_ARG_SRC, dnnl::memory(kernel.src, engine, const_cast<void*>(x))},
       {DNNL_ARG_WEIGHTS, impl_->packed[tile][kernel.packed]},
       {DNNL_ARG_DST,
-       dnnl::memory(kernel.dst, engine, emulated_out ? static_cast<void*>(c.output.data()) : out)},
+       dnnl::memory(kernel.dst, engine, own_tile ? static_cast<void*>(c.output.data()) : out)},
       {DNNL_ARG_SCRATCHPAD, dnnl::memory(kernel.scratch, engine, c.scratch.data())}};
   if (!impl_->bias.empty())
     args.emplace(
@@ -302,9 +331,14 @@ void PackedLinear::runTile(const void* x, void* y, int64_t rows, int32_t tile) c
         dnnl::memory(kernel.bias, engine, const_cast<float*>(impl_->bias.data()) + columns.begin));
   kernel.primitive.execute(c.stream, args);
   c.stream.wait();
-  if (emulated_out)
+  if (gelu) {
+    for (int64_t r = 0; r < rows; ++r)
+      finishQuickGelu(c.output.data() + r * width, out + r * out_ * typeSize(options_.output),
+                      width, options_.output, options_.accumulate);
+  } else if (emulated_out) {
     for (int64_t r = 0; r < rows; ++r)
       toBfloat16(c.output.data() + r * width, reinterpret_cast<uint16_t*>(out) + r * out_, width);
+  }
 }
 
 void PackedLinear::run(const void* x, void* y, int64_t rows) const {
