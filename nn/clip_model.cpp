@@ -32,13 +32,13 @@ constexpr float kLayerNormEps = 1e-5f;
 
 #define COW_KERNEL [[gnu::target_clones("arch=x86-64-v4", "default")]]
 
-// Sums of 16 independent lanes, combined in a fixed order: vectorizes without reassociating.
 // 16 floats as one vector (GCC's vector extension: one AVX-512 register, or four SSE ones).
 using Lanes = float __attribute__((vector_size(64)));
 
 // (By reference: a function returning a 64-byte vector has another ABI without AVX-512.)
 inline void loadLanes(Lanes& v, const float* p) { std::memcpy(&v, p, sizeof(v)); }
 
+// Sums of 16 independent lanes, combined in a fixed order: vectorizes without reassociating.
 inline float laneSum(const float* acc) {
   float s8[8];
   for (int l = 0; l < 8; ++l) s8[l] = acc[l] + acc[l + 8];
@@ -108,7 +108,9 @@ COW_KERNEL void attentionHead(const float* qkv, int64_t tokens, int64_t width, i
   constexpr int64_t d = kHeadDim;
   // Queries in groups of five (a ViT-B/32 image has 50 tokens): each row of k transposed and of
   // v is loaded once for five queries, and the scores of five queries are 20 registers of
-  // independent multiply-adds. Each score and output keeps the summation order of one query.
+  // independent multiply-adds. Each score, and each output of non-causal attention, keeps the
+  // summation order of one query at a time (a causal group adds zero probabilities past a
+  // query's own keys).
   constexpr int64_t kQueries = 5;
   const int64_t stride = 3 * width, padded = (tokens + 63) / 64 * 64;
   const float* q = qkv + head * d;

@@ -241,7 +241,7 @@ void PackedLinear::Impl::build(int64_t rows, int64_t in, int64_t out,
   const OneThread one;
   const int64_t k = in, n = out;
   dnnl::post_ops post;
-  // The quick GELU (and the sum after it) run on the tile after the product (finishTile):
+  // The quick GELU (and the sum after it) run on the tile after the product (finishQuickGelu):
   // oneDNN's fused swish cost the MLP's first layer 8% (f32) to 12% (bf16) of its time.
   const bool finished_after = options.activation == GemmActivation::kQuickGelu;
   if (options.accumulate && !finished_after) post.append_sum(1.0f);
