@@ -12,13 +12,17 @@
 // - the loop with episode videos (io/video) of every episode in H.264 and in MPEG-4, and of the
 //   first four episodes in H.264, against the loop without (medians of three alternating runs
 //   each), with the recording's time per frame, composing and encoding: one "eval_video" line
-//   each.
+//   each;
+// - with a CLIP weights file (bench_clip --write-weights), the loop with the clip-gradcam
+//   localizer in bf16 at batch 64 against the model's own Grad-CAM rate on as many frames in the
+//   same run: one "eval_clip" line.
 //
 // Usage: bench_eval [seconds per batch, default 3] [batches, default 1,16,64,256]
 //                   [video batches, default 64; 0: none] [noise batches, default 256; 0: none]
-//                   [benchmark batches, default 64; 0: none]
+//                   [benchmark batches, default 64; 0: none] [CLIP weights, default none]
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -26,7 +30,9 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <random>
 #include <set>
+#include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -39,6 +45,7 @@
 #include "run/benchmark.hpp"
 #include "run/evaluator.hpp"
 #include "run/houses.hpp"
+#include "run/localizer_setup.hpp"
 #include "run/profile.hpp"
 #include "run/world.hpp"
 #include "scenes/categories.hpp"
@@ -67,6 +74,7 @@ int main(int argc, char** argv) {
   const std::vector<int32_t> benchmark_batches = *benchmark_parsed;
   const std::vector<int32_t> video_batches = *video_parsed;
   const std::vector<int32_t> noise_batches = *noise_parsed;
+  const std::string clip_weights = argc > 6 && std::string(argv[6]) != "0" ? argv[6] : "";
   const std::string preset = "habitat-like";
   const bench::BenchHouse house = bench::benchHouse(preset, 0);
   const SampledEpisodes sampled = bench::benchEpisodes(house, preset, 1024);
@@ -78,8 +86,10 @@ int main(int argc, char** argv) {
       std::filesystem::temp_directory_path() / "cow_bench_videos";
   // One measurement: steps/s of the loop at `batch`, with videos of every episode in `filmed`'s
   // codec, or without; with the preset's sensor noise or without.
+  // localizer: the oracle when null.
   const auto measure = [&](int32_t batch, std::optional<VideoCodec> filmed, bool noisy = true,
-                           int64_t filmed_count = -1) {
+                           int64_t filmed_count = -1, Localizer* localizer = nullptr,
+                           int64_t warmup_ticks = 1) {
     Config config = presetConfig(preset);
     config.batch_size = batch;
     if (!noisy) config.sensor_noise.rgb = config.sensor_noise.depth = false;
@@ -88,7 +98,8 @@ int main(int argc, char** argv) {
     setup.rgb_readers = filmed ? RgbReaders::kMarkedSlots : RgbReaders::kNone;
     HouseLoader loader = [&](const std::string&) { return house.scene; };
     OracleLocalizer oracle;
-    NavigationWorld world(setup, loader, oracle, setup.config.categories);
+    NavigationWorld world(setup, loader, localizer != nullptr ? *localizer : oracle,
+                          setup.config.categories);
     std::vector<EpisodeToRun> runs;
     std::set<int64_t> ids;
     for (size_t i = 0; i < episodes.size(); ++i) {
@@ -111,7 +122,7 @@ int main(int argc, char** argv) {
     Evaluator evaluator(world, std::move(runs), {}, observer);
     ThroughputOptions options;
     options.seconds = seconds;
-    options.warmup_ticks = 1;  // loads the house, warms the thread pool
+    options.warmup_ticks = warmup_ticks;  // loads the house, warms the thread pool
     nlohmann::json line = {{"bench", "eval"}};
     ThroughputSample sample = measureThroughput(world, evaluator, currentThreadLimit(), options);
     // The frames still queued when the measurement ends are part of its cost.
@@ -246,6 +257,50 @@ int main(int argc, char** argv) {
           {"tick_wait_ms_per_frame", 1e3 * last["video_wait_s"].get<double>() / frames}};
       std::printf("%s\n", line.dump().c_str());
     }
+    std::fflush(stdout);
+  }
+  if (!clip_weights.empty()) {
+    // Three warm-up ticks: the first encodes the prompt ensemble of the goals it meets.
+    constexpr int32_t kClipBatch = 64;
+    LocalizerConfig clip = presetConfig(preset).localizer;
+    clip.method = "clip-gradcam";
+    clip.weights = clip_weights;
+    clip.precision = "bf16";
+    LoadedLocalizer loaded = loadLocalizer(clip, 0.0f);
+    nlohmann::json line = measure(kClipBatch, std::nullopt, true, -1, loaded.localizer.get(), 3);
+    line.update(
+        {{"bench", "eval_clip"}, {"localizer", clip.method}, {"precision", clip.precision}});
+    for (const char* key : {"videos_written", "video_frames", "video_compose_s", "video_encode_s",
+                            "video_snapshot_s", "video_wait_s", "video_drain_s"})
+      line.erase(key);
+    // The model alone: Grad-CAM of a batch of frames (random pixels, one text feature), as many
+    // calls as fill the same time.
+    nn::ClipModel& model = loaded.clip->model;
+    const int64_t size = model.imageSize(), e = model.embedDim(), g = model.architecture().grid();
+    std::vector<float> pixels(static_cast<size_t>(kClipBatch * 3 * size * size));
+    std::mt19937 rng(5);
+    std::normal_distribution<float> normal(0.0f, 1.0f);
+    for (float& p : pixels) p = normal(rng);
+    std::vector<float> text(static_cast<size_t>(kClipBatch * e),
+                            1.0f / std::sqrt(static_cast<float>(e)));
+    std::vector<float> relevance(static_cast<size_t>(kClipBatch * g * g)),
+        scores(static_cast<size_t>(kClipBatch)), features(static_cast<size_t>(kClipBatch * e));
+    const auto gradCam = [&] {
+      model.gradCam(pixels, kClipBatch, text, relevance, scores, features);
+    };
+    gradCam();
+    int64_t calls = 0;
+    const double start = bench::now();
+    while (calls < 3 || bench::now() - start < seconds) {
+      gradCam();
+      ++calls;
+    }
+    const double gradcam_images_per_s =
+        static_cast<double>(calls * kClipBatch) / (bench::now() - start);
+    const double steps_per_s = line["steps_per_s"].get<double>();
+    line.update({{"gradcam_images_per_s", gradcam_images_per_s},
+                 {"run_over_gradcam", steps_per_s / gradcam_images_per_s}});
+    std::printf("%s\n", line.dump().c_str());
     std::fflush(stdout);
   }
   return 0;
