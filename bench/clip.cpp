@@ -1,8 +1,9 @@
 // CLIP encoder throughput on ViT-B/32 with random weights: images/s against batch size in f32
 // and bf16, the GEMM backend's raw GFLOP/s on a representative shape in the same run (so the
-// model's efficiency is a ratio), Grad-CAM time over forward time, and texts/s.
-// Prints one JSON line per measurement; bench/clip_torch.py prints the same fields for torch.
-// Usage: bench_clip [--batches 1,16,64,256] [--threads N] [--precision f32|bf16|both] [--seconds S]
+// model's efficiency is a ratio) and each encoder product's over it, Grad-CAM time over forward
+// time, and texts/s. Prints one JSON line per measurement; bench/clip_torch.py prints the same
+// fields for torch. Usage: bench_clip [--batches 1,16,64,256] [--threads N] [--precision
+// f32|bf16|both] [--seconds S]
 //        bench_clip --write-weights FILE   (the random ViT-B/32 as a Hugging Face safetensors file,
 //                                           for timing cow eval and cow localize-bench end to end)
 #include <time.h>
@@ -128,13 +129,40 @@ int main(int argc, char** argv) {
     const char* name = precisionName(precision);
     const nn::GemmType type =
         precision == Precision::kBF16 ? nn::GemmType::kBF16 : nn::GemmType::kF32;
-    const double gemm_gflops = nn::measureGemmGflops(gm, gn, gk, type, used_threads, 1.0);
+    const double gemm_gflops =
+        nn::measureGemmGflops(gm, gn, gk, {type, nn::GemmType::kF32}, used_threads, 1.0);
     std::printf(
         "{\"bench\":\"clip_gemm\",\"backend\":\"cow\",\"precision\":\"%s\",\"m\":%lld,"
         "\"n\":%lld,\"k\":%lld,\"threads\":%d,\"gflops\":%.1f,\"kernels\":\"%s\"}\n",
         name, static_cast<long long>(gm), static_cast<long long>(gn), static_cast<long long>(gk),
         used_threads, gemm_gflops,
         precision == Precision::kBF16 && !nn::nativeBf16Gemm() ? "f32 (bf16 emulated)" : name);
+    std::fflush(stdout);
+    // Each product of the image encoder as the encoder runs it (activation, residual sum, output
+    // type), over the bound above: where the products themselves fall short of it.
+    struct Layer {
+      const char* name;
+      int64_t m, n, k;
+      nn::LinearOptions options;
+    };
+    const int64_t w = arch.vision_width, patches = 4 * arch.grid() * arch.grid();
+    const nn::GemmType f32 = nn::GemmType::kF32;
+    const Layer layers[] = {
+        {"qkv", gm, 3 * w, w, {type, f32}},
+        {"out", gm, w, w, {type, f32, nn::GemmActivation::kNone, true}},
+        {"fc1", gm, 4 * w, w, {type, type, nn::GemmActivation::kQuickGelu}},
+        {"fc2", gm, w, 4 * w, {type, f32, nn::GemmActivation::kNone, true}},
+        {"patch_embed", patches, w, 3 * arch.patch_size * arch.patch_size, {type, f32}}};
+    for (const Layer& layer : layers) {
+      const double gflops =
+          nn::measureGemmGflops(layer.m, layer.n, layer.k, layer.options, used_threads, 0.5);
+      std::printf(
+          "{\"bench\":\"clip_gemm_layer\",\"backend\":\"cow\",\"precision\":\"%s\","
+          "\"layer\":\"%s\",\"m\":%lld,\"n\":%lld,\"k\":%lld,\"gflops\":%.1f,"
+          "\"over_bound\":%.3f}\n",
+          name, layer.name, static_cast<long long>(layer.m), static_cast<long long>(layer.n),
+          static_cast<long long>(layer.k), gflops, gflops / gemm_gflops);
+    }
     std::fflush(stdout);
 
     const double t_pack = bench::now();

@@ -142,11 +142,15 @@ int main(int argc, char** argv) {
                  {"video_drain_s", drain_s}});
     return line;
   };
-  for (int32_t batch : batches) {
-    nlohmann::json line = measure(batch, std::nullopt);
+  // A measurement without videos needs none of measure()'s video fields.
+  const auto eraseVideoKeys = [](nlohmann::json& line) {
     for (const char* key : {"videos_written", "video_frames", "video_compose_s", "video_encode_s",
                             "video_snapshot_s", "video_wait_s", "video_drain_s"})
       line.erase(key);
+  };
+  for (int32_t batch : batches) {
+    nlohmann::json line = measure(batch, std::nullopt);
+    eraseVideoKeys(line);
     std::printf("%s\n", line.dump().c_str());
     std::fflush(stdout);
   }
@@ -260,19 +264,17 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
   }
   if (!clip_weights.empty()) {
-    // Three warm-up ticks: the first encodes the prompt ensemble of the goals it meets.
     constexpr int32_t kClipBatch = 64;
     LocalizerConfig clip = presetConfig(preset).localizer;
     clip.method = "clip-gradcam";
     clip.weights = clip_weights;
     clip.precision = "bf16";
     LoadedLocalizer loaded = loadLocalizer(clip, 0.0f);
+    // Three warm-up ticks: the first encodes the prompt ensemble of the goals it meets.
     nlohmann::json line = measure(kClipBatch, std::nullopt, true, -1, loaded.localizer.get(), 3);
     line.update(
         {{"bench", "eval_clip"}, {"localizer", clip.method}, {"precision", clip.precision}});
-    for (const char* key : {"videos_written", "video_frames", "video_compose_s", "video_encode_s",
-                            "video_snapshot_s", "video_wait_s", "video_drain_s"})
-      line.erase(key);
+    eraseVideoKeys(line);
     // The model alone: Grad-CAM of a batch of frames (random pixels, one text feature), as many
     // calls as fill the same time.
     nn::ClipModel& model = loaded.clip->model;

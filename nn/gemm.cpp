@@ -99,29 +99,19 @@ bool nativeBf16Gemm() {
 
 namespace {
 
-// A row of the product (in place) through the quick GELU, then, with accumulate, plus the old
-// row of y, into y's row of `output`.
-[[gnu::target_clones("arch=x86-64-v4", "default")]] void finishQuickGelu(float* row, void* y,
-                                                                         int64_t n, GemmType output,
-                                                                         bool accumulate) {
+// A row of the product (in place) through the quick GELU, plus `old` (y's row before, as f32)
+// where set, into y's row of `output`.
+[[gnu::target_clones("arch=x86-64-v4", "default")]] void finishQuickGelu(float* row,
+                                                                         const float* old, void* y,
+                                                                         int64_t n,
+                                                                         GemmType output) {
   for (int64_t i = 0; i < n; ++i) row[i] = quickGelu(row[i]);
-  if (output == GemmType::kBF16) {
-    auto* y16 = static_cast<uint16_t*>(y);
-    if (accumulate)
-      for (int64_t i = 0; i < n; ++i) {
-        const uint32_t bits = static_cast<uint32_t>(y16[i]) << 16;
-        float old;
-        std::memcpy(&old, &bits, 4);
-        row[i] += old;
-      }
-    toBfloat16(row, y16, n);
-  } else {
-    auto* y32 = static_cast<float*>(y);
-    if (accumulate)
-      for (int64_t i = 0; i < n; ++i) y32[i] += row[i];
-    else
-      std::memcpy(y32, row, static_cast<size_t>(n) * 4);
-  }
+  if (old != nullptr)
+    for (int64_t i = 0; i < n; ++i) row[i] = old[i] + row[i];
+  if (output == GemmType::kBF16)
+    toBfloat16(row, static_cast<uint16_t*>(y), n);
+  else
+    std::memcpy(y, row, static_cast<size_t>(n) * 4);
 }
 
 // The stream and scratchpad of the thread a column tile runs on; with bf16 emulated, the f32
@@ -129,7 +119,7 @@ namespace {
 struct ThreadContext {
   dnnl::stream stream{cpuEngine()};
   std::vector<std::byte> scratch;
-  std::vector<float> input, output;
+  std::vector<float> input, output, old_row;
 };
 
 ThreadContext& threadContext() {
@@ -332,9 +322,18 @@ void PackedLinear::runTile(const void* x, void* y, int64_t rows, int32_t tile) c
   kernel.primitive.execute(c.stream, args);
   c.stream.wait();
   if (gelu) {
-    for (int64_t r = 0; r < rows; ++r)
-      finishQuickGelu(c.output.data() + r * width, out + r * out_ * typeSize(options_.output),
-                      width, options_.output, options_.accumulate);
+    c.old_row.resize(static_cast<size_t>(width));
+    for (int64_t r = 0; r < rows; ++r) {
+      std::byte* y_row = out + r * out_ * typeSize(options_.output);
+      const float* old = nullptr;
+      if (options_.accumulate && options_.output == GemmType::kBF16) {
+        fromBfloat16(reinterpret_cast<const uint16_t*>(y_row), c.old_row.data(), width);
+        old = c.old_row.data();
+      } else if (options_.accumulate) {
+        old = reinterpret_cast<const float*>(y_row);
+      }
+      finishQuickGelu(c.output.data() + r * width, old, y_row, width, options_.output);
+    }
   } else if (emulated_out) {
     for (int64_t r = 0; r < rows; ++r)
       toBfloat16(c.output.data() + r * width, reinterpret_cast<uint16_t*>(out) + r * out_, width);
@@ -437,34 +436,38 @@ int64_t rowStableCount(int64_t rows, GemmType type) {
                             " gives row-independent products on this CPU");
 }
 
-double measureGemmGflops(int64_t m, int64_t n, int64_t k, GemmType type, int32_t threads,
-                         double seconds) {
+double measureGemmGflops(int64_t m, int64_t n, int64_t k, const LinearOptions& options,
+                         int32_t threads, double seconds) {
   COW_ASSERT(m > 0 && n > 0 && k > 0 && threads > 0);
   std::vector<float> weight(static_cast<size_t>(n * k));
   for (size_t i = 0; i < weight.size(); ++i)
     weight[i] = static_cast<float>(static_cast<int64_t>(i % 17) - 8) * 0.01f;
-  PackedLinear linear(weight, {}, static_cast<int32_t>(k), static_cast<int32_t>(n),
-                      LinearOptions{type, GemmType::kF32});
+  PackedLinear linear(weight, {}, static_cast<int32_t>(k), static_cast<int32_t>(n), options);
   linear.prepare(m);
   std::vector<std::vector<std::byte>> xs(threads), ys(threads);
   for (int32_t t = 0; t < threads; ++t) {
-    xs[t].assign(static_cast<size_t>(m * k) * typeSize(type), std::byte{0x3c});
+    xs[t].assign(static_cast<size_t>(m * k) * typeSize(options.input), std::byte{0x3c});
     ys[t].resize(static_cast<size_t>(m * n) * 4);
   }
-  std::atomic<int64_t> products{0};
-  const auto start = std::chrono::steady_clock::now();
-  auto elapsed = [&] {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  // Products on every thread for `seconds`; returns their count and the wall time.
+  const auto runFor = [&](double duration) {
+    std::atomic<int64_t> products{0};
+    const auto start = std::chrono::steady_clock::now();
+    auto elapsed = [&] {
+      return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    };
+    tbb::parallel_for(0, threads, [&](int32_t t) {
+      while (elapsed() < duration) {
+        linear.run(xs[t].data(), ys[t].data(), m);
+        products.fetch_add(1);
+      }
+    });
+    return std::make_pair(products.load(), elapsed());
   };
-  tbb::parallel_for(0, threads, [&](int32_t t) {
-    linear.run(xs[t].data(), ys[t].data(), m);  // warm-up
-    while (elapsed() < seconds) {
-      linear.run(xs[t].data(), ys[t].data(), m);
-      products.fetch_add(1);
-    }
-  });
-  const double s = elapsed();
-  return 2.0 * static_cast<double>(m * n * k) * static_cast<double>(products.load()) / s * 1e-9;
+  // A warm-up as long as the measurement: the first second after a model loads ran 4% slower.
+  runFor(seconds);
+  const auto [products, s] = runFor(seconds);
+  return 2.0 * static_cast<double>(m * n * k) * static_cast<double>(products) / s * 1e-9;
 }
 
 }  // namespace cow::nn

@@ -82,9 +82,10 @@ int64_t rowStableCount(int64_t rows, GemmType type);
 void toBfloat16(const float* in, uint16_t* out, int64_t n);
 void fromBfloat16(const uint16_t* in, float* out, int64_t n);
 
-// Raw backend speed: GFLOP/s (2 M N K per product) of y[M,N] = x[M,K] W^T on `threads`
-// threads, each running its own products of that shape through run(), as the encoders do.
-double measureGemmGflops(int64_t m, int64_t n, int64_t k, GemmType type, int32_t threads,
-                         double seconds);
+// Raw backend speed: GFLOP/s (2 M N K per product) of y[M,N] = x[M,K] W^T, a layer of `options`
+// (no bias), on `threads` threads, each running its own products of that shape through run(),
+// as the encoders do.
+double measureGemmGflops(int64_t m, int64_t n, int64_t k, const LinearOptions& options,
+                         int32_t threads, double seconds);
 
 }  // namespace cow::nn
