@@ -1,18 +1,18 @@
 #include "nn/clip_model.hpp"
 
-#include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
-#include <tbb/partitioner.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <string>
 #include <vector>
 
 #include "engine/error.hpp"
+#include "engine/threads.hpp"
 #include "engine/trace.hpp"
 #include "nn/gemm.hpp"
 #include "nn/vector_math.hpp"
@@ -346,8 +346,9 @@ struct ClipModel::Impl {
 
   // The blocks over rows of x (images of `tokens` rows each, `groups` of them); probs, when set,
   // receives the final block's attention [groups, heads, tokens, tokens].
+  // share: other threads would idle meanwhile (the products share their rows with them).
   void runBlocks(const Tower& t, Workspace& ws, int64_t groups, int64_t tokens, int64_t rows,
-                 bool causal, float* probs, float* mid_cls) {
+                 bool causal, bool share, float* probs, float* mid_cls) {
     const int64_t w = t.width;
     const size_t ab = bytesOf(act);
     for (size_t l = 0; l < t.blocks.size(); ++l) {
@@ -355,7 +356,7 @@ struct ClipModel::Impl {
       const bool last = l + 1 == t.blocks.size();
       layerNorm(ws.x.data(), rows, w, b.ln1.weight.data(), b.ln1.bias.data(), ws.act.data(), act,
                 ws.tmp.data());
-      b.qkv.run(ws.act.data(), ws.qkv.data(), rows);
+      b.qkv.run(ws.act.data(), ws.qkv.data(), rows, share);
       // Heads in parallel (isolated: a waiting thread must not start another chunk on this
       // thread's workspace); each head is computed the same way wherever it runs.
       tbb::this_task_arena::isolate([&] {
@@ -370,21 +371,21 @@ struct ClipModel::Impl {
                   scratch);
             }));
       });
-      b.out.run(ws.act.data(), ws.x.data(), rows);
+      b.out.run(ws.act.data(), ws.x.data(), rows, share);
       if (last && mid_cls != nullptr)
         for (int64_t g = 0; g < groups; ++g)
           std::memcpy(mid_cls + g * w, ws.x.data() + g * tokens * w, static_cast<size_t>(w) * 4);
       layerNorm(ws.x.data(), rows, w, b.ln2.weight.data(), b.ln2.bias.data(), ws.act.data(), act,
                 ws.tmp.data());
-      b.fc1.run(ws.act.data(), ws.hidden.data(), rows);
-      b.fc2.run(ws.hidden.data(), ws.x.data(), rows);
+      b.fc1.run(ws.act.data(), ws.hidden.data(), rows, share);
+      b.fc2.run(ws.hidden.data(), ws.x.data(), rows, share);
     }
   }
 
   // Forward of one chunk of images (pixels of `count` <= kImagesPerChunk images, rest padded);
   // features and, for Grad-CAM, everything the backward needs stay in the workspace.
-  void visionChunk(Workspace& ws, const float* pixels, int64_t count, float* features, float* probs,
-                   float* mid_cls, float* final_cls) {
+  void visionChunk(Workspace& ws, const float* pixels, int64_t count, bool share, float* features,
+                   float* probs, float* mid_cls, float* final_cls) {
     const int64_t s = arch.image_size, p = arch.patch_size, grid = arch.grid(),
                   tokens = arch.visionTokens(), w = arch.vision_width;
     const int64_t rows = vision_rows, patch_in = 3 * p * p;
@@ -417,7 +418,7 @@ struct ClipModel::Impl {
     for (int64_t r = kImagesPerChunk * grid * grid; r < patch_rows; ++r)
       storeRow(row.data(), ws.patches.data() + static_cast<size_t>(r * patch_in) * ab, patch_in,
                act);
-    patch_embed.run(ws.patches.data(), ws.patches_out.data(), patch_rows);
+    patch_embed.run(ws.patches.data(), ws.patches_out.data(), patch_rows, share);
     std::fill(ws.x.begin() + kImagesPerChunk * tokens * w, ws.x.begin() + rows * w, 0.0f);
     for (int64_t i = 0; i < kImagesPerChunk; ++i) {
       float* xi = ws.x.data() + i * tokens * w;
@@ -429,7 +430,7 @@ struct ClipModel::Impl {
     }
     layerNorm(ws.x.data(), rows, w, ln_pre.weight.data(), ln_pre.bias.data(), ws.x.data(),
               GemmType::kF32, ws.tmp.data());
-    runBlocks(vision, ws, kImagesPerChunk, tokens, rows, false, probs, mid_cls);
+    runBlocks(vision, ws, kImagesPerChunk, tokens, rows, false, share, probs, mid_cls);
     std::vector<float>& z = ws.vec;
     z.resize(static_cast<size_t>(std::max(patch_in, w)));
     for (int64_t i = 0; i < count; ++i) {
@@ -510,6 +511,20 @@ struct ClipModel::Impl {
     }
   }
 
+  // Runs task(workspace, i, share) for i in [0, count), each on one thread with its workspace,
+  // taken in order as threads free up. share is set for the last tasks, which run while other
+  // threads run out of work: their products share rows with those threads (the same bits).
+  template <typename Task>
+  void forEachTask(int64_t count, Task&& task) {
+    const int64_t threads = currentThreadLimit();
+    std::atomic<int64_t> next{0};
+    tbb::parallel_for(int64_t{0}, std::min(count, threads), traced([&](int64_t) {
+                        Workspace& ws = workspaces.local();
+                        for (int64_t i = next++; i < count; i = next++)
+                          task(ws, i, count - i < threads);
+                      }));
+  }
+
   void images(std::span<const float> pixels, int64_t n, std::span<float> features,
               const float* text, float* relevance, float* scores) {
     const int64_t s = arch.image_size, e = arch.embed_dim, tokens = arch.visionTokens(),
@@ -527,28 +542,22 @@ struct ClipModel::Impl {
       attention.resize(static_cast<size_t>(n * per_image));
     attention_images = n;
     const int64_t chunks = (n + kImagesPerChunk - 1) / kImagesPerChunk;
-    tbb::parallel_for(tbb::blocked_range<int64_t>(0, chunks, 1),
-                      traced([&](const tbb::blocked_range<int64_t>& range) {
-                        Workspace& ws = workspaces.local();
-                        std::vector<float>&chunk_probs = ws.probs, &mid = ws.mid, &fin = ws.fin;
-                        chunk_probs.resize(static_cast<size_t>(kImagesPerChunk * per_image));
-                        mid.resize(static_cast<size_t>(kImagesPerChunk * w));
-                        fin.resize(static_cast<size_t>(kImagesPerChunk * w));
-                        for (int64_t c = range.begin(); c < range.end(); ++c) {
-                          const int64_t first = c * kImagesPerChunk;
-                          const int64_t count = std::min(kImagesPerChunk, n - first);
-                          visionChunk(ws, pixels.data() + first * 3 * s * s, count,
-                                      features.data() + first * e, chunk_probs.data(), mid.data(),
-                                      fin.data());
-                          std::memcpy(attention.data() + first * per_image, chunk_probs.data(),
-                                      static_cast<size_t>(count * per_image) * 4);
-                          if (text == nullptr) continue;
-                          gradCamChunk(ws, count, mid.data(), fin.data(), chunk_probs.data(),
-                                       ws.qkv.data(), features.data() + first * e, text + first * e,
-                                       relevance + first * grid * grid, scores + first);
-                        }
-                      }),
-                      tbb::simple_partitioner());
+    forEachTask(chunks, [&](Workspace& ws, int64_t c, bool share) {
+      std::vector<float>&chunk_probs = ws.probs, &mid = ws.mid, &fin = ws.fin;
+      chunk_probs.resize(static_cast<size_t>(kImagesPerChunk * per_image));
+      mid.resize(static_cast<size_t>(kImagesPerChunk * w));
+      fin.resize(static_cast<size_t>(kImagesPerChunk * w));
+      const int64_t first = c * kImagesPerChunk;
+      const int64_t count = std::min(kImagesPerChunk, n - first);
+      visionChunk(ws, pixels.data() + first * 3 * s * s, count, share, features.data() + first * e,
+                  chunk_probs.data(), mid.data(), fin.data());
+      std::memcpy(attention.data() + first * per_image, chunk_probs.data(),
+                  static_cast<size_t>(count * per_image) * 4);
+      if (text == nullptr) return;
+      gradCamChunk(ws, count, mid.data(), fin.data(), chunk_probs.data(), ws.qkv.data(),
+                   features.data() + first * e, text + first * e, relevance + first * grid * grid,
+                   scores + first);
+    });
   }
 
   void texts(std::span<const int32_t> tokens, int64_t n, std::span<float> features) {
@@ -589,42 +598,35 @@ struct ClipModel::Impl {
             {static_cast<int64_t>(b) * kTextRowStep, static_cast<int64_t>(order.size()), count});
         order.insert(order.end(), by_rows[b].begin() + i, by_rows[b].begin() + i + count);
       }
-    tbb::parallel_for(
-        tbb::blocked_range<size_t>(0, groups.size(), 1),
-        traced([&](const tbb::blocked_range<size_t>& range) {
-          Workspace& ws = workspaces.local();
-          ws.grow(kTextsPerChunk * rowsOf(ctx), std::max<int64_t>(w, arch.vision_width),
-                  bytesOf(act));
-          for (size_t gi = range.begin(); gi < range.end(); ++gi) {
-            const Group& g = groups[gi];
-            for (int64_t k = 0; k < kTextsPerChunk; ++k) {
-              const int32_t* ids = k < g.count ? tokens.data() + order[g.first + k] * ctx : nullptr;
-              const int64_t len = ids != nullptr ? ends[order[g.first + k]] + 1 : 0;
-              for (int64_t r = 0; r < g.rows; ++r) {
-                float* xr = ws.x.data() + (k * g.rows + r) * w;
-                if (r < len) {
-                  const float* te = token_embedding.data() + static_cast<int64_t>(ids[r]) * w;
-                  for (int64_t c = 0; c < w; ++c) xr[c] = te[c] + text_positional[r * w + c];
-                } else {
-                  std::fill(xr, xr + w, 0.0f);
-                }
-              }
-            }
-            // The padding rows never reach the real ones: attention is causal.
-            runBlocks(text, ws, kTextsPerChunk, g.rows, kTextsPerChunk * g.rows, true, nullptr,
-                      nullptr);
-            std::vector<float>& z = ws.vec;
-            z.resize(static_cast<size_t>(w));
-            for (int64_t k = 0; k < g.count; ++k) {
-              const int64_t t = order[g.first + k];
-              layerNormOne(ws.x.data() + (k * g.rows + ends[t]) * w, w, ln_final, z.data());
-              float* f = features.data() + t * e;
-              matVec(text_projection, z.data(), w, e, f);
-              normalize(f, e);
-            }
+    forEachTask(static_cast<int64_t>(groups.size()), [&](Workspace& ws, int64_t gi, bool share) {
+      ws.grow(kTextsPerChunk * rowsOf(ctx), std::max<int64_t>(w, arch.vision_width), bytesOf(act));
+      const Group& g = groups[gi];
+      for (int64_t k = 0; k < kTextsPerChunk; ++k) {
+        const int32_t* ids = k < g.count ? tokens.data() + order[g.first + k] * ctx : nullptr;
+        const int64_t len = ids != nullptr ? ends[order[g.first + k]] + 1 : 0;
+        for (int64_t r = 0; r < g.rows; ++r) {
+          float* xr = ws.x.data() + (k * g.rows + r) * w;
+          if (r < len) {
+            const float* te = token_embedding.data() + static_cast<int64_t>(ids[r]) * w;
+            for (int64_t c = 0; c < w; ++c) xr[c] = te[c] + text_positional[r * w + c];
+          } else {
+            std::fill(xr, xr + w, 0.0f);
           }
-        }),
-        tbb::simple_partitioner());
+        }
+      }
+      // The padding rows never reach the real ones: attention is causal.
+      runBlocks(text, ws, kTextsPerChunk, g.rows, kTextsPerChunk * g.rows, true, share, nullptr,
+                nullptr);
+      std::vector<float>& z = ws.vec;
+      z.resize(static_cast<size_t>(w));
+      for (int64_t k = 0; k < g.count; ++k) {
+        const int64_t t = order[g.first + k];
+        layerNormOne(ws.x.data() + (k * g.rows + ends[t]) * w, w, ln_final, z.data());
+        float* f = features.data() + t * e;
+        matVec(text_projection, z.data(), w, e, f);
+        normalize(f, e);
+      }
+    });
   }
 };
 

@@ -62,6 +62,7 @@ thread_local bool checking_rows = false;
 
 bool rowsAreStable(int64_t rows, GemmType type, int32_t in, int32_t out);
 bool rowsKeepTheirBitsAtEveryPosition(const PackedLinear& linear, int64_t rows);
+bool halvesMatchTheWhole(const PackedLinear& linear, int64_t rows);
 
 bool bf16KernelExists() {
   using md = dnnl::memory::desc;
@@ -114,8 +115,8 @@ namespace {
     std::memcpy(y, row, static_cast<size_t>(n) * 4);
 }
 
-// The stream and scratchpad of the thread a column tile runs on; with bf16 emulated, the f32
-// copies of the input and of the tile's output.
+// The stream and scratchpad of the thread a product runs on; with bf16 emulated, the f32
+// copies of the input and of the product's output.
 struct ThreadContext {
   dnnl::stream stream{cpuEngine()};
   std::vector<std::byte> scratch;
@@ -127,6 +128,9 @@ ThreadContext& threadContext() {
   return context;
 }
 
+// Products of at least this many rows can be shared between two threads by rows.
+constexpr int64_t kRowsToShare = 64;
+
 }  // namespace
 
 struct PackedLinear::Impl {
@@ -135,22 +139,32 @@ struct PackedLinear::Impl {
     int64_t begin = 0, end = 0;
     std::vector<float> weight;  // the tile's rows of the weight, [end - begin, in]
   };
+  // The product of rows [row, row + rows) and one column tile.
   struct Kernel {
     dnnl::matmul primitive;
+    int64_t row = 0, rows = 0;
+    size_t tile = 0;
     size_t packed = 0;  // index into the tile's packed weights
     dnnl::memory::desc src, dst, bias, scratch;
   };
   struct Shape {
     int64_t rows = 0;
-    std::vector<Kernel> tiles;
+    std::vector<Kernel> tiles;   // all rows, one kernel per column tile
+    std::vector<Kernel> halves;  // with one column tile: the rows in two, where identical
   };
   std::vector<Tile> tiles;
   std::vector<float> bias;
   std::vector<std::vector<dnnl::memory>> packed;  // per tile, one per distinct layout
   std::vector<Shape> shapes;
   bool released = false;
-  // Builds the kernels of `rows` rows.
-  void build(int64_t rows, int64_t in, int64_t out, const LinearOptions& options);
+  // The kernel of rows [row, row + rows) and column tile `tile`.
+  Kernel build(int64_t row, int64_t rows, size_t tile, int64_t in, int64_t out,
+               const LinearOptions& options);
+  void addShape(int64_t rows, int64_t in, int64_t out, const LinearOptions& options);
+  const Shape& shapeOf(int64_t rows) const;
+  // One kernel's product: rows of x [.., in] into y [.., out].
+  void execute(const Kernel& kernel, const void* x, void* y, int64_t in, int64_t out,
+               const LinearOptions& options) const;
   // Rounds the weights to bf16 and multiplies in f32 from now on (before any kernel is built).
   void emulateBf16();
   // bf16 without a bf16 kernel: the weights and inputs are rounded to bf16 exactly as a bf16
@@ -170,8 +184,14 @@ PackedLinear::PackedLinear(std::span<const float> weight, std::span<const float>
   COW_ASSERT(in > 0 && out > 0);
   COW_ASSERT(weight.size() == static_cast<size_t>(in) * static_cast<size_t>(out));
   COW_ASSERT(bias.empty() || bias.size() == static_cast<size_t>(out));
-  // Two column tiles (multiples of 64) where the layer is wide enough to be worth splitting.
-  const int64_t half = out >= 256 ? (out / 2 + 63) / 64 * 64 : out;
+  if (options.input == GemmType::kBF16 && !probing_native_bf16 && !nativeBf16Gemm())
+    impl_->emulated_bf16 = true;
+  // Native bf16 runs whole rows: oneDNN's fastest bf16 kernels (brgemm) write only a dense
+  // output, and its kernels for a strided one ran the encoders 4% slower. f32 (and emulated
+  // bf16) runs in two column tiles (multiples of 64) where the layer is wide enough to be worth
+  // splitting: there the strided kernels were the faster by 4%.
+  const bool native_bf16 = options.input == GemmType::kBF16 && !impl_->emulated_bf16;
+  const int64_t half = out >= 256 && !native_bf16 ? (out / 2 + 63) / 64 * 64 : out;
   for (int64_t begin = 0; begin < out; begin += half) {
     Impl::Tile tile;
     tile.begin = begin;
@@ -181,8 +201,7 @@ PackedLinear::PackedLinear(std::span<const float> weight, std::span<const float>
   }
   impl_->packed.resize(impl_->tiles.size());
   impl_->bias.assign(bias.begin(), bias.end());
-  if (options.input == GemmType::kBF16 && !probing_native_bf16 && !nativeBf16Gemm())
-    impl_->emulateBf16();
+  if (impl_->emulated_bf16) impl_->emulateBf16();
 }
 
 void PackedLinear::Impl::emulateBf16() {
@@ -202,14 +221,23 @@ void PackedLinear::releaseSource() {
 
 bool PackedLinear::emulatesBf16() const { return impl_->emulated_bf16; }
 
-int32_t PackedLinear::tiles() const { return static_cast<int32_t>(impl_->tiles.size()); }
+int32_t PackedLinear::columnTiles() const { return static_cast<int32_t>(impl_->tiles.size()); }
+
+bool PackedLinear::sharesRows(int64_t rows) const { return !impl_->shapeOf(rows).halves.empty(); }
+
+const PackedLinear::Impl::Shape& PackedLinear::Impl::shapeOf(int64_t rows) const {
+  for (const Shape& s : shapes)
+    if (s.rows == rows) return s;
+  COW_ASSERT(false && "row count not prepared");
+  return shapes.front();
+}
 
 void PackedLinear::prepare(int64_t rows) {
   COW_ASSERT(impl_ != nullptr && rows > 0);
   for (const Impl::Shape& s : impl_->shapes)
     if (s.rows == rows) return;
   COW_ASSERT(!impl_->released);
-  impl_->build(rows, in_, out_, options_);
+  impl_->addShape(rows, in_, out_, options_);
   // The probe behind nativeBf16Gemm() ran one small product; a layer's own shapes are checked
   // too, and a layer whose rows would get bits that depend on their position is emulated.
   if (options_.input == GemmType::kBF16 && !impl_->emulated_bf16 && !probing_native_bf16 &&
@@ -219,12 +247,30 @@ void PackedLinear::prepare(int64_t rows) {
     impl_->shapes.clear();
     impl_->packed.assign(impl_->tiles.size(), {});
     impl_->emulateBf16();
-    for (const int64_t count : counts) impl_->build(count, in_, out_, options_);
+    for (const int64_t count : counts) impl_->addShape(count, in_, out_, options_);
   }
+  // Rows are shared only where the two halves give every row the bits of the whole product.
+  Impl::Shape& shape = impl_->shapes.back();
+  if (!shape.halves.empty() && !halvesMatchTheWhole(*this, rows)) shape.halves.clear();
 }
 
-void PackedLinear::Impl::build(int64_t rows, int64_t in, int64_t out,
-                               const LinearOptions& options) {
+void PackedLinear::Impl::addShape(int64_t rows, int64_t in, int64_t out,
+                                  const LinearOptions& options) {
+  Shape shape;
+  shape.rows = rows;
+  for (size_t t = 0; t < tiles.size(); ++t)
+    shape.tiles.push_back(build(0, rows, t, in, out, options));
+  if (tiles.size() == 1 && rows >= kRowsToShare) {
+    const int64_t first = (rows + 1) / 2;
+    shape.halves.push_back(build(0, first, 0, in, out, options));
+    shape.halves.push_back(build(first, rows - first, 0, in, out, options));
+  }
+  shapes.push_back(std::move(shape));
+}
+
+PackedLinear::Impl::Kernel PackedLinear::Impl::build(int64_t row, int64_t rows, size_t t,
+                                                     int64_t in, int64_t out,
+                                                     const LinearOptions& options) {
   using md = dnnl::memory::desc;
   using tag = dnnl::memory::format_tag;
   using dims = dnnl::memory::dims;
@@ -238,117 +284,118 @@ void PackedLinear::Impl::build(int64_t rows, int64_t in, int64_t out,
   dnnl::primitive_attr attr;
   attr.set_post_ops(post);
   attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
-  Shape shape;
-  shape.rows = rows;
   const bool emulated = emulated_bf16;
   const GemmType input = emulated ? GemmType::kF32 : options.input;
-  for (size_t t = 0; t < tiles.size(); ++t) {
-    const Tile& tile = tiles[t];
-    const int64_t width = tile.end - tile.begin;
-    Kernel kernel;
-    kernel.src = md(dims{rows, k}, dataType(input), tag::ab);
-    const md weights_any(dims{k, width}, dataType(input), tag::any);
-    kernel.bias =
-        bias.empty() ? md() : md(dims{1, width}, dnnl::memory::data_type::f32, dims{n, 1});
-    // The tile's columns of the full output: leading dimension n (with the activation after the
-    // product, or emulated with a bf16 output: an f32 tile of its own, into the output after).
-    if (finished_after || (emulated && options.output == GemmType::kBF16))
-      kernel.dst = md(dims{rows, width}, dnnl::memory::data_type::f32, dims{width, 1});
-    else
-      kernel.dst = md(dims{rows, width}, dataType(options.output), dims{n, 1});
-    const dnnl::matmul::primitive_desc pd(
-        dnnl::matmul::desc(kernel.src, weights_any, kernel.bias, kernel.dst), attr, cpuEngine());
-    kernel.primitive = dnnl::matmul(pd);
-    kernel.scratch = pd.scratchpad_desc();
-    // Reuse a packed copy whose layout this kernel wants too.
-    std::vector<dnnl::memory>& layouts = packed[t];
-    kernel.packed = layouts.size();
-    for (size_t i = 0; i < layouts.size(); ++i)
-      if (layouts[i].get_desc() == pd.weights_desc()) kernel.packed = i;
-    if (kernel.packed == layouts.size()) {
-      // The weight [out, in] row-major is the [in, out] matrix in column-major order ("ba").
-      const md plain(dims{k, width}, dnnl::memory::data_type::f32, tag::ba);
-      dnnl::memory source(plain, cpuEngine(), const_cast<float*>(tile.weight.data()));
-      dnnl::memory target(pd.weights_desc(), cpuEngine());
-      dnnl::stream stream(cpuEngine());
-      dnnl::reorder(source, target).execute(stream, source, target);
-      stream.wait();
-      layouts.push_back(target);
-    }
-    shape.tiles.push_back(std::move(kernel));
+  const Tile& tile = tiles[t];
+  const int64_t width = tile.end - tile.begin;
+  Kernel kernel;
+  kernel.row = row;
+  kernel.rows = rows;
+  kernel.tile = t;
+  kernel.src = md(dims{rows, k}, dataType(input), tag::ab);
+  const md weights_any(dims{k, width}, dataType(input), tag::any);
+  kernel.bias = bias.empty() ? md() : md(dims{1, width}, dnnl::memory::data_type::f32, dims{n, 1});
+  // The tile's columns of the full output: leading dimension n (with the activation after the
+  // product, or emulated with a bf16 output: an f32 tile of its own, into the output after).
+  if (finished_after || (emulated && options.output == GemmType::kBF16))
+    kernel.dst = md(dims{rows, width}, dnnl::memory::data_type::f32, dims{width, 1});
+  else
+    kernel.dst = md(dims{rows, width}, dataType(options.output), dims{n, 1});
+  const dnnl::matmul::primitive_desc pd(
+      dnnl::matmul::desc(kernel.src, weights_any, kernel.bias, kernel.dst), attr, cpuEngine());
+  kernel.primitive = dnnl::matmul(pd);
+  kernel.scratch = pd.scratchpad_desc();
+  // Reuse a packed copy whose layout this kernel wants too.
+  std::vector<dnnl::memory>& layouts = packed[t];
+  kernel.packed = layouts.size();
+  for (size_t i = 0; i < layouts.size(); ++i)
+    if (layouts[i].get_desc() == pd.weights_desc()) kernel.packed = i;
+  if (kernel.packed == layouts.size()) {
+    // The weight [out, in] row-major is the [in, out] matrix in column-major order ("ba").
+    const md plain(dims{k, width}, dnnl::memory::data_type::f32, tag::ba);
+    dnnl::memory source(plain, cpuEngine(), const_cast<float*>(tile.weight.data()));
+    dnnl::memory target(pd.weights_desc(), cpuEngine());
+    dnnl::stream stream(cpuEngine());
+    dnnl::reorder(source, target).execute(stream, source, target);
+    stream.wait();
+    layouts.push_back(target);
   }
-  shapes.push_back(std::move(shape));
+  return kernel;
 }
 
-void PackedLinear::runTile(const void* x, void* y, int64_t rows, int32_t tile) const {
-  const Impl::Shape* shape = nullptr;
-  for (const Impl::Shape& s : impl_->shapes)
-    if (s.rows == rows) shape = &s;
-  COW_ASSERT(shape != nullptr && tile >= 0 && static_cast<size_t>(tile) < shape->tiles.size());
-  const Impl::Kernel& kernel = shape->tiles[tile];
-  const Impl::Tile& columns = impl_->tiles[tile];
+void PackedLinear::Impl::execute(const Kernel& kernel, const void* x, void* y, int64_t in,
+                                 int64_t out, const LinearOptions& options) const {
+  const Tile& columns = tiles[kernel.tile];
+  const int64_t rows = kernel.rows;
   const OneThread one;
   ThreadContext& c = threadContext();
   if (c.scratch.size() < kernel.scratch.get_size()) c.scratch.resize(kernel.scratch.get_size());
   dnnl::engine& engine = cpuEngine();
-  std::byte* out =
-      static_cast<std::byte*>(y) + static_cast<size_t>(columns.begin) * typeSize(options_.output);
+  x = static_cast<const std::byte*>(x) + kernel.row * in * typeSize(options.input);
+  std::byte* y_tile =
+      static_cast<std::byte*>(y) +
+      static_cast<size_t>(kernel.row * out + columns.begin) * typeSize(options.output);
   const int64_t width = columns.end - columns.begin;
-  const bool gelu = options_.activation == GemmActivation::kQuickGelu;
-  const bool emulated_out = impl_->emulated_bf16 && options_.output == GemmType::kBF16;
+  const bool gelu = options.activation == GemmActivation::kQuickGelu;
+  const bool emulated_out = emulated_bf16 && options.output == GemmType::kBF16;
   const bool own_tile = gelu || emulated_out;
-  if (impl_->emulated_bf16) {
-    c.input.resize(static_cast<size_t>(rows * in_));
-    fromBfloat16(static_cast<const uint16_t*>(x), c.input.data(), rows * in_);
+  if (emulated_bf16) {
+    c.input.resize(static_cast<size_t>(rows * in));
+    fromBfloat16(static_cast<const uint16_t*>(x), c.input.data(), rows * in);
     x = c.input.data();
   }
   if (own_tile) {
     c.output.resize(static_cast<size_t>(rows * width));
-    if (options_.accumulate && !gelu)
+    if (options.accumulate && !gelu)
       for (int64_t r = 0; r < rows; ++r)
-        fromBfloat16(reinterpret_cast<const uint16_t*>(out) + r * out_, c.output.data() + r * width,
-                     width);
+        fromBfloat16(reinterpret_cast<const uint16_t*>(y_tile) + r * out,
+                     c.output.data() + r * width, width);
   }
   std::unordered_map<int, dnnl::memory> args = {
       {DNNL_ARG_SRC, dnnl::memory(kernel.src, engine, const_cast<void*>(x))},
-      {DNNL_ARG_WEIGHTS, impl_->packed[tile][kernel.packed]},
+      {DNNL_ARG_WEIGHTS, packed[kernel.tile][kernel.packed]},
       {DNNL_ARG_DST,
-       dnnl::memory(kernel.dst, engine, own_tile ? static_cast<void*>(c.output.data()) : out)},
+       dnnl::memory(kernel.dst, engine, own_tile ? static_cast<void*>(c.output.data()) : y_tile)},
       {DNNL_ARG_SCRATCHPAD, dnnl::memory(kernel.scratch, engine, c.scratch.data())}};
-  if (!impl_->bias.empty())
-    args.emplace(
-        DNNL_ARG_BIAS,
-        dnnl::memory(kernel.bias, engine, const_cast<float*>(impl_->bias.data()) + columns.begin));
+  if (!bias.empty())
+    args.emplace(DNNL_ARG_BIAS, dnnl::memory(kernel.bias, engine,
+                                             const_cast<float*>(bias.data()) + columns.begin));
   kernel.primitive.execute(c.stream, args);
   c.stream.wait();
   if (gelu) {
     c.old_row.resize(static_cast<size_t>(width));
     for (int64_t r = 0; r < rows; ++r) {
-      std::byte* y_row = out + r * out_ * typeSize(options_.output);
+      std::byte* y_row = y_tile + r * out * typeSize(options.output);
       const float* old = nullptr;
-      if (options_.accumulate && options_.output == GemmType::kBF16) {
+      if (options.accumulate && options.output == GemmType::kBF16) {
         fromBfloat16(reinterpret_cast<const uint16_t*>(y_row), c.old_row.data(), width);
         old = c.old_row.data();
-      } else if (options_.accumulate) {
+      } else if (options.accumulate) {
         old = reinterpret_cast<const float*>(y_row);
       }
-      finishQuickGelu(c.output.data() + r * width, old, y_row, width, options_.output);
+      finishQuickGelu(c.output.data() + r * width, old, y_row, width, options.output);
     }
   } else if (emulated_out) {
     for (int64_t r = 0; r < rows; ++r)
-      toBfloat16(c.output.data() + r * width, reinterpret_cast<uint16_t*>(out) + r * out_, width);
+      toBfloat16(c.output.data() + r * width, reinterpret_cast<uint16_t*>(y_tile) + r * out, width);
   }
 }
 
-void PackedLinear::run(const void* x, void* y, int64_t rows) const {
-  if (impl_->tiles.size() == 1) {
-    runTile(x, y, rows, 0);
+void PackedLinear::run(const void* x, void* y, int64_t rows, bool share_rows) const {
+  const Impl::Shape& shape = impl_->shapeOf(rows);
+  const std::vector<Impl::Kernel>& parts =
+      share_rows && !shape.halves.empty() ? shape.halves : shape.tiles;
+  if (parts.size() == 1) {
+    impl_->execute(parts[0], x, y, in_, out_, options_);
     return;
   }
   // Isolated: a thread waiting here must not pick up the caller's other work (which may use
   // the caller's per-thread buffers).
-  tbb::this_task_arena::isolate(
-      [&] { tbb::parallel_for(0, tiles(), traced([&](int32_t t) { runTile(x, y, rows, t); })); });
+  tbb::this_task_arena::isolate([&] {
+    tbb::parallel_for(size_t{0}, parts.size(), traced([&](size_t p) {
+                        impl_->execute(parts[p], x, y, in_, out_, options_);
+                      }));
+  });
 }
 
 [[gnu::target_clones("arch=x86-64-v4", "default")]] void toBfloat16(const float* in, uint16_t* out,
@@ -407,6 +454,30 @@ bool rowsKeepTheirBitsAtEveryPosition(const PackedLinear& linear, int64_t rows) 
         0)
       return false;
   return true;
+}
+
+// Whether the product at `rows` rows run in two row halves gives every value the bits of the
+// whole product (the old y of an accumulating layer the same in both).
+bool halvesMatchTheWhole(const PackedLinear& linear, int64_t rows) {
+  const LinearOptions& options = linear.options();
+  const int64_t in = linear.in(), out = linear.out();
+  const auto typed = [&](const std::vector<float>& values, GemmType type) {
+    std::vector<std::byte> bytes(values.size() * typeSize(type));
+    if (type == GemmType::kBF16)
+      toBfloat16(values.data(), reinterpret_cast<uint16_t*>(bytes.data()),
+                 static_cast<int64_t>(values.size()));
+    else
+      std::memcpy(bytes.data(), values.data(), bytes.size());
+    return bytes;
+  };
+  const std::vector<std::byte> x =
+      typed(probeValues(static_cast<size_t>(rows * in), 777), options.input);
+  std::vector<std::byte> whole =
+      typed(probeValues(static_cast<size_t>(rows * out), 778), options.output);
+  std::vector<std::byte> halves = whole;
+  linear.run(x.data(), whole.data(), rows, false);
+  linear.run(x.data(), halves.data(), rows, true);
+  return whole == halves;
 }
 
 // Whether, at `rows` rows, each row of a product [rows, in] x [in, out] has the same bits at

@@ -1,6 +1,6 @@
 // The GEMM backend (oneDNN): y = x W^T + b with weights packed once.
 // Every product runs single-threaded, with primitives created for a fixed set of row counts and
-// fixed column tiles: oneDNN picks its kernel (and so its summation order) from the shape and the
+// fixed tiles: oneDNN picks its kernel (and so its summation order) from the shape and the
 // thread count, so fixing both makes each output row a function of its input row alone.
 // Parallelism comes from running independent products (and tiles) on several threads at once.
 #pragma once
@@ -49,12 +49,14 @@ class PackedLinear {
   // called after).
   void releaseSource();
   // x [rows, in] of options().input, y [rows, out] of options().output, rows row-major with
-  // leading dimensions in and out. `rows` must have been prepared. The output columns are split
-  // in fixed tiles, each always the same product: run() shares them among idle threads,
-  // runTile() computes one; either way every value is the same.
-  void run(const void* x, void* y, int64_t rows) const;
-  void runTile(const void* x, void* y, int64_t rows, int32_t tile) const;
-  int32_t tiles() const;
+  // leading dimensions in and out. `rows` must have been prepared. f32 layers split their output
+  // columns in fixed tiles, each always the same product, which idle threads share. With
+  // share_rows (for a caller whose other threads would idle), a layer of one column tile runs
+  // its rows in two halves on two threads where that gives every value the bits of the whole
+  // product (checked when prepared); either way every value is the same.
+  void run(const void* x, void* y, int64_t rows, bool share_rows = false) const;
+  int32_t columnTiles() const;
+  bool sharesRows(int64_t rows) const;  // run(..., share_rows = true) splits `rows`
 
  private:
   struct Impl;

@@ -540,9 +540,10 @@ std::vector<std::byte> permuteRows(const std::byte* x, int64_t rows, size_t row_
   return out;
 }
 
-// Whether every row of the layer's product keeps its bits when the rows come in another order.
+// Whether every row of the layer's product keeps its bits when the rows come in another order
+// (and, with share_rows, when the product runs in row halves).
 void expectRowsIndependentOfTheirPosition(const PackedLinear& lin, int64_t rows, std::mt19937& rng,
-                                          const std::string& what) {
+                                          const std::string& what, bool share_rows = false) {
   const LinearOptions& o = lin.options();
   const size_t in_bytes = o.input == GemmType::kBF16 ? 2 : 4;
   const size_t out_bytes = o.output == GemmType::kBF16 ? 2 : 4;
@@ -568,7 +569,7 @@ void expectRowsIndependentOfTheirPosition(const PackedLinear& lin, int64_t rows,
     std::memcpy(y.data(), old.data(), y.size());
   std::vector<std::byte> y_permuted = permuteRows(y.data(), rows, out_row, order);
   lin.run(input.data(), y.data(), rows);
-  lin.run(permuted.data(), y_permuted.data(), rows);
+  lin.run(permuted.data(), y_permuted.data(), rows, share_rows);
   for (int64_t r = 0; r < rows; ++r)
     EXPECT_EQ(std::memcmp(y_permuted.data() + r * out_row, y.data() + order[r] * out_row, out_row),
               0)
@@ -596,9 +597,10 @@ TEST(Gemm, RowStableCountMakesRowsIndependentOfTheirPosition) {
   }
 }
 
-// The encoders' bf16 layers (bias, quick GELU with a bf16 output, residual sums), in two column
-// tiles at the vision tower's and the text tower's counts: position-independent rows (native
-// kernels are checked when prepared), and the product of the bf16-rounded values.
+// The encoders' bf16 layers (bias, quick GELU with a bf16 output, residual sums) at the vision
+// tower's and the text tower's counts, whole and (native kernels) shared in row halves, or
+// (emulated) in two column tiles: position-independent rows (native kernels are checked when
+// prepared), and the product of the bf16-rounded values.
 TEST(Gemm, Bf16LayersGiveRowsTheirBitsAtEveryPositionAndTheProduct) {
   std::mt19937 rng(8);
   const int32_t k = 256, n = 640;
@@ -625,9 +627,11 @@ TEST(Gemm, Bf16LayersGiveRowsTheirBitsAtEveryPositionAndTheProduct) {
     const int64_t rows = rowStableCount(200, GemmType::kBF16);
     lin.prepare(rows);
     lin.prepare(64);
-    ASSERT_EQ(lin.tiles(), 2);
-    expectRowsIndependentOfTheirPosition(lin, rows, rng, c.name);
-    expectRowsIndependentOfTheirPosition(lin, 64, rng, c.name);
+    EXPECT_EQ(lin.columnTiles(), lin.emulatesBf16() ? 2 : 1);
+    for (const bool share : {false, true}) {
+      expectRowsIndependentOfTheirPosition(lin, rows, rng, c.name, share);
+      expectRowsIndependentOfTheirPosition(lin, 64, rng, c.name, share);
+    }
 
     const int64_t m = 64;
     fill(x, static_cast<size_t>(m) * k, rng, 1.0f);
