@@ -115,7 +115,7 @@ int main(int argc, char** argv) {
   std::fflush(stdout);
 
   // fc1 of one encoder chunk (4 images of 50 tokens), the largest share of the work, run as
-  // the encoder runs it (column tiles, one product per thread).
+  // the encoder runs it (f32 in two column tiles, bf16 in whole rows; one product per thread).
   const int64_t gm = 4 * arch.visionTokens(), gn = 4 * arch.vision_width, gk = arch.vision_width;
   const int64_t max_batch = *std::max_element(batches.begin(), batches.end());
   const int64_t size = arch.image_size, e = arch.embed_dim;
@@ -129,8 +129,8 @@ int main(int argc, char** argv) {
     const char* name = precisionName(precision);
     const nn::GemmType type =
         precision == Precision::kBF16 ? nn::GemmType::kBF16 : nn::GemmType::kF32;
-    const double gemm_gflops =
-        nn::measureGemmGflops(gm, gn, gk, {type, nn::GemmType::kF32}, used_threads, 1.0);
+    const nn::GemmShape bound_shape{gm, gn, gk, {type, nn::GemmType::kF32}};
+    const double gemm_gflops = nn::measureGemmGflops({&bound_shape, 1}, used_threads, 1.0);
     std::printf(
         "{\"bench\":\"clip_gemm\",\"backend\":\"cow\",\"precision\":\"%s\",\"m\":%lld,"
         "\"n\":%lld,\"k\":%lld,\"threads\":%d,\"gflops\":%.1f,\"kernels\":\"%s\"}\n",
@@ -142,27 +142,40 @@ int main(int argc, char** argv) {
     // type), over the bound above: where the products themselves fall short of it.
     struct Layer {
       const char* name;
-      int64_t m, n, k;
-      nn::LinearOptions options;
+      nn::GemmShape shape;
     };
     const int64_t w = arch.vision_width, patches = 4 * arch.grid() * arch.grid();
     const nn::GemmType f32 = nn::GemmType::kF32;
     const Layer layers[] = {
-        {"qkv", gm, 3 * w, w, {type, f32}},
-        {"out", gm, w, w, {type, f32, nn::GemmActivation::kNone, true}},
-        {"fc1", gm, 4 * w, w, {type, type, nn::GemmActivation::kQuickGelu}},
-        {"fc2", gm, w, 4 * w, {type, f32, nn::GemmActivation::kNone, true}},
-        {"patch_embed", patches, w, 3 * arch.patch_size * arch.patch_size, {type, f32}}};
+        {"qkv", {gm, 3 * w, w, {type, f32}}},
+        {"out", {gm, w, w, {type, f32, nn::GemmActivation::kNone, true}}},
+        {"fc1", {gm, 4 * w, w, {type, type, nn::GemmActivation::kQuickGelu}}},
+        {"fc2", {gm, w, 4 * w, {type, f32, nn::GemmActivation::kNone, true}}},
+        {"patch_embed", {patches, w, 3 * arch.patch_size * arch.patch_size, {type, f32}}}};
     for (const Layer& layer : layers) {
-      const double gflops =
-          nn::measureGemmGflops(layer.m, layer.n, layer.k, layer.options, used_threads, 0.5);
+      const double gflops = nn::measureGemmGflops({&layer.shape, 1}, used_threads, 0.5);
       std::printf(
           "{\"bench\":\"clip_gemm_layer\",\"backend\":\"cow\",\"precision\":\"%s\","
           "\"layer\":\"%s\",\"m\":%lld,\"n\":%lld,\"k\":%lld,\"gflops\":%.1f,"
           "\"over_bound\":%.3f}\n",
-          name, layer.name, static_cast<long long>(layer.m), static_cast<long long>(layer.n),
-          static_cast<long long>(layer.k), gflops, gflops / gemm_gflops);
+          name, layer.name, static_cast<long long>(layer.shape.m),
+          static_cast<long long>(layer.shape.n), static_cast<long long>(layer.shape.k), gflops,
+          gflops / gemm_gflops);
     }
+    // The image encoder's products alone, in its order (the patch embedding, then each block's
+    // four, every layer with weights of its own, fc1 without its GELU): the rate the encoder
+    // would reach if attention, layer norms, the GELU and conversions took no time.
+    std::vector<nn::GemmShape> sequence = {layers[4].shape};
+    for (int32_t block = 0; block < arch.vision_layers; ++block)
+      for (int l = 0; l < 4; ++l) {
+        sequence.push_back(layers[l].shape);
+        sequence.back().options.activation = nn::GemmActivation::kNone;
+      }
+    const double sequence_gflops = nn::measureGemmGflops(sequence, used_threads, 2.0);
+    std::printf(
+        "{\"bench\":\"clip_gemm_sequence\",\"backend\":\"cow\",\"precision\":\"%s\","
+        "\"layers\":%zu,\"gflops\":%.1f,\"over_bound\":%.3f}\n",
+        name, sequence.size(), sequence_gflops, sequence_gflops / gemm_gflops);
     std::fflush(stdout);
 
     const double t_pack = bench::now();

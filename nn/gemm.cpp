@@ -507,38 +507,48 @@ int64_t rowStableCount(int64_t rows, GemmType type) {
                             " gives row-independent products on this CPU");
 }
 
-double measureGemmGflops(int64_t m, int64_t n, int64_t k, const LinearOptions& options,
-                         int32_t threads, double seconds) {
-  COW_ASSERT(m > 0 && n > 0 && k > 0 && threads > 0);
-  std::vector<float> weight(static_cast<size_t>(n * k));
-  for (size_t i = 0; i < weight.size(); ++i)
-    weight[i] = static_cast<float>(static_cast<int64_t>(i % 17) - 8) * 0.01f;
-  PackedLinear linear(weight, {}, static_cast<int32_t>(k), static_cast<int32_t>(n), options);
-  linear.prepare(m);
+double measureGemmGflops(std::span<const GemmShape> shapes, int32_t threads, double seconds) {
+  COW_ASSERT(!shapes.empty() && threads > 0);
+  std::vector<PackedLinear> layers;
+  size_t x_bytes = 0, y_bytes = 0;
+  double flop = 0;  // per pass over the layers
+  for (const GemmShape& s : shapes) {
+    COW_ASSERT(s.m > 0 && s.n > 0 && s.k > 0);
+    std::vector<float> weight(static_cast<size_t>(s.n * s.k));
+    for (size_t i = 0; i < weight.size(); ++i)
+      weight[i] = static_cast<float>(static_cast<int64_t>(i % 17) - 8) * 0.01f;
+    layers.emplace_back(weight, std::span<const float>{}, static_cast<int32_t>(s.k),
+                        static_cast<int32_t>(s.n), s.options);
+    layers.back().prepare(s.m);
+    x_bytes = std::max(x_bytes, static_cast<size_t>(s.m * s.k) * typeSize(s.options.input));
+    y_bytes = std::max(y_bytes, static_cast<size_t>(s.m * s.n) * 4);
+    flop += 2.0 * static_cast<double>(s.m * s.n * s.k);
+  }
   std::vector<std::vector<std::byte>> xs(threads), ys(threads);
   for (int32_t t = 0; t < threads; ++t) {
-    xs[t].assign(static_cast<size_t>(m * k) * typeSize(options.input), std::byte{0x3c});
-    ys[t].resize(static_cast<size_t>(m * n) * 4);
+    xs[t].assign(x_bytes, std::byte{0x3c});
+    ys[t].assign(y_bytes, std::byte{0});
   }
-  // Products on every thread for `seconds`; returns their count and the wall time.
+  // Passes over the layers on every thread for `seconds`; returns their count and the wall time.
   const auto runFor = [&](double duration) {
-    std::atomic<int64_t> products{0};
+    std::atomic<int64_t> passes{0};
     const auto start = std::chrono::steady_clock::now();
     auto elapsed = [&] {
       return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     };
     tbb::parallel_for(0, threads, [&](int32_t t) {
       while (elapsed() < duration) {
-        linear.run(xs[t].data(), ys[t].data(), m);
-        products.fetch_add(1);
+        for (size_t l = 0; l < layers.size(); ++l)
+          layers[l].run(xs[t].data(), ys[t].data(), shapes[l].m);
+        passes.fetch_add(1);
       }
     });
-    return std::make_pair(products.load(), elapsed());
+    return std::make_pair(passes.load(), elapsed());
   };
   // A warm-up as long as the measurement: the first second after a model loads ran 4% slower.
   runFor(seconds);
-  const auto [products, s] = runFor(seconds);
-  return 2.0 * static_cast<double>(m * n * k) * static_cast<double>(products) / s * 1e-9;
+  const auto [passes, s] = runFor(seconds);
+  return flop * static_cast<double>(passes) / s * 1e-9;
 }
 
 }  // namespace cow::nn

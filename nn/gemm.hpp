@@ -84,10 +84,17 @@ int64_t rowStableCount(int64_t rows, GemmType type);
 void toBfloat16(const float* in, uint16_t* out, int64_t n);
 void fromBfloat16(const uint16_t* in, float* out, int64_t n);
 
-// Raw backend speed: GFLOP/s (2 M N K per product) of y[M,N] = x[M,K] W^T, a layer of `options`
-// (no bias), on `threads` threads, each running its own products of that shape through run(),
-// as the encoders do.
-double measureGemmGflops(int64_t m, int64_t n, int64_t k, const LinearOptions& options,
-                         int32_t threads, double seconds);
+// A product y[m, n] = x[m, k] W^T of a layer of `options` (no bias).
+struct GemmShape {
+  int64_t m = 0, n = 0, k = 0;
+  LinearOptions options;
+};
+
+// Raw backend speed: GFLOP/s (2 m n k per product) of the layers `shapes`, each with weights of
+// its own, run one after the other and again on `threads` threads, each thread with its own
+// input and output (the same buffers for every layer, as the encoders reuse theirs) through
+// run(), as the encoders do. One shape: the rate of that product, its weights in the cache; an
+// encoder's layers in order: its rate with nothing between the products.
+double measureGemmGflops(std::span<const GemmShape> shapes, int32_t threads, double seconds);
 
 }  // namespace cow::nn
