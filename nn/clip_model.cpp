@@ -20,8 +20,10 @@
 namespace cow::nn {
 namespace {
 
-// Images go through the vision tower in chunks of this many (the last one padded), so that every
-// GEMM has the same shape whatever the batch: results do not depend on the batch.
+// Images go through the vision tower in chunks of this many, so that an image's rows meet the
+// same products whatever the batch: results do not depend on the batch. The last chunk of a
+// batch holds only its images where the products give their rows the same bits at the smaller
+// counts (checked at load); elsewhere it is padded.
 constexpr int64_t kImagesPerChunk = 4;
 // Texts run with their rows (up to the end token) padded to a multiple of kTextRowStep, in groups
 // of kTextsPerChunk texts of the same padded length (the last group of a length padded).
@@ -194,12 +196,10 @@ COW_KERNEL void attentionHead(const float* qkv, int64_t tokens, int64_t width, i
       }
       for (int64_t g = 0; g < kQueries; ++g) o[g][l] = acc[g];
     }
-    for (int64_t g = 0; g < count; ++g) {
-      float row[d];
-      std::memcpy(row, o[g], sizeof(row));
-      storeRow(row, static_cast<std::byte*>(out) + ((first + g) * width + head * d) * bytesOf(type),
-               d, type);
-    }
+    for (int64_t g = 0; g < count; ++g)
+      storeRow(reinterpret_cast<const float*>(o[g]),
+               static_cast<std::byte*>(out) + ((first + g) * width + head * d) * bytesOf(type), d,
+               type);
   }
 }
 
@@ -269,7 +269,7 @@ struct Tower {
 
 // Per-thread buffers, grown on first use and then reused.
 struct Workspace {
-  std::vector<float> x, qkv, tmp, patches_out, vec, backward, probs, mid, fin;
+  std::vector<float> x, qkv, tmp, patches_out, vec, backward, mid, fin;
   std::vector<std::byte> act, hidden, patches;
   void grow(int64_t rows, int64_t width, size_t act_bytes) {
     auto at_least = [](auto& v, size_t n) {
@@ -289,9 +289,14 @@ struct ClipModel::Impl {
   ClipArchitecture arch;
   Precision precision;
   GemmType act;
-  // Rows of a chunk's token and patch products: padded (with zero rows) to where an image's
-  // rows give the same bits at every position of the chunk (rowStableCount), fixed at load.
-  int64_t vision_rows = 0, patch_rows = 0;
+  // Rows of the token and patch products of a chunk of k images (index k): padded (with zero
+  // rows) to where an image's rows give the same bits at every position of the chunk
+  // (rowStableCount), fixed at load.
+  int64_t vision_rows[kImagesPerChunk + 1] = {}, patch_rows[kImagesPerChunk + 1] = {};
+  // Whether a chunk holds only its images (the last chunk of a batch, or a batch of fewer than
+  // kImagesPerChunk): every vision product gives the rows of fewer images the bits they get in a
+  // full chunk, checked at load. Otherwise every chunk is padded to kImagesPerChunk images.
+  bool chunks_fit_their_images = false;
   float logit_scale;
   // Vision.
   Tower vision;
@@ -382,13 +387,16 @@ struct ClipModel::Impl {
     }
   }
 
-  // Forward of one chunk of images (pixels of `count` <= kImagesPerChunk images, rest padded);
-  // features and, for Grad-CAM, everything the backward needs stay in the workspace.
+  // Forward of one chunk of images (pixels of `count` <= kImagesPerChunk images, the rest
+  // padded unless chunks fit their images); features and, for Grad-CAM, everything the backward
+  // needs stay in the workspace.
   void visionChunk(Workspace& ws, const float* pixels, int64_t count, bool share, float* features,
                    float* probs, float* mid_cls, float* final_cls) {
     const int64_t s = arch.image_size, p = arch.patch_size, grid = arch.grid(),
                   tokens = arch.visionTokens(), w = arch.vision_width;
-    const int64_t rows = vision_rows, patch_in = 3 * p * p;
+    const int64_t images = chunks_fit_their_images ? count : kImagesPerChunk;
+    const int64_t rows = vision_rows[images], patch_rows = this->patch_rows[images];
+    const int64_t patch_in = 3 * p * p;
     const size_t ab = bytesOf(act);
     ws.grow(rows, std::max<int64_t>(w, arch.text_width), ab);
     if (ws.patches.size() < static_cast<size_t>(patch_rows * patch_in) * ab)
@@ -398,7 +406,7 @@ struct ClipModel::Impl {
     // Patches as rows of [3, p, p], the conv weight's order.
     std::vector<float>& row = ws.vec;
     row.resize(static_cast<size_t>(patch_in));
-    for (int64_t i = 0; i < kImagesPerChunk; ++i)
+    for (int64_t i = 0; i < images; ++i)
       for (int64_t gy = 0; gy < grid; ++gy)
         for (int64_t gx = 0; gx < grid; ++gx) {
           if (i < count) {
@@ -415,12 +423,12 @@ struct ClipModel::Impl {
                    act);
         }
     std::fill(row.begin(), row.end(), 0.0f);
-    for (int64_t r = kImagesPerChunk * grid * grid; r < patch_rows; ++r)
+    for (int64_t r = images * grid * grid; r < patch_rows; ++r)
       storeRow(row.data(), ws.patches.data() + static_cast<size_t>(r * patch_in) * ab, patch_in,
                act);
     patch_embed.run(ws.patches.data(), ws.patches_out.data(), patch_rows, share);
-    std::fill(ws.x.begin() + kImagesPerChunk * tokens * w, ws.x.begin() + rows * w, 0.0f);
-    for (int64_t i = 0; i < kImagesPerChunk; ++i) {
+    std::fill(ws.x.begin() + images * tokens * w, ws.x.begin() + rows * w, 0.0f);
+    for (int64_t i = 0; i < images; ++i) {
       float* xi = ws.x.data() + i * tokens * w;
       for (int64_t c = 0; c < w; ++c) xi[c] = class_embedding[c] + vision_positional[c];
       for (int64_t t = 1; t < tokens; ++t) {
@@ -430,7 +438,7 @@ struct ClipModel::Impl {
     }
     layerNorm(ws.x.data(), rows, w, ln_pre.weight.data(), ln_pre.bias.data(), ws.x.data(),
               GemmType::kF32, ws.tmp.data());
-    runBlocks(vision, ws, kImagesPerChunk, tokens, rows, false, share, probs, mid_cls);
+    runBlocks(vision, ws, images, tokens, rows, false, share, probs, mid_cls);
     std::vector<float>& z = ws.vec;
     z.resize(static_cast<size_t>(std::max(patch_in, w)));
     for (int64_t i = 0; i < count; ++i) {
@@ -513,15 +521,18 @@ struct ClipModel::Impl {
 
   // Runs task(workspace, i, share) for i in [0, count), each on one thread with its workspace,
   // taken in order as threads free up. share is set for the last tasks, which run while other
-  // threads run out of work: their products share rows with those threads (the same bits).
+  // threads run out of work: their products share rows with those threads (the same bits). With
+  // a lighter last task, the one before each thread's last shares too: the thread that draws
+  // the light one would idle beside it.
   template <typename Task>
-  void forEachTask(int64_t count, Task&& task) {
+  void forEachTask(int64_t count, bool last_is_lighter, Task&& task) {
     const int64_t threads = currentThreadLimit();
+    const int64_t sharing = last_is_lighter ? threads : threads - 1;
     std::atomic<int64_t> next{0};
     tbb::parallel_for(int64_t{0}, std::min(count, threads), traced([&](int64_t) {
                         Workspace& ws = workspaces.local();
                         for (int64_t i = next++; i < count; i = next++)
-                          task(ws, i, count - i < threads);
+                          task(ws, i, count - i <= sharing);
                       }));
   }
 
@@ -538,23 +549,24 @@ struct ClipModel::Impl {
       throw Error("features", "expected " + std::to_string(n * e) + " values, got " +
                                   std::to_string(features.size()));
     const int64_t per_image = heads * tokens * tokens;
-    if (attention.size() < static_cast<size_t>(n * per_image))
-      attention.resize(static_cast<size_t>(n * per_image));
-    attention_images = n;
     const int64_t chunks = (n + kImagesPerChunk - 1) / kImagesPerChunk;
-    forEachTask(chunks, [&](Workspace& ws, int64_t c, bool share) {
-      std::vector<float>&chunk_probs = ws.probs, &mid = ws.mid, &fin = ws.fin;
-      chunk_probs.resize(static_cast<size_t>(kImagesPerChunk * per_image));
+    // The final block writes its probabilities here directly, the padding images of the last
+    // chunk included.
+    if (attention.size() < static_cast<size_t>(chunks * kImagesPerChunk * per_image))
+      attention.resize(static_cast<size_t>(chunks * kImagesPerChunk * per_image));
+    attention_images = n;
+    const bool lighter_last = chunks_fit_their_images && n % kImagesPerChunk != 0;
+    forEachTask(chunks, lighter_last, [&](Workspace& ws, int64_t c, bool share) {
+      std::vector<float>&mid = ws.mid, &fin = ws.fin;
       mid.resize(static_cast<size_t>(kImagesPerChunk * w));
       fin.resize(static_cast<size_t>(kImagesPerChunk * w));
       const int64_t first = c * kImagesPerChunk;
       const int64_t count = std::min(kImagesPerChunk, n - first);
+      float* probs = attention.data() + first * per_image;
       visionChunk(ws, pixels.data() + first * 3 * s * s, count, share, features.data() + first * e,
-                  chunk_probs.data(), mid.data(), fin.data());
-      std::memcpy(attention.data() + first * per_image, chunk_probs.data(),
-                  static_cast<size_t>(count * per_image) * 4);
+                  probs, mid.data(), fin.data());
       if (text == nullptr) return;
-      gradCamChunk(ws, count, mid.data(), fin.data(), chunk_probs.data(), ws.qkv.data(),
+      gradCamChunk(ws, count, mid.data(), fin.data(), probs, ws.qkv.data(),
                    features.data() + first * e, text + first * e, relevance + first * grid * grid,
                    scores + first);
     });
@@ -598,35 +610,37 @@ struct ClipModel::Impl {
             {static_cast<int64_t>(b) * kTextRowStep, static_cast<int64_t>(order.size()), count});
         order.insert(order.end(), by_rows[b].begin() + i, by_rows[b].begin() + i + count);
       }
-    forEachTask(static_cast<int64_t>(groups.size()), [&](Workspace& ws, int64_t gi, bool share) {
-      ws.grow(kTextsPerChunk * rowsOf(ctx), std::max<int64_t>(w, arch.vision_width), bytesOf(act));
-      const Group& g = groups[gi];
-      for (int64_t k = 0; k < kTextsPerChunk; ++k) {
-        const int32_t* ids = k < g.count ? tokens.data() + order[g.first + k] * ctx : nullptr;
-        const int64_t len = ids != nullptr ? ends[order[g.first + k]] + 1 : 0;
-        for (int64_t r = 0; r < g.rows; ++r) {
-          float* xr = ws.x.data() + (k * g.rows + r) * w;
-          if (r < len) {
-            const float* te = token_embedding.data() + static_cast<int64_t>(ids[r]) * w;
-            for (int64_t c = 0; c < w; ++c) xr[c] = te[c] + text_positional[r * w + c];
-          } else {
-            std::fill(xr, xr + w, 0.0f);
+    forEachTask(
+        static_cast<int64_t>(groups.size()), false, [&](Workspace& ws, int64_t gi, bool share) {
+          ws.grow(kTextsPerChunk * rowsOf(ctx), std::max<int64_t>(w, arch.vision_width),
+                  bytesOf(act));
+          const Group& g = groups[gi];
+          for (int64_t k = 0; k < kTextsPerChunk; ++k) {
+            const int32_t* ids = k < g.count ? tokens.data() + order[g.first + k] * ctx : nullptr;
+            const int64_t len = ids != nullptr ? ends[order[g.first + k]] + 1 : 0;
+            for (int64_t r = 0; r < g.rows; ++r) {
+              float* xr = ws.x.data() + (k * g.rows + r) * w;
+              if (r < len) {
+                const float* te = token_embedding.data() + static_cast<int64_t>(ids[r]) * w;
+                for (int64_t c = 0; c < w; ++c) xr[c] = te[c] + text_positional[r * w + c];
+              } else {
+                std::fill(xr, xr + w, 0.0f);
+              }
+            }
           }
-        }
-      }
-      // The padding rows never reach the real ones: attention is causal.
-      runBlocks(text, ws, kTextsPerChunk, g.rows, kTextsPerChunk * g.rows, true, share, nullptr,
-                nullptr);
-      std::vector<float>& z = ws.vec;
-      z.resize(static_cast<size_t>(w));
-      for (int64_t k = 0; k < g.count; ++k) {
-        const int64_t t = order[g.first + k];
-        layerNormOne(ws.x.data() + (k * g.rows + ends[t]) * w, w, ln_final, z.data());
-        float* f = features.data() + t * e;
-        matVec(text_projection, z.data(), w, e, f);
-        normalize(f, e);
-      }
-    });
+          // The padding rows never reach the real ones: attention is causal.
+          runBlocks(text, ws, kTextsPerChunk, g.rows, kTextsPerChunk * g.rows, true, share, nullptr,
+                    nullptr);
+          std::vector<float>& z = ws.vec;
+          z.resize(static_cast<size_t>(w));
+          for (int64_t k = 0; k < g.count; ++k) {
+            const int64_t t = order[g.first + k];
+            layerNormOne(ws.x.data() + (k * g.rows + ends[t]) * w, w, ln_final, z.data());
+            float* f = features.data() + t * e;
+            matVec(text_projection, z.data(), w, e, f);
+            normalize(f, e);
+          }
+        });
   }
 };
 
@@ -642,14 +656,30 @@ ClipModel::ClipModel(const ClipWeights& weights, ClipModelOptions options)
     throw Error(weights.source, "heads must have " + std::to_string(kHeadDim) + " channels");
   if (weights.vision.blocks.empty()) throw Error(weights.source, "the vision tower has no blocks");
   const int64_t tokens = a.visionTokens();
-  m.vision_rows = rowStableCount(kImagesPerChunk * tokens, m.act);
-  m.patch_rows = rowStableCount(kImagesPerChunk * a.grid() * a.grid(), m.act);
-  m.vision = m.buildTower(weights.vision.blocks, a.vision_width, a.vision_heads, {m.vision_rows});
+  std::vector<int64_t> fewer_rows, fewer_patch_rows;  // of chunks of 1 .. kImagesPerChunk - 1
+  for (int64_t k = 1; k <= kImagesPerChunk; ++k) {
+    m.vision_rows[k] = rowStableCount(k * tokens, m.act);
+    m.patch_rows[k] = rowStableCount(k * a.grid() * a.grid(), m.act);
+    if (k < kImagesPerChunk) {
+      fewer_rows.push_back(m.vision_rows[k]);
+      fewer_patch_rows.push_back(m.patch_rows[k]);
+    }
+  }
+  std::vector<int64_t> all_rows = fewer_rows;
+  all_rows.push_back(m.vision_rows[kImagesPerChunk]);
+  m.vision = m.buildTower(weights.vision.blocks, a.vision_width, a.vision_heads, all_rows);
   const int32_t patch_in = 3 * a.patch_size * a.patch_size;
   m.patch_embed = PackedLinear(weights.vision.patch_embedding, {}, patch_in, a.vision_width,
                                LinearOptions{m.act, GemmType::kF32});
-  m.patch_embed.prepare(m.patch_rows);
+  for (int64_t k = 1; k <= kImagesPerChunk; ++k) m.patch_embed.prepare(m.patch_rows[k]);
   m.patch_embed.releaseSource();
+  m.chunks_fit_their_images =
+      m.patch_embed.rowsAgreeAcrossCounts(fewer_patch_rows, m.patch_rows[kImagesPerChunk]);
+  for (const Block& b : m.vision.blocks)
+    for (const PackedLinear* linear : {&b.qkv, &b.out, &b.fc1, &b.fc2})
+      m.chunks_fit_their_images =
+          m.chunks_fit_their_images &&
+          linear->rowsAgreeAcrossCounts(fewer_rows, m.vision_rows[kImagesPerChunk]);
   m.class_embedding = weights.vision.class_embedding;
   m.vision_positional = weights.vision.positional_embedding;
   m.ln_pre = weights.vision.ln_pre;
@@ -681,6 +711,8 @@ int32_t ClipModel::linearLayers() const {
   impl_->forEachLinear([&](const PackedLinear&) { ++n; });
   return n;
 }
+
+bool ClipModel::padsChunks() const { return !impl_->chunks_fit_their_images; }
 
 int32_t ClipModel::bf16EmulatedLayers() const {
   int32_t n = 0;

@@ -39,6 +39,10 @@ class ClipModel {
   // bf16 values in f32 (PackedLinear::emulatesBf16; none with f32).
   int32_t linearLayers() const;
   int32_t bf16EmulatedLayers() const;
+  // Whether images go through in chunks of 4 padded with blank images (a batch of 1 then costs
+  // 4): only where this CPU's kernels give the rows of a smaller chunk other bits than a full
+  // chunk's (checked at load).
+  bool padsChunks() const;
 
   // pixels: n preprocessed images [n, 3, S, S] (nn/image_preprocess.hpp); writes
   // features [n, embed_dim], L2-normalized.

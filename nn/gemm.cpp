@@ -129,7 +129,7 @@ ThreadContext& threadContext() {
 }
 
 // Products of at least this many rows can be shared between two threads by rows.
-constexpr int64_t kRowsToShare = 64;
+constexpr int64_t kRowsToShare = 32;
 
 }  // namespace
 
@@ -431,18 +431,25 @@ std::vector<float> probeValues(size_t count, uint32_t seed) {
   return values;
 }
 
+// `count` probe values (probeValues) as elements of `type`.
+std::vector<std::byte> probeBytes(size_t count, uint32_t seed, GemmType type) {
+  const std::vector<float> values = probeValues(count, seed);
+  std::vector<std::byte> bytes(count * typeSize(type));
+  if (type == GemmType::kBF16)
+    toBfloat16(values.data(), reinterpret_cast<uint16_t*>(bytes.data()),
+               static_cast<int64_t>(count));
+  else
+    std::memcpy(bytes.data(), values.data(), bytes.size());
+  return bytes;
+}
+
 // Whether every row of the layer's product at `rows` rows keeps its bits one position further
 // on (all rows shifted down by one, the last to the first), and so at every position.
 bool rowsKeepTheirBitsAtEveryPosition(const PackedLinear& linear, int64_t rows) {
   const LinearOptions& options = linear.options();
   const size_t in = static_cast<size_t>(linear.in()), out = static_cast<size_t>(linear.out());
   const size_t in_row = in * typeSize(options.input), out_row = out * typeSize(options.output);
-  const std::vector<float> x = probeValues(static_cast<size_t>(rows) * in, 12345);
-  std::vector<std::byte> input(static_cast<size_t>(rows) * in_row);
-  if (options.input == GemmType::kBF16)
-    toBfloat16(x.data(), reinterpret_cast<uint16_t*>(input.data()), static_cast<int64_t>(x.size()));
-  else
-    std::memcpy(input.data(), x.data(), input.size());
+  const std::vector<std::byte> input = probeBytes(rows * in, 12345, options.input);
   std::vector<std::byte> shifted(input.size());
   std::memcpy(shifted.data(), input.data() + (rows - 1) * in_row, in_row);
   std::memcpy(shifted.data() + in_row, input.data(), (rows - 1) * in_row);
@@ -460,20 +467,9 @@ bool rowsKeepTheirBitsAtEveryPosition(const PackedLinear& linear, int64_t rows) 
 // whole product (the old y of an accumulating layer the same in both).
 bool halvesMatchTheWhole(const PackedLinear& linear, int64_t rows) {
   const LinearOptions& options = linear.options();
-  const int64_t in = linear.in(), out = linear.out();
-  const auto typed = [&](const std::vector<float>& values, GemmType type) {
-    std::vector<std::byte> bytes(values.size() * typeSize(type));
-    if (type == GemmType::kBF16)
-      toBfloat16(values.data(), reinterpret_cast<uint16_t*>(bytes.data()),
-                 static_cast<int64_t>(values.size()));
-    else
-      std::memcpy(bytes.data(), values.data(), bytes.size());
-    return bytes;
-  };
-  const std::vector<std::byte> x =
-      typed(probeValues(static_cast<size_t>(rows * in), 777), options.input);
-  std::vector<std::byte> whole =
-      typed(probeValues(static_cast<size_t>(rows * out), 778), options.output);
+  const size_t in = static_cast<size_t>(linear.in()), out = static_cast<size_t>(linear.out());
+  const std::vector<std::byte> x = probeBytes(rows * in, 777, options.input);
+  std::vector<std::byte> whole = probeBytes(rows * out, 778, options.output);
   std::vector<std::byte> halves = whole;
   linear.run(x.data(), whole.data(), rows, false);
   linear.run(x.data(), halves.data(), rows, true);
@@ -492,6 +488,21 @@ bool rowsAreStable(int64_t rows, GemmType type, int32_t kIn, int32_t kOut) {
 }
 
 }  // namespace
+
+bool PackedLinear::rowsAgreeAcrossCounts(std::span<const int64_t> fewer, int64_t more) const {
+  const size_t out_row = static_cast<size_t>(out_) * typeSize(options_.output);
+  const std::vector<std::byte> x = probeBytes(more * in_, 991, options_.input);
+  const std::vector<std::byte> old = probeBytes(more * out_, 992, options_.output);
+  std::vector<std::byte> y_more = old;
+  run(x.data(), y_more.data(), more);
+  for (const int64_t rows : fewer) {
+    COW_ASSERT(rows <= more);
+    std::vector<std::byte> y(old.begin(), old.begin() + rows * out_row);
+    run(x.data(), y.data(), rows);
+    if (std::memcmp(y.data(), y_more.data(), y.size()) != 0) return false;
+  }
+  return true;
+}
 
 int64_t rowStableCount(int64_t rows, GemmType type) {
   COW_ASSERT(rows > 0);

@@ -48,6 +48,8 @@ std::unique_ptr<ClipStack> loadClip(const LocalizerConfig& config) {
   else if (emulated > 0)
     products = ", " + std::to_string(emulated) + " of " + std::to_string(layers) +
                " layers emulated in f32: their bf16 kernels are not row-stable on this CPU";
+  if (stack->model.padsChunks())
+    products += ", images in chunks of 4: this CPU's kernels give a smaller chunk other bits";
   logInfo("CLIP: " + weights.architecture.describe() + " from " + file.string() + " (" +
           nn::layoutName(weights.layout) + " layout, " + config.precision + products + ")");
   return stack;

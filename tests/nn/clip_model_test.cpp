@@ -661,6 +661,40 @@ TEST(Gemm, Bf16LayersGiveRowsTheirBitsAtEveryPositionAndTheProduct) {
   }
 }
 
+// rowsAgreeAcrossCounts against the products at each count computed here: it says yes exactly
+// where the rows of the smaller products carry the bits of the first rows of the largest.
+TEST(Gemm, RowsAgreeAcrossCountsWhereTheFirstRowsKeepTheirBits) {
+  std::mt19937 rng(9);
+  const int32_t k = 96, n = 320;
+  const int64_t more = 200;
+  const std::vector<int64_t> fewer = {1, 7, 50, 150};
+  std::vector<float> w, b;
+  fill(w, static_cast<size_t>(k) * n, rng, 0.1f);
+  fill(b, static_cast<size_t>(n), rng, 1.0f);
+  for (const GemmType type : {GemmType::kF32, GemmType::kBF16})
+    for (const bool accumulate : {false, true}) {
+      PackedLinear lin(w, b, k, n, {type, GemmType::kF32, GemmActivation::kNone, accumulate});
+      for (const int64_t rows : fewer) lin.prepare(rows);
+      lin.prepare(more);
+      std::vector<float> x, old;
+      fill(x, static_cast<size_t>(more) * k, rng, 1.0f);
+      fill(old, static_cast<size_t>(more) * n, rng, 1.0f);
+      std::vector<uint16_t> xb(x.size());
+      toBfloat16(x.data(), xb.data(), static_cast<int64_t>(x.size()));
+      const void* input = type == GemmType::kBF16 ? static_cast<const void*>(xb.data()) : x.data();
+      std::vector<float> y_more = old;
+      lin.run(input, y_more.data(), more);
+      bool agree = true;
+      for (const int64_t rows : fewer) {
+        std::vector<float> y(old.begin(), old.begin() + rows * n);
+        lin.run(input, y.data(), rows);
+        agree = agree && std::memcmp(y.data(), y_more.data(), y.size() * 4) == 0;
+      }
+      EXPECT_EQ(lin.rowsAgreeAcrossCounts(fewer, more), agree)
+          << (type == GemmType::kBF16 ? "bf16" : "f32") << " accumulate " << accumulate;
+    }
+}
+
 TEST(Gemm, Bf16RoundsInputs) {
   std::mt19937 rng(4);
   const int32_t k = 64, n = 16;
