@@ -527,7 +527,7 @@ struct ClipModel::Impl {
   template <typename Task>
   void forEachTask(int64_t count, bool last_is_lighter, Task&& task) {
     const int64_t threads = currentThreadLimit();
-    const int64_t sharing = last_is_lighter ? threads : threads - 1;
+    const int64_t sharing = threads == 1 ? 0 : last_is_lighter ? threads : threads - 1;
     std::atomic<int64_t> next{0};
     tbb::parallel_for(int64_t{0}, std::min(count, threads), traced([&](int64_t) {
                         Workspace& ws = workspaces.local();

@@ -151,6 +151,7 @@ struct PackedLinear::Impl {
     int64_t rows = 0;
     std::vector<Kernel> tiles;   // all rows, one kernel per column tile
     std::vector<Kernel> halves;  // with one column tile: the rows in two, where identical
+    bool halves_checked = false;
   };
   std::vector<Tile> tiles;
   std::vector<float> bias;
@@ -249,9 +250,13 @@ void PackedLinear::prepare(int64_t rows) {
     impl_->emulateBf16();
     for (const int64_t count : counts) impl_->addShape(count, in_, out_, options_);
   }
-  // Rows are shared only where the two halves give every row the bits of the whole product.
-  Impl::Shape& shape = impl_->shapes.back();
-  if (!shape.halves.empty() && !halvesMatchTheWhole(*this, rows)) shape.halves.clear();
+  // Rows are shared only where the two halves give every row the bits of the whole product
+  // (every shape's halves are new after a switch to emulation).
+  for (Impl::Shape& shape : impl_->shapes)
+    if (!shape.halves.empty() && !shape.halves_checked) {
+      if (!halvesMatchTheWhole(*this, shape.rows)) shape.halves.clear();
+      shape.halves_checked = true;
+    }
 }
 
 void PackedLinear::Impl::addShape(int64_t rows, int64_t in, int64_t out,
