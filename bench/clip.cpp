@@ -165,10 +165,11 @@ int main(int argc, char** argv) {
     // The image encoder's products alone, in its order (the patch embedding, then each block's
     // four, every layer with weights of its own, fc1 without its GELU): the rate the encoder
     // would reach if attention, layer norms, the GELU and conversions took no time.
-    std::vector<nn::GemmShape> sequence = {layers[4].shape};
+    const Layer& patch_embed = layers[4];
+    std::vector<nn::GemmShape> sequence = {patch_embed.shape};
     for (int32_t block = 0; block < arch.vision_layers; ++block)
-      for (int l = 0; l < 4; ++l) {
-        sequence.push_back(layers[l].shape);
+      for (const Layer* layer = layers; layer != &patch_embed; ++layer) {
+        sequence.push_back(layer->shape);
         sequence.back().options.activation = nn::GemmActivation::kNone;
       }
     const double sequence_gflops = nn::measureGemmGflops(sequence, used_threads, 2.0);

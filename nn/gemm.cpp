@@ -224,8 +224,6 @@ bool PackedLinear::emulatesBf16() const { return impl_->emulated_bf16; }
 
 int32_t PackedLinear::columnTiles() const { return static_cast<int32_t>(impl_->tiles.size()); }
 
-bool PackedLinear::sharesRows(int64_t rows) const { return !impl_->shapeOf(rows).halves.empty(); }
-
 const PackedLinear::Impl::Shape& PackedLinear::Impl::shapeOf(int64_t rows) const {
   for (const Shape& s : shapes)
     if (s.rows == rows) return s;

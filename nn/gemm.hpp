@@ -56,7 +56,6 @@ class PackedLinear {
   // product (checked when prepared); either way every value is the same.
   void run(const void* x, void* y, int64_t rows, bool share_rows = false) const;
   int32_t columnTiles() const;
-  bool sharesRows(int64_t rows) const;  // run(..., share_rows = true) splits `rows`
   // Whether the products at each of the prepared counts `fewer` give their rows the bits those
   // rows get as the first rows of a product at the prepared count `more` (the same input rows,
   // the same old y): a caller may then run fewer rows without changing any result.

@@ -42,16 +42,16 @@ std::unique_ptr<ClipStack> loadClip(const LocalizerConfig& config) {
   auto stack = std::make_unique<ClipStack>(weights, options);
   const int32_t emulated = stack->model.bf16EmulatedLayers();
   const int32_t layers = stack->model.linearLayers();
-  std::string products;
+  std::string notes;  // what this CPU changes about the products
   if (emulated == layers)
-    products = ", emulated in f32: this CPU has no row-stable bf16 matrix kernels";
+    notes = ", emulated in f32: this CPU has no row-stable bf16 matrix kernels";
   else if (emulated > 0)
-    products = ", " + std::to_string(emulated) + " of " + std::to_string(layers) +
-               " layers emulated in f32: their bf16 kernels are not row-stable on this CPU";
+    notes = ", " + std::to_string(emulated) + " of " + std::to_string(layers) +
+            " layers emulated in f32: their bf16 kernels are not row-stable on this CPU";
   if (stack->model.padsChunks())
-    products += ", images in chunks of 4: this CPU's kernels give a smaller chunk other bits";
+    notes += ", images in chunks of 4: this CPU's kernels give a smaller chunk other bits";
   logInfo("CLIP: " + weights.architecture.describe() + " from " + file.string() + " (" +
-          nn::layoutName(weights.layout) + " layout, " + config.precision + products + ")");
+          nn::layoutName(weights.layout) + " layout, " + config.precision + notes + ")");
   return stack;
 }
 
