@@ -38,6 +38,9 @@ namespace {
 // quarter of a 16-lane vector is one image row of the tile.
 inline constexpr int kTile = 4;
 inline constexpr int kLanes = kTile * kTile;
+// Packets of a tile row traced in one call: Embree traces a coherent stream of them through one
+// frustum, for less than a packet at a time costs (intersect-only x1.06 at B = 256).
+inline constexpr int kPacketsPerTrace = 4;
 inline constexpr int kMaxTextureSide = 1024;
 inline constexpr int32_t kMaxInstance = (1 << 24) - 1;
 
@@ -520,17 +523,20 @@ void initRowRays(const RayGrid& g, const View& v, int ty, RTCRayHit16& rh) {
   }
 }
 
-// The per-tile fields; `valid` marks lanes inside the image.
+// A lane outside the image ends before it starts (tfar < tnear): a stream has no valid mask.
+inline constexpr float kOutsideTfar = -1.0f;
+
+// The per-tile fields.
 [[gnu::always_inline]] inline void tileRays(const RayGrid& g, const View& v, int tx, int ty,
-                                            int* valid, RTCRayHit16& rh) {
+                                            RTCRayHit16& rh) {
   for (int i = 0; i < kLanes; ++i) {
     const int px = tx * kTile + (i & (kTile - 1));
     const int py = ty * kTile + i / kTile;
     const float cx = (static_cast<float>(px) + 0.5f) * g.step_x - g.half_x;
-    valid[i] = (px < g.width && py < g.height) ? -1 : 0;
+    const bool inside = px < g.width && py < g.height;
     rh.ray.dir_x[i] = v.fx + v.rx * cx;
     rh.ray.dir_z[i] = v.fz + v.rz * cx;
-    rh.ray.tfar[i] = std::numeric_limits<float>::infinity();
+    rh.ray.tfar[i] = inside ? std::numeric_limits<float>::infinity() : kOutsideTfar;
     rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
     rh.hit.primID[i] = RTC_INVALID_GEOMETRY_ID;
     rh.hit.u[i] = 0.0f;
@@ -660,21 +666,42 @@ RTCIntersectContext coherentContext() {
   return context;
 }
 
+// The packets of one trace: the rays and, after it, their hits.
+struct alignas(64) TracePackets {
+  RTCRayHit16 rh[kPacketsPerTrace];
+};
+
+// Packets of tile row `ty` whose per-tile fields are still to be set.
+TracePackets tracePackets(const RayGrid& g, const View& v, int ty) {
+  TracePackets p;
+  for (RTCRayHit16& rh : p.rh) initRowRays(g, v, ty, rh);
+  return p;
+}
+
+// Traces the first `count` packets together (the same call in both kernels, so that their hits
+// agree bit for bit).
+void traceTogether(const RenderScene::Impl& s, RTCIntersectContext& context, TracePackets& p,
+                   int count) {
+  rtcIntersectNM(s.bvh, &context, reinterpret_cast<RTCRayHitN*>(p.rh), kLanes,
+                 static_cast<unsigned>(count), sizeof(RTCRayHit16));
+}
+
 template <bool kColour>
 void renderTileRowScalar(const RenderScene::Impl& s, const RayGrid& g, const View& v, int ty,
                          const SlotImages& img) {
   RTCIntersectContext context = coherentContext();
-  alignas(64) RTCRayHit16 rh;
-  alignas(64) int valid[kLanes];
+  TracePackets p = tracePackets(g, v, ty);
   TileOut out;
-  initRowRays(g, v, ty, rh);
   RowBlock& block = rowBlock(g.width);
   const int rows = std::min(kTile, g.height - ty * kTile);
-  for (int tx = 0; tx < g.tiles_x; ++tx) {
-    tileRays(g, v, tx, ty, valid, rh);
-    rtcIntersect16(valid, s.bvh, &context, &rh);
-    shadeTileScalar<kColour>(s, g.step_x * g.step_y, rh, out);
-    storeTileScalar<kColour>(g, tx, rows, out, block.images());
+  for (int first = 0; first < g.tiles_x; first += kPacketsPerTrace) {
+    const int count = std::min(kPacketsPerTrace, g.tiles_x - first);
+    for (int k = 0; k < count; ++k) tileRays(g, v, first + k, ty, p.rh[k]);
+    traceTogether(s, context, p, count);
+    for (int k = 0; k < count; ++k) {
+      shadeTileScalar<kColour>(s, g.step_x * g.step_y, p.rh[k], out);
+      storeTileScalar<kColour>(g, first + k, rows, out, block.images());
+    }
   }
   copyRowOut<kColour>(g, ty, rows, block, img, [](void* to, const void* from, size_t bytes) {
     std::memcpy(to, from, bytes);
@@ -684,14 +711,14 @@ void renderTileRowScalar(const RenderScene::Impl& s, const RayGrid& g, const Vie
 int64_t intersectTileRowScalar(const RenderScene::Impl& s, const RayGrid& g, const View& v,
                                int ty) {
   RTCIntersectContext context = coherentContext();
-  alignas(64) RTCRayHit16 rh;
-  alignas(64) int valid[kLanes];
+  TracePackets p = tracePackets(g, v, ty);
   int64_t hits = 0;
-  initRowRays(g, v, ty, rh);
-  for (int tx = 0; tx < g.tiles_x; ++tx) {
-    tileRays(g, v, tx, ty, valid, rh);
-    rtcIntersect16(valid, s.bvh, &context, &rh);
-    for (int i = 0; i < kLanes; ++i) hits += rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
+  for (int first = 0; first < g.tiles_x; first += kPacketsPerTrace) {
+    const int count = std::min(kPacketsPerTrace, g.tiles_x - first);
+    for (int k = 0; k < count; ++k) tileRays(g, v, first + k, ty, p.rh[k]);
+    traceTogether(s, context, p, count);
+    for (int k = 0; k < count; ++k)
+      for (int i = 0; i < kLanes; ++i) hits += p.rh[k].hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
   }
   return hits;
 }
@@ -724,21 +751,21 @@ COW_AVX512_TARGET inline Avx512Rays avx512Rays(const RayGrid& g, const View& v, 
   return r;
 }
 
-// Per-tile fields, as tileRays; returns the mask of valid lanes.
-COW_AVX512_TARGET [[gnu::always_inline]] inline __mmask16 avx512TileRays(const RayGrid& g,
-                                                                         const Avx512Rays& r,
-                                                                         int tx, int* valid,
-                                                                         RTCRayHit16& rh) {
+// Per-tile fields, as tileRays.
+COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512TileRays(const RayGrid& g,
+                                                                    const Avx512Rays& r, int tx,
+                                                                    RTCRayHit16& rh) {
   const __m512 px = _mm512_add_ps(_mm512_set1_ps(static_cast<float>(tx * kTile)), r.lane_x);
   // Rounded as in the scalar path: a product, then a difference (no fused multiply-add).
   const __m512 cx = _mm512_sub_ps(_mm512_mul_ps(px, r.step_x), r.half_x);
   const int cols_inside = std::min(kTile, g.width - tx * kTile);
   const __mmask16 col_valid = static_cast<__mmask16>(0x1111u * ((1u << cols_inside) - 1u));
-  const __mmask16 lanes = r.row_valid & col_valid;
-  _mm512_store_si512(valid, _mm512_movm_epi32(lanes));
+  const __mmask16 inside = r.row_valid & col_valid;
   _mm512_store_ps(rh.ray.dir_x, _mm512_add_ps(r.fx, _mm512_mul_ps(r.rx, cx)));
   _mm512_store_ps(rh.ray.dir_z, _mm512_add_ps(r.fz, _mm512_mul_ps(r.rz, cx)));
-  _mm512_store_ps(rh.ray.tfar, _mm512_set1_ps(std::numeric_limits<float>::infinity()));
+  _mm512_store_ps(rh.ray.tfar,
+                  _mm512_mask_blend_ps(inside, _mm512_set1_ps(kOutsideTfar),
+                                       _mm512_set1_ps(std::numeric_limits<float>::infinity())));
   const __m512i invalid = _mm512_set1_epi32(static_cast<int>(RTC_INVALID_GEOMETRY_ID));
   _mm512_store_si512(rh.hit.geomID, invalid);
   _mm512_store_si512(rh.hit.primID, invalid);
@@ -748,7 +775,6 @@ COW_AVX512_TARGET [[gnu::always_inline]] inline __mmask16 avx512TileRays(const R
   _mm512_store_ps(rh.hit.Ng_x, zero);
   _mm512_store_ps(rh.hit.Ng_y, zero);
   _mm512_store_ps(rh.hit.Ng_z, zero);
-  return lanes;
 }
 
 // Byte `shift / 8` of each texel, as a float.
@@ -991,34 +1017,62 @@ COW_AVX512_TARGET inline void avx512Stream(void* to, const void* from, size_t by
   std::memcpy(d + i, f + i, bytes - i);
 }
 
+// The second step of a trace's `count` packets, tiles `first`.. of the row: blended and stored.
+COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512BlendAndStore(
+    const RenderScene::Impl& s, const RayGrid& g, int rows, int first, int count,
+    const Avx512Texels* texels, TileOut* out, const SlotImages& row_images) {
+  for (int k = 0; k < count; ++k) {
+    avx512Blend(s, texels[k], out[k]);
+    avx512Store<true>(g, first + k, rows, out[k], row_images);
+  }
+}
+
 template <bool kColour>
 COW_AVX512_TARGET void renderTileRowAvx512(const RenderScene::Impl& s, const RayGrid& g,
                                            const View& v, int ty, const SlotImages& img) {
   RTCIntersectContext context = coherentContext();
-  alignas(64) RTCRayHit16 rh;
-  alignas(64) int valid[kLanes];
-  TileOut out[2];
-  initRowRays(g, v, ty, rh);
+  TracePackets p = tracePackets(g, v, ty);
+  TileOut out[kPacketsPerTrace];
   const Avx512Rays rays = avx512Rays(g, v, ty);
   RowBlock& block = rowBlock(g.width);
   const SlotImages row_images = block.images();
   const int rows = std::min(kTile, g.height - ty * kTile);
-  // With colour, a packet's texels are read after the next packet is traced: the work that
-  // finds them is a long chain, which the tracing then runs beside.
-  Avx512Texels texels[2];
-  for (int tx = 0; tx < g.tiles_x + (kColour ? 1 : 0); ++tx) {
-    if (tx < g.tiles_x) {
-      avx512TileRays(g, rays, tx, valid, rh);
-      rtcIntersect16(valid, s.bvh, &context, &rh);
-      avx512Shade<kColour>(s, g.step_x * g.step_y, rh, out[tx & 1], texels[tx & 1]);
-      if constexpr (!kColour) avx512Store<false>(g, tx, rows, out[tx & 1], row_images);
+  // A trace's last loads miss the cache and start long chains of work, which run beside the next
+  // trace: with colour its texels, which are read after the next trace; without colour its
+  // triangle records, which are read (and its packets stored) after it, from a second buffer.
+  Avx512Texels texels[kPacketsPerTrace];
+  int shaded_first = 0, shaded_count = 0;
+  if constexpr (!kColour) {
+    TracePackets traced[2] = {p, p};
+    for (int first = 0; first < g.tiles_x + kPacketsPerTrace; first += kPacketsPerTrace) {
+      const int t = first / kPacketsPerTrace;
+      if (first < g.tiles_x) {
+        const int count = std::min(kPacketsPerTrace, g.tiles_x - first);
+        for (int k = 0; k < count; ++k) avx512TileRays(g, rays, first + k, traced[t & 1].rh[k]);
+        traceTogether(s, context, traced[t & 1], count);
+      }
+      for (int k = 0; k < shaded_count; ++k) {
+        avx512Shade<false>(s, g.step_x * g.step_y, traced[(t - 1) & 1].rh[k], out[k], texels[k]);
+        avx512Store<false>(g, shaded_first + k, rows, out[k], row_images);
+      }
+      shaded_first = first;
+      shaded_count = std::max(0, std::min(kPacketsPerTrace, g.tiles_x - first));
     }
-    if (kColour && tx > 0) {
-      const int k = (tx - 1) & 1;
-      avx512Blend(s, texels[k], out[k]);
-      avx512Store<kColour>(g, tx - 1, rows, out[k], row_images);
-    }
+    copyRowOut<false>(g, ty, rows, block, img, avx512Stream);
+    _mm_sfence();
+    return;
   }
+  for (int first = 0; first < g.tiles_x; first += kPacketsPerTrace) {
+    const int count = std::min(kPacketsPerTrace, g.tiles_x - first);
+    for (int k = 0; k < count; ++k) avx512TileRays(g, rays, first + k, p.rh[k]);
+    traceTogether(s, context, p, count);
+    avx512BlendAndStore(s, g, rows, shaded_first, shaded_count, texels, out, row_images);
+    for (int k = 0; k < count; ++k)
+      avx512Shade<true>(s, g.step_x * g.step_y, p.rh[k], out[k], texels[k]);
+    shaded_first = first;
+    shaded_count = count;
+  }
+  avx512BlendAndStore(s, g, rows, shaded_first, shaded_count, texels, out, row_images);
   copyRowOut<kColour>(g, ty, rows, block, img, avx512Stream);
   // Streaming stores are ordered only by a fence: the frames are complete before the task ends.
   _mm_sfence();
@@ -1027,16 +1081,17 @@ COW_AVX512_TARGET void renderTileRowAvx512(const RenderScene::Impl& s, const Ray
 COW_AVX512_TARGET int64_t intersectTileRowAvx512(const RenderScene::Impl& s, const RayGrid& g,
                                                  const View& v, int ty) {
   RTCIntersectContext context = coherentContext();
-  alignas(64) RTCRayHit16 rh;
-  alignas(64) int valid[kLanes];
+  TracePackets p = tracePackets(g, v, ty);
   int64_t hits = 0;
-  initRowRays(g, v, ty, rh);
   const Avx512Rays rays = avx512Rays(g, v, ty);
   const __m512i invalid = _mm512_set1_epi32(static_cast<int>(RTC_INVALID_GEOMETRY_ID));
-  for (int tx = 0; tx < g.tiles_x; ++tx) {
-    avx512TileRays(g, rays, tx, valid, rh);
-    rtcIntersect16(valid, s.bvh, &context, &rh);
-    hits += __builtin_popcount(_mm512_cmpneq_epi32_mask(_mm512_load_si512(rh.hit.geomID), invalid));
+  for (int first = 0; first < g.tiles_x; first += kPacketsPerTrace) {
+    const int count = std::min(kPacketsPerTrace, g.tiles_x - first);
+    for (int k = 0; k < count; ++k) avx512TileRays(g, rays, first + k, p.rh[k]);
+    traceTogether(s, context, p, count);
+    for (int k = 0; k < count; ++k)
+      hits += __builtin_popcount(
+          _mm512_cmpneq_epi32_mask(_mm512_load_si512(p.rh[k].hit.geomID), invalid));
   }
   return hits;
 }
