@@ -272,7 +272,8 @@ TEST(RenderTest, TransparentTrianglesAreLeftOut) {
 struct World {
   Camera camera;
   Table table;
-  explicit World(int32_t capacity, bool rgb = true) : table(capacity) {
+  explicit World(int32_t capacity, bool rgb = true, Camera camera_ = {})
+      : camera(camera_), table(capacity) {
     addRenderColumns(camera, table, rgb);
     table.add(kTruePose);
     table.add(kActive);
@@ -429,32 +430,43 @@ TEST(RenderTest, AnInstanceIdBeyondSixteenBitsIsRefused) {
   EXPECT_NO_THROW(RenderScene{scene});
 }
 
+// A camera whose tile rows end in a part of a trace and a part of a packet (37 pixels: 10 tiles,
+// traced 4 + 4 + 2, the last one a column wide), and whose last tile row is a part of one too.
+Camera oddCamera() {
+  Camera camera;
+  camera.width = 37;
+  camera.height = 23;
+  return camera;
+}
+
 // A table without kRgb gets the same depth and instance, from either kernel, and no colour.
 TEST(RenderTest, WithoutRgbDepthAndInstanceAreTheSame) {
   const RenderScene room(boxRoom(1.0f));
   const RenderScene* scenes[] = {&room};
-  for (const bool portable : {false, true}) {
-    setPortableRenderKernels(portable);
-    World coloured(6), plain(6, false);
-    EXPECT_FALSE(plain.table.has(kRgb.name));
-    EXPECT_FALSE(plain.table.has(kRgbWanted.name));
-    EXPECT_EQ(coloured.table.bytesPerSlot() - plain.table.bytesPerSlot(),
-              3 * coloured.camera.width * coloured.camera.height + 4);  // kRgb, kRgbWanted
-    for (World* w : {&coloured, &plain}) {
-      for (int32_t s = 0; s < 6; ++s) {
-        w->table.get(kTruePose)[s] = poseNumber(s);
-        w->table.get(kActive)[s] = 1;
+  for (const bool portable : {false, true})
+    for (const Camera& camera : {Camera{}, oddCamera()}) {
+      setPortableRenderKernels(portable);
+      World coloured(6, true, camera), plain(6, false, camera);
+      EXPECT_FALSE(plain.table.has(kRgb.name));
+      EXPECT_FALSE(plain.table.has(kRgbWanted.name));
+      EXPECT_EQ(coloured.table.bytesPerSlot() - plain.table.bytesPerSlot(),
+                3 * coloured.camera.width * coloured.camera.height + 4);  // kRgb, kRgbWanted
+      for (World* w : {&coloured, &plain}) {
+        for (int32_t s = 0; s < 6; ++s) {
+          w->table.get(kTruePose)[s] = poseNumber(s);
+          w->table.get(kActive)[s] = 1;
+        }
+        renderSystem(w->camera, scenes, w->table);
       }
-      renderSystem(w->camera, scenes, w->table);
+      const std::span<const float> depth = plain.table.get(kDepth);
+      const std::span<const InstanceId> instance = plain.table.get(kInstance);
+      EXPECT_TRUE(std::equal(depth.begin(), depth.end(), coloured.table.get(kDepth).begin()))
+          << portable << " " << camera.width;
+      EXPECT_TRUE(
+          std::equal(instance.begin(), instance.end(), coloured.table.get(kInstance).begin()))
+          << portable << " " << camera.width;
+      EXPECT_GT(std::count(instance.begin(), instance.end(), kFarWall), 0);
     }
-    const std::span<const float> depth = plain.table.get(kDepth);
-    const std::span<const InstanceId> instance = plain.table.get(kInstance);
-    EXPECT_TRUE(std::equal(depth.begin(), depth.end(), coloured.table.get(kDepth).begin()))
-        << portable;
-    EXPECT_TRUE(std::equal(instance.begin(), instance.end(), coloured.table.get(kInstance).begin()))
-        << portable;
-    EXPECT_GT(std::count(instance.begin(), instance.end(), kFarWall), 0);
-  }
   setPortableRenderKernels(false);
 }
 
@@ -516,21 +528,22 @@ TEST(RenderTest, PortableKernelsMatchTheSimdOnes) {
   // mipmap levels 0 to 2 from the poses.
   const RenderScene with_pane(boxRoom(1.0f));
   const RenderScene mipmapped(boxRoomWithFarTexture(fineChecker(256)));
-  for (const RenderScene* scene : {&with_pane, &mipmapped})
-    for (int k = 0; k < 6; ++k) {
-      const Image simd = render(*scene, poseNumber(k));
-      setPortableRenderKernels(true);
-      EXPECT_STREQ(renderKernelName(), "portable");
-      const Image portable = render(*scene, poseNumber(k));
-      setPortableRenderKernels(false);
-      // Same rays through the same BVH: identical depth and instance; colour to rounding.
-      EXPECT_EQ(simd.depth, portable.depth);
-      EXPECT_EQ(simd.instance, portable.instance);
-      int max_diff = 0;
-      for (size_t i = 0; i < simd.rgb.size(); ++i)
-        max_diff = std::max(max_diff, std::abs(int(simd.rgb[i]) - int(portable.rgb[i])));
-      EXPECT_LE(max_diff, 1) << k;
-    }
+  for (const Camera& camera : {Camera{}, oddCamera()})
+    for (const RenderScene* scene : {&with_pane, &mipmapped})
+      for (int k = 0; k < 6; ++k) {
+        const Image simd = render(*scene, poseNumber(k), camera);
+        setPortableRenderKernels(true);
+        EXPECT_STREQ(renderKernelName(), "portable");
+        const Image portable = render(*scene, poseNumber(k), camera);
+        setPortableRenderKernels(false);
+        // Same rays through the same BVH: identical depth and instance; colour to rounding.
+        EXPECT_EQ(simd.depth, portable.depth);
+        EXPECT_EQ(simd.instance, portable.instance);
+        int max_diff = 0;
+        for (size_t i = 0; i < simd.rgb.size(); ++i)
+          max_diff = std::max(max_diff, std::abs(int(simd.rgb[i]) - int(portable.rgb[i])));
+        EXPECT_LE(max_diff, 1) << k;
+      }
 }
 
 // The far wall's pixels of an image, as (pixel, green value) pairs, away from its edges.
