@@ -38,8 +38,8 @@ namespace {
 // quarter of a 16-lane vector is one image row of the tile.
 inline constexpr int kTile = 4;
 inline constexpr int kLanes = kTile * kTile;
-// Packets of a tile row traced in one call: Embree traces a coherent stream of them through one
-// frustum, for less than a packet at a time costs (intersect-only x1.06 at B = 256).
+// Packets of a tile row traced in one call: Embree takes a coherent stream of them through the
+// BVH in one frustum, which costs less than a call a packet (intersect-only x1.06 at B = 256).
 inline constexpr int kPacketsPerTrace = 4;
 inline constexpr int kMaxTextureSide = 1024;
 inline constexpr int32_t kMaxInstance = (1 << 24) - 1;
@@ -1058,21 +1058,19 @@ COW_AVX512_TARGET void renderTileRowAvx512(const RenderScene::Impl& s, const Ray
       shaded_first = first;
       shaded_count = std::max(0, std::min(kPacketsPerTrace, g.tiles_x - first));
     }
-    copyRowOut<false>(g, ty, rows, block, img, avx512Stream);
-    _mm_sfence();
-    return;
-  }
-  for (int first = 0; first < g.tiles_x; first += kPacketsPerTrace) {
-    const int count = std::min(kPacketsPerTrace, g.tiles_x - first);
-    for (int k = 0; k < count; ++k) avx512TileRays(g, rays, first + k, p.rh[k]);
-    traceTogether(s, context, p, count);
+  } else {
+    for (int first = 0; first < g.tiles_x; first += kPacketsPerTrace) {
+      const int count = std::min(kPacketsPerTrace, g.tiles_x - first);
+      for (int k = 0; k < count; ++k) avx512TileRays(g, rays, first + k, p.rh[k]);
+      traceTogether(s, context, p, count);
+      avx512BlendAndStore(s, g, rows, shaded_first, shaded_count, texels, out, row_images);
+      for (int k = 0; k < count; ++k)
+        avx512Shade<true>(s, g.step_x * g.step_y, p.rh[k], out[k], texels[k]);
+      shaded_first = first;
+      shaded_count = count;
+    }
     avx512BlendAndStore(s, g, rows, shaded_first, shaded_count, texels, out, row_images);
-    for (int k = 0; k < count; ++k)
-      avx512Shade<true>(s, g.step_x * g.step_y, p.rh[k], out[k], texels[k]);
-    shaded_first = first;
-    shaded_count = count;
   }
-  avx512BlendAndStore(s, g, rows, shaded_first, shaded_count, texels, out, row_images);
   copyRowOut<kColour>(g, ty, rows, block, img, avx512Stream);
   // Streaming stores are ordered only by a fence: the frames are complete before the task ends.
   _mm_sfence();
