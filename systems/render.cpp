@@ -686,6 +686,21 @@ void traceTogether(const RenderScene::Impl& s, RTCIntersectContext& context, Tra
                  static_cast<unsigned>(count), sizeof(RTCRayHit16));
 }
 
+// The packets of the trace of tiles `first`.. of a row: four, fewer at its end, none past it.
+int packetsFrom(const RayGrid& g, int first) {
+  return std::clamp(g.tiles_x - first, 0, kPacketsPerTrace);
+}
+
+// Sets the per-tile fields of the trace of tiles `first`.. (tileRays), traces it and returns its
+// packets.
+int traceTiles(const RenderScene::Impl& s, RTCIntersectContext& context, const RayGrid& g,
+               const View& v, int ty, int first, TracePackets& p) {
+  const int count = packetsFrom(g, first);
+  for (int k = 0; k < count; ++k) tileRays(g, v, first + k, ty, p.rh[k]);
+  traceTogether(s, context, p, count);
+  return count;
+}
+
 template <bool kColour>
 void renderTileRowScalar(const RenderScene::Impl& s, const RayGrid& g, const View& v, int ty,
                          const SlotImages& img) {
@@ -695,9 +710,7 @@ void renderTileRowScalar(const RenderScene::Impl& s, const RayGrid& g, const Vie
   RowBlock& block = rowBlock(g.width);
   const int rows = std::min(kTile, g.height - ty * kTile);
   for (int first = 0; first < g.tiles_x; first += kPacketsPerTrace) {
-    const int count = std::min(kPacketsPerTrace, g.tiles_x - first);
-    for (int k = 0; k < count; ++k) tileRays(g, v, first + k, ty, p.rh[k]);
-    traceTogether(s, context, p, count);
+    const int count = traceTiles(s, context, g, v, ty, first, p);
     for (int k = 0; k < count; ++k) {
       shadeTileScalar<kColour>(s, g.step_x * g.step_y, p.rh[k], out);
       storeTileScalar<kColour>(g, first + k, rows, out, block.images());
@@ -714,9 +727,7 @@ int64_t intersectTileRowScalar(const RenderScene::Impl& s, const RayGrid& g, con
   TracePackets p = tracePackets(g, v, ty);
   int64_t hits = 0;
   for (int first = 0; first < g.tiles_x; first += kPacketsPerTrace) {
-    const int count = std::min(kPacketsPerTrace, g.tiles_x - first);
-    for (int k = 0; k < count; ++k) tileRays(g, v, first + k, ty, p.rh[k]);
-    traceTogether(s, context, p, count);
+    const int count = traceTiles(s, context, g, v, ty, first, p);
     for (int k = 0; k < count; ++k)
       for (int i = 0; i < kLanes; ++i) hits += p.rh[k].hit.geomID[i] != RTC_INVALID_GEOMETRY_ID;
   }
@@ -775,6 +786,18 @@ COW_AVX512_TARGET [[gnu::always_inline]] inline void avx512TileRays(const RayGri
   _mm512_store_ps(rh.hit.Ng_x, zero);
   _mm512_store_ps(rh.hit.Ng_y, zero);
   _mm512_store_ps(rh.hit.Ng_z, zero);
+}
+
+// traceTiles, with the AVX-512 per-tile fields.
+COW_AVX512_TARGET [[gnu::always_inline]] inline int avx512TraceTiles(const RenderScene::Impl& s,
+                                                                     RTCIntersectContext& context,
+                                                                     const RayGrid& g,
+                                                                     const Avx512Rays& rays,
+                                                                     int first, TracePackets& p) {
+  const int count = packetsFrom(g, first);
+  for (int k = 0; k < count; ++k) avx512TileRays(g, rays, first + k, p.rh[k]);
+  traceTogether(s, context, p, count);
+  return count;
 }
 
 // Byte `shift / 8` of each texel, as a float.
@@ -1046,23 +1069,17 @@ COW_AVX512_TARGET void renderTileRowAvx512(const RenderScene::Impl& s, const Ray
     TracePackets traced[2] = {p, p};
     for (int first = 0; first < g.tiles_x + kPacketsPerTrace; first += kPacketsPerTrace) {
       const int t = first / kPacketsPerTrace;
-      if (first < g.tiles_x) {
-        const int count = std::min(kPacketsPerTrace, g.tiles_x - first);
-        for (int k = 0; k < count; ++k) avx512TileRays(g, rays, first + k, traced[t & 1].rh[k]);
-        traceTogether(s, context, traced[t & 1], count);
-      }
+      if (first < g.tiles_x) avx512TraceTiles(s, context, g, rays, first, traced[t & 1]);
       for (int k = 0; k < shaded_count; ++k) {
         avx512Shade<false>(s, g.step_x * g.step_y, traced[(t - 1) & 1].rh[k], out[k], texels[k]);
         avx512Store<false>(g, shaded_first + k, rows, out[k], row_images);
       }
       shaded_first = first;
-      shaded_count = std::max(0, std::min(kPacketsPerTrace, g.tiles_x - first));
+      shaded_count = packetsFrom(g, first);
     }
   } else {
     for (int first = 0; first < g.tiles_x; first += kPacketsPerTrace) {
-      const int count = std::min(kPacketsPerTrace, g.tiles_x - first);
-      for (int k = 0; k < count; ++k) avx512TileRays(g, rays, first + k, p.rh[k]);
-      traceTogether(s, context, p, count);
+      const int count = avx512TraceTiles(s, context, g, rays, first, p);
       avx512BlendAndStore(s, g, rows, shaded_first, shaded_count, texels, out, row_images);
       for (int k = 0; k < count; ++k)
         avx512Shade<true>(s, g.step_x * g.step_y, p.rh[k], out[k], texels[k]);
@@ -1084,9 +1101,7 @@ COW_AVX512_TARGET int64_t intersectTileRowAvx512(const RenderScene::Impl& s, con
   const Avx512Rays rays = avx512Rays(g, v, ty);
   const __m512i invalid = _mm512_set1_epi32(static_cast<int>(RTC_INVALID_GEOMETRY_ID));
   for (int first = 0; first < g.tiles_x; first += kPacketsPerTrace) {
-    const int count = std::min(kPacketsPerTrace, g.tiles_x - first);
-    for (int k = 0; k < count; ++k) avx512TileRays(g, rays, first + k, p.rh[k]);
-    traceTogether(s, context, p, count);
+    const int count = avx512TraceTiles(s, context, g, rays, first, p);
     for (int k = 0; k < count; ++k)
       hits += __builtin_popcount(
           _mm512_cmpneq_epi32_mask(_mm512_load_si512(p.rh[k].hit.geomID), invalid));
