@@ -11,6 +11,7 @@
 #include <limits>
 #include <map>
 #include <mutex>
+#include <numeric>
 #include <optional>
 #include <string>
 #include <tuple>
@@ -1167,6 +1168,47 @@ Batch batchOf(std::span<const RenderScene* const> scenes, const Table& table) {
   return b;
 }
 
+// The bits of v (16 of them) spread to the even bits of the result: one axis of a Morton code.
+uint32_t spreadBits(uint32_t v) {
+  v &= 0xffffu;
+  v = (v | (v << 8)) & 0x00ff00ffu;
+  v = (v | (v << 4)) & 0x0f0f0f0fu;
+  v = (v | (v << 2)) & 0x33333333u;
+  v = (v | (v << 1)) & 0x55555555u;
+  return v;
+}
+
+// Slots in the order their views are traced: by scene, then in Morton order of the 1 m floor
+// cell each view looks at (2 m ahead of the camera). Views traced one after the other then
+// read many of the same BVH nodes and triangles while they are still in the core's cache (at
+// B = 256 in one house, 3% more frames a second than in slot order). Each view's pixels do not
+// depend on the order.
+std::vector<int32_t> traceOrder(const Batch& b) {
+  constexpr float kCell = 1.0f, kAhead = 2.0f;
+  std::vector<uint64_t> keys(static_cast<size_t>(b.capacity));
+  for (int32_t slot = 0; slot < b.capacity; ++slot) {
+    const Pose& p = b.poses[slot];
+    const Vec3f f = forwardOf(p.yaw);
+    // Cells offset by 2^15: any floor within 32 km of the origin keeps its order.
+    auto cell = [](float x) {
+      const float c = std::clamp(std::floor(x / kCell) + 32768.0f, 0.0f, 65535.0f);
+      return static_cast<uint32_t>(std::isnan(c) ? 0.0f : c);
+    };
+    const uint64_t morton =
+        spreadBits(cell(p.position.x + kAhead * f.x)) |
+        (static_cast<uint64_t>(spreadBits(cell(p.position.z + kAhead * f.z))) << 1);
+    const uint64_t scene =
+        b.scene_index != nullptr ? static_cast<uint32_t>(b.scene_index[slot]) : 0;
+    keys[static_cast<size_t>(slot)] = scene << 32 | morton;
+  }
+  std::vector<int32_t> order(static_cast<size_t>(b.capacity));
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int32_t x, int32_t y) {
+    return keys[static_cast<size_t>(x)] < keys[static_cast<size_t>(y)];
+  });
+  return order;
+}
+
 // Grain of the parallel loop over (slot, tile row): a few rows of 224 / 4 packets each.
 inline constexpr int32_t kRowsPerTask = 2;
 
@@ -1220,11 +1262,12 @@ void renderSystem(const Camera& camera, std::span<const RenderScene* const> scen
 
   const int32_t rows = g.tiles_y;
   const RenderRowFn colour_row = renderRow(true), plain_row = renderRow(false);
+  const std::vector<int32_t> order = traceOrder(b);
   tbb::parallel_for(
       tbb::blocked_range<int32_t>(0, b.capacity * rows, kRowsPerTask),
       traced([&](const tbb::blocked_range<int32_t>& range) {
         for (int32_t item = range.begin(); item < range.end(); ++item) {
-          const int32_t slot = item / rows, ty = item % rows;
+          const int32_t slot = order[static_cast<size_t>(item / rows)], ty = item % rows;
           if (b.active != nullptr && b.active[slot] == 0) continue;
           if (!only.empty() && only[static_cast<size_t>(slot)] == 0) continue;
           const RenderScene* scene = scenes[b.scene_index != nullptr ? b.scene_index[slot] : 0];
@@ -1245,13 +1288,14 @@ int64_t intersectSystem(const Camera& camera, std::span<const RenderScene* const
   const Batch b = batchOf(scenes, table);
   const int32_t rows = g.tiles_y;
   const IntersectRowFn intersect_row = intersectRow();
+  const std::vector<int32_t> order = traceOrder(b);
   std::atomic<int64_t> hits{0};
   tbb::parallel_for(
       tbb::blocked_range<int32_t>(0, b.capacity * rows, kRowsPerTask),
       traced([&](const tbb::blocked_range<int32_t>& range) {
         int64_t local = 0;
         for (int32_t item = range.begin(); item < range.end(); ++item) {
-          const int32_t slot = item / rows, ty = item % rows;
+          const int32_t slot = order[static_cast<size_t>(item / rows)], ty = item % rows;
           if (b.active != nullptr && b.active[slot] == 0) continue;
           const RenderScene* scene = scenes[b.scene_index != nullptr ? b.scene_index[slot] : 0];
           local += intersect_row(scene->impl(), g, viewOf(b.poses[slot], g.camera_height), ty);

@@ -352,6 +352,40 @@ TEST(RenderTest, SystemRendersEachSlotInItsSceneAndSkipsInactiveSlots) {
   EXPECT_EQ(rendered_hits, 2 * 224 * 224);  // inside a closed room every ray hits
 }
 
+// The system traces its views in an order of its own (by scene, then by where they look): every
+// slot still gets the images of its own pose in its own scene.
+TEST(RenderTest, SlotsTracedOutOfTheirOrderKeepTheirOwnImages) {
+  const RenderScene room(boxRoom());
+  const RenderScene pane(boxRoom(1.0f));
+  const RenderScene* scenes[] = {&room, &pane};
+  constexpr int32_t kSlots = 7;
+  World batch(kSlots);
+  for (int32_t s = 0; s < kSlots; ++s) {
+    batch.table.get(kTruePose)[s] = poseNumber(kSlots - 1 - s);
+    batch.table.get(kActive)[s] = 1;
+    batch.table.get(kSceneIndex)[s] = (s + 1) % 2;  // scene 1 first in slot order
+  }
+  renderSystem(batch.camera, scenes, batch.table);
+  int64_t hits = 0;
+  for (int32_t s = 0; s < kSlots; ++s) {
+    World alone(1);
+    alone.table.get(kTruePose)[0] = batch.table.get(kTruePose)[s];
+    alone.table.get(kActive)[0] = 1;
+    alone.table.get(kSceneIndex)[0] = batch.table.get(kSceneIndex)[s];
+    renderSystem(alone.camera, scenes, alone.table);
+    auto same = [](auto a, auto b) { return std::equal(a.begin(), a.end(), b.begin(), b.end()); };
+    EXPECT_TRUE(same(alone.table.slot(kRgb, 0), batch.table.slot(kRgb, s))) << "slot " << s;
+    EXPECT_TRUE(same(alone.table.slot(kDepth, 0), batch.table.slot(kDepth, s))) << "slot " << s;
+    EXPECT_TRUE(same(alone.table.slot(kInstance, 0), batch.table.slot(kInstance, s)))
+        << "slot " << s;
+    for (InstanceId v : batch.table.slot(kInstance, s)) hits += v != 0;
+  }
+  // The slots differ from one another, so a slot given another's images would show.
+  EXPECT_FALSE(std::equal(batch.table.slot(kDepth, 0).begin(), batch.table.slot(kDepth, 0).end(),
+                          batch.table.slot(kDepth, 2).begin()));
+  EXPECT_EQ(intersectSystem(batch.camera, scenes, batch.table), hits);
+}
+
 TEST(RenderTest, OddImageSizesCoverEveryPixel) {
   const RenderScene scene(boxRoom());
   Camera cam;
