@@ -1181,7 +1181,7 @@ uint32_t spreadBits(uint32_t v) {
 // Slots in the order their views are traced: by scene, then in Morton order of the 1 m floor
 // cell each view looks at (2 m ahead of the camera). Views traced one after the other then
 // read many of the same BVH nodes and triangles while they are still in the core's cache (at
-// B = 256 in one house, 3% more frames a second than in slot order). Each view's pixels do not
+// B = 256 in one house, 2% more frames a second than in slot order). Each view's pixels do not
 // depend on the order.
 std::vector<int32_t> traceOrder(const Batch& b) {
   constexpr float kCell = 1.0f, kAhead = 2.0f;
