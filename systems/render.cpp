@@ -1151,22 +1151,8 @@ struct Batch {
   const int32_t* active;       // nullptr: all active
   const int32_t* scene_index;  // nullptr: scene 0
   int32_t capacity;
+  std::vector<int32_t> order;  // the slots in the order their views are traced (traceOrder)
 };
-
-Batch batchOf(std::span<const RenderScene* const> scenes, const Table& table) {
-  Batch b{};
-  b.capacity = table.capacity();
-  b.poses = table.get(kTruePose).data();
-  b.active = table.has(kActive.name) ? table.get(kActive).data() : nullptr;
-  b.scene_index = table.has(kSceneIndex.name) ? table.get(kSceneIndex).data() : nullptr;
-  // Checked once here so that the parallel loop can trust every index.
-  for (int32_t slot = 0; slot < b.capacity; ++slot) {
-    if (b.active != nullptr && b.active[slot] == 0) continue;
-    const int32_t k = b.scene_index != nullptr ? b.scene_index[slot] : 0;
-    COW_ASSERT(k >= 0 && static_cast<size_t>(k) < scenes.size() && scenes[k] != nullptr);
-  }
-  return b;
-}
 
 // The bits of v (16 of them) spread to the even bits of the result: one axis of a Morton code.
 uint32_t spreadBits(uint32_t v) {
@@ -1191,8 +1177,8 @@ std::vector<int32_t> traceOrder(const Batch& b) {
     const Vec3f f = forwardOf(p.yaw);
     // Cells offset by 2^15: any floor within 32 km of the origin keeps its order.
     auto cell = [](float x) {
-      const float c = std::clamp(std::floor(x / kCell) + 32768.0f, 0.0f, 65535.0f);
-      return static_cast<uint32_t>(std::isnan(c) ? 0.0f : c);
+      const float c = std::floor(x / kCell) + 32768.0f;
+      return c >= 0.0f ? static_cast<uint32_t>(std::min(c, 65535.0f)) : 0u;  // NaN: 0 too
     };
     const uint64_t morton =
         spreadBits(cell(p.position.x + kAhead * f.x)) |
@@ -1207,6 +1193,22 @@ std::vector<int32_t> traceOrder(const Batch& b) {
     return keys[static_cast<size_t>(x)] < keys[static_cast<size_t>(y)];
   });
   return order;
+}
+
+Batch batchOf(std::span<const RenderScene* const> scenes, const Table& table) {
+  Batch b{};
+  b.capacity = table.capacity();
+  b.poses = table.get(kTruePose).data();
+  b.active = table.has(kActive.name) ? table.get(kActive).data() : nullptr;
+  b.scene_index = table.has(kSceneIndex.name) ? table.get(kSceneIndex).data() : nullptr;
+  // Checked once here so that the parallel loop can trust every index.
+  for (int32_t slot = 0; slot < b.capacity; ++slot) {
+    if (b.active != nullptr && b.active[slot] == 0) continue;
+    const int32_t k = b.scene_index != nullptr ? b.scene_index[slot] : 0;
+    COW_ASSERT(k >= 0 && static_cast<size_t>(k) < scenes.size() && scenes[k] != nullptr);
+  }
+  b.order = traceOrder(b);
+  return b;
 }
 
 // Grain of the parallel loop over (slot, tile row): a few rows of 224 / 4 packets each.
@@ -1262,12 +1264,11 @@ void renderSystem(const Camera& camera, std::span<const RenderScene* const> scen
 
   const int32_t rows = g.tiles_y;
   const RenderRowFn colour_row = renderRow(true), plain_row = renderRow(false);
-  const std::vector<int32_t> order = traceOrder(b);
   tbb::parallel_for(
       tbb::blocked_range<int32_t>(0, b.capacity * rows, kRowsPerTask),
       traced([&](const tbb::blocked_range<int32_t>& range) {
         for (int32_t item = range.begin(); item < range.end(); ++item) {
-          const int32_t slot = order[static_cast<size_t>(item / rows)], ty = item % rows;
+          const int32_t slot = b.order[static_cast<size_t>(item / rows)], ty = item % rows;
           if (b.active != nullptr && b.active[slot] == 0) continue;
           if (!only.empty() && only[static_cast<size_t>(slot)] == 0) continue;
           const RenderScene* scene = scenes[b.scene_index != nullptr ? b.scene_index[slot] : 0];
@@ -1288,14 +1289,13 @@ int64_t intersectSystem(const Camera& camera, std::span<const RenderScene* const
   const Batch b = batchOf(scenes, table);
   const int32_t rows = g.tiles_y;
   const IntersectRowFn intersect_row = intersectRow();
-  const std::vector<int32_t> order = traceOrder(b);
   std::atomic<int64_t> hits{0};
   tbb::parallel_for(
       tbb::blocked_range<int32_t>(0, b.capacity * rows, kRowsPerTask),
       traced([&](const tbb::blocked_range<int32_t>& range) {
         int64_t local = 0;
         for (int32_t item = range.begin(); item < range.end(); ++item) {
-          const int32_t slot = order[static_cast<size_t>(item / rows)], ty = item % rows;
+          const int32_t slot = b.order[static_cast<size_t>(item / rows)], ty = item % rows;
           if (b.active != nullptr && b.active[slot] == 0) continue;
           const RenderScene* scene = scenes[b.scene_index != nullptr ? b.scene_index[slot] : 0];
           local += intersect_row(scene->impl(), g, viewOf(b.poses[slot], g.camera_height), ty);
